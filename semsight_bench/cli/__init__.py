@@ -1,0 +1,77 @@
+"""`semsight-bench` command-line entry point.
+
+Each subcommand lives in its own module under `semsight_bench.cli` and exposes
+``register(subparsers)``, which adds its parser(s) with ``set_defaults(func=run)`` where
+``run(args) -> int``. Command modules keep their top-level imports light (no torch or Lightning)
+so that ``semsight-bench floorplan`` starts fast; heavy imports happen inside ``run``.
+`fit`, `validate`, `test` and `predict` are handed to LightningCLI unchanged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from semsight_bench.errors import UserError
+
+#: Modules that register subcommands, in the order `--help` lists them.
+COMMAND_MODULES = (
+    "semsight_bench.cli.floorplan_cmd",
+    "semsight_bench.cli.explore_cmd",
+    "semsight_bench.cli.generate_cmd",
+    "semsight_bench.cli.navigate_cmd",
+    "semsight_bench.cli.figures_cmd",
+    "semsight_bench.cli.benchmark_cmd",
+)
+LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="semsight-bench",
+        description="Semantic foresight benchmark: floorplans, exploration data, predictors, navigation.",
+        epilog="Lightning subcommands: " + ", ".join(LIGHTNING_SUBCOMMANDS) + " (see `semsight-bench fit --help`).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # command not built yet; everything else is a real error
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def _report(exc: BaseException) -> int:
+    if os.environ.get("SEMSIGHT_DEBUG"):
+        raise exc
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    print(f"semsight-bench: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if argv and argv[0] in LIGHTNING_SUBCOMMANDS:
+            from semsight_bench.cli.lightning_cmd import run_lightning
+
+            return run_lightning(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 1
+        return int(args.func(args) or 0)
+    except (UserError, FileNotFoundError, NotADirectoryError, PermissionError) as exc:
+        return _report(exc)
+    except ValueError as exc:  # includes DatasetFormatError and validation errors of configs
+        return _report(exc)
+    except KeyboardInterrupt:
+        print("semsight-bench: interrupted", file=sys.stderr)
+        return 130
