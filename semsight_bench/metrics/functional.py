@@ -1,0 +1,340 @@
+"""Functional (NumPy/OpenCV) forms of the unexplored-region metrics of DESIGN.md section 8.
+
+These functions are the reference semantics: the torchmetrics classes in
+``semsight_bench.metrics.torch_metrics`` accumulate exactly these quantities (the pixel metrics
+and the calibration sums in torch, SC through :func:`structural_consistency` on CPU).
+
+Conventions
+-----------
+* ``labels`` and ``pred`` are channel-code maps (0-9, ``semantics.CLASS_NAMES``).
+* ``explored`` is the explored mask E_t; metrics are evaluated on unexplored pixels
+  (``explored == 0``), further restricted by an optional boolean ``mask`` (True = evaluate).
+* Confusion matrix ``cm[i, j]`` = number of evaluated pixels with ground truth ``i`` predicted ``j``.
+* Near-boundary pixels (relaxed metrics): a pixel is ignored when some pixel within Chebyshev
+  distance ``tolerance`` (a ``(2*tolerance+1)`` square window, clipped to the image) has a
+  different ground-truth class. Computed as ``max_filter(labels) != min_filter(labels)``.
+* Rooms (SC): 8-connected components of each room class 0-5 with at least ``min_area`` pixels.
+  Rooms A and B are adjacent when the Chebyshev distance between some pixel of A and some pixel
+  of B is at most ``adjacency_px``, i.e. A dilated by a ``(2*adjacency_px+1)`` square overlaps B.
+* Binary ECE: 15 equal-width bins on [0, 1], bin ``b = min(floor(p * bins), bins - 1)``;
+  ``ECE = sum_b (n_b / N) * |mean(y in b) - mean(p in b)| = (1/N) * sum_b |sum(y in b) - sum(p in b)|``
+  with p the positive-class probability and y the 0/1 label. Brier = ``mean((p - y)^2)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+
+from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
+
+__all__ = [
+    "NUM_EDGE_TYPES",
+    "boundary_mask",
+    "calibration_bins",
+    "calibration_from_bins",
+    "completed_map",
+    "confusion_matrix",
+    "edge_type_counts",
+    "evaluation_mask",
+    "expected_calibration_error",
+    "brier_score",
+    "fwiou",
+    "multiset_jaccard",
+    "per_class_scores",
+    "pixel_accuracy",
+    "precision_recall_f1",
+    "room_components",
+    "structural_consistency",
+]
+
+#: Number of unordered room-class pairs (a, b) with a <= b over the 6 room classes; an edge type
+#: (a, b) has index ``a * 6 + b`` in a 36-long count vector (entries with a > b stay 0).
+NUM_EDGE_TYPES = len(ROOM_CLASSES) * len(ROOM_CLASSES)
+
+
+def _check_same_shape(name_a: str, a: np.ndarray, name_b: str, b: np.ndarray) -> None:
+    if a.shape != b.shape:
+        raise ValueError(f"{name_a} shape {a.shape} does not match {name_b} shape {b.shape}")
+
+
+def evaluation_mask(explored: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Boolean mask of evaluated pixels: unexplored (``explored == 0``) and, if given, ``mask``."""
+    explored = np.asarray(explored)
+    keep = explored == 0
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        _check_same_shape("mask", mask, "explored", explored)
+        keep &= mask
+    return keep
+
+
+def confusion_matrix(
+    pred: np.ndarray, labels: np.ndarray, valid: np.ndarray, num_classes: int = NUM_CLASSES
+) -> np.ndarray:
+    """(C, C) int64 counts ``cm[gt, pred]`` over pixels where ``valid`` is True (any matching shapes)."""
+    pred = np.asarray(pred)
+    labels = np.asarray(labels)
+    valid = np.asarray(valid, dtype=bool)
+    _check_same_shape("pred", pred, "labels", labels)
+    _check_same_shape("valid", valid, "labels", labels)
+    g = labels[valid].astype(np.int64)
+    p = pred[valid].astype(np.int64)
+    if g.size and (g.min() < 0 or g.max() >= num_classes or p.min() < 0 or p.max() >= num_classes):
+        raise ValueError(f"class codes must lie in 0-{num_classes - 1}")
+    return np.bincount(g * num_classes + p, minlength=num_classes * num_classes).reshape(
+        num_classes, num_classes
+    )
+
+
+def pixel_accuracy(cm: np.ndarray) -> float:
+    """PA = sum_i n_ii / sum_i t_i; NaN when no pixel was evaluated."""
+    cm = np.asarray(cm, dtype=np.float64)
+    total = cm.sum()
+    return float(np.trace(cm) / total) if total > 0 else float("nan")
+
+
+def fwiou(cm: np.ndarray) -> float:
+    """FWIoU = sum_i (t_i / sum_k t_k) * n_ii / (t_i + sum_j n_ji - n_ii); NaN when empty.
+
+    Classes absent from the ground truth (t_i = 0) carry weight 0 and contribute nothing.
+    """
+    cm = np.asarray(cm, dtype=np.float64)
+    t = cm.sum(axis=1)
+    total = t.sum()
+    if total <= 0:
+        return float("nan")
+    tp = np.diag(cm)
+    union = t + cm.sum(axis=0) - tp
+    iou = np.divide(tp, union, out=np.zeros_like(tp), where=union > 0)
+    return float(np.sum(t / total * iou))
+
+
+def precision_recall_f1(cm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-class precision, recall and F1 (float64, length C) from a confusion matrix.
+
+    precision_c = n_cc / sum_i n_ic, recall_c = n_cc / t_c, F1_c = 2 n_cc / (2 n_cc + FP_c + FN_c)
+    (equal to 2PR/(P+R)). A zero denominator gives 0, except that all three are NaN for a class
+    absent from both the ground truth and the prediction (nothing to score).
+    """
+    cm = np.asarray(cm, dtype=np.float64)
+    tp = np.diag(cm)
+    pred_count = cm.sum(axis=0)
+    gt_count = cm.sum(axis=1)
+    precision = np.divide(tp, pred_count, out=np.zeros_like(tp), where=pred_count > 0)
+    recall = np.divide(tp, gt_count, out=np.zeros_like(tp), where=gt_count > 0)
+    denom = pred_count + gt_count
+    f1 = np.divide(2.0 * tp, denom, out=np.zeros_like(tp), where=denom > 0)
+    absent = denom == 0
+    precision[absent] = recall[absent] = f1[absent] = np.nan
+    return precision, recall, f1
+
+
+def boundary_mask(labels: np.ndarray, tolerance: int = 2) -> np.ndarray:
+    """True where a pixel within Chebyshev distance ``tolerance`` has a different ground-truth class.
+
+    ``labels`` is (H, W) or (B, H, W). Pixels outside the image do not count (the window is
+    clipped). ``tolerance = 0`` marks nothing.
+    """
+    labels = np.asarray(labels)
+    if tolerance < 0:
+        raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+    if labels.ndim == 3:
+        return np.stack([boundary_mask(m, tolerance) for m in labels]) if len(labels) else labels.astype(bool)
+    if labels.ndim != 2:
+        raise ValueError(f"labels must be (H,W) or (B,H,W), got shape {labels.shape}")
+    if tolerance == 0:
+        return np.zeros(labels.shape, dtype=bool)
+    lab = np.ascontiguousarray(labels, dtype=np.uint8)
+    kernel = np.ones((2 * tolerance + 1, 2 * tolerance + 1), dtype=np.uint8)
+    # Default border values make out-of-image pixels neutral for both filters.
+    hi = cv2.dilate(lab, kernel)
+    lo = cv2.erode(lab, kernel)
+    return hi != lo
+
+
+def completed_map(pred: np.ndarray, labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
+    """Observed ground truth where explored, the prediction elsewhere (the map SC is scored on)."""
+    _check_same_shape("pred", np.asarray(pred), "labels", np.asarray(labels))
+    return np.where(np.asarray(explored, dtype=bool), labels, pred).astype(np.uint8)
+
+
+def room_components(label_map: np.ndarray, min_area: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Room instances of an (H, W) map: (ids (H,W) int32, 0 = none, 1..R; classes (R,) int64).
+
+    Rooms are 8-connected components of each room class 0-5 with at least ``min_area`` pixels;
+    smaller components are discarded (id 0).
+    """
+    label_map = np.asarray(label_map)
+    if label_map.ndim != 2:
+        raise ValueError(f"label map must be (H,W), got shape {label_map.shape}")
+    ids = np.zeros(label_map.shape, dtype=np.int32)
+    classes: list[int] = []
+    next_id = 1
+    for c in ROOM_CLASSES:
+        binary = (label_map == c).astype(np.uint8)
+        if not binary.any():
+            continue
+        n, comp, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8, ltype=cv2.CV_32S)
+        keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1
+        if keep.size == 0:
+            continue
+        remap = np.zeros(n, dtype=np.int32)
+        remap[keep] = np.arange(next_id, next_id + keep.size, dtype=np.int32)
+        ids += remap[comp]  # room classes are disjoint, so ids never collide
+        classes.extend([c] * keep.size)
+        next_id += keep.size
+    return ids, np.asarray(classes, dtype=np.int64)
+
+
+def edge_type_counts(label_map: np.ndarray, min_area: int = 16, adjacency_px: int = 4) -> np.ndarray:
+    """Typed room-adjacency multiset of a map as a (36,) int64 count vector (index ``a*6+b``, a <= b).
+
+    Each pair of distinct rooms within Chebyshev distance ``adjacency_px`` is one edge typed by
+    its unordered class pair. Each room is dilated inside its bounding box grown by
+    ``adjacency_px`` (a ``(2*adjacency_px+1)`` square kernel) and the room ids under it are read.
+    """
+    if adjacency_px < 0:
+        raise ValueError(f"adjacency_px must be >= 0, got {adjacency_px}")
+    ids, classes = room_components(label_map, min_area)
+    counts = np.zeros(NUM_EDGE_TYPES, dtype=np.int64)
+    n_rooms = classes.size
+    if n_rooms < 2:
+        return counts
+    h, w = ids.shape
+    kernel = np.ones((2 * adjacency_px + 1, 2 * adjacency_px + 1), dtype=np.uint8)
+    # Bounding boxes of all rooms at once from their pixel coordinates.
+    rr, cc = np.nonzero(ids)
+    rid = ids[rr, cc] - 1
+    rmin = np.full(n_rooms, h, dtype=np.int64)
+    rmax = np.full(n_rooms, -1, dtype=np.int64)
+    cmin = np.full(n_rooms, w, dtype=np.int64)
+    cmax = np.full(n_rooms, -1, dtype=np.int64)
+    np.minimum.at(rmin, rid, rr)
+    np.maximum.at(rmax, rid, rr)
+    np.minimum.at(cmin, rid, cc)
+    np.maximum.at(cmax, rid, cc)
+    pair_codes: list[np.ndarray] = []
+    a = adjacency_px
+    for k in range(n_rooms):
+        r0, r1 = max(rmin[k] - a, 0), min(rmax[k] + a + 1, h)
+        c0, c1 = max(cmin[k] - a, 0), min(cmax[k] + a + 1, w)
+        crop = ids[r0:r1, c0:c1]
+        grown = cv2.dilate((crop == k + 1).astype(np.uint8), kernel)
+        near = np.unique(crop[(grown > 0) & (crop > k + 1)])  # count each pair once (k < other)
+        if near.size:
+            pair_codes.append(k * n_rooms + (near.astype(np.int64) - 1))
+    if not pair_codes:
+        return counts
+    codes = np.concatenate(pair_codes)
+    ca = classes[codes // n_rooms]
+    cb = classes[codes % n_rooms]
+    lo = np.minimum(ca, cb)
+    hi = np.maximum(ca, cb)
+    return np.bincount(lo * len(ROOM_CLASSES) + hi, minlength=NUM_EDGE_TYPES).astype(np.int64)
+
+
+def multiset_jaccard(counts_a: np.ndarray, counts_b: np.ndarray) -> float:
+    """|A ∩ B| / |A ∪ B| of two multisets given as count vectors; 1.0 when both are empty."""
+    a = np.asarray(counts_a, dtype=np.int64)
+    b = np.asarray(counts_b, dtype=np.int64)
+    _check_same_shape("counts_a", a, "counts_b", b)
+    union = int(np.maximum(a, b).sum())
+    return 1.0 if union == 0 else float(np.minimum(a, b).sum() / union)
+
+
+def structural_consistency(
+    pred: np.ndarray,
+    labels: np.ndarray,
+    explored: np.ndarray | None = None,
+    min_area: int = 16,
+    adjacency_px: int = 4,
+) -> float | np.ndarray:
+    """SC of one (H, W) map, or the per-sample SC array of a (B, H, W) batch.
+
+    The predicted graph is built on the completed map (observed ground truth where ``explored``,
+    ``pred`` elsewhere; ``explored=None`` scores ``pred`` as is), the reference graph on ``labels``.
+    """
+    pred = np.asarray(pred)
+    labels = np.asarray(labels)
+    _check_same_shape("pred", pred, "labels", labels)
+    if explored is not None:
+        _check_same_shape("explored", np.asarray(explored), "labels", labels)
+    if pred.ndim == 3:
+        return np.array(
+            [
+                structural_consistency(
+                    pred[i], labels[i], None if explored is None else explored[i], min_area, adjacency_px
+                )
+                for i in range(pred.shape[0])
+            ],
+            dtype=np.float64,
+        )
+    if pred.ndim != 2:
+        raise ValueError(f"pred must be (H,W) or (B,H,W), got shape {pred.shape}")
+    filled = pred if explored is None else completed_map(pred, labels, explored)
+    return multiset_jaccard(
+        edge_type_counts(filled, min_area, adjacency_px), edge_type_counts(labels, min_area, adjacency_px)
+    )
+
+
+def calibration_bins(
+    prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None = None, bins: int = 15
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-bin (count int64, sum of p float64, sum of y float64) over valid pixels, equal-width bins."""
+    if bins < 1:
+        raise ValueError(f"bins must be >= 1, got {bins}")
+    prob = np.asarray(prob, dtype=np.float64)
+    target = np.asarray(target)
+    _check_same_shape("prob", prob, "target", target)
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        _check_same_shape("valid", valid, "prob", prob)
+        prob = prob[valid]
+        target = target[valid]
+    p = prob.ravel()
+    y = target.ravel().astype(np.float64)
+    idx = np.clip(np.floor(p * bins).astype(np.int64), 0, bins - 1)
+    return (
+        np.bincount(idx, minlength=bins).astype(np.int64),
+        np.bincount(idx, weights=p, minlength=bins),
+        np.bincount(idx, weights=y, minlength=bins),
+    )
+
+
+def calibration_from_bins(count: np.ndarray, sum_prob: np.ndarray, sum_target: np.ndarray) -> float:
+    """Binary ECE = (1/N) sum_b |sum_y_b - sum_p_b| from per-bin sums; NaN when N = 0."""
+    n = float(np.sum(count))
+    return float(np.sum(np.abs(np.asarray(sum_target) - np.asarray(sum_prob))) / n) if n > 0 else float("nan")
+
+
+def expected_calibration_error(
+    prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None = None, bins: int = 15
+) -> float:
+    """Binary ECE of probabilities ``prob`` against 0/1 ``target`` over ``valid`` pixels."""
+    return calibration_from_bins(*calibration_bins(prob, target, valid, bins))
+
+
+def brier_score(prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """Brier score mean((p - y)^2) over ``valid`` pixels; NaN when none."""
+    prob = np.asarray(prob, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    _check_same_shape("prob", prob, "target", target)
+    if valid is not None:
+        prob = prob[np.asarray(valid, dtype=bool)]
+        target = target[np.asarray(valid, dtype=bool)]
+    return float(np.mean((prob - target) ** 2)) if prob.size else float("nan")
+
+
+def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> dict[str, float]:
+    """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` for the given classes (room classes by default)."""
+    precision, recall, f1 = precision_recall_f1(cm)
+    out: dict[str, float] = {}
+    for c in classes:
+        name = CLASS_NAMES[c]
+        out[f"precision_{name}"] = float(precision[c])
+        out[f"recall_{name}"] = float(recall[c])
+        out[f"f1_{name}"] = float(f1[c])
+    return out

@@ -1,0 +1,351 @@
+"""torchmetrics ``Metric`` classes for the unexplored-region metrics (DESIGN.md section 8).
+
+Every state is reduced by sum, so the metrics are correct under DDP (and mergeable with
+``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. The
+pixel metrics and calibration sums are computed in torch on the inputs' device (no weighted
+``bincount``/``scatter_add`` on accelerators, which are non-deterministic there); SC moves the
+argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
+Final values are derived from the summed states with the functional NumPy forms, so the two
+implementations agree by construction. Sum states of probabilities are float64 (not supported
+on Apple MPS).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from torchmetrics import Metric
+
+from semsight_bench.metrics import functional as fn
+from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
+
+__all__ = [
+    "ConfusionMatrixMetric",
+    "ForesightMetrics",
+    "StructuralConsistencyMetric",
+    "TargetCalibrationMetric",
+    "boundary_mask_torch",
+    "calibration_sums_torch",
+    "confusion_matrix_torch",
+]
+
+
+# ----------------------------------------------------------------------------- torch helpers
+def _check_maps(labels: Tensor, explored: Tensor, mask: Tensor | None) -> None:
+    if labels.ndim != 3:
+        raise ValueError(f"labels must be (B,H,W), got shape {tuple(labels.shape)}")
+    if explored.shape != labels.shape:
+        raise ValueError(f"explored shape {tuple(explored.shape)} does not match labels {tuple(labels.shape)}")
+    if mask is not None and mask.shape != labels.shape:
+        raise ValueError(f"mask shape {tuple(mask.shape)} does not match labels {tuple(labels.shape)}")
+
+
+def _pred_labels(pred: Tensor, labels: Tensor, num_classes: int) -> Tensor:
+    """Accept (B,C,H,W) logits (argmax over C) or (B,H,W) class maps; returns (B,H,W) int64."""
+    if pred.ndim == 4:
+        if pred.shape[1] != num_classes:
+            raise ValueError(f"global logits must have {num_classes} channels, got {pred.shape[1]}")
+        pred = pred.argmax(dim=1)
+    if pred.shape != labels.shape:
+        raise ValueError(f"prediction shape {tuple(pred.shape)} does not match labels {tuple(labels.shape)}")
+    return pred.long()
+
+
+def _valid_mask(explored: Tensor, mask: Tensor | None) -> Tensor:
+    valid = ~explored.bool()
+    return valid & mask.bool() if mask is not None else valid
+
+
+def _check_values(labels: Tensor, num_classes: int) -> None:
+    if labels.numel() and (int(labels.min()) < 0 or int(labels.max()) >= num_classes):
+        raise ValueError(f"labels must hold class codes 0-{num_classes - 1}")
+
+
+def boundary_mask_torch(labels: Tensor, tolerance: int) -> Tensor:
+    """Torch twin of :func:`functional.boundary_mask` for (B,H,W): max-pool != min-pool in the window."""
+    if tolerance <= 0:
+        return torch.zeros_like(labels, dtype=torch.bool)
+    x = labels.to(torch.float32).unsqueeze(1)
+    k = 2 * tolerance + 1
+    # max_pool2d pads with -inf, so out-of-image pixels never count as a different class.
+    hi = F.max_pool2d(x, k, stride=1, padding=tolerance)
+    lo = -F.max_pool2d(-x, k, stride=1, padding=tolerance)
+    return (hi != lo).squeeze(1)
+
+
+def confusion_matrix_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_classes: int) -> Tensor:
+    """(C,C) int64 ``cm[gt, pred]`` over ``valid`` pixels (unweighted bincount: deterministic)."""
+    code = labels.long() * num_classes + pred.long()
+    code = torch.where(valid, code, torch.full_like(code, num_classes * num_classes))
+    counts = torch.bincount(code.reshape(-1), minlength=num_classes * num_classes + 1)
+    return counts[: num_classes * num_classes].reshape(num_classes, num_classes)
+
+
+def calibration_sums_torch(
+    prob: Tensor, target: Tensor, valid: Tensor, bins: int
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Per-bin count (int64), sum p, sum y (float64) and the Brier sum (float64) over ``valid``."""
+    p = prob.to(torch.float32)
+    y = target.to(torch.float32)
+    idx = torch.clamp(torch.floor(p * bins).long(), 0, bins - 1)
+    idx = torch.where(valid, idx, torch.full_like(idx, bins))  # bin ``bins`` collects invalid pixels
+    flat = idx.reshape(-1)
+    count = torch.bincount(flat, minlength=bins + 1)[:bins]
+    if p.device.type == "cpu":
+        sum_p = torch.bincount(flat, weights=p.reshape(-1).double(), minlength=bins + 1)[:bins]
+        sum_y = torch.bincount(flat, weights=y.reshape(-1).double(), minlength=bins + 1)[:bins]
+    else:  # weighted bincount is non-deterministic on accelerators: one masked sum per bin
+        sum_p = torch.stack([torch.where(idx == b, p, 0.0).sum(dtype=torch.float64) for b in range(bins)])
+        sum_y = torch.stack([torch.where(idx == b, y, 0.0).sum(dtype=torch.float64) for b in range(bins)])
+    brier = torch.where(valid, (p - y) ** 2, 0.0).sum(dtype=torch.float64)
+    return count, sum_p, sum_y, brier
+
+
+def _target_inputs(
+    target_logits: Tensor, labels: Tensor, query: Tensor
+) -> tuple[Tensor, Tensor]:
+    if target_logits.ndim == 4:
+        if target_logits.shape[1] != 1:
+            raise ValueError(f"target logits must be (B,1,H,W) or (B,H,W), got {tuple(target_logits.shape)}")
+        target_logits = target_logits[:, 0]
+    if target_logits.shape != labels.shape:
+        raise ValueError(
+            f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
+        )
+    query = query.reshape(-1).to(labels.device)
+    if query.numel() != labels.shape[0]:
+        raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
+    prob = torch.sigmoid(target_logits.to(torch.float32))
+    target = labels.long() == query.long().view(-1, 1, 1)
+    return prob, target
+
+
+def _sc_sum(pred: Tensor, labels: Tensor, explored: Tensor, min_area: int, adjacency_px: int) -> float:
+    """Sum of per-sample SC over the batch (CPU NumPy, on the completed maps)."""
+    p = pred.detach().to("cpu", torch.uint8).numpy()
+    g = labels.detach().to("cpu", torch.uint8).numpy()
+    e = explored.detach().to("cpu", torch.bool).numpy()
+    return float(np.sum(fn.structural_consistency(p, g, e, min_area, adjacency_px)))
+
+
+def _as_tensor(value: float, like: Tensor) -> Tensor:
+    return torch.tensor(value, dtype=torch.float32, device=like.device)
+
+
+def _pixel_results(cm: Tensor, cm_relaxed: Tensor | None, classes=ROOM_CLASSES) -> dict[str, Tensor]:
+    cm_np = cm.detach().cpu().numpy()
+    out = {"pa": fn.pixel_accuracy(cm_np), "fwiou": fn.fwiou(cm_np)}
+    if cm_relaxed is not None:
+        rel = cm_relaxed.detach().cpu().numpy()
+        out["pa_relaxed"] = fn.pixel_accuracy(rel)
+        out["fwiou_relaxed"] = fn.fwiou(rel)
+    out.update(fn.per_class_scores(cm_np, classes))
+    return {k: _as_tensor(v, cm) for k, v in out.items()}
+
+
+# ----------------------------------------------------------------------------- metrics
+class ConfusionMatrixMetric(Metric):
+    """Unexplored-pixel confusion matrices, strict and relaxed; computes PA, FWIoU and per-class P/R/F1."""
+
+    is_differentiable = False
+    higher_is_better = True
+    full_state_update = False
+
+    def __init__(self, num_classes: int = NUM_CLASSES, tolerance: int = 2, validate_args: bool = True, **kwargs):
+        super().__init__(**kwargs)
+        if tolerance < 0:
+            raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+        self.num_classes = num_classes
+        self.tolerance = tolerance
+        self.validate_args = validate_args
+        zeros = torch.zeros(num_classes, num_classes, dtype=torch.int64)
+        self.add_state("cm", default=zeros.clone(), dist_reduce_fx="sum")
+        self.add_state("cm_relaxed", default=zeros.clone(), dist_reduce_fx="sum")
+
+    def update(self, pred: Tensor, labels: Tensor, explored: Tensor, mask: Tensor | None = None) -> None:
+        """pred: (B,C,H,W) logits or (B,H,W) classes; labels (B,H,W); explored (B,H,W); optional mask."""
+        _check_maps(labels, explored, mask)
+        labels = labels.to(self.cm.device).long()
+        pred = _pred_labels(pred.to(self.cm.device), labels, self.num_classes)
+        if self.validate_args:
+            _check_values(labels, self.num_classes)
+            _check_values(pred, self.num_classes)
+        valid = _valid_mask(explored.to(labels.device), None if mask is None else mask.to(labels.device))
+        self.cm += confusion_matrix_torch(pred, labels, valid, self.num_classes)
+        relaxed = valid & ~boundary_mask_torch(labels, self.tolerance)
+        self.cm_relaxed += confusion_matrix_torch(pred, labels, relaxed, self.num_classes)
+
+    def compute(self) -> dict[str, Tensor]:
+        """pa, fwiou, pa_relaxed, fwiou_relaxed, precision_/recall_/f1_<room class>."""
+        return _pixel_results(self.cm, self.cm_relaxed)
+
+
+class StructuralConsistencyMetric(Metric):
+    """Mean per-sample SC (typed room-adjacency multiset Jaccard) of the completed maps."""
+
+    is_differentiable = False
+    higher_is_better = True
+    full_state_update = False
+
+    def __init__(self, min_area: int = 16, adjacency_px: int = 4, num_classes: int = NUM_CLASSES, **kwargs):
+        super().__init__(**kwargs)
+        if min_area < 1 or adjacency_px < 0:
+            raise ValueError(f"need min_area >= 1 and adjacency_px >= 0, got {min_area}, {adjacency_px}")
+        self.min_area = min_area
+        self.adjacency_px = adjacency_px
+        self.num_classes = num_classes
+        self.add_state("sc_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("sc_count", default=torch.tensor(0, dtype=torch.int64), dist_reduce_fx="sum")
+
+    def update(self, pred: Tensor, labels: Tensor, explored: Tensor) -> None:
+        """pred: (B,C,H,W) logits or (B,H,W) classes; labels (B,H,W); explored (B,H,W)."""
+        _check_maps(labels, explored, None)
+        pred = _pred_labels(pred, labels.to(pred.device), self.num_classes)
+        self.sc_sum += _sc_sum(pred, labels, explored, self.min_area, self.adjacency_px)
+        self.sc_count += labels.shape[0]
+
+    def compute(self) -> Tensor:
+        """Mean SC over all samples seen (NaN before any update)."""
+        n = int(self.sc_count)
+        return _as_tensor(float(self.sc_sum) / n if n else float("nan"), self.sc_sum)
+
+
+class TargetCalibrationMetric(Metric):
+    """Binary ECE (equal-width bins) and Brier score of sigmoid(target logits) on unexplored pixels."""
+
+    is_differentiable = False
+    higher_is_better = False
+    full_state_update = False
+
+    def __init__(self, bins: int = 15, **kwargs):
+        super().__init__(**kwargs)
+        if bins < 1:
+            raise ValueError(f"bins must be >= 1, got {bins}")
+        self.bins = bins
+        self.add_state("bin_count", default=torch.zeros(bins, dtype=torch.int64), dist_reduce_fx="sum")
+        self.add_state("bin_prob", default=torch.zeros(bins, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("bin_target", default=torch.zeros(bins, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
+
+    def update(
+        self, target_logits: Tensor, labels: Tensor, explored: Tensor, query: Tensor, mask: Tensor | None = None
+    ) -> None:
+        """target_logits (B,1,H,W) or (B,H,W); labels (B,H,W); explored (B,H,W); query (B,); optional mask."""
+        _check_maps(labels, explored, mask)
+        dev = self.bin_count.device
+        labels = labels.to(dev)
+        prob, target = _target_inputs(target_logits.to(dev), labels, query.to(dev))
+        valid = _valid_mask(explored.to(dev), None if mask is None else mask.to(dev))
+        count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.bins)
+        self.bin_count += count
+        self.bin_prob += sum_p
+        self.bin_target += sum_y
+        self.brier_sum += brier
+
+    def compute(self) -> dict[str, Tensor]:
+        """ece, brier (NaN before any evaluated pixel)."""
+        count = self.bin_count.detach().cpu().numpy()
+        ece = fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy())
+        n = int(count.sum())
+        brier = float(self.brier_sum) / n if n else float("nan")
+        return {"ece": _as_tensor(ece, self.bin_prob), "brier": _as_tensor(brier, self.bin_prob)}
+
+
+class ForesightMetrics(Metric):
+    """All unexplored-region metrics in one sum-reduced Metric (the predictors' evaluation metric).
+
+    ``update(global_logits, target_logits, labels, explored, query)``; ``compute()`` returns
+    pa, fwiou, pa_relaxed, fwiou_relaxed, sc, ece, brier, precision_<c>, recall_<c>, f1_<c> for
+    the six room classes (names from ``semantics.CLASS_NAMES``), all float32 scalars.
+    """
+
+    is_differentiable = False
+    higher_is_better = None
+    full_state_update = False
+
+    def __init__(
+        self, tolerance: int = 2, sc_min_area: int = 16, sc_adjacency_px: int = 4, ece_bins: int = 15,
+        validate_args: bool = True, **kwargs,
+    ):
+        super().__init__(**kwargs)
+        if tolerance < 0:
+            raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+        if sc_min_area < 1:
+            raise ValueError(f"sc_min_area must be >= 1, got {sc_min_area}")
+        if sc_adjacency_px < 0:
+            raise ValueError(f"sc_adjacency_px must be >= 0, got {sc_adjacency_px}")
+        if ece_bins < 1:
+            raise ValueError(f"ece_bins must be >= 1, got {ece_bins}")
+        self.num_classes = NUM_CLASSES
+        self.tolerance = tolerance
+        self.sc_min_area = sc_min_area
+        self.sc_adjacency_px = sc_adjacency_px
+        self.ece_bins = ece_bins
+        self.validate_args = validate_args
+        c = NUM_CLASSES
+        self.add_state("cm", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
+        self.add_state("cm_relaxed", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
+        self.add_state("sc_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("sc_count", default=torch.tensor(0, dtype=torch.int64), dist_reduce_fx="sum")
+        self.add_state("bin_count", default=torch.zeros(ece_bins, dtype=torch.int64), dist_reduce_fx="sum")
+        self.add_state("bin_prob", default=torch.zeros(ece_bins, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("bin_target", default=torch.zeros(ece_bins, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
+
+    @staticmethod
+    def keys() -> list[str]:
+        """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
+        keys = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"]
+        for c in ROOM_CLASSES:
+            keys += [f"precision_{CLASS_NAMES[c]}", f"recall_{CLASS_NAMES[c]}", f"f1_{CLASS_NAMES[c]}"]
+        return keys
+
+    def update(
+        self,
+        global_logits: Tensor,
+        target_logits: Tensor,
+        labels: Tensor,
+        explored: Tensor,
+        query: Tensor,
+        mask: Tensor | None = None,
+    ) -> None:
+        """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
+        explored (B,H,W) bool; query (B,) long; optional mask (B,H,W) bool restricting the pixel
+        metrics and calibration (SC always scores the whole completed map)."""
+        _check_maps(labels, explored, mask)
+        if global_logits.ndim != 4:
+            raise ValueError(f"global logits must be (B,{NUM_CLASSES},H,W), got {tuple(global_logits.shape)}")
+        dev = self.cm.device
+        labels = labels.to(dev).long()
+        explored = explored.to(dev).bool()
+        mask = None if mask is None else mask.to(dev).bool()
+        pred = _pred_labels(global_logits.to(dev), labels, self.num_classes)
+        if self.validate_args:
+            _check_values(labels, self.num_classes)
+        valid = _valid_mask(explored, mask)
+        self.cm += confusion_matrix_torch(pred, labels, valid, self.num_classes)
+        relaxed = valid & ~boundary_mask_torch(labels, self.tolerance)
+        self.cm_relaxed += confusion_matrix_torch(pred, labels, relaxed, self.num_classes)
+        prob, target = _target_inputs(target_logits.to(dev), labels, query.to(dev))
+        count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.ece_bins)
+        self.bin_count += count
+        self.bin_prob += sum_p
+        self.bin_target += sum_y
+        self.brier_sum += brier
+        self.sc_sum += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
+        self.sc_count += labels.shape[0]
+
+    def compute(self) -> dict[str, Tensor]:
+        """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
+        out = _pixel_results(self.cm, self.cm_relaxed)
+        n_sc = int(self.sc_count)
+        out["sc"] = _as_tensor(float(self.sc_sum) / n_sc if n_sc else float("nan"), self.cm)
+        count = self.bin_count.detach().cpu().numpy()
+        out["ece"] = _as_tensor(
+            fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy()), self.cm
+        )
+        n = int(count.sum())
+        out["brier"] = _as_tensor(float(self.brier_sum) / n if n else float("nan"), self.cm)
+        return {k: out[k] for k in self.keys()}
