@@ -1,0 +1,170 @@
+"""The procedural generator's bars: validity of 1,000 plans, diversity, determinism, configuration."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+from semsight_bench.floorplans import Floorplan
+from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+
+#: Independent plausibility minimum per room class (px at ~0.07 m/px: bedroom ~3 m2, bathroom ~1 m2).
+PLAUSIBLE_MIN_AREA = {sem.BEDROOM: 600, sem.LIVING_ROOM: 1500, sem.KITCHEN: 300, sem.BATHROOM: 200,
+                      sem.BALCONY: 100, sem.STORAGE: 80}
+K4 = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+
+
+def plan_problems(fp: Floorplan) -> list[str]:
+    """Every bar of issue 2 a plan violates (empty when valid), checked from the arrays alone."""
+    lab, inst = fp.labels, fp.instances
+    problems = []
+    if lab.dtype != np.uint8 or lab.shape != (256, 256) or int(lab.max()) > 9:
+        problems.append("codes/shape")
+    door = (lab == sem.ENTRANCE_DOOR).astype(np.uint8)
+    n_door, door_cc = cv2.connectedComponents(door, connectivity=8)
+    if n_door != 2:
+        problems.append(f"{n_door - 1} front door components")
+        return problems
+    ring = cv2.dilate(door, K4).astype(bool) & ~door.astype(bool)
+    if not (lab[ring] == sem.OUTSIDE).any():
+        problems.append("front door not next to outside")
+    if not (lab[ring] == sem.WALL).any():
+        problems.append("front door not in a wall")
+    trav = sem.traversable_mask(lab).astype(np.uint8)
+    _, cc = cv2.connectedComponents(trav, connectivity=4)
+    start = cc[door.astype(bool)][0]
+    rooms = np.isin(lab, sem.ROOM_CLASSES)
+    if (cc[rooms] != start).any():
+        problems.append("room cells unreachable from the front door")
+    if (cc[trav.astype(bool)] != start).any():
+        problems.append("traversable cells unreachable from the front door")
+    present = set(np.unique(lab).tolist())
+    for cls in (sem.BEDROOM, sem.LIVING_ROOM, sem.KITCHEN, sem.BATHROOM):
+        if cls not in present:
+            problems.append(f"no {sem.CLASS_NAMES[cls]}")
+    ids = np.unique(inst)
+    for i in ids[ids > 0]:
+        m = inst == i
+        classes = np.unique(lab[m])
+        if classes.size != 1 or classes[0] not in sem.ROOM_CLASSES:
+            problems.append(f"instance {i} mixes classes {classes.tolist()}")
+            continue
+        if m.sum() < PLAUSIBLE_MIN_AREA[int(classes[0])]:
+            problems.append(f"{sem.CLASS_NAMES[int(classes[0])]} of {int(m.sum())} px")
+    if (inst[rooms] == 0).any() or (inst[~rooms] != 0).any():
+        problems.append("instances do not match room cells")
+    return problems
+
+
+def _check_range(seeds: range) -> list[Floorplan]:
+    plans = []
+    bad = {}
+    for seed in seeds:
+        fp = generate_floorplan(seed)
+        problems = plan_problems(fp)
+        if problems:
+            bad[seed] = problems
+        plans.append(fp)
+    assert not bad, f"invalid plans: {dict(list(bad.items())[:5])}"
+    return plans
+
+
+def _footprint_kind(labels: np.ndarray) -> int:
+    """Number of polygon corners of the footprint (4 = rectangle, 6 = L, 8+ = T/U/stepped)."""
+    foot = (labels != sem.OUTSIDE).astype(np.uint8)
+    contours, _ = cv2.findContours(foot, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return len(max(contours, key=cv2.contourArea))
+
+
+def _diversity(plans: list[Floorplan]) -> None:
+    digests = {fp.labels.tobytes() for fp in plans}
+    assert len(digests) == len(plans), "two identical plans"
+    corners = [_footprint_kind(fp.labels) for fp in plans]
+    assert sum(c > 4 for c in corners) > 0.6 * len(plans), "footprints are mostly rectangles"
+    assert len(set(corners)) >= 4, f"too few footprint shapes: {sorted(set(corners))}"
+    beds = [len([r for r in fp.rooms if r.cls == sem.BEDROOM]) for fp in plans]
+    baths = [len([r for r in fp.rooms if r.cls == sem.BATHROOM]) for fp in plans]
+    assert set(beds) == {2, 3, 4}, f"bedroom counts {sorted(set(beds))}"
+    assert set(baths) == {1, 2}, f"bathroom counts {sorted(set(baths))}"
+    balconies = [len([r for r in fp.rooms if r.cls == sem.BALCONY]) for fp in plans]
+    assert {0, 1, 2} <= set(balconies)
+    assert max(len([r for r in fp.rooms if r.cls == sem.STORAGE]) for fp in plans) == 1
+    fractions = [(fp.labels != sem.OUTSIDE).mean() for fp in plans]
+    assert 0.22 <= min(fractions) and max(fractions) <= 0.48, (min(fractions), max(fractions))
+
+
+def test_1000_plans_valid_and_diverse():
+    """The issue's bar: seeds 0-999 all valid, none identical, shapes and counts vary."""
+    _diversity(_check_range(range(1000)))
+
+
+def test_checker_catches_broken_plans():
+    fp = generate_floorplan(7)
+    lab = fp.labels.copy()
+    lab[lab == sem.DOORWAY] = sem.WALL  # seal every interior door
+    assert any("unreachable" in p for p in plan_problems(Floorplan(lab, fp.instances, "t", "t")))
+    lab = fp.labels.copy()
+    lab[lab == sem.ENTRANCE_DOOR] = sem.WALL
+    assert plan_problems(Floorplan(lab, fp.instances, "t", "t")) == ["0 front door components"]
+
+
+def test_determinism_and_id():
+    a, b = generate_floorplan(123), generate_floorplan(123)
+    assert a.labels.tobytes() == b.labels.tobytes() and a.instances.tobytes() == b.instances.tobytes()
+    assert a.id == "procedural-000123" and a.source == "procedural"
+    assert generate_floorplan(124).labels.tobytes() != a.labels.tobytes()
+    assert a.labels.flags["C_CONTIGUOUS"] and a.instances.flags["C_CONTIGUOUS"]
+
+
+def test_geometry_conventions():
+    fp = generate_floorplan(5)
+    lab = fp.labels
+    # exterior wall is 3 px: an outside cell's inward neighbours along a row are 3 walls then inside
+    row = lab[:, :].copy()
+    r = int(np.nonzero((lab == sem.WALL).any(axis=1))[0][0]) + 10
+    cols = np.nonzero(row[r] != sem.OUTSIDE)[0]
+    assert (row[r, cols[0]:cols[0] + 3] == sem.WALL).all() or (row[r, cols[0]:cols[0] + 3] == sem.ENTRANCE_DOOR).all()
+    for d in fp.doors:
+        h, w = d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1]
+        if d.cls == sem.DOORWAY:
+            assert sorted((h, w))[0] == 2 and 12 <= max(h, w) <= 16, d
+        else:
+            assert sorted((h, w))[0] == 3 and 14 <= max(h, w) <= 18, d
+
+
+def test_living_room_is_a_hub():
+    """Most rooms open onto the living room: the cells behind most interior doors are living room."""
+    share = []
+    for seed in range(30):
+        fp = generate_floorplan(seed)
+        near = cv2.dilate((fp.labels == sem.DOORWAY).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        _, cc = cv2.connectedComponents((fp.labels == sem.DOORWAY).astype(np.uint8), connectivity=8)
+        n_doors = int(cc.max())
+        touching_living = 0
+        for k in range(1, n_doors + 1):
+            ring = cv2.dilate((cc == k).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+            touching_living += bool((fp.labels[ring & near] == sem.LIVING_ROOM).any())
+        share.append(touching_living / max(n_doors, 1))
+    assert np.mean(share) > 0.6
+
+
+def test_config_is_configurable_and_validated():
+    cfg = ProceduralConfig(bedrooms=(3, 3), bathrooms=(2, 2), interior_wall=3, door_width=(14, 14))
+    fp = generate_floorplan(1, cfg)
+    assert len([r for r in fp.rooms if r.cls == sem.BEDROOM]) == 3
+    assert len([r for r in fp.rooms if r.cls == sem.BATHROOM]) == 2
+    assert not plan_problems(fp)
+    small = generate_floorplan(2, ProceduralConfig(height=192, width=192))
+    assert small.labels.shape == (192, 192)
+    wide = generate_floorplan(3, ProceduralConfig(height=256, width=320))
+    assert wide.labels.shape == (256, 320)
+    with pytest.raises(UserError, match="ProceduralConfig.interior_wall"):
+        ProceduralConfig(interior_wall=0).validate()
+    with pytest.raises(UserError, match="ProceduralConfig.bedrooms"):
+        generate_floorplan(0, ProceduralConfig(bedrooms=(3, 2)))
+    assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(UserError, match="unknown field"):
+        ProceduralConfig.from_dict({"rooms": 3})
