@@ -1,0 +1,130 @@
+"""Load the predictor that steers the `semsight` policy: from a Lightning checkpoint or by class name.
+
+Class resolution: a checkpoint's top-level ``predictor_class`` entry ("module.ClassName") wins;
+otherwise ``model`` (a class name exported by the `predictors` package, or "module.ClassName").
+Non-learned baselines (``learned = False``) need no checkpoint; one that must be fitted to data
+(it has ``fit_prior(labels_iter)``, e.g. FrequencyPrior) is fitted on the train split of ``data``.
+Every problem is a one-line `UserError` naming the file or option.
+"""
+
+from __future__ import annotations
+
+import importlib
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from semsight_bench.errors import UserError
+
+EXPECTED_CHANNELS = 14
+
+
+def resolve_class(name: str, where: str = "--model") -> type:
+    """A predictor class from "ClassName" (looked up in `predictors`) or "module.ClassName"."""
+    if "." in name:
+        module_name, _, cls_name = name.rpartition(".")
+    else:
+        module_name, cls_name = "predictors", name
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise UserError(f"{where}: cannot import module {module_name!r} for predictor {name!r} ({exc})") from exc
+    cls = getattr(module, cls_name, None)
+    if not isinstance(cls, type):
+        known = sorted(k for k, v in vars(importlib.import_module("predictors")).items() if isinstance(v, type))
+        raise UserError(f"{where}: unknown predictor {name!r}; known: {', '.join(known)}")
+    return cls
+
+
+def _read_checkpoint(path: Path) -> dict[str, Any]:
+    import torch
+
+    if not path.is_file():
+        raise UserError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, ModuleNotFoundError, AttributeError) as exc:
+        raise UserError(f"{path}: unreadable checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+    except Exception as exc:  # pickle errors of a corrupt file come in many types
+        raise UserError(f"{path}: unreadable checkpoint ({type(exc).__name__})") from exc
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+        raise UserError(f"{path}: not a Lightning checkpoint (no 'state_dict' entry)")
+    return ckpt
+
+
+def train_labels(data_dir: str | Path) -> Iterator:
+    """Ground-truth (H,W) uint8 label maps of the train split of a generated dataset, in shard order."""
+    from semsight_bench.dataset.format import load_manifest, read_shard
+
+    manifest = load_manifest(data_dir)
+    shards = manifest.shards_of("train")
+    if not shards:
+        raise UserError(f"{data_dir}: the dataset has no train split to fit the predictor on")
+    for info in shards:
+        shard = read_shard(Path(data_dir) / info.file, info.sha256)
+        yield from shard.labels
+
+
+def check_channels(model: Any, where: str, expected: int = EXPECTED_CHANNELS) -> None:
+    """Refuse a model built for another input channel count."""
+    channels = getattr(model, "in_channels", None)
+    if channels is not None and int(channels) != expected:
+        raise UserError(f"{where}: the predictor takes {channels} input channels, navigation feeds {expected}")
+
+
+def load_predictor(
+    ckpt: str | Path | None = None,
+    model: str | None = None,
+    data_dir: str | Path | None = None,
+    device: str = "auto",
+) -> Any:
+    """A predictor in eval mode on ``device`` ("cpu", "cuda" or "auto": cuda when available)."""
+
+    if ckpt is None and model is None:
+        raise UserError("semsight policy: needs a predictor: pass --ckpt model.ckpt and/or --model NAME")
+    if ckpt is not None:
+        path = Path(ckpt)
+        raw = _read_checkpoint(path)
+        stored = raw.get("predictor_class")
+        if stored:
+            cls = resolve_class(str(stored), f"{path}: predictor_class")
+            if model is not None and resolve_class(model) is not cls:
+                raise UserError(f"--model {model}: the checkpoint {path} holds a {stored}")
+        elif model is not None:
+            cls = resolve_class(model)
+        else:
+            raise UserError(f"{path}: checkpoint has no 'predictor_class' entry; name its class with --model NAME")
+        hp = raw.get("hyper_parameters") or {}
+        if "in_channels" in hp and int(hp["in_channels"]) != EXPECTED_CHANNELS:
+            raise UserError(f"{path}: trained with in_channels={hp['in_channels']}, navigation feeds {EXPECTED_CHANNELS}")
+        try:
+            net = cls.load_from_checkpoint(path, map_location="cpu", weights_only=False)
+        except UserError:
+            raise
+        except (RuntimeError, KeyError, TypeError) as exc:
+            raise UserError(f"{path}: cannot load into {cls.__name__} ({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
+    else:
+        cls = resolve_class(model)  # type: ignore[arg-type]
+        if getattr(cls, "learned", True):
+            raise UserError(f"--model {model}: a learned predictor needs its trained weights: pass --ckpt model.ckpt")
+        net = cls()
+        if hasattr(net, "fit_prior"):
+            if data_dir is None:
+                raise UserError(f"--model {model}: must be fitted: pass --data DIR (fits on its train split) or --ckpt")
+            net.fit_prior(train_labels(data_dir))
+    check_channels(net, f"predictor {cls.__name__}")
+    return net.to(select_device(device)).eval()
+
+
+def select_device(device: str = "auto") -> Any:
+    """``torch.device`` for "cpu", "cuda" or "auto" (cuda when available); clear error for cuda without a GPU."""
+    import torch
+
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise UserError("--device cuda: no CUDA device is available (use --device cpu or auto)")
+    if device not in ("cpu", "cuda"):
+        raise UserError(f"--device: expected cpu, cuda or auto, got {device!r}")
+    return torch.device(device)

@@ -1,0 +1,86 @@
+"""The navigation result file: episode list, per-episode records, summary and run config, as one JSON.
+
+``{"format": "semsight-nav-results", "version": 1, "config": {...}, "episodes": <episode list>,
+"records": [EpisodeResult...], "summary": <metrics.summary_table>}``. Written atomically; read
+back with validation so that a result file can be re-summarised or compared without the code
+that produced it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from semsight_bench.dataset.format import atomic_write_bytes
+from semsight_bench.errors import UserError
+from semsight_bench.navigation.episodes import EpisodeList
+from semsight_bench.navigation.metrics import EpisodeResult, summary_table
+
+RESULTS_FORMAT = "semsight-nav-results"
+RESULTS_VERSION = 1
+
+
+@dataclass
+class NavResults:
+    """Everything one `navigate` run produced."""
+
+    episodes: EpisodeList
+    records: list[EpisodeResult]
+    config: dict[str, Any]
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return summary_table(self.records)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": RESULTS_FORMAT,
+            "version": RESULTS_VERSION,
+            "config": self.config,
+            "episodes": self.episodes.to_json(),
+            "records": [r.to_json() for r in self.records],
+            "summary": self.summary,
+        }
+
+
+def write_results(path: str | Path, results: NavResults) -> Path:
+    """Write the result JSON atomically (an existing file is replaced only once the new one is complete)."""
+    path = Path(path)
+    atomic_write_bytes(path, (json.dumps(results.to_json(), indent=1) + "\n").encode())
+    return path
+
+
+def read_results(path: str | Path) -> NavResults:
+    """Read and validate a result JSON written by `write_results`."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: result file not found")
+    try:
+        raw = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(raw, dict) or raw.get("format") != RESULTS_FORMAT:
+        raise UserError(f"{path}: field 'format' is not {RESULTS_FORMAT!r}")
+    if raw.get("version") != RESULTS_VERSION:
+        raise UserError(f"{path}: field 'version' is {raw.get('version')!r}, expected {RESULTS_VERSION}")
+    episodes = EpisodeList.from_json(raw.get("episodes"), f"{path}: episodes")
+    if not isinstance(raw.get("records"), list):
+        raise UserError(f"{path}: field 'records' missing or not a list")
+    records = []
+    for i, r in enumerate(raw["records"]):
+        try:
+            rec = EpisodeResult.from_json(r)
+        except (KeyError, TypeError) as exc:
+            raise UserError(f"{path}: records[{i}] malformed ({type(exc).__name__}: {exc})") from exc
+        if not 0 <= rec.episode < len(episodes):
+            raise UserError(f"{path}: records[{i}].episode {rec.episode} outside the {len(episodes)} episodes")
+        records.append(rec)
+    return NavResults(episodes, records, dict(raw.get("config") or {}))
+
+
+def records_of(results: Sequence[EpisodeResult], policy: str) -> list[EpisodeResult]:
+    """The records of one policy, by episode index."""
+    return sorted((r for r in results if r.policy == policy), key=lambda r: r.episode)

@@ -1,0 +1,151 @@
+"""Run an episode list under several policies; prediction-guided episodes advance in lockstep.
+
+Policies without a predictor run episode by episode. For ``semsight`` up to ``lockstep`` episodes
+advance together, one step at a time: the episodes whose goal choice needs a fresh P_q this step
+are encoded (`semsight_bench.encoding.encode_input`) and sent through the predictor in one forward
+pass (chunks of ``batch_size``) on the predictor's device under ``torch.inference_mode``.
+Results do not depend on ``lockstep`` or ``batch_size`` beyond floating-point batching effects.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from semsight_bench.navigation import world
+from semsight_bench.navigation.agent import NavAgent
+from semsight_bench.navigation.episodes import EpisodeList
+from semsight_bench.navigation.metrics import EpisodeResult
+from semsight_bench.navigation.policies import Policy
+
+
+@dataclass
+class RunStats:
+    """Wall-clock split of a run (seconds): prediction = encoding + forward pass, simulation = the rest."""
+
+    predict_s: float = 0.0
+    simulate_s: float = 0.0
+    forward_passes: int = 0
+    predicted_maps: int = 0
+    per_policy_s: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+
+class BatchedPredictor:
+    """Turns agents into model inputs and P_q maps: one forward pass per chunk of ``batch_size``."""
+
+    def __init__(self, model: Any, batch_size: int = 32) -> None:
+        import torch
+
+        self.model = model
+        self.batch_size = max(1, int(batch_size))
+        try:
+            self.device = next(model.parameters()).device
+        except (StopIteration, AttributeError):
+            self.device = getattr(model, "device", torch.device("cpu"))
+
+    def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
+        import torch
+
+        from semsight_bench.encoding import encode_input
+
+        out: list[np.ndarray] = []
+        for k in range(0, len(agents), self.batch_size):
+            chunk = agents[k : k + self.batch_size]
+            x = np.stack([encode_input(a.labels, a.trajectory(), a.t, a.explored) for a in chunk])
+            q = np.array([a.q for a in chunk], dtype=np.int64)
+            with torch.inference_mode():
+                xt = torch.from_numpy(x).to(self.device, non_blocking=True)
+                qt = torch.from_numpy(q).to(self.device)
+                _, target_logits = self.model(xt, qt)
+                prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
+            out.extend(prob[i] for i in range(len(chunk)))
+        return out
+
+
+def _maps_for(plans: Sequence, sim_config, cache: dict[int, world.PlanMaps], index: int) -> world.PlanMaps:
+    if index not in cache:
+        cache[index] = world.PlanMaps.build(plans[index].labels, sim_config)
+    return cache[index]
+
+
+def run_policy(
+    plans: Sequence,
+    episodes: EpisodeList,
+    policy: Policy,
+    sim_config,
+    predictor: Callable[[Sequence[NavAgent]], list[np.ndarray]] | None = None,
+    lockstep: int = 64,
+    keep: set[int] | None = None,
+    stats: RunStats | None = None,
+    maps_cache: dict[int, world.PlanMaps] | None = None,
+) -> tuple[list[EpisodeResult], dict[int, np.ndarray]]:
+    """Run every episode under ``policy``; returns records and the trajectories of episodes in ``keep``."""
+    stats = stats if stats is not None else RunStats()
+    cache = maps_cache if maps_cache is not None else {}
+    keep = keep or set()
+    if policy.uses_prediction and predictor is None:
+        raise ValueError(f"policy {policy.name} needs a predictor")
+    group = max(1, int(lockstep)) if policy.uses_prediction else 1
+    records: list[EpisodeResult] = []
+    trajectories: dict[int, np.ndarray] = {}
+    t_start = time.perf_counter()
+    eps = episodes.episodes
+    for g in range(0, len(eps), group):
+        agents = [
+            NavAgent(_maps_for(plans, sim_config, cache, e.layout_index), e, policy, sim_config, episodes.max_steps,
+                     seed=episodes.seed)
+            for e in eps[g : g + group]
+        ]
+        active = list(agents)
+        while active:
+            want = [a for a in active if a.prepare()]
+            if want:
+                t0 = time.perf_counter()
+                for a, prob in zip(want, predictor(want), strict=True):  # type: ignore[misc]
+                    a.set_prediction(prob)
+                stats.predict_s += time.perf_counter() - t0
+                stats.forward_passes += -(-len(want) // getattr(predictor, "batch_size", len(want)))
+                stats.predicted_maps += len(want)
+            for a in active:
+                a.advance()
+            active = [a for a in active if not a.done]
+        for a in agents:
+            records.append(a.result())
+            if a.episode.index in keep:
+                trajectories[a.episode.index] = a.trajectory()
+    elapsed = time.perf_counter() - t_start
+    stats.per_policy_s[policy.name] = stats.per_policy_s.get(policy.name, 0.0) + elapsed
+    return records, trajectories
+
+
+def run_navigation(
+    plans: Sequence,
+    episodes: EpisodeList,
+    policies: Sequence[Policy],
+    sim_config,
+    model: Any = None,
+    batch_size: int = 32,
+    lockstep: int = 64,
+    keep: set[int] | None = None,
+) -> tuple[list[EpisodeResult], dict[str, dict[int, np.ndarray]], RunStats]:
+    """Run all ``policies`` on the same ``episodes``; ``model`` is the predictor for prediction-guided ones."""
+    episodes.check_plans(plans)
+    stats = RunStats()
+    predictor = BatchedPredictor(model, batch_size) if model is not None else None
+    cache: dict[int, world.PlanMaps] = {}
+    records: list[EpisodeResult] = []
+    trajectories: dict[str, dict[int, np.ndarray]] = {}
+    for policy in policies:
+        recs, trajs = run_policy(plans, episodes, policy, sim_config, predictor, lockstep, keep, stats, cache)
+        records.extend(recs)
+        trajectories[policy.name] = trajs
+    total = sum(stats.per_policy_s.values())
+    stats.simulate_s = total - stats.predict_s
+    return records, trajectories, stats

@@ -1,0 +1,58 @@
+"""The semsight policy's frontier-cluster score from a predicted target map P_q.
+
+Rule (PEANUT-style, stated once here and in the docs):
+
+    s(c)     = max over frontier cells f of cluster c of  mean{ P_q(u) : u unknown, |u - f|_inf <= r }
+    score(c) = (s(c) + eps) * exp(-d_geo(c) / lambda)
+
+``r`` = ``window_px`` (the window is a (2r+1)^2 square), ``d_geo(c)`` the geodesic distance over
+known traversable space from the robot to the nearest cell of c, ``lambda`` = ``lambda_px``, and
+``eps`` a small floor so that a cluster in front of an all-zero prediction still has a
+distance-ordered score (with P_q = 0 everywhere the rule reduces to nearest-frontier). Only
+unknown cells count: a prediction is worth something only where nothing has been seen. The
+window mean is two box filters (P_q * U and U), so the cost is independent of ``r``.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+EPS = 1e-3
+
+
+def window_mean_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
+    """(H,W) float32: mean of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell (0 if none)."""
+    u = unknown.astype(np.float32)
+    k = (2 * int(window_px) + 1,) * 2
+    num = cv2.boxFilter(prob.astype(np.float32) * u, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    den = cv2.boxFilter(u, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    out = np.zeros_like(num)
+    np.divide(num, den, out=out, where=den > 0.5)
+    return out
+
+
+def cluster_scores(
+    cluster_labels: np.ndarray,
+    num_clusters: int,
+    window_mean: np.ndarray,
+    dist: np.ndarray,
+    lambda_px: float,
+    eps: float = EPS,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per cluster 1..num_clusters: (score, s(c), d_geo(c)); unreachable clusters score -inf.
+
+    ``cluster_labels`` is an int (H,W) map with 0 = not a frontier, 1..num_clusters the clusters;
+    ``dist`` the geodesic distance from the robot (inf where unreachable).
+    """
+    if num_clusters == 0:
+        empty = np.zeros(0)
+        return empty, empty, empty
+    index = np.arange(1, num_clusters + 1)
+    s = np.asarray(ndimage.maximum(window_mean, cluster_labels, index), dtype=np.float64)
+    d = np.asarray(ndimage.minimum(dist, cluster_labels, index), dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        score = (s + eps) * np.exp(-d / float(lambda_px))
+    score[~np.isfinite(d)] = -np.inf
+    return score, s, d
