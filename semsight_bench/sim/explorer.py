@@ -1,0 +1,272 @@
+"""Frontier-driven exploration (Yamauchi) of a `Floorplan`, step by step, and `run_exploration`.
+
+Each step: (re)plan if needed, move ``step_px`` of arc length along the planned path, sense.
+Planning runs over known traversable cells kept ``robot_radius`` px clear of known obstacles
+(falling back to all known traversable cells when no frontier is reachable with clearance). Goal
+choice is `Explorer.choose_goal` (override it, or pass ``goal_chooser``); the default is the
+frontier cell of a cluster of >= ``min_frontier_size`` cells nearest by geodesic distance.
+Replanning happens on arrival, when a frontier goal stops being a frontier, and every
+``replan_every`` steps. The episode ends at ``max_steps`` or when no reachable frontier is left.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semsight_bench.floorplans.types import Floorplan
+from semsight_bench.sim import frontier as fr
+from semsight_bench.sim import planning as pl
+from semsight_bench.sim.config import SimConfig
+from semsight_bench.sim.episode import Episode
+from semsight_bench.sim.sensor import RaySensor, blocking_u8
+from semsight_bench.sim.state import ExplorationState, cell_of
+
+
+@dataclass
+class PlanningContext:
+    """What a goal chooser sees at a replan: the state, the planning mask and the frontier goal set."""
+
+    state: ExplorationState
+    plan_mask: np.ndarray  # (H,W) bool cells the path may use
+    frontier: np.ndarray  # (H,W) bool valid frontier cells inside plan_mask (robot cell excluded)
+    _dist: np.ndarray | None = field(default=None, repr=False)
+    _full: bool = field(default=False, repr=False)
+
+    def distance(self) -> np.ndarray:
+        """Full geodesic distance (H,W) from the robot over ``plan_mask`` (inf where unreachable), cached."""
+        if not self._full:
+            self._dist, _ = pl.geodesic_distance(self.plan_mask, [self.state.cell])
+            self._full = True
+        return self._dist  # type: ignore[return-value]
+
+    def nearest(self, targets: np.ndarray) -> tuple[int, int] | None:
+        """Nearest cell of ``targets`` by geodesic distance (early-terminated search), or None."""
+        if self._full:
+            d = np.where(targets, self._dist, np.inf)
+            i = int(np.argmin(d))
+            return None if not np.isfinite(d.flat[i]) else divmod(i, d.shape[1])  # type: ignore[return-value]
+        dist, hit = pl.geodesic_distance(self.plan_mask, [self.state.cell], targets=targets)
+        self._dist = dist
+        return hit
+
+    def path_to(self, goal: tuple[int, int]) -> np.ndarray | None:
+        """Shortest path (K,2) cells from the robot cell to ``goal`` over ``plan_mask``, or None."""
+        if self._dist is not None and np.isfinite(self._dist[goal]):
+            return pl.extract_path(self.plan_mask, self._dist, goal)
+        return pl.shortest_path(self.plan_mask, self.state.cell, goal)
+
+
+GoalChooser = Callable[[PlanningContext], "tuple[int, int] | None"]
+
+
+class Explorer:
+    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it returns False."""
+
+    def __init__(self, config: SimConfig | None = None, goal_chooser: GoalChooser | None = None):
+        self.config = (config or SimConfig()).validate()
+        self.goal_chooser = goal_chooser
+        c = self.config
+        self.sensor = RaySensor(c.range_px, c.fov_deg, c.resolution_deg, c.sensor_drop)
+        self._frame_index = {s: k for k, s in enumerate(c.frame_steps)}
+        self.state: ExplorationState | None = None
+
+    # ------------------------------------------------------------------ episode control
+    def reset(self, plan: Floorplan, seed: int = 0, start: tuple[int, int] | None = None,
+              heading: float | None = None) -> ExplorationState:
+        """Start an episode on ``plan`` from ``start`` or a seeded random traversable cell with clearance."""
+        c = self.config
+        self.plan = plan
+        self.seed = int(seed)
+        self._rng = np.random.default_rng(self.seed)
+        traversable = plan.traversable
+        if not traversable.any():
+            raise ValueError(f"floorplan {plan.id}: no traversable cell to start from")
+        if start is None:
+            cand = np.flatnonzero(pl.eroded_traversable(traversable, c.robot_radius))
+            if cand.size == 0:
+                cand = np.flatnonzero(traversable)
+            start = divmod(int(cand[self._rng.integers(cand.size)]), plan.shape[1])
+        elif not traversable[int(start[0]), int(start[1])]:
+            raise ValueError(f"floorplan {plan.id}: start {tuple(start)} is not traversable")
+        if heading is None:
+            heading = float(self._rng.uniform(-math.pi, math.pi))
+        self._blocking = blocking_u8(plan.labels)
+        self._known_block = np.zeros(plan.shape, bool)  # seen non-traversable cells
+        self._nontrav = ~traversable
+        self.state = ExplorationState(
+            labels=plan.labels, traversable=traversable, explored=np.zeros(plan.shape, bool),
+            position=np.array([float(start[0]), float(start[1])]), heading=heading,
+        )
+        self._poly: np.ndarray | None = None
+        self._cum: np.ndarray | None = None
+        self._arc = 0.0
+        self._goal_is_frontier = False
+        self._since_plan = 0
+        self.replans = 0
+        self._path = np.zeros((c.max_steps + 1, 2), np.float32)
+        self._frames = np.zeros((c.num_frames, *plan.shape), bool)
+        self._frames_done = 0
+        self._sense()
+        self._record()
+        return self.state
+
+    def step(self) -> bool:
+        """Advance one step (plan, move, sense). Returns False, without moving, once the episode is over."""
+        st = self._require_state()
+        if st.done:
+            return False
+        if self._needs_replan() and not self._replan():
+            self._finish()
+            return False
+        self._advance()
+        self._sense()
+        st.step += 1
+        self._since_plan += 1
+        self._record()
+        if st.step >= self.config.max_steps:
+            self._finish()
+        return True
+
+    def run(self) -> Episode:
+        """Step until the episode ends and return it."""
+        while self.step():
+            pass
+        return self.episode()
+
+    def episode(self) -> Episode:
+        """The recorded episode so far (complete once ``state.done``)."""
+        st = self._require_state()
+        c = self.config
+        path = self._path.copy()
+        path[st.step + 1:] = path[st.step]
+        frames = self._frames.copy()
+        frames[self._frames_done:] = st.explored
+        return Episode(path=path, frame_steps=np.asarray(c.frame_steps, np.int16), explored=frames,
+                       steps_taken=st.step, layout_id=self.plan.id, seed=self.seed)
+
+    # ------------------------------------------------------------------ goal choice (overridable)
+    def planning_context(self, clearance: bool = True) -> PlanningContext:
+        """Planning mask (known traversable, optionally kept clear of known obstacles) and frontier goals."""
+        st = self._require_state()
+        known = st.explored & st.traversable
+        mask = pl.clearance_mask(known, self._known_block, self.config.robot_radius) if clearance else known
+        goals = fr.valid_frontier_mask(st.explored, st.traversable, self.config.min_frontier_size) & mask
+        goals[st.cell] = False
+        return PlanningContext(st, mask, goals)
+
+    def choose_goal(self, ctx: PlanningContext) -> tuple[int, int] | None:
+        """Goal cell for the next plan, or None when there is none. Default: nearest frontier cell."""
+        if self.goal_chooser is not None:
+            return self.goal_chooser(ctx)
+        if not ctx.frontier.any():
+            return None
+        return ctx.nearest(ctx.frontier)
+
+    # ------------------------------------------------------------------ internals
+    def _require_state(self) -> ExplorationState:
+        if self.state is None:
+            raise RuntimeError("Explorer.reset(plan, seed) must be called first")
+        return self.state
+
+    def _needs_replan(self) -> bool:
+        st = self.state
+        if self._poly is None or self._arc >= self._cum[-1] - 1e-9:  # type: ignore[index]
+            return True
+        if self._since_plan >= self.config.replan_every:
+            return True
+        return self._goal_is_frontier and not fr.is_frontier(st.explored, st.traversable, st.goal)
+
+    def _replan(self) -> bool:
+        st = self.state
+        for clearance in ((True, False) if self.config.robot_radius > 0 else (False,)):
+            ctx = self.planning_context(clearance)
+            goal = self.choose_goal(ctx)
+            if goal is None:
+                continue
+            goal = (int(goal[0]), int(goal[1]))
+            if goal == st.cell:
+                continue
+            cells = ctx.path_to(goal)
+            if cells is None or len(cells) < 2:
+                continue
+            self.replans += 1
+            st.goal = goal
+            self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
+            poly = np.concatenate([st.position[None], cells.astype(np.float64)], axis=0)
+            seg = np.hypot(*np.diff(poly, axis=0).T)
+            self._poly = poly
+            self._cum = np.concatenate([[0.0], np.cumsum(seg)])
+            self._arc = 0.0
+            self._since_plan = 0
+            return True
+        st.goal = None
+        self._poly = None
+        return False
+
+    def _advance(self) -> None:
+        st = self.state
+        cum = self._cum
+        self._arc = a = min(self._arc + self.config.step_px, float(cum[-1]))  # type: ignore[index]
+        i = int(np.searchsorted(cum, a, side="right")) - 1
+        i = min(max(i, 0), len(cum) - 2)  # type: ignore[arg-type]
+        seg = cum[i + 1] - cum[i]  # type: ignore[index]
+        t = 0.0 if seg <= 0 else (a - cum[i]) / seg  # type: ignore[index]
+        new = self._poly[i] + t * (self._poly[i + 1] - self._poly[i])  # type: ignore[index]
+        new = self._float32_step(st.position, new)
+        d = new - st.position
+        if d[0] != 0.0 or d[1] != 0.0:
+            st.heading = math.atan2(d[0], d[1])
+        st.position = new
+
+    def _float32_step(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """Round ``new`` to float32 (the stored precision) keeping |new - old| <= step_px exactly."""
+        step = self.config.step_px
+        out = new.astype(np.float32).astype(np.float64)
+        shrink = 1.0
+        while math.hypot(out[0] - old[0], out[1] - old[1]) > step:
+            shrink *= 1.0 - 1e-6
+            out = (old + (new - old) * shrink).astype(np.float32).astype(np.float64)
+        return out
+
+    def _sense(self) -> None:
+        st = self.state
+        res = self.sensor.sense(self._blocking, st.explored, st.position, st.heading,
+                                self._rng if self.config.sensor_drop > 0 else None)
+        if res.count:
+            new = res.new_cells
+            blocked = self._nontrav.ravel()[new]
+            self._known_block.ravel()[new[blocked]] = True
+
+    def _record(self) -> None:
+        st = self.state
+        self._path[st.step] = st.position
+        st.trajectory.append((float(st.position[0]), float(st.position[1])))
+        k = self._frame_index.get(st.step)
+        if k is not None:
+            self._frames[k] = st.explored
+            self._frames_done = k + 1
+
+    def _finish(self) -> None:
+        self.state.done = True  # type: ignore[union-attr]
+
+
+def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int = 0) -> Episode:
+    """Explore ``plan`` with the default frontier policy from a start drawn with ``seed``; deterministic."""
+    explorer = Explorer(config)
+    explorer.reset(plan, seed)
+    return explorer.run()
+
+
+def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
+    """Whether every position of ``path`` lies on a traversable cell (a cheap physical check)."""
+    cells = np.floor(np.asarray(path, dtype=np.float64) + 0.5).astype(np.int64)
+    h, w = plan.shape
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+    return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
+
+
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "cell_of", "explored_positions_valid", "run_exploration"]

@@ -1,0 +1,57 @@
+"""The robot's knowledge state during exploration: pose, trajectory, explored and obstacle masks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semsight_bench import semantics as sem
+
+
+def cell_of(position) -> tuple[int, int]:
+    """Grid cell (row, col) containing a continuous (row, col) position (cell centres at integers)."""
+    return int(np.floor(position[0] + 0.5)), int(np.floor(position[1] + 0.5))
+
+
+@dataclass
+class ExplorationState:
+    """Mutable state after step ``step``: E_t (``explored``), pose, trajectory H_t, current goal."""
+
+    labels: np.ndarray  # (H,W) uint8 ground-truth channel codes (what a seen cell reveals)
+    traversable: np.ndarray  # (H,W) bool ground-truth traversable mask
+    explored: np.ndarray  # (H,W) bool E_t
+    position: np.ndarray  # (2,) float64 (row, col)
+    heading: float = 0.0  # radians, atan2(d_row, d_col) of the last move
+    step: int = 0
+    trajectory: list[tuple[float, float]] = field(default_factory=list)  # positions after steps 0..t
+    goal: tuple[int, int] | None = None
+    done: bool = False
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        return cell_of(self.position)
+
+    @property
+    def obstacles(self) -> np.ndarray:
+        """B_t: seen wall cells."""
+        return self.explored & (self.labels == sem.WALL)
+
+    @property
+    def known_traversable(self) -> np.ndarray:
+        """Seen cells the robot may stand on."""
+        return self.explored & self.traversable
+
+    @property
+    def path(self) -> np.ndarray:
+        """(t+1, 2) float32 trajectory so far."""
+        return np.asarray(self.trajectory, dtype=np.float32).reshape(-1, 2)
+
+    def local_semantic_map(self) -> np.ndarray:
+        """(C,H,W) float32 one-hot(labels) * E_t: the observed semantics."""
+        return sem.one_hot(self.labels) * self.explored[None].astype(np.float32)
+
+    def explored_fraction(self, region: np.ndarray) -> float:
+        """Fraction of the cells of ``region`` (bool (H,W)) that are explored."""
+        n = int(region.sum())
+        return float((self.explored & region).sum()) / n if n else 1.0
