@@ -1,0 +1,113 @@
+"""`semsight-bench generate`: build an episode dataset (manifest + shards), in parallel and resumably."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import resource
+import sys
+from pathlib import Path
+
+from semsight_bench.errors import UserError
+
+SIM_FLAGS = {  # flag -> SimConfig field
+    "--step-px": "step_px",
+    "--range-px": "range_px",
+    "--fov-deg": "fov_deg",
+    "--resolution-deg": "resolution_deg",
+    "--max-steps": "max_steps",
+    "--frame-every": "frame_every",
+    "--num-frames": "num_frames",
+    "--robot-radius": "robot_radius",
+    "--sensor-drop": "sensor_drop",
+}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("generate", help="simulate exploration on floorplans and write an episode dataset",
+                       description=__doc__)
+    p.add_argument("--source", choices=("procedural", "rplan"), default="procedural")
+    p.add_argument("--layouts", type=int, default=None,
+                   help="number of layouts (procedural: seeds SEED..SEED+N-1; default 2000; rplan: default all files)")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--rplan-dir", type=Path, help="directory of RPLAN PNGs (--source rplan)")
+    p.add_argument("--split-file", type=Path, help="optional text file listing the RPLAN file names to use")
+    p.add_argument("--skip-bad", action="store_true",
+                   help="rplan: skip unreadable/invalid files (each reported by name, listed in the manifest) "
+                        "instead of failing")
+    p.add_argument("--splits", default="0.8,0.1,0.1", help="train,val,test fractions (default 0.8,0.1,0.1)")
+    p.add_argument("--layouts-per-shard", type=int, default=50)
+    p.add_argument("--freq-frames", type=int, default=10,
+                   help="class frequencies use the unexplored pixels of this many first frames of train layouts")
+    for flag, name in SIM_FLAGS.items():
+        p.add_argument(flag, dest=f"sim_{name}", type=int if name in ("max_steps", "frame_every", "num_frames", "robot_radius") else float,
+                       default=None, help=f"simulator {name} (default: SimConfig's)")
+    p.add_argument("--overwrite", action="store_true", help="delete an existing dataset in --out and start again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _parse_splits(text: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(x) for x in text.split(","))
+    except ValueError as exc:
+        raise UserError(f"--splits: expected three comma-separated numbers, got {text!r}") from exc
+    if len(parts) != 3:
+        raise UserError(f"--splits: expected three comma-separated numbers, got {text!r}")
+    return parts  # type: ignore[return-value]
+
+
+def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    from semsight_bench.floorplans.rplan import list_rplan_files, load_rplan
+
+    if args.rplan_dir is None:
+        raise UserError("generate: --source rplan needs --rplan-dir DIR")
+    files = list_rplan_files(args.rplan_dir, args.split_file)
+    good, bad = [], []
+    for f in files:
+        try:
+            load_rplan(f)
+            good.append(str(Path(f).resolve()))
+        except UserError as exc:
+            if not args.skip_bad:
+                raise UserError(f"{exc} (use --skip-bad to skip invalid files)") from exc
+            print(f"semsight-bench: skipping {exc}", file=sys.stderr)
+            bad.append(str(Path(f).resolve()))
+    if not good:
+        raise UserError(f"{args.rplan_dir}: no valid RPLAN files")
+    return good, bad
+
+
+def run(args: argparse.Namespace) -> int:
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.sim import SimConfig
+
+    sim_overrides = {name: getattr(args, f"sim_{name}") for name in SIM_FLAGS.values()
+                     if getattr(args, f"sim_{name}") is not None}
+    try:
+        sim = SimConfig(**sim_overrides)
+    except TypeError as exc:
+        raise UserError(f"generate: bad simulator option ({exc})") from exc
+    sim.validate()
+    kwargs = dict(source=args.source, seed=args.seed, splits=_parse_splits(args.splits),
+                  layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict())
+    if args.source == "procedural":
+        from semsight_bench.floorplans.procedural import ProceduralConfig
+
+        kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
+                      procedural=dataclasses.asdict(ProceduralConfig()))
+    else:
+        good, bad = _rplan_files(args)
+        kwargs.update(layouts=len(good) if args.layouts is None else args.layouts,
+                      rplan_files=tuple(good), skipped_files=tuple(bad))
+    config = GenerateConfig(**kwargs)
+    report = generate_dataset(config, args.out, workers=args.workers, overwrite=args.overwrite,
+                              progress=not args.no_progress)
+    size = sum(p.stat().st_size for p in Path(args.out).glob("*.npz"))
+    peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    print(f"{report.out}: {config.layouts} layouts in {report.shards_total} shards "
+          f"({report.shards_written} written, {report.shards_reused} verified and reused) in {report.seconds:.1f} s; "
+          f"{size / 1e6:.1f} MB on disk; peak RSS {peak_mb:.0f} MB per process")
+    return 0

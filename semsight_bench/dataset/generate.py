@@ -1,0 +1,312 @@
+"""Generate an episode dataset: floorplans -> frontier exploration -> manifest + `.npz` shards.
+
+Determinism: the bytes of shard k depend only on the generation config and k, never on the
+number of workers or the order in which shards finish. Layout i of a procedural dataset is the
+plan of seed ``seed + i``; its episode uses ``derive_seed(seed, "episode", layout_seed)``;
+layouts are assigned to splits by a seeded permutation, so no layout is in two splits.
+
+Resumability: each finished shard is recorded (file, checksum) in ``.progress.json`` as soon as
+its atomic write lands; ``manifest.json`` is written last. A rerun with the same config skips
+shards whose checksum verifies and regenerates missing or corrupt ones; a rerun with a different
+config is refused unless ``overwrite`` is set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.dataset import format as fmt
+from semsight_bench.errors import UserError
+from semsight_bench.seeding import derive_seed, rng_for
+
+PROGRESS_NAME = ".progress.json"
+SOURCES = ("procedural", "rplan")
+#: Extra per-shard array: unexplored-pixel class counts per (layout, frame), for class frequencies.
+COUNTS_ARRAY = "unexplored_class_counts"
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """Everything that determines the dataset's bytes (worker count and paths excluded)."""
+
+    source: str = "procedural"
+    layouts: int = 2000
+    seed: int = 0
+    splits: tuple[float, float, float] = (0.8, 0.1, 0.1)
+    layouts_per_shard: int = 50
+    freq_frames: int = 10
+    sim: dict[str, Any] = field(default_factory=dict)
+    procedural: dict[str, Any] | None = None
+    rplan_files: tuple[str, ...] = ()  # absolute paths, rplan source only
+    skipped_files: tuple[str, ...] = ()
+
+    def validate(self) -> None:
+        if self.source not in SOURCES:
+            raise UserError(f"generate: source must be one of {', '.join(SOURCES)}, got {self.source!r}")
+        if self.layouts < 1:
+            raise UserError(f"generate: layouts must be >= 1, got {self.layouts}")
+        if self.layouts_per_shard < 1:
+            raise UserError(f"generate: layouts_per_shard must be >= 1, got {self.layouts_per_shard}")
+        if len(self.splits) != 3 or any(s < 0 for s in self.splits) or not np.isclose(sum(self.splits), 1.0):
+            raise UserError(f"generate: splits must be three non-negative fractions summing to 1, got {self.splits}")
+        if self.freq_frames < 1:
+            raise UserError(f"generate: freq_frames must be >= 1, got {self.freq_frames}")
+        if self.source == "rplan" and len(self.rplan_files) < self.layouts:
+            raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.rplan_files)} RPLAN files")
+
+    def to_json(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["splits"] = list(self.splits)
+        d["rplan_files"] = list(self.rplan_files)
+        d["skipped_files"] = list(self.skipped_files)
+        return json.loads(json.dumps(d))  # JSON-normal form (tuples -> lists) so stored and new configs compare equal
+
+
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard to produce: its file name, split and the dataset indices of its layouts."""
+
+    file: str
+    split: str
+    indices: tuple[int, ...]
+
+
+def split_assignment(num_layouts: int, fractions: Sequence[float], seed: int) -> list[str]:
+    """Split name per layout index: a seeded permutation cut at the given fractions."""
+    order = rng_for(seed, "split").permutation(num_layouts)
+    counts = np.floor(np.asarray(fractions) * num_layouts).astype(int)
+    # hand rounding remainders to the largest fractions first, deterministically
+    for k in np.argsort(-np.asarray(fractions), kind="stable")[: num_layouts - counts.sum()]:
+        counts[k] += 1
+    names = np.empty(num_layouts, dtype=object)
+    start = 0
+    for name, n in zip(fmt.SPLITS, counts, strict=True):
+        names[order[start : start + n]] = name
+        start += n
+    return names.tolist()
+
+
+def plan_shards(config: GenerateConfig) -> list[ShardTask]:
+    """The shard list: each split's layouts in index order, chunked by ``layouts_per_shard``."""
+    names = split_assignment(config.layouts, config.splits, config.seed)
+    tasks = []
+    for split in fmt.SPLITS:
+        idx = [i for i, s in enumerate(names) if s == split]
+        for k in range(0, len(idx), config.layouts_per_shard):
+            chunk = tuple(idx[k : k + config.layouts_per_shard])
+            tasks.append(ShardTask(f"{split}-{k // config.layouts_per_shard:04d}.npz", split, chunk))
+    return tasks
+
+
+def layout_seed(config: GenerateConfig, index: int) -> int:
+    """Floorplan seed of layout ``index`` (procedural: ``seed + index``; rplan: the index)."""
+    return config.seed + index if config.source == "procedural" else index
+
+
+def episode_seed(config: GenerateConfig, index: int) -> int:
+    """Exploration-episode seed of layout ``index``; the streaming datamodule uses the same rule."""
+    return derive_seed(config.seed, "episode", layout_seed(config, index))
+
+
+def load_layout(config: GenerateConfig, index: int):
+    """The Floorplan of dataset layout ``index``."""
+    if config.source == "procedural":
+        from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+
+        pcfg = ProceduralConfig(**config.procedural) if config.procedural else None
+        return generate_floorplan(layout_seed(config, index), pcfg)
+    from semsight_bench.floorplans.rplan import load_rplan
+
+    return load_rplan(config.rplan_files[index])
+
+
+def build_shard(config: GenerateConfig, task: ShardTask) -> fmt.ShardData:
+    """Simulate every layout of ``task`` and assemble its arrays (pure function of config and task)."""
+    from semsight_bench.sim import SimConfig, run_exploration
+
+    sim_cfg = SimConfig.from_dict(config.sim)
+    labels, paths, steps, explored, ids, seeds, counts = [], [], [], [], [], [], []
+    for index in task.indices:
+        plan = load_layout(config, index)
+        ep = run_exploration(plan, sim_cfg, seed=episode_seed(config, index))
+        cls_counts = unexplored_class_counts(plan.labels, ep.explored)
+        labels.append(plan.labels)
+        paths.append(ep.path.astype(np.float32))
+        steps.append(np.asarray(ep.frame_steps, dtype=np.int16))
+        explored.append(fmt.pack_explored(ep.explored))
+        ids.append(plan.id)
+        seeds.append(layout_seed(config, index))
+        counts.append(cls_counts)
+    return fmt.ShardData(
+        labels=np.stack(labels),
+        path=np.stack(paths),
+        frame_steps=np.stack(steps),
+        explored=np.stack(explored),
+        layout_ids=np.array(ids),
+        seeds=np.array(seeds, dtype=np.int64),
+        extra={COUNTS_ARRAY: np.stack(counts)},
+    )
+
+
+def unexplored_class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
+    """(F, C) int64 counts of each class among the unexplored pixels of each frame (one small matmul)."""
+    onehot = (labels.reshape(1, -1) == np.arange(sem.NUM_CLASSES, dtype=np.uint8)[:, None]).astype(np.float32)
+    unexplored = (~explored).reshape(explored.shape[0], -1).astype(np.float32)
+    return np.rint(unexplored @ onehot.T).astype(np.int64)
+
+
+def _run_task(args: tuple[GenerateConfig, ShardTask, str]) -> tuple[str, str]:
+    config, task, out_dir = args
+    data = build_shard(config, task)
+    sha = fmt.write_shard(Path(out_dir) / task.file, data)
+    return task.file, sha
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not valid JSON ({exc}); use --overwrite to start again") from exc
+
+
+def _existing_record(out: Path) -> tuple[dict[str, Any] | None, dict[str, str]]:
+    """(stored config, {file: sha256}) from a finished manifest or an interrupted run's progress file."""
+    if (out / fmt.MANIFEST_NAME).is_file():
+        manifest = fmt.load_manifest(out)
+        return manifest.config, {s.file: s.sha256 for s in manifest.shards}
+    progress = _read_json(out / PROGRESS_NAME)
+    if progress is None:
+        return None, {}
+    return progress.get("config"), dict(progress.get("shards", {}))
+
+
+def _describe_diff(old: dict[str, Any], new: dict[str, Any]) -> str:
+    keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    return ", ".join(keys[:5]) or "(unknown)"
+
+
+def _remove_dataset_files(out: Path) -> None:
+    for p in list(out.glob("*.npz")) + [out / fmt.MANIFEST_NAME, out / PROGRESS_NAME]:
+        if p.exists():
+            p.unlink()
+
+
+def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str], freq_frames: int) -> list[float]:
+    """Class frequencies over unexplored pixels of the first ``freq_frames`` frames of train layouts."""
+    total = np.zeros(sem.NUM_CLASSES, dtype=np.float64)
+    for task in tasks:
+        if task.split != "train":
+            continue
+        shard = fmt.read_shard(out / task.file, sha256=shas[task.file])
+        total += shard.extra[COUNTS_ARRAY][:, :freq_frames].sum(axis=(0, 1))
+    return (total / total.sum()).tolist() if total.sum() > 0 else [0.0] * sem.NUM_CLASSES
+
+
+@dataclass
+class GenerateReport:
+    out: Path
+    shards_total: int
+    shards_reused: int
+    shards_written: int
+    seconds: float
+
+
+def generate_dataset(
+    config: GenerateConfig,
+    out: str | os.PathLike,
+    workers: int = 1,
+    overwrite: bool = False,
+    progress: bool = True,
+    on_shard: Callable[[str], None] | None = None,
+) -> GenerateReport:
+    """Generate (or finish, or verify) the dataset of ``config`` in ``out``; see the module docstring."""
+    config.validate()
+    if workers < 1:
+        raise UserError(f"generate: workers must be >= 1, got {workers}")
+    from semsight_bench.sim import SimConfig
+
+    SimConfig.from_dict(config.sim).validate()
+    t0 = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_json = config.to_json()
+    if overwrite:
+        _remove_dataset_files(out)
+    stored_cfg, recorded = _existing_record(out)
+    if stored_cfg is not None and stored_cfg != cfg_json:
+        raise UserError(
+            f"{out}: holds a dataset made with a different config (differs in: {_describe_diff(stored_cfg, cfg_json)}); "
+            "use another --out or --overwrite to start again"
+        )
+    tasks = plan_shards(config)
+    done: dict[str, str] = {}
+    for task in tasks:
+        path = out / task.file
+        sha = recorded.get(task.file)
+        if sha and path.is_file() and fmt.sha256_file(path) == sha:
+            done[task.file] = sha
+    todo = [t for t in tasks if t.file not in done]
+    reused = len(done)
+
+    def record(file: str, sha: str) -> None:
+        done[file] = sha
+        fmt.atomic_write_bytes(out / PROGRESS_NAME, json.dumps({"config": cfg_json, "shards": done}, indent=1).encode())
+        if on_shard is not None:
+            on_shard(file)
+
+    if todo:
+        (out / fmt.MANIFEST_NAME).unlink(missing_ok=True)  # the dataset is incomplete until the manifest lands
+        record_args = [(config, t, str(out)) for t in todo]
+        bar = _progress_bar(len(tasks), reused, progress)
+        try:
+            if workers == 1:
+                for a in record_args:
+                    record(*_run_task(a))
+                    bar(1)
+            else:
+                ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+                with ctx.Pool(min(workers, len(todo))) as pool:
+                    for file, sha in pool.imap_unordered(_run_task, record_args):
+                        record(file, sha)
+                        bar(1)
+        finally:
+            bar(0, close=True)
+    freqs = class_frequencies(out, tasks, done, config.freq_frames)
+    shard_infos = [fmt.ShardInfo(t.file, t.split, len(t.indices), done[t.file]) for t in tasks]
+    manifest = fmt.Manifest(config=cfg_json, shards=shard_infos, class_frequencies=freqs)
+    fmt.write_manifest(out, manifest)
+    (out / PROGRESS_NAME).unlink(missing_ok=True)
+    return GenerateReport(out, len(tasks), reused, len(todo), time.perf_counter() - t0)
+
+
+def _progress_bar(total: int, initial: int, enabled: bool) -> Callable[..., None]:
+    """A tqdm bar over shards (stderr), or a no-op when disabled."""
+    if not enabled:
+        return lambda n, close=False: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=initial, unit="shard", desc="generate", file=sys.stderr)
+
+    def update(n: int, close: bool = False) -> None:
+        if n:
+            bar.update(n)
+        if close:
+            bar.close()
+
+    return update
