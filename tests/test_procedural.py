@@ -76,7 +76,7 @@ def _footprint_kind(labels: np.ndarray) -> int:
     """Number of polygon corners of the footprint (4 = rectangle, 6 = L, 8+ = T/U/stepped)."""
     foot = (labels != sem.OUTSIDE).astype(np.uint8)
     contours, _ = cv2.findContours(foot, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    return len(max(contours, key=cv2.contourArea))
+    return len(cv2.approxPolyDP(max(contours, key=cv2.contourArea), 1.5, True))
 
 
 def _diversity(plans: list[Floorplan]) -> None:

@@ -1,6 +1,30 @@
-"""Floorplans: the `Floorplan` type, the procedural generator and the RPLAN loader."""
+"""Floorplans: the `Floorplan` type, the procedural generator, the RPLAN loader and plan statistics."""
 
 from semsight_bench.floorplans.procedural import MIN_ROOM_AREA, ProceduralConfig, generate_floorplan
+from semsight_bench.floorplans.rplan import (
+    floorplan_to_rplan,
+    iter_rplan,
+    list_rplan_files,
+    load_rplan,
+    rplan_paths,
+    write_rplan_png,
+)
+from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table
 from semsight_bench.floorplans.types import Door, Floorplan, Room
 
-__all__ = ["Door", "Floorplan", "MIN_ROOM_AREA", "ProceduralConfig", "Room", "generate_floorplan"]
+__all__ = [
+    "Door",
+    "Floorplan",
+    "MIN_ROOM_AREA",
+    "ProceduralConfig",
+    "Room",
+    "floorplan_stats",
+    "floorplan_to_rplan",
+    "format_stats_table",
+    "generate_floorplan",
+    "iter_rplan",
+    "list_rplan_files",
+    "load_rplan",
+    "rplan_paths",
+    "write_rplan_png",
+]

@@ -262,9 +262,12 @@ def _layout(rng: np.random.Generator, cfg: ProceduralConfig, canvas: tuple[int, 
 
     depth_b = int(round(rng.integers(44, 70) * s))
     wing_d = [_slot_depth(rng, k, s) for k in wing]
-    if rng.random() < 0.5:  # an even exterior edge is common in real plans
+    if rng.random() < 0.6:  # an even exterior edge is common in real plans
         wing_d = [max(wing_d)] * len(wing_d)
     serv_d = [_slot_depth(rng, k, s) if k != sem.OUTSIDE else 0 for k in service]
+    if rng.random() < 0.4:
+        deepest = max(serv_d, default=0)
+        serv_d = [deepest if k not in (sem.OUTSIDE, sem.STORAGE) else d for k, d in zip(service, serv_d, strict=True)]
     top = max(wing_d)
     b0, b1 = top, top + depth_b
 

@@ -1,0 +1,57 @@
+"""Floorplan statistics on hand-made plans with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.floorplans import Floorplan
+from semsight_bench.floorplans.procedural import generate_floorplan
+from semsight_bench.floorplans.stats import floorplan_stats, footprint_shape, format_stats_table, room_counts
+
+
+def _plan(l_shape: bool, with_ids: bool = True) -> Floorplan:
+    lab = np.full((64, 64), sem.OUTSIDE, np.uint8)
+    inst = np.zeros((64, 64), np.int32)
+    lab[10:50, 10:50] = sem.WALL
+    lab[12:30, 12:48] = sem.LIVING_ROOM
+    inst[12:30, 12:48] = 1
+    lab[32:48, 12:28] = sem.BEDROOM
+    inst[32:48, 12:28] = 2
+    lab[32:48, 30:48] = sem.BEDROOM
+    inst[32:48, 30:48] = 3
+    lab[30:32, 16:20] = sem.DOORWAY
+    lab[30:32, 36:40] = sem.DOORWAY
+    lab[10:12, 20:26] = sem.ENTRANCE_DOOR
+    if l_shape:
+        lab[40:50, 40:50] = sem.OUTSIDE
+        inst[40:50, 40:50] = 0
+    return Floorplan(lab, inst if with_ids else np.zeros_like(inst), "test", f"l{int(l_shape)}")
+
+
+def test_counts_areas_doors_and_shapes():
+    rect, ell = _plan(False), _plan(True)
+    assert room_counts(rect).tolist() == [2, 1, 0, 0, 0, 0]
+    assert room_counts(_plan(False, with_ids=False)).tolist() == [2, 1, 0, 0, 0, 0]  # components fallback
+    assert footprint_shape(rect.labels) == (4, 0.0)
+    corners, deficit = footprint_shape(ell.labels)
+    assert corners == 6 and 0.03 < deficit < 0.1
+    s = floorplan_stats([rect, ell, rect])
+    assert s["plans"] == 3 and s["distinct_plans"] == 2
+    assert s["rooms_per_plan"]["bedroom"] == {"mean": 2.0, "min": 2.0, "max": 2.0}
+    assert s["interior_doors_per_plan"]["mean"] == 2.0 and s["front_doors_per_plan"]["max"] == 1.0
+    assert abs(s["footprint_fraction"]["max"] - 1600 / 4096) < 1e-9
+    assert abs(s["non_rectangular_share"] - 1 / 3) < 1e-9
+    assert abs(s["area_fraction_of_footprint"]["living_room"] - (2 * 648 / 1600 + 648 / 1500) / 3) < 1e-9  # mean of plans
+    assert s["footprint_corners_histogram"] == {"4": 2, "6": 1}
+    table = format_stats_table(s)
+    assert "plans: 3 (2 distinct)" in table and "non-rectangular share" in table
+
+
+def test_procedural_counts_match_generator_rooms():
+    plans = [generate_floorplan(seed) for seed in range(10)]
+    s = floorplan_stats(plans)
+    beds = [len([r for r in p.rooms if r.cls == sem.BEDROOM]) for p in plans]
+    assert s["rooms_per_plan"]["bedroom"]["mean"] == np.mean(beds)
+    assert s["front_doors_per_plan"] == {"mean": 1.0, "min": 1.0, "max": 1.0}
+    assert 0.25 <= s["footprint_fraction"]["min"] and s["footprint_fraction"]["max"] <= 0.45
