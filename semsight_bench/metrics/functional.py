@@ -15,7 +15,8 @@ Conventions
   different ground-truth class. Computed as ``max_filter(labels) != min_filter(labels)``.
 * Rooms (SC): 8-connected components of each room class 0-5 with at least ``min_area`` pixels.
   Rooms A and B are adjacent when the Chebyshev distance between some pixel of A and some pixel
-  of B is at most ``adjacency_px``, i.e. A dilated by a ``(2*adjacency_px+1)`` square overlaps B.
+  of B is at most ``adjacency_px``, i.e. A dilated by a ``(2*adjacency_px+1)`` square overlaps B
+  (computed on horizontal runs by compiled kernels, ``_sc_kernels``).
 * Binary ECE: 15 equal-width bins on [0, 1], bin ``b = min(floor(p * bins), bins - 1)``;
   ``ECE = sum_b (n_b / N) * |mean(y in b) - mean(p in b)| = (1/N) * sum_b |sum(y in b) - sum(p in b)|``
   with p the positive-class probability and y the 0/1 label. Brier = ``mean((p - y)^2)``.
@@ -28,6 +29,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from semsight_bench.metrics._sc_kernels import label_rooms, room_adjacency
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
 
 __all__ = [
@@ -109,7 +111,7 @@ def fwiou(cm: np.ndarray) -> float:
     tp = np.diag(cm)
     union = t + cm.sum(axis=0) - tp
     iou = np.divide(tp, union, out=np.zeros_like(tp), where=union > 0)
-    return float(np.sum(t / total * iou))
+    return float(np.sum(t * iou) / total)
 
 
 def precision_recall_f1(cm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,78 +163,41 @@ def completed_map(pred: np.ndarray, labels: np.ndarray, explored: np.ndarray) ->
     return np.where(np.asarray(explored, dtype=bool), labels, pred).astype(np.uint8)
 
 
-def room_components(label_map: np.ndarray, min_area: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """Room instances of an (H, W) map: (ids (H,W) int32, 0 = none, 1..R; classes (R,) int64).
-
-    Rooms are 8-connected components of each room class 0-5 with at least ``min_area`` pixels;
-    smaller components are discarded (id 0).
-    """
+def _label_map_u8(label_map: np.ndarray, min_area: int) -> np.ndarray:
+    """Validated contiguous uint8 (H, W) copy/view of a class-code map for the SC kernels."""
     label_map = np.asarray(label_map)
     if label_map.ndim != 2:
         raise ValueError(f"label map must be (H,W), got shape {label_map.shape}")
-    ids = np.zeros(label_map.shape, dtype=np.int32)
-    classes: list[int] = []
-    next_id = 1
-    for c in ROOM_CLASSES:
-        binary = (label_map == c).astype(np.uint8)
-        if not binary.any():
-            continue
-        n, comp, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8, ltype=cv2.CV_32S)
-        keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1
-        if keep.size == 0:
-            continue
-        remap = np.zeros(n, dtype=np.int32)
-        remap[keep] = np.arange(next_id, next_id + keep.size, dtype=np.int32)
-        ids += remap[comp]  # room classes are disjoint, so ids never collide
-        classes.extend([c] * keep.size)
-        next_id += keep.size
-    return ids, np.asarray(classes, dtype=np.int64)
+    if label_map.size and (label_map.min() < 0 or label_map.max() > 255):
+        raise ValueError("label map must hold class codes 0-255")
+    if min_area < 1:
+        raise ValueError(f"min_area must be >= 1, got {min_area}")
+    return np.ascontiguousarray(label_map, dtype=np.uint8)
+
+
+def room_components(label_map: np.ndarray, min_area: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Room instances of an (H, W) map: (ids (H,W) int32, 0 = none, 1..R; classes (R,) int64).
+
+    Rooms are 8-connected components of each room class 0-5 with at least ``min_area`` pixels
+    (numbered in raster order of their first pixel); smaller components are discarded (id 0).
+    """
+    return label_rooms(_label_map_u8(label_map, min_area), len(ROOM_CLASSES), int(min_area))
 
 
 def edge_type_counts(label_map: np.ndarray, min_area: int = 16, adjacency_px: int = 4) -> np.ndarray:
     """Typed room-adjacency multiset of a map as a (36,) int64 count vector (index ``a*6+b``, a <= b).
 
-    Each pair of distinct rooms within Chebyshev distance ``adjacency_px`` is one edge typed by
-    its unordered class pair. Each room is dilated inside its bounding box grown by
-    ``adjacency_px`` (a ``(2*adjacency_px+1)`` square kernel) and the room ids under it are read.
+    Each pair of distinct rooms (:func:`room_components`) whose pixels come within Chebyshev
+    distance ``adjacency_px`` (equivalently: one room dilated by a ``(2*adjacency_px+1)`` square
+    overlaps the other) is one edge, typed by its unordered class pair.
     """
     if adjacency_px < 0:
         raise ValueError(f"adjacency_px must be >= 0, got {adjacency_px}")
-    ids, classes = room_components(label_map, min_area)
-    counts = np.zeros(NUM_EDGE_TYPES, dtype=np.int64)
-    n_rooms = classes.size
-    if n_rooms < 2:
-        return counts
-    h, w = ids.shape
-    kernel = np.ones((2 * adjacency_px + 1, 2 * adjacency_px + 1), dtype=np.uint8)
-    # Bounding boxes of all rooms at once from their pixel coordinates.
-    rr, cc = np.nonzero(ids)
-    rid = ids[rr, cc] - 1
-    rmin = np.full(n_rooms, h, dtype=np.int64)
-    rmax = np.full(n_rooms, -1, dtype=np.int64)
-    cmin = np.full(n_rooms, w, dtype=np.int64)
-    cmax = np.full(n_rooms, -1, dtype=np.int64)
-    np.minimum.at(rmin, rid, rr)
-    np.maximum.at(rmax, rid, rr)
-    np.minimum.at(cmin, rid, cc)
-    np.maximum.at(cmax, rid, cc)
-    pair_codes: list[np.ndarray] = []
-    a = adjacency_px
-    for k in range(n_rooms):
-        r0, r1 = max(rmin[k] - a, 0), min(rmax[k] + a + 1, h)
-        c0, c1 = max(cmin[k] - a, 0), min(cmax[k] + a + 1, w)
-        crop = ids[r0:r1, c0:c1]
-        grown = cv2.dilate((crop == k + 1).astype(np.uint8), kernel)
-        near = np.unique(crop[(grown > 0) & (crop > k + 1)])  # count each pair once (k < other)
-        if near.size:
-            pair_codes.append(k * n_rooms + (near.astype(np.int64) - 1))
-    if not pair_codes:
-        return counts
-    codes = np.concatenate(pair_codes)
-    ca = classes[codes // n_rooms]
-    cb = classes[codes % n_rooms]
-    lo = np.minimum(ca, cb)
-    hi = np.maximum(ca, cb)
+    lab = _label_map_u8(label_map, min_area)
+    classes, adj = room_adjacency(lab, len(ROOM_CLASSES), int(min_area), int(adjacency_px))
+    a, b = np.nonzero(adj)
+    lo = np.minimum(classes[a], classes[b])
+    hi = np.maximum(classes[a], classes[b])
     return np.bincount(lo * len(ROOM_CLASSES) + hi, minlength=NUM_EDGE_TYPES).astype(np.int64)
 
 

@@ -37,7 +37,9 @@ def _check_maps(labels: Tensor, explored: Tensor, mask: Tensor | None) -> None:
     if labels.ndim != 3:
         raise ValueError(f"labels must be (B,H,W), got shape {tuple(labels.shape)}")
     if explored.shape != labels.shape:
-        raise ValueError(f"explored shape {tuple(explored.shape)} does not match labels {tuple(labels.shape)}")
+        raise ValueError(
+            f"explored shape {tuple(explored.shape)} does not match labels {tuple(labels.shape)}"
+        )
     if mask is not None and mask.shape != labels.shape:
         raise ValueError(f"mask shape {tuple(mask.shape)} does not match labels {tuple(labels.shape)}")
 
@@ -84,28 +86,32 @@ def confusion_matrix_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_clas
 
 
 def calibration_sums_torch(
-    prob: Tensor, target: Tensor, valid: Tensor, bins: int
+    prob: Tensor, target: Tensor, valid: Tensor, bins: int, per_bin_loop: bool | None = None
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-    """Per-bin count (int64), sum p, sum y (float64) and the Brier sum (float64) over ``valid``."""
+    """Per-bin count (int64), sum p, sum y (float64) and the Brier sum (float64) over ``valid``.
+
+    ``per_bin_loop`` (default: on any non-CPU device) sums each bin with a masked reduction
+    instead of a weighted ``bincount``, which is non-deterministic on accelerators.
+    """
     p = prob.to(torch.float32)
     y = target.to(torch.float32)
-    idx = torch.clamp(torch.floor(p * bins).long(), 0, bins - 1)
+    idx = torch.clamp(torch.floor(p.double() * bins).long(), 0, bins - 1)  # as functional (float64)
     idx = torch.where(valid, idx, torch.full_like(idx, bins))  # bin ``bins`` collects invalid pixels
     flat = idx.reshape(-1)
     count = torch.bincount(flat, minlength=bins + 1)[:bins]
-    if p.device.type == "cpu":
+    if per_bin_loop is None:
+        per_bin_loop = p.device.type != "cpu"
+    if not per_bin_loop:
         sum_p = torch.bincount(flat, weights=p.reshape(-1).double(), minlength=bins + 1)[:bins]
         sum_y = torch.bincount(flat, weights=y.reshape(-1).double(), minlength=bins + 1)[:bins]
-    else:  # weighted bincount is non-deterministic on accelerators: one masked sum per bin
+    else:
         sum_p = torch.stack([torch.where(idx == b, p, 0.0).sum(dtype=torch.float64) for b in range(bins)])
         sum_y = torch.stack([torch.where(idx == b, y, 0.0).sum(dtype=torch.float64) for b in range(bins)])
     brier = torch.where(valid, (p - y) ** 2, 0.0).sum(dtype=torch.float64)
     return count, sum_p, sum_y, brier
 
 
-def _target_inputs(
-    target_logits: Tensor, labels: Tensor, query: Tensor
-) -> tuple[Tensor, Tensor]:
+def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
     if target_logits.ndim == 4:
         if target_logits.shape[1] != 1:
             raise ValueError(f"target logits must be (B,1,H,W) or (B,H,W), got {tuple(target_logits.shape)}")
@@ -153,7 +159,9 @@ class ConfusionMatrixMetric(Metric):
     higher_is_better = True
     full_state_update = False
 
-    def __init__(self, num_classes: int = NUM_CLASSES, tolerance: int = 2, validate_args: bool = True, **kwargs):
+    def __init__(
+        self, num_classes: int = NUM_CLASSES, tolerance: int = 2, validate_args: bool = True, **kwargs
+    ):
         super().__init__(**kwargs)
         if tolerance < 0:
             raise ValueError(f"tolerance must be >= 0, got {tolerance}")
@@ -230,7 +238,12 @@ class TargetCalibrationMetric(Metric):
         self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
 
     def update(
-        self, target_logits: Tensor, labels: Tensor, explored: Tensor, query: Tensor, mask: Tensor | None = None
+        self,
+        target_logits: Tensor,
+        labels: Tensor,
+        explored: Tensor,
+        query: Tensor,
+        mask: Tensor | None = None,
     ) -> None:
         """target_logits (B,1,H,W) or (B,H,W); labels (B,H,W); explored (B,H,W); query (B,); optional mask."""
         _check_maps(labels, explored, mask)
@@ -266,8 +279,13 @@ class ForesightMetrics(Metric):
     full_state_update = False
 
     def __init__(
-        self, tolerance: int = 2, sc_min_area: int = 16, sc_adjacency_px: int = 4, ece_bins: int = 15,
-        validate_args: bool = True, **kwargs,
+        self,
+        tolerance: int = 2,
+        sc_min_area: int = 16,
+        sc_adjacency_px: int = 4,
+        ece_bins: int = 15,
+        validate_args: bool = True,
+        **kwargs,
     ):
         super().__init__(**kwargs)
         if tolerance < 0:
@@ -344,7 +362,8 @@ class ForesightMetrics(Metric):
         out["sc"] = _as_tensor(float(self.sc_sum) / n_sc if n_sc else float("nan"), self.cm)
         count = self.bin_count.detach().cpu().numpy()
         out["ece"] = _as_tensor(
-            fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy()), self.cm
+            fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy()),
+            self.cm,
         )
         n = int(count.sum())
         out["brier"] = _as_tensor(float(self.brier_sum) / n if n else float("nan"), self.cm)
