@@ -1,0 +1,220 @@
+"""``ForesightPredictor``: the LightningModule every predictor subclasses (DESIGN.md section 7).
+
+A subclass only builds ``self.net`` (a plain ``nn.Module`` with
+``forward(x (B,C_in,H,W), query (B,)) -> (global_logits (B,10,H,W), target_logits (B,1,H,W))``);
+this class adds the masked loss (``MaskedLossMixin``), train/val/test/predict steps, logging under
+stable names (``train/loss``, ``val/loss``, ``val/<metric>``, ``test/<metric>``), Adam with the
+paper's polynomial LR decay stepped per iteration, optional channels_last, and checks that a
+checkpoint's / the data's channel count match the model's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from lightning.pytorch import LightningModule
+from torch import Tensor, nn
+
+from predictors.loss import MaskedLossMixin, Supervision
+from semsight_bench.errors import UserError
+
+
+def poly_lr_factor(step: int, total_steps: int, lr: float, min_lr: float, power: float) -> float:
+    """Multiplier of ``lr`` at ``step``: ((1 - t/T)^power * (lr - min_lr) + min_lr) / lr, t clipped to T."""
+    t = min(max(step, 0), total_steps)
+    return ((1.0 - t / total_steps) ** power * (lr - min_lr) + min_lr) / lr
+
+
+class ForesightPredictor(MaskedLossMixin, LightningModule):
+    """Base LightningModule of all predictors: loss, steps, metrics, optimiser and schedule."""
+
+    #: False for rule-based baselines: no optimiser, ``fit`` only prepares them (see NonLearnedPredictor).
+    learned: bool = True
+
+    def __init__(
+        self,
+        in_channels: int = 14,
+        supervision: Supervision = "unexplored",
+        lambda_global: float = 1.0,
+        lambda_area: float = 1.0,
+        class_weights: Sequence[float] | Tensor | None = None,
+        lr: float = 5e-4,
+        min_lr: float = 1e-5,
+        poly_power: float = 0.9,
+        weight_decay: float = 0.0,
+        max_steps: int | None = None,
+        channels_last: bool = False,
+        metric_tolerance: int = 2,
+    ) -> None:
+        """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps)."""
+        super().__init__()
+        if int(in_channels) < 1:
+            raise UserError(f"in_channels: must be >= 1, got {in_channels}")
+        if not (math.isfinite(float(lr)) and float(lr) > 0):
+            raise UserError(f"lr: must be a finite number > 0, got {lr}")
+        if not (0.0 <= float(min_lr) <= float(lr)):
+            raise UserError(f"min_lr: must be in [0, lr={lr}], got {min_lr}")
+        if not (math.isfinite(float(poly_power)) and float(poly_power) > 0):
+            raise UserError(f"poly_power: must be > 0, got {poly_power}")
+        if float(weight_decay) < 0:
+            raise UserError(f"weight_decay: must be >= 0, got {weight_decay}")
+        if max_steps is not None and int(max_steps) < 1:
+            raise UserError(f"max_steps: must be >= 1 or null, got {max_steps}")
+        if int(metric_tolerance) < 0:
+            raise UserError(f"metric_tolerance: must be >= 0, got {metric_tolerance}")
+        self.save_hyperparameters(ignore=["class_weights"])
+        self._init_loss(supervision, lambda_global, lambda_area, class_weights)
+        self.in_channels = int(in_channels)
+        self.channels_last = bool(channels_last)
+        from semsight_bench.metrics import ForesightMetrics
+
+        self.val_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
+        self.test_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
+        self.net: nn.Module = nn.Identity()  # replaced by subclasses
+
+    # ----------------------------------------------------------------------------------- forward
+    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        """(B,C_in,H,W) float, (B,) long -> global logits (B,10,H,W), target logits (B,1,H,W)."""
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        return self.net(x, query)
+
+    def _check_channels(self, channels: int, where: str) -> None:
+        if int(channels) != self.in_channels:
+            raise UserError(
+                f"{where}: has {channels} input channels but the model was built for "
+                f"in_channels={self.in_channels}; use a checkpoint/model made for this data"
+            )
+
+    def setup(self, stage: str) -> None:
+        """Check the datamodule's channel count and apply channels_last."""
+        dm = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
+        if dm is not None and getattr(dm, "num_channels", None) is not None:
+            self._check_channels(dm.num_channels, f"data ({type(dm).__name__}.num_channels)")
+        if self.channels_last:
+            self.to(memory_format=torch.channels_last)
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Refuse a checkpoint trained for another channel count with a clear message."""
+        hp = checkpoint.get("hyper_parameters") or {}
+        if "in_channels" in hp and int(hp["in_channels"]) != self.in_channels:
+            raise UserError(
+                f"checkpoint: trained with in_channels={hp['in_channels']} but this model/data has "
+                f"in_channels={self.in_channels}"
+            )
+
+    # ------------------------------------------------------------------------------------ steps
+    def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        x = batch["x"]
+        if x.shape[1] != self.in_channels:
+            self._check_channels(x.shape[1], "batch x")
+        global_logits, target_logits = self(x, batch["query"])
+        losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"], batch["target"])
+        return global_logits, target_logits, losses
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        _, _, losses = self._step(batch)
+        bs = batch["x"].shape[0]
+        self.log("train/loss", losses["loss"], on_step=True, on_epoch=False, prog_bar=True, batch_size=bs,
+                 sync_dist=True)
+        self.log_dict({"train/loss_global": losses["loss_global"], "train/loss_area": losses["loss_area"]},
+                      on_step=True, on_epoch=False, batch_size=bs, sync_dist=True)
+        return losses["loss"]
+
+    def _eval_step(self, batch: dict[str, Tensor], stage: str) -> None:
+        global_logits, target_logits, losses = self._step(batch)
+        self.log(f"{stage}/loss", losses["loss"], on_step=False, on_epoch=True, prog_bar=stage == "val",
+                 batch_size=batch["x"].shape[0], sync_dist=True)
+        metrics = self.val_metrics if stage == "val" else self.test_metrics
+        metrics.update(global_logits.float(), target_logits.float(), batch["labels"], batch["explored"],
+                       batch["query"])
+
+    def _log_metrics(self, stage: str) -> None:
+        metrics = self.val_metrics if stage == "val" else self.test_metrics
+        # ForesightMetrics reduces its (sum) states across processes in compute(): no sync_dist needed here.
+        values = {f"{stage}/{k}": v.float() for k, v in metrics.compute().items()}
+        self.log_dict(values, prog_bar=False)
+        metrics.reset()
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._eval_step(batch, "val")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics("val")
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._eval_step(batch, "test")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_metrics("test")
+
+    def predict_step(self, batch: dict[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> dict[str, Tensor]:
+        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16), ``target_prob``."""
+        global_logits, target_logits = self(batch["x"], batch["query"])
+        return {
+            "pred": global_logits.argmax(dim=1).to(torch.uint8),
+            "target_prob": torch.sigmoid(target_logits.float()).squeeze(1),
+        }
+
+    # ------------------------------------------------------------------------------- optimiser
+    def schedule_steps(self) -> int:
+        """Length T of the polynomial schedule: hparams.max_steps, else the trainer's max_steps/estimate."""
+        if self.hparams.get("max_steps"):
+            return int(self.hparams["max_steps"])
+        trainer = self._trainer
+        if trainer is not None and trainer.max_steps and trainer.max_steps > 0:
+            return int(trainer.max_steps)
+        if trainer is not None:
+            est = trainer.estimated_stepping_batches
+            if math.isfinite(est) and est > 0:
+                return int(est)
+        raise UserError("max_steps: cannot size the LR schedule; set trainer.max_steps or model max_steps")
+
+    def configure_optimizers(self) -> Any:
+        """Adam(lr) with per-iteration polynomial decay (power ``poly_power``) to ``min_lr`` (the paper)."""
+        hp = self.hparams
+        params = [p for p in self.parameters() if p.requires_grad]
+        optimizer = torch.optim.Adam(params, lr=hp.lr, weight_decay=hp.weight_decay)
+        total = self.schedule_steps()
+        lr, min_lr, power = float(hp.lr), float(hp.min_lr), float(hp.poly_power)
+        scheduler = torch.optim.lr_scheduler.LambdaLR(
+            optimizer, lambda step: poly_lr_factor(step, total, lr, min_lr, power)
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step", "frequency": 1}}
+
+
+class NonLearnedPredictor(ForesightPredictor):
+    """Base of rule-based baselines: no optimiser; ``fit`` only prepares them.
+
+    ``fit`` runs ``setup("fit")`` (where e.g. FrequencyPrior estimates its prior), one no-op
+    training step, the validation loop, then stops and writes ``<ClassName>.ckpt`` into the
+    ModelCheckpoint directory (carrying the baseline's buffers; it becomes the callback's best and
+    last checkpoint). ``validate``/``test``/``predict`` work on a fresh instance directly.
+    """
+
+    learned = False
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.automatic_optimization = False
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self.trainer.should_stop = True
+        return None
+
+    def configure_optimizers(self) -> None:
+        return None
+
+    def on_train_end(self) -> None:
+        """No optimiser step means ModelCheckpoint never fires: save the prepared baseline once here."""
+        trainer = self.trainer
+        callback = trainer.checkpoint_callback
+        if callback is None or not getattr(callback, "dirpath", None):
+            return
+        path = str(Path(callback.dirpath) / f"{type(self).__name__}.ckpt")
+        trainer.save_checkpoint(path)
+        callback.best_model_path = callback.last_model_path = path

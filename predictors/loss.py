@@ -1,0 +1,123 @@
+"""Masked, class-weighted BCE of DESIGN.md section 7 / the SemSight paper's loss equation.
+
+L = lambda_global * BCE_w(global_logits, onehot(labels)) + lambda_area * BCE(target_logits, target)
+
+with, for a supervision mask m (B,H,W) in {0,1} and N = sum(m) the number of supervised pixels
+(each pixel counted once, not once per channel):
+
+    BCE_w = -(1/N) * sum_c w_c * sum_{b,i,j} m_bij * [y log s(x) + (1-y) log(1-s(x))]_bijc
+    BCE   = -(1/N) *             sum_{b,i,j} m_bij * [y log s(x) + (1-y) log(1-s(x))]_bij
+
+so w_c multiplies the c-th channel's summed term and the global term is a sum over the C
+channels (as in the paper), not a mean. With N = 0 both terms are an exact 0 that still has a
+(zero) gradient, never NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from semsight_bench.errors import UserError
+from semsight_bench.semantics import NUM_CLASSES
+
+Supervision = Literal["unexplored", "observed", "all"]
+SUPERVISION_MODES: tuple[str, ...] = ("unexplored", "observed", "all")
+
+
+def supervision_mask(explored: Tensor, mode: str) -> Tensor:
+    """Float (B,H,W) mask of the pixels that the loss supervises in ``mode``."""
+    if mode == "unexplored":
+        return (~explored.bool()).float()
+    if mode == "observed":
+        return explored.bool().float()
+    if mode == "all":
+        return torch.ones_like(explored, dtype=torch.float32)
+    raise UserError(f"supervision: unknown mode {mode!r}; expected one of {', '.join(SUPERVISION_MODES)}")
+
+
+def masked_weighted_bce(logits: Tensor, target: Tensor, mask: Tensor, weights: Tensor | None = None) -> Tensor:
+    """sum_c w_c sum_pixels mask * BCE(logits, target) / max(N, 1) for (B,C,H,W) logits/targets.
+
+    ``mask`` is (B,H,W); N = mask.sum(). Computed with ``binary_cross_entropy_with_logits`` in float32
+    (numerically stable for any logit), then masked, so masked-out logits get exactly zero gradient.
+    """
+    per = F.binary_cross_entropy_with_logits(logits.float(), target.float(), reduction="none")
+    if weights is not None:
+        per = per * weights.to(per.dtype).view(1, -1, 1, 1)
+    per = per.sum(dim=1) * mask  # (B,H,W); masked pixels contribute exactly 0 (and 0 gradient)
+    return per.sum() / mask.sum().clamp_min(1.0)
+
+
+def _as_weights(class_weights: Sequence[float] | Tensor | None) -> Tensor:
+    if class_weights is None:
+        return torch.ones(NUM_CLASSES, dtype=torch.float32)
+    w = torch.as_tensor(class_weights, dtype=torch.float32).detach().clone().flatten()
+    if w.numel() != NUM_CLASSES:
+        raise UserError(f"class_weights: expected {NUM_CLASSES} values, got {w.numel()}")
+    if not torch.isfinite(w).all() or (w < 0).any():
+        raise UserError(f"class_weights: values must be finite and >= 0, got {w.tolist()}")
+    return w
+
+
+class MaskedLossMixin:
+    """Adds the masked multi-task loss to a ``torch.nn.Module`` (call ``_init_loss`` in ``__init__``).
+
+    ``class_weights`` is a (C,) buffer (so checkpoints carry it); by default the CLI links it from
+    the datamodule's ``class_weights``; ``None`` means all ones.
+    """
+
+    supervision: str
+    lambda_global: float
+    lambda_area: float
+    class_weights: Tensor
+
+    def _init_loss(
+        self,
+        supervision: str = "unexplored",
+        lambda_global: float = 1.0,
+        lambda_area: float = 1.0,
+        class_weights: Sequence[float] | Tensor | None = None,
+    ) -> None:
+        if supervision not in SUPERVISION_MODES:
+            raise UserError(
+                f"supervision: unknown mode {supervision!r}; expected one of {', '.join(SUPERVISION_MODES)}"
+            )
+        for name, value in (("lambda_global", lambda_global), ("lambda_area", lambda_area)):
+            if not (float(value) >= 0.0) or float(value) == float("inf"):
+                raise UserError(f"{name}: must be a finite number >= 0, got {value}")
+        if float(lambda_global) == 0.0 and float(lambda_area) == 0.0:
+            raise UserError("lambda_global, lambda_area: at least one must be > 0")
+        self.supervision = supervision
+        self.lambda_global = float(lambda_global)
+        self.lambda_area = float(lambda_area)
+        self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
+
+    def set_class_weights(self, class_weights: Sequence[float] | Tensor | None) -> None:
+        """Replace the class weights (keeps the buffer's device)."""
+        self.class_weights.copy_(_as_weights(class_weights).to(self.class_weights.device))
+
+    def compute_loss(
+        self,
+        global_logits: Tensor,
+        target_logits: Tensor,
+        labels: Tensor,
+        explored: Tensor,
+        target: Tensor,
+    ) -> dict[str, Tensor]:
+        """Loss terms for one batch: ``{"loss", "loss_global", "loss_area", "supervised_px"}``.
+
+        global_logits (B,C,H,W), target_logits (B,1,H,W) or (B,H,W), labels (B,H,W) long,
+        explored (B,H,W) bool, target (B,H,W) float.
+        """
+        mask = supervision_mask(explored, self.supervision)
+        onehot = F.one_hot(labels.long(), global_logits.shape[1]).permute(0, 3, 1, 2)
+        loss_global = masked_weighted_bce(global_logits, onehot, mask, self.class_weights)
+        t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
+        loss_area = masked_weighted_bce(t_logits, target.unsqueeze(1), mask)
+        loss = self.lambda_global * loss_global + self.lambda_area * loss_area
+        return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "supervised_px": mask.sum()}

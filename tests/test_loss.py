@@ -1,0 +1,146 @@
+"""The masked, class-weighted BCE: which pixels it sees, weights, N counting, N = 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from predictors.loss import MaskedLossMixin, masked_weighted_bce, supervision_mask
+from semsight_bench.errors import UserError
+
+
+class _Loss(MaskedLossMixin, nn.Module):
+    def __init__(self, **kwargs):
+        super().__init__()
+        self._init_loss(**kwargs)
+
+
+def _inputs(seed: int = 0, b: int = 2, h: int = 12, w: int = 10):
+    g = torch.Generator().manual_seed(seed)
+    global_logits = torch.randn(b, 10, h, w, generator=g) * 3
+    target_logits = torch.randn(b, 1, h, w, generator=g) * 3
+    labels = torch.randint(0, 10, (b, h, w), generator=g)
+    explored = torch.rand(b, h, w, generator=g) < 0.4
+    query = torch.randint(0, 6, (b,), generator=g)
+    target = (labels == query[:, None, None]).float()
+    return global_logits, target_logits, labels, explored, target
+
+
+def _loss_and_grads(loss_fn, gl, tl, labels, explored, target):
+    gl = gl.clone().requires_grad_(True)
+    tl = tl.clone().requires_grad_(True)
+    out = loss_fn.compute_loss(gl, tl, labels, explored, target)
+    out["loss"].backward()
+    return out["loss"].detach(), gl.grad, tl.grad
+
+
+@pytest.mark.parametrize("mode, perturb_where", [("unexplored", "explored"), ("observed", "unexplored")])
+def test_loss_ignores_exactly_the_unsupervised_pixels(mode, perturb_where):
+    loss_fn = _Loss(supervision=mode, class_weights=torch.linspace(0.5, 2.0, 10))
+    gl, tl, labels, explored, target = _inputs()
+    base_loss, base_gg, base_tg = _loss_and_grads(loss_fn, gl, tl, labels, explored, target)
+    region = explored if perturb_where == "explored" else ~explored
+    noise = torch.randn_like(gl) * 50
+    gl2 = torch.where(region[:, None], gl + noise, gl)
+    tl2 = torch.where(region[:, None], tl - 40.0, tl)
+    loss2, gg2, tg2 = _loss_and_grads(loss_fn, gl2, tl2, labels, explored, target)
+    assert torch.equal(loss2, base_loss)
+    assert torch.equal(gg2, base_gg) and torch.equal(tg2, base_tg)
+    # gradients are exactly zero on the ignored pixels and non-zero on the supervised ones
+    assert torch.all(base_gg.permute(0, 2, 3, 1)[region] == 0)
+    assert torch.all(base_gg.abs().sum(1)[~region] > 0)
+    # ...and perturbing the supervised pixels does change the loss (the test can fail)
+    gl3 = torch.where((~region)[:, None], gl + noise, gl)
+    loss3, _, _ = _loss_and_grads(loss_fn, gl3, tl, labels, explored, target)
+    assert not torch.isclose(loss3, base_loss)
+
+
+def test_all_mode_sees_every_pixel():
+    gl, tl, labels, explored, target = _inputs(1)
+    loss_fn = _Loss(supervision="all")
+    _, gg, _ = _loss_and_grads(loss_fn, gl, tl, labels, explored, target)
+    assert torch.all(gg.abs().sum(1) > 0)
+
+
+def test_value_matches_paper_equation_with_numpy():
+    """sum_c w_c sum_px mask * BCE / N with N = supervised pixel count (not pixels x channels)."""
+    gl, tl, labels, explored, target = _inputs(2)
+    w = torch.rand(10) + 0.5
+    loss_fn = _Loss(supervision="unexplored", lambda_global=0.7, lambda_area=1.3, class_weights=w)
+    out = loss_fn.compute_loss(gl, tl, labels, explored, target)
+    x, tx = gl.double().numpy(), tl[:, 0].double().numpy()
+    y = (labels.numpy()[:, None] == np.arange(10)[None, :, None, None]).astype(np.float64)
+    m = (~explored.numpy()).astype(np.float64)
+    s = 1 / (1 + np.exp(-x))
+    bce = -(y * np.log(s) + (1 - y) * np.log(1 - s))
+    n = m.sum()
+    glob = (w.double().numpy()[None, :, None, None] * bce * m[:, None]).sum() / n
+    st = 1 / (1 + np.exp(-tx))
+    yt = target.double().numpy()
+    area = (-(yt * np.log(st) + (1 - yt) * np.log(1 - st)) * m).sum() / n
+    assert out["loss_global"].item() == pytest.approx(glob, rel=1e-5)
+    assert out["loss_area"].item() == pytest.approx(area, rel=1e-5)
+    assert out["loss"].item() == pytest.approx(0.7 * glob + 1.3 * area, rel=1e-5)
+    assert out["supervised_px"].item() == n
+
+
+def test_class_weights_scale_their_channel_term():
+    gl, tl, labels, explored, target = _inputs(3)
+    base = _Loss(lambda_area=0.0).compute_loss(gl, tl, labels, explored, target)["loss_global"]
+    w = torch.ones(10)
+    w[4] = 3.0
+    weighted = _Loss(lambda_area=0.0, class_weights=w).compute_loss(gl, tl, labels, explored, target)["loss_global"]
+    mask = (~explored).float()
+    onehot = F.one_hot(labels, 10).permute(0, 3, 1, 2).float()
+    ch4 = (F.binary_cross_entropy_with_logits(gl[:, 4], onehot[:, 4], reduction="none") * mask).sum() / mask.sum()
+    assert weighted.item() == pytest.approx(base.item() + 2.0 * ch4.item(), rel=1e-5)
+    zero = torch.zeros(10)
+    zero[0] = 1.0
+    only0 = _Loss(lambda_area=0.0, class_weights=zero)
+    gl2 = gl.clone()
+    gl2[:, 1:] += 10.0  # other channels are weighted 0: no effect
+    assert torch.equal(only0.compute_loss(gl, tl, labels, explored, target)["loss"],
+                       only0.compute_loss(gl2, tl, labels, explored, target)["loss"])
+
+
+def test_no_supervised_pixel_is_zero_loss_with_grad_not_nan():
+    gl, tl, labels, _, target = _inputs(4)
+    explored = torch.ones_like(labels, dtype=torch.bool)  # everything explored -> N = 0 in unexplored mode
+    loss, gg, tg = _loss_and_grads(_Loss(), gl, tl, labels, explored, target)
+    assert loss.item() == 0.0 and not torch.isnan(loss)
+    assert gg is not None and torch.all(gg == 0) and torch.all(tg == 0)
+
+
+def test_stable_for_extreme_logits():
+    gl, tl, labels, explored, target = _inputs(5)
+    out = _Loss().compute_loss(gl * 1e4, tl * 1e4, labels, explored, target)
+    assert torch.isfinite(out["loss"])
+
+
+def test_target_logits_may_be_3d():
+    gl, tl, labels, explored, target = _inputs(6)
+    a = _Loss().compute_loss(gl, tl, labels, explored, target)["loss"]
+    b = _Loss().compute_loss(gl, tl[:, 0], labels, explored, target)["loss"]
+    assert torch.equal(a, b)
+
+
+def test_bad_modes_and_weights():
+    with pytest.raises(UserError, match="supervision"):
+        _Loss(supervision="explored")
+    with pytest.raises(UserError, match="supervision"):
+        supervision_mask(torch.zeros(1, 2, 2, dtype=torch.bool), "nope")
+    with pytest.raises(UserError, match="class_weights"):
+        _Loss(class_weights=[-1.0] * 10)
+    with pytest.raises(UserError, match="lambda"):
+        _Loss(lambda_global=0.0, lambda_area=0.0)
+
+
+def test_masked_weighted_bce_counts_pixels_once():
+    logits = torch.zeros(1, 10, 2, 2)
+    target = torch.zeros(1, 10, 2, 2)
+    mask = torch.tensor([[[1.0, 0.0], [0.0, 0.0]]])
+    # one supervised pixel, 10 channels each log(2): sum over channels / N=1
+    assert masked_weighted_bce(logits, target, mask).item() == pytest.approx(10 * np.log(2))
