@@ -113,6 +113,31 @@ class ProceduralConfig:
 DEFAULT_CONFIG = ProceduralConfig()
 
 
+class _Draws:
+    """Uniform draws taken from a NumPy Generator in blocks of 256.
+
+    The generator makes ~60 small random choices per plan; one ``Generator.integers`` call costs
+    microseconds, a list pop well under one, which keeps layout drawing cheap. Deterministic in
+    the wrapped generator's seed.
+    """
+
+    __slots__ = ("_gen", "_buf")
+
+    def __init__(self, gen: np.random.Generator) -> None:
+        self._gen = gen
+        self._buf: list[float] = []
+
+    def random(self) -> float:
+        """A float in [0, 1)."""
+        if not self._buf:
+            self._buf = self._gen.random(256).tolist()[::-1]
+        return self._buf.pop()
+
+    def integers(self, lo: int, hi: int) -> int:
+        """An int in [lo, hi) (NumPy's convention); ``lo`` when the range is empty."""
+        return lo + int(self.random() * (hi - lo)) if hi > lo else lo
+
+
 class _Room:
     """One rectangle of the layout: class, rect, instance id and the room it opens onto."""
 
@@ -173,7 +198,7 @@ def _exposed_sides(rect: Rect, others: list[Rect]) -> list[tuple[str, int, int, 
     return out
 
 
-def _split_widths(rng: np.random.Generator, kinds: list[int], s: float) -> list[int]:
+def _split_widths(rng: _Draws, kinds: list[int], s: float) -> list[int]:
     """Nominal widths of side-by-side slots by class (px, scaled by ``s``)."""
     ranges = {
         sem.BEDROOM: (44, 62),
@@ -189,7 +214,7 @@ def _split_widths(rng: np.random.Generator, kinds: list[int], s: float) -> list[
 _MIN_W = {sem.BEDROOM: 40, sem.BATHROOM: 24, sem.KITCHEN: 34, sem.STORAGE: 24, sem.LIVING_ROOM: 28, sem.OUTSIDE: 18}
 
 
-def _slot_depth(rng: np.random.Generator, kind: int, s: float) -> int:
+def _slot_depth(rng: _Draws, kind: int, s: float) -> int:
     ranges = {
         sem.BEDROOM: (44, 58),
         sem.BATHROOM: (32, 48),
@@ -207,7 +232,7 @@ def _stretch(widths: list[int], total: int) -> list[int]:
     return np.diff(np.concatenate([[0], cum])).tolist()
 
 
-def _layout(rng: np.random.Generator, cfg: ProceduralConfig, canvas: tuple[int, int]):
+def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
     """Draw one candidate layout in the canonical frame; returns (rooms, front door rect) or None."""
     s = min(canvas) / 256.0
     n_bed = int(rng.integers(cfg.bedrooms[0], cfg.bedrooms[1] + 1))
@@ -387,32 +412,39 @@ def _layout(rng: np.random.Generator, cfg: ProceduralConfig, canvas: tuple[int, 
     return rooms, front
 
 
-def _paint(rooms: list[_Room], front: Rect, rng: np.random.Generator, cfg: ProceduralConfig, shape: tuple[int, int],
+def _paint(rooms: list[_Room], front: Rect, rng: _Draws, cfg: ProceduralConfig, shape: tuple[int, int],
            offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Rasterise the rectangles: rooms, exterior wall (cv2 erosion), interior walls, doors."""
     H, W = shape
     dr, dc = offset
     labels = np.full((H, W), sem.OUTSIDE, np.uint8)
-    inst = np.zeros((H, W), np.int32)
+    inst = np.zeros((H, W), np.uint8)
     for r in rooms:
         r0, c0, r1, c1 = r.rect
         labels[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = r.cls
         inst[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = r.inst
-    foot = (inst > 0).astype(np.uint8)
     k = 2 * cfg.exterior_wall + 1
-    core = cv2.erode(foot, np.ones((k, k), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    wall = (foot > core)
-    # interior walls: t px centred on every boundary between two different room instances
-    t = cfg.interior_wall
-    bh = (inst[1:] != inst[:-1]) & (inst[1:] > 0) & (inst[:-1] > 0)  # boundary at line i+1 (between rows i, i+1)
-    bv = (inst[:, 1:] != inst[:, :-1]) & (inst[:, 1:] > 0) & (inst[:, :-1] > 0)
-    for a in range(1 - t // 2, 1 + t - t // 2):  # wall row = boundary line + offset, line = index + 1
-        lo, hi = max(a, 0), min(H - 1 + a, H)
-        wall[lo:hi, :] |= bh[lo - a:hi - a, :]
-        lo, hi = max(a, 0), min(W - 1 + a, W)
-        wall[:, lo:hi] |= bv[:, lo - a:hi - a]
+    foot = (inst > 0).view(np.uint8)
+    wall = foot > cv2.erode(foot, np.ones((k, k), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
     labels[wall] = sem.WALL
     inst[wall] = 0
+    # interior walls: t px centred on the shared edge of every two touching rects of different rooms
+    t = cfg.interior_wall
+    a0, a1 = -(t // 2), t - t // 2
+    for i, ra in enumerate(rooms):
+        for rb in rooms[i + 1:]:
+            if ra.inst == rb.inst:
+                continue
+            e = _shared_edge(ra.rect, rb.rect)
+            if e is None:
+                continue
+            o, line, lo, hi = e
+            if o == "h":
+                sl = (slice(line + a0 + dr, line + a1 + dr), slice(lo + dc, hi + dc))
+            else:
+                sl = (slice(lo + dr, hi + dr), slice(line + a0 + dc, line + a1 + dc))
+            labels[sl] = sem.WALL
+            inst[sl] = 0
     # interior doors
     for r in rooms:
         if r.door_to is None:
@@ -431,14 +463,16 @@ def _paint(rooms: list[_Room], front: Rect, rng: np.random.Generator, cfg: Proce
     return labels, inst
 
 
-def _is_valid(labels: np.ndarray, inst: np.ndarray, inst_cls: np.ndarray, front: Rect) -> bool:
+def _is_valid(labels: np.ndarray, inst: np.ndarray, rooms: list[_Room], offset: tuple[int, int], front: Rect) -> bool:
     """Cheap full check of a painted candidate.
 
     The front door is a single painted rect; it must border outside. Reachability: a 4-connected
     flood fill from the front door over traversable cells must cover every traversable cell
-    (cv2.floodFill is ~5x cheaper than a full connected-components labelling). Rooms big enough.
+    (cv2.floodFill is ~5x cheaper than a full connected-components labelling). Every room's
+    interior (counted inside its rects) must reach MIN_ROOM_AREA.
     """
-    r0, c0, r1, c1 = front
+    dr, dc = offset
+    r0, c0, r1, c1 = front[0] + dr, front[1] + dc, front[2] + dr, front[3] + dc
     H, W = labels.shape
     ring = labels[max(r0 - 1, 0):min(r1 + 1, H), max(c0 - 1, 0):min(c1 + 1, W)]
     if not (ring == sem.OUTSIDE).any():
@@ -448,11 +482,11 @@ def _is_valid(labels: np.ndarray, inst: np.ndarray, inst_cls: np.ndarray, front:
     filled = cv2.floodFill(trav, None, (int(c0), int(r0)), 2, flags=4)[0]
     if filled != total:
         return False
-    counts = np.bincount(inst.ravel(), minlength=inst_cls.size)[1:]
-    return bool((counts >= _MIN_AREA_LUT[inst_cls[1:]]).all())
-
-
-_MIN_AREA_LUT = np.array([MIN_ROOM_AREA.get(c, 0) for c in range(sem.NUM_CLASSES)], np.int64)
+    area: dict[int, int] = {}
+    for r in rooms:
+        a, b, c, d = r.rect
+        area[r.inst] = area.get(r.inst, 0) + int(np.count_nonzero(inst[a + dr:c + dr, b + dc:d + dc]))
+    return all(area[r.inst] >= MIN_ROOM_AREA[r.cls] for r in rooms)
 
 
 def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Floorplan:
@@ -460,7 +494,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     cfg = DEFAULT_CONFIG if config is None else config
     if config is not None:
         cfg.validate()
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516]))
+    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516])))
     H, W = cfg.height, cfg.width
     area = H * W
     for attempt in range(cfg.max_attempts):
@@ -484,11 +518,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
         dr = int(rng.integers(m - r0, canvas[0] - m - r1 + 1))
         dc = int(rng.integers(m - c0, canvas[1] - m - c1 + 1))
         labels, inst = _paint(rooms, front, rng, cfg, canvas, (dr, dc))
-        inst_cls = np.zeros(max(r.inst for r in rooms) + 1, np.int64)
-        for r in rooms:
-            inst_cls[r.inst] = r.cls
-        fr = (front[0] + dr, front[1] + dc, front[2] + dr, front[3] + dc)
-        if not _is_valid(labels, inst, inst_cls, fr):
+        if not _is_valid(labels, inst, rooms, (dr, dc), front):
             continue
         if k_rot:
             labels, inst = np.rot90(labels, k_rot), np.rot90(inst, k_rot)
@@ -496,7 +526,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
             labels, inst = labels[:, ::-1], inst[:, ::-1]
         return Floorplan(
             labels=np.ascontiguousarray(labels),
-            instances=np.ascontiguousarray(inst),
+            instances=np.ascontiguousarray(inst, dtype=np.int32),
             source="procedural",
             id=f"procedural-{int(seed):06d}",
             meta={"seed": int(seed), "attempts": attempt + 1, "footprint_fraction": round(frac, 4)},
