@@ -1,0 +1,185 @@
+"""The `semsight-bench benchmark` YAML: schema, defaults, validation and expansion into runs.
+
+A benchmark config names a dataset (generated or reused), the predictors to train and compare
+(architecture x supervision mode x seed), how to train them, and the navigation protocol. Every
+unknown key or out-of-range value is refused with the YAML path of the offending field.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from semsight_bench.errors import UserError
+
+SUPERVISION_MODES = ("unexplored", "observed", "all")
+TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures"}
+DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir"}
+MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train"}
+NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
+            "seed", "batch_size"}
+FIG_KEYS = {"samples", "episode_frames", "enabled"}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One trained (or fitted) predictor of the benchmark: a model entry x supervision x seed."""
+
+    name: str  # display name, e.g. "PSPNet" or "PSPNet[observed]"
+    model_class: str
+    init_args: dict[str, Any]
+    seed: int
+    train: bool  # False: evaluate without training (non-learned baselines)
+
+    @property
+    def run_id(self) -> str:
+        safe = self.name.replace("[", "-").replace("]", "").replace("/", "_")
+        return f"{safe}-seed{self.seed}"
+
+    def fingerprint(self, trainer: dict[str, Any], datamodule: dict[str, Any], data_id: str) -> str:
+        """Hash of everything that determines this run's result (used to decide reuse on rerun)."""
+        blob = json.dumps({"model": self.model_class, "init": self.init_args, "seed": self.seed, "train": self.train,
+                           "trainer": trainer, "dm": datamodule, "data": data_id}, sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass
+class BenchmarkConfig:
+    name: str
+    data: dict[str, Any]
+    datamodule: dict[str, Any]
+    trainer: dict[str, Any]
+    seeds: list[int]
+    models: list[dict[str, Any]]
+    navigation: dict[str, Any] = field(default_factory=dict)
+    figures: dict[str, Any] = field(default_factory=dict)
+    source_path: str | None = None
+
+    def runs(self) -> list[RunSpec]:
+        """Expand the model entries into runs (supervision ablations x seeds), in config order."""
+        out: list[RunSpec] = []
+        for m in self.models:
+            modes = m.get("supervision")
+            mode_list: list[str | None] = [None] if modes is None else list(modes if isinstance(modes, list) else [modes])
+            train = bool(m.get("train", True))
+            for mode in mode_list:
+                init = copy.deepcopy(m.get("init_args") or {})
+                name = m.get("name", m["class"])
+                if mode is not None:
+                    init["supervision"] = mode
+                    if len(mode_list) > 1:
+                        name = f"{name}[{mode}]"
+                for seed in (m.get("seeds") or self.seeds) if train else [0]:
+                    out.append(RunSpec(name, m["class"], init, int(seed), train))
+        return out
+
+    def resolved(self) -> dict[str, Any]:
+        return {"name": self.name, "data": self.data, "datamodule": self.datamodule, "trainer": self.trainer,
+                "seeds": self.seeds, "models": self.models, "navigation": self.navigation, "figures": self.figures}
+
+
+def _check_keys(section: dict[str, Any], allowed: set[str], where: str) -> None:
+    unknown = sorted(set(section) - allowed)
+    if unknown:
+        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
+def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise UserError(f"{where}: must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
+    """Validate a loaded YAML mapping and fill defaults."""
+    if not isinstance(raw, dict):
+        raise UserError(f"{where}: top level must be a mapping")
+    _check_keys(raw, TOP_KEYS, where)
+    data = dict(raw.get("data") or {})
+    _check_keys(data, DATA_KEYS, f"{where}: data")
+    data.setdefault("source", "procedural")
+    if data["source"] not in ("procedural", "rplan"):
+        raise UserError(f"{where}: data.source must be procedural or rplan, got {data['source']!r}")
+    if data["source"] == "rplan" and not data.get("rplan_dir"):
+        raise UserError(f"{where}: data.rplan_dir is required when data.source is rplan")
+    data.setdefault("layouts", 2000)
+    _positive_int(data["layouts"], f"{where}: data.layouts")
+    data.setdefault("seed", 0)
+    data.setdefault("workers", 2)
+    _positive_int(data["workers"], f"{where}: data.workers")
+    data.setdefault("layouts_per_shard", 50)
+    data.setdefault("splits", [0.8, 0.1, 0.1])
+    data.setdefault("sim", {})
+    if not isinstance(data["sim"], dict):
+        raise UserError(f"{where}: data.sim must be a mapping of SimConfig fields")
+    dm = dict(raw.get("datamodule") or {})
+    if "data_dir" in dm:
+        raise UserError(f"{where}: datamodule.data_dir is set by the benchmark (use data.dir)")
+    trainer = dict(raw.get("trainer") or {})
+    if "max_steps" in trainer:
+        _positive_int(trainer["max_steps"], f"{where}: trainer.max_steps")
+    seeds = raw.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise UserError(f"{where}: seeds must be a non-empty list of integers, got {seeds!r}")
+    models = raw.get("models")
+    if not isinstance(models, list) or not models:
+        raise UserError(f"{where}: models must be a non-empty list")
+    names = set()
+    for i, m in enumerate(models):
+        mw = f"{where}: models[{i}]"
+        if not isinstance(m, dict) or "class" not in m:
+            raise UserError(f"{mw}: must be a mapping with at least 'class'")
+        _check_keys(m, MODEL_KEYS, mw)
+        name = m.get("name", m["class"])
+        if name in names:
+            raise UserError(f"{mw}: duplicate model name {name!r}")
+        names.add(name)
+        modes = m.get("supervision")
+        for mode in [] if modes is None else (modes if isinstance(modes, list) else [modes]):
+            if mode not in SUPERVISION_MODES:
+                raise UserError(f"{mw}: supervision {mode!r} is not one of {', '.join(SUPERVISION_MODES)}")
+        if m.get("init_args") is not None and not isinstance(m["init_args"], dict):
+            raise UserError(f"{mw}: init_args must be a mapping")
+    nav = dict(raw.get("navigation") or {})
+    _check_keys(nav, NAV_KEYS, f"{where}: navigation")
+    if nav:
+        nav.setdefault("episodes", 200)
+        _positive_int(nav["episodes"], f"{where}: navigation.episodes")
+        nav.setdefault("split", "test")
+        nav.setdefault("max_steps", 300)
+        nav.setdefault("policies", ["frontier", "semsight", "oracle"])
+        nav.setdefault("predictors", [])
+        nav.setdefault("render", 2)
+        nav.setdefault("seed", 0)
+    figs = dict(raw.get("figures") or {})
+    _check_keys(figs, FIG_KEYS, f"{where}: figures")
+    figs.setdefault("enabled", True)
+    figs.setdefault("samples", 3)
+    cfg = BenchmarkConfig(name=str(raw.get("name", "benchmark")), data=data, datamodule=dm, trainer=trainer,
+                          seeds=list(seeds), models=models, navigation=nav, figures=figs)
+    runs = cfg.runs()
+    known = {r.name for r in runs}
+    for p in nav.get("predictors", []):
+        if p not in known:
+            raise UserError(f"{where}: navigation.predictors names {p!r}, not a model run ({', '.join(sorted(known))})")
+    return cfg
+
+
+def load_config(path: str | Path) -> BenchmarkConfig:
+    """Read and validate a benchmark YAML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: benchmark config not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    cfg = parse_config(raw, where=str(path))
+    cfg.source_path = str(path)
+    return cfg

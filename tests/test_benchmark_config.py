@@ -1,0 +1,69 @@
+"""Benchmark YAML validation, run expansion and result tables."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from semsight_bench.benchmark.config import load_config, parse_config
+from semsight_bench.benchmark.results import aggregate, navigation_table, prediction_tables, write_csv
+from semsight_bench.errors import UserError
+
+BASE = {"models": [{"class": "PSPNet", "supervision": ["unexplored", "observed"], "init_args": {"encoder_depth": 3}},
+                   {"class": "CopyObserved", "train": False}],
+        "seeds": [0, 1]}
+
+
+def test_runs_expand_supervision_and_seeds():
+    cfg = parse_config(BASE)
+    runs = cfg.runs()
+    assert [(r.name, r.seed) for r in runs] == [
+        ("PSPNet[unexplored]", 0), ("PSPNet[unexplored]", 1), ("PSPNet[observed]", 0), ("PSPNet[observed]", 1),
+        ("CopyObserved", 0)]
+    assert runs[2].init_args == {"encoder_depth": 3, "supervision": "observed"}
+    assert runs[0].run_id == "PSPNet-unexplored-seed0"
+    assert runs[0].fingerprint({}, {}, "d") != runs[1].fingerprint({}, {}, "d")
+
+
+@pytest.mark.parametrize("patch,match", [
+    ({"bogus": 1}, "unknown key"),
+    ({"models": []}, "models must be a non-empty list"),
+    ({"models": [{"class": "PSPNet", "supervision": "sideways"}]}, "supervision 'sideways'"),
+    ({"data": {"layouts": 0}}, "data.layouts"),
+    ({"seeds": "0"}, "seeds"),
+    ({"navigation": {"predictors": ["Nope"]}}, "navigation.predictors names 'Nope'"),
+    ({"datamodule": {"data_dir": "x"}}, "data_dir"),
+])
+def test_bad_configs_name_the_field(patch, match):
+    with pytest.raises(UserError, match=match):
+        parse_config({**BASE, **patch})
+
+
+def test_load_config_errors(tmp_path):
+    with pytest.raises(UserError, match="not found"):
+        load_config(tmp_path / "missing.yaml")
+    (tmp_path / "bad.yaml").write_text("models: [\n")
+    with pytest.raises(UserError, match="not valid YAML"):
+        load_config(tmp_path / "bad.yaml")
+
+
+def test_shipped_configs_are_valid():
+    for name in ("quick", "paper"):
+        cfg = load_config(f"configs/benchmark/{name}.yaml")
+        assert cfg.runs()
+
+
+def test_aggregate_and_tables(tmp_path):
+    rows = [{"name": "A", "seed": 0, "fwiou": 0.5, "pa": 0.6, "train_seconds": 10},
+            {"name": "A", "seed": 1, "fwiou": 0.7, "pa": 0.8, "train_seconds": 12},
+            {"name": "B", "seed": 0, "fwiou": 0.1, "pa": 0.2}]
+    agg = aggregate(rows, ["fwiou", "pa"])
+    assert agg["A"]["fwiou"][0] == pytest.approx(0.6) and agg["A"]["fwiou"][1] == pytest.approx(0.1414, abs=1e-3)
+    assert agg["B"]["pa"] == (0.2, 0.0, 1)
+    md = prediction_tables(rows)
+    assert "| A | 2 | 60.0 ± 14.1 | 70.0 ± 14.1 |" in md and "| B | 1 | 10.0 | 20.0 |" in md
+    nav = navigation_table({"frontier": {"steps": {"mean": 50, "low": 40, "high": 60, "n": 3}}})
+    assert "50.0 [40.0, 60.0]" in nav
+    p = write_csv(tmp_path / "r.csv", rows)
+    assert list(csv.DictReader(open(p)))[2]["fwiou"] == "0.1"
