@@ -15,7 +15,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
+from numba import njit
 
 from semsight_bench.floorplans.types import Floorplan
 from semsight_bench.sim import frontier as fr
@@ -32,9 +34,20 @@ class PlanningContext:
 
     state: ExplorationState
     plan_mask: np.ndarray  # (H,W) bool cells the path may use
-    frontier: np.ndarray  # (H,W) bool valid frontier cells inside plan_mask (robot cell excluded)
+    min_frontier_size: int
     _dist: np.ndarray | None = field(default=None, repr=False)
     _full: bool = field(default=False, repr=False)
+    _frontier: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def frontier(self) -> np.ndarray:
+        """(H,W) bool valid frontier cells (clusters >= min size) inside ``plan_mask``, robot cell excluded."""
+        if self._frontier is None:
+            st = self.state
+            f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
+            f[st.cell] = False
+            self._frontier = f
+        return self._frontier
 
     def distance(self) -> np.ndarray:
         """Full geodesic distance (H,W) from the robot over ``plan_mask`` (inf where unreachable), cached."""
@@ -50,6 +63,14 @@ class PlanningContext:
             i = int(np.argmin(d))
             return None if not np.isfinite(d.flat[i]) else divmod(i, d.shape[1])  # type: ignore[return-value]
         dist, hit = pl.geodesic_distance(self.plan_mask, [self.state.cell], targets=targets)
+        self._dist = dist
+        return hit
+
+    def nearest_frontier(self) -> tuple[int, int] | None:
+        """Nearest cell of `frontier` by geodesic distance, found without building the frontier mask."""
+        st = self.state
+        dist, hit = pl.nearest_frontier(self.plan_mask, [st.cell], st.explored, st.traversable,
+                                        self.min_frontier_size)
         self._dist = dist
         return hit
 
@@ -95,8 +116,12 @@ class Explorer:
         if heading is None:
             heading = float(self._rng.uniform(-math.pi, math.pi))
         self._blocking = blocking_u8(plan.labels)
-        self._known_block = np.zeros(plan.shape, bool)  # seen non-traversable cells
-        self._nontrav = ~traversable
+        self._known_trav = np.zeros(plan.shape, bool)  # seen traversable cells
+        self._near_block = np.zeros(plan.shape, bool)  # within robot_radius of a seen non-traversable cell
+        self._nontrav = np.ascontiguousarray(~traversable).view(np.uint8)
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * c.robot_radius + 1,) * 2)
+        dr, dc = np.nonzero(disk)
+        self._disk = (np.ascontiguousarray(dr - c.robot_radius), np.ascontiguousarray(dc - c.robot_radius))
         self.state = ExplorationState(
             labels=plan.labels, traversable=traversable, explored=np.zeros(plan.shape, bool),
             position=np.array([float(start[0]), float(start[1])]), heading=heading,
@@ -152,19 +177,14 @@ class Explorer:
     def planning_context(self, clearance: bool = True) -> PlanningContext:
         """Planning mask (known traversable, optionally kept clear of known obstacles) and frontier goals."""
         st = self._require_state()
-        known = st.explored & st.traversable
-        mask = pl.clearance_mask(known, self._known_block, self.config.robot_radius) if clearance else known
-        goals = fr.valid_frontier_mask(st.explored, st.traversable, self.config.min_frontier_size) & mask
-        goals[st.cell] = False
-        return PlanningContext(st, mask, goals)
+        mask = self._known_trav & ~self._near_block if clearance else self._known_trav.copy()
+        return PlanningContext(st, mask, self.config.min_frontier_size)
 
     def choose_goal(self, ctx: PlanningContext) -> tuple[int, int] | None:
         """Goal cell for the next plan, or None when there is none. Default: nearest frontier cell."""
         if self.goal_chooser is not None:
             return self.goal_chooser(ctx)
-        if not ctx.frontier.any():
-            return None
-        return ctx.nearest(ctx.frontier)
+        return ctx.nearest_frontier()
 
     # ------------------------------------------------------------------ internals
     def _require_state(self) -> ExplorationState:
@@ -237,9 +257,8 @@ class Explorer:
         res = self.sensor.sense(self._blocking, st.explored, st.position, st.heading,
                                 self._rng if self.config.sensor_drop > 0 else None)
         if res.count:
-            new = res.new_cells
-            blocked = self._nontrav.ravel()[new]
-            self._known_block.ravel()[new[blocked]] = True
+            _absorb(res.new_cells, self._nontrav, self._known_trav.view(np.uint8),
+                    self._near_block.view(np.uint8), *self._disk)
 
     def _record(self) -> None:
         st = self.state
@@ -252,6 +271,24 @@ class Explorer:
 
     def _finish(self) -> None:
         self.state.done = True  # type: ignore[union-attr]
+
+
+@njit(cache=True, nogil=True)
+def _absorb(new_cells, nontrav, known_trav, near_block, dr, dc):  # pragma: no cover - compiled
+    """Add newly seen cells to the known-traversable mask and grow the obstacle clearance zone."""
+    h, w = nontrav.shape
+    for i in range(new_cells.shape[0]):
+        u = new_cells[i]
+        r = u // w
+        c = u - r * w
+        if nontrav[r, c] == 0:
+            known_trav[r, c] = 1
+        else:
+            for k in range(dr.shape[0]):
+                rr = r + dr[k]
+                cc = c + dc[k]
+                if 0 <= rr < h and 0 <= cc < w:
+                    near_block[rr, cc] = 1
 
 
 def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int = 0) -> Episode:

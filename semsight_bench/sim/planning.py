@@ -19,8 +19,57 @@ SQRT2 = math.sqrt(2.0)
 
 
 @njit(cache=True, nogil=True)
-def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb):  # pragma: no cover - compiled
+def _is_front(explored, trav, r, c, h, w):  # pragma: no cover - compiled
+    """Frontier test of one cell: explored, traversable, a 4-neighbour unexplored."""
+    if explored[r, c] == 0 or trav[r, c] == 0:
+        return False
+    return ((r > 0 and explored[r - 1, c] == 0) or (r + 1 < h and explored[r + 1, c] == 0)
+            or (c > 0 and explored[r, c - 1] == 0) or (c + 1 < w and explored[r, c + 1] == 0))
+
+
+@njit(cache=True, nogil=True)
+def _cluster_at_least(explored, trav, u, min_size, mark, token, stack):  # pragma: no cover - compiled
+    """Whether the 8-connected frontier cluster of cell ``u`` has >= ``min_size`` cells.
+
+    Flood-fills from ``u`` and stops as soon as ``min_size`` cells are found; a smaller cluster is
+    exhausted and all its cells keep ``mark == token`` so later pops skip them.
+    """
+    h, w = explored.shape
+    mark[u] = token
+    count = 1
+    top = 0
+    stack[top] = u
+    top += 1
+    while top > 0 and count < min_size:
+        top -= 1
+        v = stack[top]
+        vr = v // w
+        vc = v - vr * w
+        for ddr in range(-1, 2):
+            r = vr + ddr
+            if r < 0 or r >= h:
+                continue
+            for ddc in range(-1, 2):
+                c = vc + ddc
+                if c < 0 or c >= w:
+                    continue
+                x = r * w + c
+                if mark[x] != token and _is_front(explored, trav, r, c, h, w):
+                    mark[x] = token
+                    count += 1
+                    stack[top] = x
+                    top += 1
+    return count >= min_size
+
+
+@njit(cache=True, nogil=True)
+def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb,
+              explored, trav, min_size, mark, token, stack):  # pragma: no cover - compiled
     """Fill ``dist`` (flat, pre-set to inf) from ``sources``; stop at the first settled target cell.
+
+    Targets are the cells of the uint8 mask ``targets`` (shape (0, 0): none) or, when ``min_size``
+    > 0, frontier cells of ``explored``/``trav`` whose 8-connected frontier cluster has at least
+    ``min_size`` cells (sources excluded), tested lazily as cells are settled.
 
     Exact Dijkstra for the two edge costs {1, sqrt 2} with one FIFO queue per cost: cells are
     settled in non-decreasing distance, so each queue receives non-decreasing keys and the smaller
@@ -60,6 +109,10 @@ def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb):  # pragma
         if use_t and targets[ur, uc] != 0:
             hit = u
             break
+        if min_size > 0 and d > 0.0 and mark[u] != token and _is_front(explored, trav, ur, uc, h, w):
+            if _cluster_at_least(explored, trav, u, min_size, mark, token, stack):
+                hit = u
+                break
         if d > max_dist:
             dist[u] = math.inf
             break
@@ -97,11 +150,15 @@ def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb):  # pragma
 
 
 class _Workspace(threading.local):
-    """Per-thread queue buffers for `_dijkstra`, reused across calls (allocation is not free)."""
+    """Per-thread buffers for `_dijkstra` (queues, frontier marks), reused across calls."""
 
     def __init__(self) -> None:
         self.size = -1
         self.bufs: tuple[np.ndarray, ...] = ()
+        self.mark = np.zeros(0, np.int32)
+        self.stack = np.zeros(0, np.int64)
+        self.token = 0
+        self.empty = np.zeros((0, 0), np.uint8)
 
     def get(self, n: int) -> tuple[np.ndarray, ...]:
         if n > self.size:
@@ -109,6 +166,18 @@ class _Workspace(threading.local):
             self.bufs = (np.empty(self.size, np.float64), np.empty(self.size, np.int64),
                          np.empty(self.size, np.float64), np.empty(self.size, np.int64))
         return self.bufs
+
+    def frontier_args(self, cells: int) -> tuple[np.ndarray, int, np.ndarray]:
+        """Mark array, a fresh token and a flood stack for `cells` grid cells."""
+        if self.mark.shape[0] < cells:
+            self.mark = np.zeros(cells, np.int32)
+            self.stack = np.zeros(cells, np.int64)
+            self.token = 0
+        self.token += 1
+        if self.token >= 2**31 - 1:
+            self.mark[:] = 0
+            self.token = 1
+        return self.mark, self.token, self.stack
 
 
 _WS = _Workspace()
@@ -193,7 +262,36 @@ def geodesic_distance(
     if targets is not None and t.shape != m.shape:
         raise ValueError(f"targets shape {t.shape} != mask shape {m.shape}")
     src = _flat_sources(sources, (h, w))
-    hit = _dijkstra(m, src, t, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]))
+    e = _WS.empty
+    hit = _dijkstra(m, src, t, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]),
+                    e, e, 0, _WS.mark, 0, _WS.stack)
+    return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
+
+
+def nearest_frontier(
+    mask: np.ndarray,
+    sources,
+    explored: np.ndarray,
+    traversable: np.ndarray,
+    min_size: int,
+    max_dist: float = math.inf,
+) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """Geodesic search over ``mask`` that stops at the nearest frontier cell of a large-enough cluster.
+
+    Same result as ``geodesic_distance(mask, sources, targets=valid_frontier_mask(explored,
+    traversable, min_size) & mask)`` with the source cells excluded from the targets, but only the
+    cells nearer than the goal are touched: each settled frontier cell's cluster is flood-filled
+    until ``min_size`` cells are found (small clusters are remembered and skipped).
+    """
+    m = as_mask_u8(mask)
+    h, w = m.shape
+    if explored.shape != m.shape or traversable.shape != m.shape:
+        raise ValueError("explored and traversable must be shaped like mask")
+    dist = np.full(h * w, np.inf)
+    src = _flat_sources(sources, (h, w))
+    mark, token, stack = _WS.frontier_args(h * w)
+    hit = _dijkstra(m, src, _WS.empty, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]),
+                    as_mask_u8(explored), as_mask_u8(traversable), max(1, int(min_size)), mark, token, stack)
     return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
 
 

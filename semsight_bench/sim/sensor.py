@@ -1,17 +1,27 @@
 """2-D ray-casting range sensor on the label grid (DESIGN.md section 4).
 
 Coordinates: a position is (row, col) in pixels with cell centres at integers, so cell (i, j)
-covers [i-0.5, i+0.5) x [j-0.5, j+0.5). A heading is ``atan2(d_row, d_col)`` in radians.
-Each ray is traversed exactly cell by cell (Amanatides-Woo grid traversal) from the robot
-position; it marks every cell whose entry distance is within ``range_px`` and stops at the first
-blocking (wall) cell, which is itself marked seen. A ray through an exact lattice corner marks
-both side cells and stops if either blocks, so rays never slip between diagonal wall cells.
-Doors, rooms and outside do not block. The kernel is compiled with numba and has one signature.
+covers [i-0.5, i+0.5) x [j-0.5, j+0.5); the sensor sits at the centre of the robot's cell
+(`cell_of(position)`, a discretisation of at most 0.71 px). A heading is ``atan2(d_row, d_col)``.
+
+Rays are cast at the absolute angles ``k * 360/n`` deg, ``n = ceil(360 / resolution_deg)``; with a
+FOV below 360 deg only the rays within ``heading +- fov/2`` are used. Each ray is traversed exactly
+cell by cell (Amanatides-Woo) from the cell centre: it marks every cell whose entry distance is
+within ``range_px`` and stops at the first blocking (wall) cell, which is itself marked seen. A ray
+through an exact lattice corner touches both side cells first and stops if one blocks, so rays
+never slip between diagonal wall cells. Doors, rooms and outside do not block.
+
+Speed: the traversals do not depend on where the robot stands, so they are computed once per
+(range, resolution) and merged into a prefix tree of cell offsets stored in depth-first order with
+subtree-skip pointers. A sensor update is then one compiled pass over that array: visit a node,
+mark its cell, and jump over the whole subtree when the cell blocks or leaves the grid. Cells shared
+by many rays near the robot are visited once per distinct ray prefix instead of once per ray.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -23,131 +33,185 @@ from semsight_bench import semantics as sem
 _TIE_EPS = 1e-9
 
 
-@lru_cache(maxsize=32)
-def ray_offsets(fov_deg: float, resolution_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Cached (cos, sin) tables of the ray angle offsets from the heading, spacing <= resolution.
+def num_rays(resolution_deg: float) -> int:
+    """Rays in a full circle for an angular resolution (spacing 360/n <= resolution)."""
+    return int(math.ceil(360.0 / resolution_deg - 1e-9))
 
-    A full circle gets ``ceil(360/res)`` evenly spaced rays; a narrower FOV gets ``ceil(fov/res)+1``
-    rays from -fov/2 to +fov/2 inclusive.
+
+def ray_cells(angle: float, range_px: float) -> list[tuple[int, int]]:
+    """Cell offsets (d_row, d_col) visited by one ray from a cell centre, in order (origin excluded).
+
+    At an exact lattice corner the two side cells come before the diagonal cell.
     """
-    if fov_deg >= 360.0:
-        n = int(math.ceil(360.0 / resolution_deg - 1e-9))
-        ang = np.arange(n, dtype=np.float64) * (2.0 * math.pi / n)
-    else:
-        n = int(math.ceil(fov_deg / resolution_deg - 1e-9)) + 1
-        ang = np.linspace(-math.radians(fov_deg) / 2.0, math.radians(fov_deg) / 2.0, n)
-    cos, sin = np.cos(ang), np.sin(ang)
-    cos.flags.writeable = False
-    sin.flags.writeable = False
-    return cos, sin
+    dy, dx = math.sin(angle), math.cos(angle)
+    out: list[tuple[int, int]] = []
+    ix = iy = 0
+
+    def setup(d: float) -> tuple[int, float, float]:
+        if d > 1e-12:
+            return 1, 1.0 / d, 0.5 / d
+        if d < -1e-12:
+            return -1, -1.0 / d, -0.5 / d
+        return 0, math.inf, math.inf
+
+    sx, tdx, tmx = setup(dx)
+    sy, tdy, tmy = setup(dy)
+    while True:
+        if tmx < tmy - _TIE_EPS:
+            if tmx > range_px:
+                break
+            ix += sx
+            tmx += tdx
+        elif tmy < tmx - _TIE_EPS:
+            if tmy > range_px:
+                break
+            iy += sy
+            tmy += tdy
+        else:
+            if tmx > range_px:
+                break
+            out.append((iy, ix + sx))
+            out.append((iy + sy, ix))
+            ix += sx
+            iy += sy
+            tmx += tdx
+            tmy += tdy
+        out.append((iy, ix))
+    return out
+
+
+@dataclass(frozen=True)
+class RayTree:
+    """Prefix tree of all rays' cell offsets in depth-first order.
+
+    Node i is cell offset (dr[i], dc[i]); its subtree is nodes i+1 .. skip[i]-1; the rays through it
+    are the circular index range lo[i]..hi[i] (hi may exceed n_rays - 1, meaning wrap-around).
+    """
+
+    dr: np.ndarray  # int16
+    dc: np.ndarray  # int16
+    skip: np.ndarray  # int32
+    lo: np.ndarray  # int32
+    hi: np.ndarray  # int32
+    n_rays: int
+
+    @property
+    def num_nodes(self) -> int:
+        return int(self.dr.shape[0])
+
+
+@lru_cache(maxsize=16)
+def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
+    """Build (once per process and config) the prefix tree of every ray's traversal."""
+    n = num_rays(resolution_deg)
+    children: list[dict[tuple[int, int], int]] = [{}]
+    cells: list[tuple[int, int]] = [(0, 0)]
+    # rays through a node form one circular run of indices; as rays are added in increasing order
+    # a second run can only start after a gap (the run that wraps around ray 0)
+    lo = [0]
+    hi = [n - 1]
+    run2 = [-1]
+    for k in range(n):
+        node = 0
+        for cell in ray_cells(2.0 * math.pi * k / n, range_px):
+            kids = children[node]
+            nxt = kids.get(cell)
+            if nxt is None:
+                nxt = len(cells)
+                kids[cell] = nxt
+                children.append({})
+                cells.append(cell)
+                lo.append(k)
+                hi.append(k)
+                run2.append(-1)
+            elif hi[nxt] == k - 1:
+                hi[nxt] = k
+            elif run2[nxt] < 0:
+                run2[nxt] = k  # gap: a run that must continue to ray n-1 and wrap to lo
+            node = nxt
+    m = len(cells)
+    lo_a = np.asarray(lo, np.int32)
+    hi_a = np.asarray(hi, np.int32)
+    r2 = np.asarray(run2, np.int32)
+    wrap = r2 >= 0
+    hi_a[wrap] = hi_a[wrap] + n  # interval run2 .. hi + n
+    lo_a[wrap] = r2[wrap]
+    order = np.empty(m, np.int64)
+    skip = np.empty(m, np.int32)
+    pos = 0
+    stack = [(0, False)]
+    start_pos = np.zeros(m, np.int64)
+    while stack:
+        node, done = stack.pop()
+        if done:
+            skip[start_pos[node]] = pos
+            continue
+        start_pos[node] = pos
+        order[pos] = node
+        pos += 1
+        stack.append((node, True))
+        for child in sorted(children[node].values(), reverse=True):
+            stack.append((child, False))
+    cells_arr = np.asarray(cells, np.int32)
+    tree = RayTree(
+        dr=cells_arr[order, 0].astype(np.int16), dc=cells_arr[order, 1].astype(np.int16),
+        skip=skip, lo=lo_a[order], hi=hi_a[order], n_rays=n,
+    )
+    for a in (tree.dr, tree.dc, tree.skip, tree.lo, tree.hi):
+        a.flags.writeable = False
+    return tree
 
 
 @njit(cache=True, nogil=True)
-def _cast(blocking, explored, r, c, cos_o, sin_o, cos_h, sin_h, max_range, ray_on, out):  # pragma: no cover - compiled
-    """Cast all rays; mark cells in ``explored`` (uint8 view), write new flat indices to ``out``.
+def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0, f1, keep, out):  # pragma: no cover
+    """One sensor update: walk the ray tree from cell (r0, c0), marking ``explored`` (uint8 view).
 
-    Returns (number of new cells, rmin, rmax, cmin, cmax) of the new cells (bbox empty if none).
+    Rays outside the circular index window f0..f1 are skipped (f0 < 0: full circle). ``keep`` (uint8
+    per node, or empty) drops a node's observation where 0. New flat indices go to ``out``.
+    Returns (count, rmin, rmax, cmin, cmax) of the new cells.
     """
     h, w = blocking.shape
-    oy = r + 0.5
-    ox = c + 0.5
-    cy = int(math.floor(oy))
-    cx = int(math.floor(ox))
+    m = dr.shape[0]
+    use_fov = f0 >= 0
+    noisy = keep.shape[0] == m
     n = 0
     rmin, rmax, cmin, cmax = h, -1, w, -1
-    if cy < 0 or cy >= h or cx < 0 or cx >= w:
-        return n, rmin, rmax, cmin, cmax
-    if explored[cy, cx] == 0:
-        explored[cy, cx] = 1
-        out[n] = cy * w + cx
-        n += 1
-        rmin, rmax, cmin, cmax = cy, cy, cx, cx
-    if blocking[cy, cx] != 0:
-        return n, rmin, rmax, cmin, cmax
-    for k in range(cos_o.shape[0]):
-        if ray_on[k] == 0:
+    i = 0
+    while i < m:
+        if use_fov:
+            a = lo[i]
+            b = hi[i]
+            if not ((a <= f1 and f0 <= b) or (a <= f1 - n_rays and f0 - n_rays <= b)
+                    or (a <= f1 + n_rays and f0 + n_rays <= b)):
+                i = skip[i]
+                continue
+        r = r0 + dr[i]
+        c = c0 + dc[i]
+        if r < 0 or r >= h or c < 0 or c >= w:
+            i = skip[i]
             continue
-        dx = cos_o[k] * cos_h - sin_o[k] * sin_h  # cos(heading + offset): along columns
-        dy = sin_o[k] * cos_h + cos_o[k] * sin_h  # sin(heading + offset): along rows
-        ix = cx
-        iy = cy
-        if dx > 1e-12:
-            sx = 1
-            tdx = 1.0 / dx
-            tmx = (cx + 1.0 - ox) * tdx
-        elif dx < -1e-12:
-            sx = -1
-            tdx = -1.0 / dx
-            tmx = (ox - cx) * tdx
+        if explored[r, c] == 0 and (not noisy or keep[i] != 0):
+            explored[r, c] = 1
+            out[n] = r * w + c
+            n += 1
+        if blocking[r, c] != 0:
+            i = skip[i]
         else:
-            sx = 0
-            tdx = math.inf
-            tmx = math.inf
-        if dy > 1e-12:
-            sy = 1
-            tdy = 1.0 / dy
-            tmy = (cy + 1.0 - oy) * tdy
-        elif dy < -1e-12:
-            sy = -1
-            tdy = -1.0 / dy
-            tmy = (oy - cy) * tdy
-        else:
-            sy = 0
-            tdy = math.inf
-            tmy = math.inf
-        while True:
-            if tmx < tmy - _TIE_EPS:
-                t = tmx
-                ix += sx
-                tmx += tdx
-                if t > max_range or ix < 0 or ix >= w:
-                    break
-            elif tmy < tmx - _TIE_EPS:
-                t = tmy
-                iy += sy
-                tmy += tdy
-                if t > max_range or iy < 0 or iy >= h:
-                    break
-            else:  # through a lattice corner: both side cells are touched
-                t = tmx
-                if t > max_range:
-                    break
-                blocked = False
-                for sr, sc in ((iy, ix + sx), (iy + sy, ix)):
-                    if 0 <= sr < h and 0 <= sc < w:
-                        if explored[sr, sc] == 0:
-                            explored[sr, sc] = 1
-                            out[n] = sr * w + sc
-                            n += 1
-                            rmin = min(rmin, sr)
-                            rmax = max(rmax, sr)
-                            cmin = min(cmin, sc)
-                            cmax = max(cmax, sc)
-                        if blocking[sr, sc] != 0:
-                            blocked = True
-                ix += sx
-                iy += sy
-                tmx += tdx
-                tmy += tdy
-                if blocked or ix < 0 or ix >= w or iy < 0 or iy >= h:
-                    break
-            if explored[iy, ix] == 0:
-                explored[iy, ix] = 1
-                out[n] = iy * w + ix
-                n += 1
-                rmin = min(rmin, iy)
-                rmax = max(rmax, iy)
-                cmin = min(cmin, ix)
-                cmax = max(cmax, ix)
-            if blocking[iy, ix] != 0:
-                break
+            i += 1
+    for j in range(n):
+        r = out[j] // w
+        c = out[j] - r * w
+        rmin = min(rmin, r)
+        rmax = max(rmax, r)
+        cmin = min(cmin, c)
+        cmax = max(cmax, c)
     return n, rmin, rmax, cmin, cmax
 
 
 class SenseResult(NamedTuple):
     """Newly seen cells of one sensor update: flat indices (row * W + col) and their bounding box."""
 
-    new_cells: np.ndarray  # (N,) int32 flat indices, in the order rays reached them
+    new_cells: np.ndarray  # (N,) int32 flat indices
     bbox: tuple[int, int, int, int] | None  # (r0, c0, r1, c1) end-exclusive, None when nothing new
 
     @property
@@ -160,32 +224,39 @@ class SenseResult(NamedTuple):
 
 
 class RaySensor:
-    """A range sensor with a fixed ray table: ``sense`` updates an explored mask in place.
+    """A range sensor: ``sense`` marks the cells it sees in an explored mask, in place.
 
-    ``drop`` is the probability that a ray returns nothing on one update (noise, off by default);
-    dropped rays are drawn from the ``rng`` passed to ``sense``.
+    ``drop`` is the probability that one ray-tree node's cell is not recorded on an update (noise,
+    off by default; rays still continue and walls still block); draws come from the ``rng`` passed
+    to ``sense``.
     """
 
     def __init__(self, range_px: float, fov_deg: float = 360.0, resolution_deg: float = 1.0, drop: float = 0.0):
-        if not range_px > 0:
-            raise ValueError(f"sensor range_px must be > 0, got {range_px}")
+        if not 0 < range_px <= 4096:
+            raise ValueError(f"sensor range_px must be in (0, 4096], got {range_px}")
         if not 0 < fov_deg <= 360:
             raise ValueError(f"sensor fov_deg must be in (0, 360], got {fov_deg}")
-        if not 0 < resolution_deg <= fov_deg:
-            raise ValueError(f"sensor resolution_deg must be in (0, fov_deg], got {resolution_deg}")
+        if not 0 < resolution_deg <= min(fov_deg, 90.0):
+            raise ValueError(f"sensor resolution_deg must be in (0, min(fov_deg, 90)], got {resolution_deg}")
         if not 0 <= drop < 1:
             raise ValueError(f"sensor drop must be in [0, 1), got {drop}")
         self.range_px = float(range_px)
         self.fov_deg = float(fov_deg)
         self.resolution_deg = float(resolution_deg)
         self.drop = float(drop)
-        self.cos_o, self.sin_o = ray_offsets(self.fov_deg, self.resolution_deg)
-        self._all_on = np.ones(self.num_rays, np.uint8)
+        self.tree = ray_tree(self.range_px, self.resolution_deg)
+        self._no_keep = np.zeros(0, np.uint8)
         self._buf = np.empty(0, np.int32)
 
     @property
     def num_rays(self) -> int:
-        return int(self.cos_o.shape[0])
+        """Rays cast per update (those inside the FOV)."""
+        return self.tree.n_rays if self.fov_deg >= 360 else len(self._window(0.0))
+
+    def _window(self, heading: float) -> range:
+        step = 2.0 * math.pi / self.tree.n_rays
+        half = math.radians(self.fov_deg) / 2.0
+        return range(math.ceil((heading - half) / step - 1e-9), math.floor((heading + half) / step + 1e-9) + 1)
 
     def sense(
         self,
@@ -195,26 +266,32 @@ class RaySensor:
         heading: float = 0.0,
         rng: np.random.Generator | None = None,
     ) -> SenseResult:
-        """Cast from ``position`` facing ``heading``; mark seen cells True in ``explored`` (bool, in place).
+        """Sense from ``position`` facing ``heading``; mark seen cells True in ``explored`` (bool, in place).
 
         ``blocking`` is a C-contiguous uint8 (H,W) mask of ray-stopping cells (see `blocking_u8`).
         """
-        if blocking.dtype != np.uint8 or not blocking.flags.c_contiguous:
-            raise ValueError("sensor: blocking must be a C-contiguous uint8 array (use blocking_u8)")
+        if blocking.dtype != np.uint8 or blocking.ndim != 2 or not blocking.flags.c_contiguous:
+            raise ValueError("sensor: blocking must be a C-contiguous 2-D uint8 array (use blocking_u8)")
         if explored.dtype != np.bool_ or explored.shape != blocking.shape or not explored.flags.c_contiguous:
             raise ValueError("sensor: explored must be a C-contiguous bool array shaped like blocking")
         if self._buf.shape[0] < explored.size:
             self._buf = np.empty(explored.size, np.int32)
-        ray_on = self._all_on
+        t = self.tree
+        keep = self._no_keep
         if self.drop > 0:
             if rng is None:
                 raise ValueError("sensor: drop > 0 needs an rng")
-            ray_on = (rng.random(self.num_rays) >= self.drop).astype(np.uint8)
-        full = self.fov_deg >= 360.0
-        cos_h, sin_h = (1.0, 0.0) if full else (math.cos(heading), math.sin(heading))
-        n, r0, r1, c0, c1 = _cast(blocking, explored.view(np.uint8), float(position[0]), float(position[1]),
-                                  self.cos_o, self.sin_o, cos_h, sin_h, self.range_px, ray_on, self._buf)
-        return SenseResult(self._buf[:n].copy(), (r0, c0, r1 + 1, c1 + 1) if n else None)
+            keep = (rng.random(t.num_nodes) >= self.drop).astype(np.uint8)
+        f0 = f1 = -1
+        if self.fov_deg < 360:
+            win = self._window(heading)
+            f0 = win.start % t.n_rays
+            f1 = f0 + len(win) - 1
+        r0 = int(math.floor(float(position[0]) + 0.5))
+        c0 = int(math.floor(float(position[1]) + 0.5))
+        n, a, b, c, d = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, t.lo, t.hi,
+                                   t.n_rays, f0, f1, keep, self._buf)
+        return SenseResult(self._buf[:n].copy(), (a, c, b + 1, d + 1) if n else None)
 
 
 def blocking_u8(labels: np.ndarray) -> np.ndarray:
