@@ -76,6 +76,7 @@ class NavAgent:
         self.pred_step = -(10**9)
         self.predictions = 0
         self._need_goal = False
+        self.bbox: tuple[int, int, int, int] | None = None  # explored cells' bounding box (r0, c0, r1, c1)
         self._sense()
         policy.reset(self)
 
@@ -94,6 +95,9 @@ class NavAgent:
     def _sense(self) -> None:
         res = self.sensor.sense(self.maps.blocking, self.explored, (float(self.pos[0]), float(self.pos[1])),
                                 self.heading, rng=self.rng)
+        if res.bbox is not None:
+            b = res.bbox if self.bbox is None else self.bbox
+            self.bbox = (min(b[0], res.bbox[0]), min(b[1], res.bbox[1]), max(b[2], res.bbox[2]), max(b[3], res.bbox[3]))
         if not self.target_seen and res.count and self.target_cells.ravel()[res.new_cells].any():
             self.target_seen = True
             self.seen_step = self.t
@@ -103,7 +107,8 @@ class NavAgent:
         self.goal = (int(goal[0]), int(goal[1]))
         self.goal_step = self.t
         self.waypoints = cells
-        self.wp_idx = 1 if len(cells) and tuple(cells[0]) == self.cell and np.allclose(self.pos, cells[0]) else 0
+        at_first = len(cells) > 0 and self.pos[0] == cells[0][0] and self.pos[1] == cells[0][1]
+        self.wp_idx = 1 if at_first else 0
 
     def plan_to(self, goal_mask: np.ndarray, mask: np.ndarray | None = None) -> bool:
         """Plan to the nearest cell of ``goal_mask`` over ``mask`` (default: known clear space); False if none."""

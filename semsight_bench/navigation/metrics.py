@@ -73,12 +73,12 @@ def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
 
 
 def summarize(results: Sequence[EpisodeResult]) -> dict[str, Interval]:
-    """Mean and 95% CI of each metric over ``results`` (t-interval; Wilson for success)."""
+    """Mean and 95% CI of each metric over ``results`` (t-interval clipped to the value range; Wilson for success)."""
     return {
-        "steps": t_interval([r.steps for r in results]),
+        "steps": t_interval([r.steps for r in results], bounds=(0.0, math.inf)),
         "success": wilson_interval([r.success for r in results]),
-        "spl": t_interval([r.spl for r in results]),
-        "exploration_ratio": t_interval([r.exploration_ratio for r in results]),
+        "spl": t_interval([r.spl for r in results], bounds=(0.0, 1.0)),
+        "exploration_ratio": t_interval([r.exploration_ratio for r in results], bounds=(0.0, 1.0)),
     }
 
 
@@ -118,17 +118,17 @@ def summary_table(results: Iterable[EpisodeResult], baseline: str = "frontier") 
 
 
 def _fmt(iv: dict, pct: bool = False) -> str:
+    """'mean [low, high]' (percent for proportions); just the mean when no interval exists."""
     scale = 100.0 if pct else 1.0
     mean = iv["mean"] * scale
     if iv["low"] is None:
-        return f"{mean:.1f}" if not pct else f"{mean:.1f}%"
-    half = (iv["high"] - iv["low"]) / 2.0 * scale
-    return f"{mean:.1f} ±{half:.1f}" + ("%" if pct else "")
+        return f"{mean:.1f}"
+    return f"{mean:.1f} [{iv['low'] * scale:.1f},{iv['high'] * scale:.1f}]"
 
 
 def format_table(summary: dict, per_class: bool = True, baseline: str = "frontier") -> str:
-    """Plain-text table of a `summary_table` result (mean ±95% CI half-width)."""
-    head = f"{'policy':<10} {'class':<12} {'n':>4} {'Steps':>14} {'Success':>16} {'SPL':>14} {'ExplRatio':>14}"
+    """Plain-text table of a `summary_table` result: mean [95% CI low, high]."""
+    head = f"{'policy':<10} {'class':<12} {'n':>4} {'Steps':>19} {'Success %':>19} {'SPL %':>19} {'ExplRatio %':>19}"
     lines = [head, "-" * len(head)]
     for policy, entry in summary["policies"].items():
         rows = [("all", entry["overall"])]
@@ -136,13 +136,14 @@ def format_table(summary: dict, per_class: bool = True, baseline: str = "frontie
             rows += list(entry["per_class"].items())
         for name, m in rows:
             lines.append(
-                f"{policy:<10} {name:<12} {m['steps']['n']:>4} {_fmt(m['steps']):>14} {_fmt(m['success'], True):>16} "
-                f"{_fmt(m['spl'], True):>14} {_fmt(m['exploration_ratio'], True):>14}"
+                f"{policy:<10} {name:<12} {m['steps']['n']:>4} {_fmt(m['steps']):>19} {_fmt(m['success'], True):>19} "
+                f"{_fmt(m['spl'], True):>19} {_fmt(m['exploration_ratio'], True):>19}"
             )
     paired = summary.get("paired_vs_" + baseline, {})
     for policy, d in paired.items():
         s = d["steps_difference"]
         ci = "" if s["low"] is None else f" (95% CI {s['low']:.1f} .. {s['high']:.1f})"
         lines.append(f"{policy} - {baseline}: mean Steps difference {s['mean']:+.1f}{ci} over {s['n']} paired episodes")
-    lines.append("CI: t-interval of the mean (Steps, SPL, ExplRatio, paired differences); Wilson score (Success).")
+    lines.append("[95% CI]: t-interval of the mean, clipped to the value range (Steps, SPL, ExplRatio, paired "
+                 "differences); Wilson score (Success).")
     return "\n".join(lines)

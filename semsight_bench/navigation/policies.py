@@ -66,7 +66,7 @@ class FrontierPolicy(Policy):
         return agent.t - agent.goal_step >= self.replan_every or super().goal_invalid(agent)
 
     def choose_goal(self, agent: NavAgent) -> bool:
-        frontier = world.frontier_mask(agent.explored, agent.maps.traversable, self.min_frontier_size)
+        frontier = world.frontier_mask(agent.explored, agent.maps.traversable, self.min_frontier_size, agent.bbox)
         return agent.plan_to(frontier)
 
     def config(self) -> dict[str, Any]:
@@ -97,7 +97,7 @@ class SemSightPolicy(Policy):
 
     def choose_goal(self, agent: NavAgent) -> bool:
         mask = agent.plan_mask()
-        labels, n = world.frontier_clusters(agent.explored, agent.maps.traversable, self.min_frontier_size)
+        labels, n = world.frontier_clusters(agent.explored, agent.maps.traversable, self.min_frontier_size, agent.bbox)
         if n == 0:
             return False
         dist, _ = planning.geodesic_distance(mask, [agent.cell])

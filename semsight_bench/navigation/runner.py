@@ -37,18 +37,24 @@ class RunStats:
         return dict(vars(self))
 
 
+@dataclass(frozen=True)
+class Trace:
+    """What an episode looked like at its end, kept for rendering: positions, explored mask, record."""
+
+    path: np.ndarray  # (t+1, 2) float32
+    explored: np.ndarray  # (H,W) bool
+    record: EpisodeResult
+
+
 class BatchedPredictor:
     """Turns agents into model inputs and P_q maps: one forward pass per chunk of ``batch_size``."""
 
     def __init__(self, model: Any, batch_size: int = 32) -> None:
-        import torch
+        from semsight_bench.navigation.checkpoint import model_device
 
         self.model = model
         self.batch_size = max(1, int(batch_size))
-        try:
-            self.device = next(model.parameters()).device
-        except (StopIteration, AttributeError):
-            self.device = getattr(model, "device", torch.device("cpu"))
+        self.device = model_device(model)
 
     def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
         import torch
@@ -69,6 +75,15 @@ class BatchedPredictor:
         return out
 
 
+class TruthPredictor:
+    """P_q = 1[labels == q] from the true map: the scoring rule's ceiling (analysis and tests, not a model)."""
+
+    batch_size = 1 << 30
+
+    def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
+        return [(a.labels == a.q).astype(np.float32) for a in agents]
+
+
 def _maps_for(plans: Sequence, sim_config, cache: dict[int, world.PlanMaps], index: int) -> world.PlanMaps:
     if index not in cache:
         cache[index] = world.PlanMaps.build(plans[index].labels, sim_config)
@@ -85,7 +100,7 @@ def run_policy(
     keep: set[int] | None = None,
     stats: RunStats | None = None,
     maps_cache: dict[int, world.PlanMaps] | None = None,
-) -> tuple[list[EpisodeResult], dict[int, np.ndarray]]:
+) -> tuple[list[EpisodeResult], dict[int, Trace]]:
     """Run every episode under ``policy``; returns records and the trajectories of episodes in ``keep``."""
     stats = stats if stats is not None else RunStats()
     cache = maps_cache if maps_cache is not None else {}
@@ -94,7 +109,7 @@ def run_policy(
         raise ValueError(f"policy {policy.name} needs a predictor")
     group = max(1, int(lockstep)) if policy.uses_prediction else 1
     records: list[EpisodeResult] = []
-    trajectories: dict[int, np.ndarray] = {}
+    trajectories: dict[int, Trace] = {}
     t_start = time.perf_counter()
     eps = episodes.episodes
     for g in range(0, len(eps), group):
@@ -119,7 +134,7 @@ def run_policy(
         for a in agents:
             records.append(a.result())
             if a.episode.index in keep:
-                trajectories[a.episode.index] = a.trajectory()
+                trajectories[a.episode.index] = Trace(a.trajectory(), a.explored.copy(), a.result())
     elapsed = time.perf_counter() - t_start
     stats.per_policy_s[policy.name] = stats.per_policy_s.get(policy.name, 0.0) + elapsed
     return records, trajectories
@@ -134,14 +149,17 @@ def run_navigation(
     batch_size: int = 32,
     lockstep: int = 64,
     keep: set[int] | None = None,
-) -> tuple[list[EpisodeResult], dict[str, dict[int, np.ndarray]], RunStats]:
+) -> tuple[list[EpisodeResult], dict[str, dict[int, Trace]], RunStats]:
     """Run all ``policies`` on the same ``episodes``; ``model`` is the predictor for prediction-guided ones."""
     episodes.check_plans(plans)
     stats = RunStats()
-    predictor = BatchedPredictor(model, batch_size) if model is not None else None
+    if model is None or callable(model) and not hasattr(model, "parameters") and hasattr(model, "batch_size"):
+        predictor = model  # None, or an agent-level predictor such as TruthPredictor
+    else:
+        predictor = BatchedPredictor(model, batch_size)
     cache: dict[int, world.PlanMaps] = {}
     records: list[EpisodeResult] = []
-    trajectories: dict[str, dict[int, np.ndarray]] = {}
+    trajectories: dict[str, dict[int, Trace]] = {}
     for policy in policies:
         recs, trajs = run_policy(plans, episodes, policy, sim_config, predictor, lockstep, keep, stats, cache)
         records.extend(recs)

@@ -40,8 +40,9 @@ class Interval:
         return {"mean": self.mean, "low": self.low, "high": self.high, "n": self.n, "method": self.method}
 
 
-def t_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
-    """Student-t confidence interval of the mean of ``values``."""
+def t_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE,
+               bounds: tuple[float, float] | None = None) -> Interval:
+    """Student-t confidence interval of the mean of ``values``, clipped to ``bounds`` (the value range) if given."""
     x = np.asarray(values, dtype=np.float64).ravel()
     n = int(x.size)
     if n == 0:
@@ -51,7 +52,10 @@ def t_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDE
         return Interval(mean, None, None, n, "t")
     sem = float(x.std(ddof=1)) / math.sqrt(n)
     half = float(_st.t.ppf(0.5 + confidence / 2.0, n - 1)) * sem
-    return Interval(mean, mean - half, mean + half, n, "t")
+    low, high = mean - half, mean + half
+    if bounds is not None:
+        low, high = max(bounds[0], low), min(bounds[1], high)
+    return Interval(mean, low, high, n, "t")
 
 
 def wilson_interval(successes: Sequence[bool] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:

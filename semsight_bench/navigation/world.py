@@ -82,18 +82,37 @@ def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config, rng: np
     return explored
 
 
-def frontier_mask(explored: np.ndarray, traversable: np.ndarray, min_size: int) -> np.ndarray:
-    """Goal set of the frontier policy: frontier cells of clusters with >= ``min_size`` cells (sim rule)."""
-    return frontier.valid_frontier_mask(explored, traversable, min_size)
+def _crop(bbox: tuple[int, int, int, int] | None, shape: tuple[int, int]) -> tuple[slice, slice]:
+    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see the unknown)."""
+    if bbox is None:
+        return slice(0, shape[0]), slice(0, shape[1])
+    r0, c0, r1, c1 = bbox
+    return slice(max(0, r0 - 1), min(shape[0], r1 + 1)), slice(max(0, c0 - 1), min(shape[1], c1 + 1))
 
 
-def frontier_clusters(explored: np.ndarray, traversable: np.ndarray, min_size: int) -> tuple[np.ndarray, int]:
-    """(labels (H,W) int32 with 0 = none and 1..K the valid clusters, K)."""
-    clusters = frontier.cluster_frontiers(frontier.frontier_mask(explored, traversable), min_size)
+def frontier_mask(explored: np.ndarray, traversable: np.ndarray, min_size: int,
+                  bbox: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """Goal set of the frontier policy: frontier cells of clusters with >= ``min_size`` cells (sim rule).
+
+    ``bbox`` (the explored cells' bounding box) only limits the work: frontier cells are explored.
+    """
+    rs, cs = _crop(bbox, explored.shape)
+    out = np.zeros(explored.shape, np.bool_)
+    out[rs, cs] = frontier.valid_frontier_mask(explored[rs, cs], traversable[rs, cs], min_size)
+    return out
+
+
+def frontier_clusters(explored: np.ndarray, traversable: np.ndarray, min_size: int,
+                      bbox: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, int]:
+    """(labels (H,W) int32 with 0 = none and 1..K the valid clusters, K); ``bbox`` as in `frontier_mask`."""
+    rs, cs = _crop(bbox, explored.shape)
+    clusters = frontier.cluster_frontiers(frontier.frontier_mask(explored[rs, cs], traversable[rs, cs]), min_size)
     remap = np.zeros(clusters.valid.shape[0], np.int32)
     valid = np.flatnonzero(clusters.valid)
     remap[valid] = np.arange(1, valid.size + 1, dtype=np.int32)
-    return remap[clusters.labels], int(valid.size)
+    labels = np.zeros(explored.shape, np.int32)
+    labels[rs, cs] = remap[clusters.labels]
+    return labels, int(valid.size)
 
 
 def is_frontier_cell(explored: np.ndarray, traversable: np.ndarray, cell: tuple[int, int] | None) -> bool:

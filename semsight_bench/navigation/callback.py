@@ -1,0 +1,133 @@
+"""`NavigationEvalCallback`: closed-loop navigation with the model being trained, logged beside pixel metrics.
+
+After every ``every_n``-th validation run (sanity checks skipped) it runs a small fixed episode
+list with the `semsight` policy steered by the LightningModule itself and logs ``nav/steps``,
+``nav/spl``, ``nav/success``, ``nav/exploration_ratio``; the frontier baseline on the same
+episodes is computed once, cached, and logged as ``nav/frontier_steps`` etc. (plus
+``nav/steps_vs_frontier``, the paired mean difference). Episodes come from the val split of the
+datamodule's ``data_dir`` (or ``data_dir`` given here); without one, from procedural plans of
+seeds ``procedural_seed + i`` (disjoint from the generator's default seeds 0..N).
+Every rank computes the same deterministic numbers, so logging needs no synchronisation.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lightning.pytorch import Callback, LightningModule, Trainer
+
+from semsight_bench.navigation.episodes import EpisodeList, make_episodes
+from semsight_bench.navigation.metrics import EpisodeResult, summarize
+from semsight_bench.navigation.policies import make_policy
+from semsight_bench.navigation.runner import BatchedPredictor, run_policy
+
+PROCEDURAL_SEED = 1_000_000
+
+
+def _means(records: list[EpisodeResult]) -> dict[str, float]:
+    s = summarize(records)
+    return {k: float(v.mean) for k, v in s.items()}
+
+
+class NavigationEvalCallback(Callback):
+    """Log navigation metrics of the model under training every ``every_n`` validation runs."""
+
+    def __init__(
+        self,
+        every_n: int = 1,
+        episodes: int = 16,
+        layouts: int = 8,
+        max_steps: int = 200,
+        seed: int = 0,
+        lambda_px: float = 64.0,
+        repredict_every: int = 10,
+        window_px: int = 16,
+        batch_size: int = 16,
+        data_dir: str | None = None,
+        procedural: dict[str, Any] | None = None,
+        procedural_seed: int = PROCEDURAL_SEED,
+        sim: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        if every_n < 1 or episodes < 1 or layouts < 1 or max_steps < 1:
+            raise ValueError("NavigationEvalCallback: every_n, episodes, layouts and max_steps must be >= 1")
+        self.every_n = int(every_n)
+        self.num_episodes = int(episodes)
+        self.num_layouts = int(layouts)
+        self.max_steps = int(max_steps)
+        self.seed = int(seed)
+        self.lambda_px = float(lambda_px)
+        self.repredict_every = int(repredict_every)
+        self.window_px = int(window_px)
+        self.batch_size = int(batch_size)
+        self.data_dir = data_dir
+        self.procedural = procedural
+        self.procedural_seed = int(procedural_seed)
+        self.sim = sim
+        self._runs = 0
+        self._plans: list | None = None
+        self._episodes: EpisodeList | None = None
+        self._sim_config = None
+        self._frontier: dict[str, float] | None = None
+        self._frontier_steps: list[int] | None = None
+        self.last: dict[str, float] = {}
+
+    # ----------------------------------------------------------------------------- episode set
+    def _prepare(self, trainer: Trainer) -> None:
+        if self._episodes is not None:
+            return
+        from semsight_bench.sim import SimConfig
+
+        dm = getattr(trainer, "datamodule", None)
+        data_dir = self.data_dir or (getattr(dm, "data_dir", None) if dm is not None else None)
+        if data_dir is not None and (Path(data_dir) / "manifest.json").is_file():
+            from semsight_bench.navigation.data import load_split_plans
+
+            plans, sim_config, _ = load_split_plans(data_dir, "val", self.num_layouts)
+            source = {"data": str(data_dir), "split": "val"}
+        else:
+            from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+
+            hp = getattr(dm, "hparams", {}) if dm is not None else {}
+            proc = self.procedural if self.procedural is not None else (hp.get("procedural") if hp else None)
+            sim = self.sim if self.sim is not None else (hp.get("sim") if hp else None)
+            pcfg = ProceduralConfig(**proc) if proc else None
+            plans = [generate_floorplan(self.procedural_seed + i, pcfg) for i in range(self.num_layouts)]
+            sim_config = SimConfig.from_dict(sim or {})
+            source = {"procedural_seed": self.procedural_seed}
+        if self.sim is not None and data_dir is not None:
+            sim_config = SimConfig.from_dict(self.sim)
+        self._plans, self._sim_config = plans, sim_config
+        self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source)
+
+    def _policy(self, name: str):
+        return make_policy(name, self._sim_config, self.lambda_px, self.repredict_every, self.window_px)
+
+    # ------------------------------------------------------------------------------------ hook
+    def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
+        if trainer.sanity_checking:
+            return
+        self._runs += 1
+        if (self._runs - 1) % self.every_n != 0:
+            return
+        self._prepare(trainer)
+        assert self._episodes is not None and self._plans is not None
+        if self._frontier is None:
+            recs, _ = run_policy(self._plans, self._episodes, self._policy("frontier"), self._sim_config)
+            self._frontier = _means(recs)
+            self._frontier_steps = [r.steps for r in recs]
+        was_training = pl_module.training
+        pl_module.eval()
+        try:
+            recs, _ = run_policy(self._plans, self._episodes, self._policy("semsight"), self._sim_config,
+                                 BatchedPredictor(pl_module, self.batch_size))
+        finally:
+            pl_module.train(was_training)
+        nav = _means(recs)
+        values = {f"nav/{k}": v for k, v in nav.items()}
+        values.update({f"nav/frontier_{k}": v for k, v in self._frontier.items()})
+        values["nav/steps_vs_frontier"] = float(np.mean(np.subtract([r.steps for r in recs], self._frontier_steps)))
+        self.last = values
+        pl_module.log_dict(values, on_step=False, on_epoch=True, sync_dist=False)
