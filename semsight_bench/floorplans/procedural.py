@@ -285,7 +285,8 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
     if serv_w and rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(serv_w):
         serv_w = _stretch(serv_w, span)
 
-    depth_b = int(round(rng.integers(44, 70) * s))
+    # long apartments get a deeper living band, so the hub does not degenerate into a corridor
+    depth_b = max(int(round(rng.integers(44, 70) * s)), min(int(84 * s), int(span * (0.26 + 0.12 * rng.random()))))
     wing_d = [_slot_depth(rng, k, s) for k in wing]
     if rng.random() < 0.6:  # an even exterior edge is common in real plans
         wing_d = [max(wing_d)] * len(wing_d)
