@@ -1,0 +1,112 @@
+"""Training augmentation (paper Section V-A): rotation, horizontal flip, random crop with padding.
+
+One affine map (rotation about the canvas centre, optional horizontal flip, crop offset) is
+applied with nearest-neighbour sampling to the four compact planes of a sample at once
+(labels, explored, robot disk, trajectory), and the 14 input channels, the target mask and the
+loss masks are derived from the warped planes afterwards. Because nearest-neighbour warping
+only copies source pixels, this equals warping the encoded tensor channel by channel: input,
+targets and masks stay aligned by construction.
+
+Fill values for pixels that come from outside the canvas (rotated corners, crop padding):
+labels -> outside (9), explored -> 0, robot/trajectory -> 0, hence all input channels 0 and
+target 0. The padded area is unexplored "outside", which is the truth beyond any RPLAN-style
+canvas (the building never touches the border), so the unexplored-pixel loss there teaches the
+model to predict outside beyond the footprint instead of being an arbitrary ignore region.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+
+#: Fill per plane of the (H,W,4) uint8 stack: labels, explored, robot, trajectory.
+FILL = (float(sem.OUTSIDE), 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Augmentation settings; ``rotation_deg`` is the half-range (angles uniform in [-r, r])."""
+
+    rotation_deg: float = 180.0
+    hflip_prob: float = 0.5
+    crop_size: int = 256
+    crop_padding: int = 0
+
+    def validate(self) -> None:
+        if not 0.0 <= self.rotation_deg <= 180.0:
+            raise UserError(f"rotation_deg: {self.rotation_deg} outside [0, 180]")
+        if not 0.0 <= self.hflip_prob <= 1.0:
+            raise UserError(f"hflip_prob: {self.hflip_prob} outside [0, 1]")
+        if self.crop_size < 8:
+            raise UserError(f"crop_size: {self.crop_size} must be >= 8")
+        if self.crop_padding < 0:
+            raise UserError(f"crop_padding: {self.crop_padding} must be >= 0")
+
+
+@dataclass(frozen=True)
+class AugmentParams:
+    """One draw: rotation angle (degrees, counter-clockwise), flip, crop offset (row, col) in the canvas."""
+
+    angle: float
+    flip: bool
+    offset: tuple[int, int]
+
+
+def draw_params(rng: np.random.Generator, cfg: AugmentConfig, shape: tuple[int, int]) -> AugmentParams:
+    """Random parameters; the crop offset ranges over the canvas padded by ``crop_padding`` on each side.
+
+    When the crop is larger than the (padded) canvas the canvas is centred and padded instead
+    (MMSegmentation's RandomCrop + Pad behaviour).
+    """
+    angle = float(rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)) if cfg.rotation_deg > 0 else 0.0
+    flip = bool(rng.random() < cfg.hflip_prob) if cfg.hflip_prob > 0 else False
+    offset = []
+    for size in shape:
+        lo, hi = -cfg.crop_padding, size + cfg.crop_padding - cfg.crop_size
+        offset.append(int(rng.integers(lo, hi + 1)) if hi >= lo else (size - cfg.crop_size) // 2)
+    return AugmentParams(angle, flip, (offset[0], offset[1]))
+
+
+def affine_matrix(shape: tuple[int, int], params: AugmentParams) -> np.ndarray:
+    """2x3 forward map (x=col, y=row) from canvas pixels to output pixels, for cv2.warpAffine."""
+    h, w = shape
+    centre = ((w - 1) / 2.0, (h - 1) / 2.0)
+    rot = np.vstack([cv2.getRotationMatrix2D(centre, params.angle, 1.0), [0.0, 0.0, 1.0]])
+    if abs(params.angle % 90.0) < 1e-9 or abs(params.angle % 90.0 - 90.0) < 1e-9:
+        rot[:2, :2] = np.round(rot[:2, :2])  # exact quarter turns (no 6e-17 cosines)
+        rot[:2, 2] = np.round(rot[:2, 2] * 2) / 2
+    flip = np.array([[-1.0, 0.0, w - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]) if params.flip else np.eye(3)
+    shift = np.array([[1.0, 0.0, -params.offset[1]], [0.0, 1.0, -params.offset[0]], [0.0, 0.0, 1.0]])
+    return (shift @ flip @ rot)[:2]
+
+
+def is_identity(shape: tuple[int, int], params: AugmentParams, crop_size: int) -> bool:
+    return (params.angle == 0.0 and not params.flip and params.offset == (0, 0)
+            and shape == (crop_size, crop_size))
+
+
+def warp_stack(stack: np.ndarray, params: AugmentParams, crop_size: int) -> np.ndarray:
+    """Warp an (H,W,4) uint8 plane stack to (crop,crop,4) with nearest sampling and `FILL` outside."""
+    if stack.ndim != 3 or stack.shape[2] != 4 or stack.dtype != np.uint8:
+        raise ValueError(f"stack must be (H,W,4) uint8, got {stack.dtype} {stack.shape}")
+    shape = stack.shape[:2]
+    if is_identity(shape, params, crop_size):
+        return stack
+    m = affine_matrix(shape, params)
+    return cv2.warpAffine(stack, m, (crop_size, crop_size), flags=cv2.INTER_NEAREST,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=FILL)
+
+
+def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: float = 0.0) -> np.ndarray:
+    """Warp one (H,W) uint8/float32 plane exactly like `warp_stack` does (for tests and tools)."""
+    shape = plane.shape[:2]
+    if is_identity(shape, params, crop_size):
+        return plane.copy()
+    return cv2.warpAffine(plane, affine_matrix(shape, params), (crop_size, crop_size), flags=cv2.INTER_NEAREST,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
+

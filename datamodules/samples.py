@@ -1,0 +1,147 @@
+"""From a compact episode frame to one slot of a batch (the loading hot path).
+
+Workers build *compact* batches: four uint8 planes per sample, about 260 KB at 256x256,
+instead of the 4.5 MB of the full float32/int64 batch. The full batch is expanded from them
+by `expand_batch` after the transfer to the training device (`ExplorationDataModule.
+on_after_batch_transfer`), where it is a handful of elementwise tensor ops. Each batch is one
+allocation, in shared memory when built inside a DataLoader worker, so a sample is written once
+and reaches the main process without a copy.
+
+Compact batch: ``labels`` uint8 (B,h,w), ``explored`` bool (B,h,w), ``pose`` uint8 (B,2,h,w)
+(robot disk, trajectory), ``query``, ``layout_index``, ``frame`` int64 (B,).
+Full batch (the contract): ``x`` float32 (B,14,h,w), ``labels`` int64 (B,h,w), ``explored``
+bool (B,h,w), ``query`` int64 (B,), ``target`` float32 (B,h,w), ``layout_index``, ``frame``.
+(h,w) is the crop size for augmented training batches and the canvas size otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from datamodules.augment import AugmentConfig, AugmentParams, draw_params, warp_stack
+from datamodules.store import EpisodeStore
+from semsight_bench import encoding as enc
+from semsight_bench import semantics as sem
+
+FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
+COMPACT_KEYS = ("labels", "explored", "pose", "query", "layout_index", "frame")
+
+
+def _empty(shape: tuple[int, ...], dtype: torch.dtype, shared: bool) -> torch.Tensor:
+    if not shared:
+        return torch.empty(shape, dtype=dtype)
+    storage = torch.empty(0, dtype=dtype)._typed_storage()._new_shared(math.prod(shape), device="cpu")
+    return torch.empty(0, dtype=dtype).new(storage).view(shape)
+
+
+def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> dict[str, torch.Tensor]:
+    """Uninitialised compact batch; ``shared`` defaults to "inside a DataLoader worker"."""
+    if shared is None:
+        shared = torch.utils.data.get_worker_info() is not None
+    return {
+        "labels": _empty((n, h, w), torch.uint8, shared),
+        "explored": _empty((n, h, w), torch.bool, shared),
+        "pose": _empty((n, 2, h, w), torch.uint8, shared),
+        "query": _empty((n,), torch.int64, shared),
+        "layout_index": _empty((n,), torch.int64, shared),
+        "frame": _empty((n,), torch.int64, shared),
+    }
+
+
+def is_compact(batch: dict[str, torch.Tensor]) -> bool:
+    return "pose" in batch and "x" not in batch
+
+
+def expand_batch(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Full contract batch from a compact one, on the batch's device (full batches pass through).
+
+    Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample.
+    """
+    if not is_compact(batch):
+        return batch
+    explored = batch["explored"]
+    n, h, w = explored.shape
+    x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=explored.device)
+    x[:, enc.CH_ROBOT:enc.CH_TRAJECTORY + 1] = batch["pose"]
+    if explored.device.type == "cpu":  # one compiled pass per sample beats a dozen full-batch temporaries
+        xn, ln, en = x.numpy(), batch["labels"].numpy(), explored.numpy()
+        for b in range(n):
+            enc.fill_map_planes(ln[b], en[b], xn[b])
+        labels = batch["labels"].long()
+    else:
+        labels = batch["labels"].long()
+        x[:, enc.CH_OBSTACLES] = explored & (labels == sem.WALL)
+        x[:, enc.CH_EXPLORED] = explored
+        classes = torch.arange(sem.NUM_CLASSES, device=labels.device).view(1, -1, 1, 1)
+        x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
+    out = {k: v for k, v in batch.items() if k not in ("pose", "labels")}
+    out["x"] = x
+    out["labels"] = labels
+    out["target"] = (labels == batch["query"].view(-1, 1, 1)).float()
+    return out
+
+
+class SampleWriter:
+    """Decodes, augments and rasterises samples of an `EpisodeStore` into compact batch slots.
+
+    ``augment`` None means no augmentation (evaluation, or training with augmentation off);
+    ``train`` selects the query rule (random `sample_query` rule vs deterministic `eval_query`).
+    """
+
+    def __init__(self, augment: AugmentConfig | None, train: bool) -> None:
+        self.augment = augment
+        self.train = train
+
+    def out_shape(self, store: EpisodeStore) -> tuple[int, int]:
+        return (self.augment.crop_size,) * 2 if self.augment is not None else store.shape
+
+    def write(self, store: EpisodeStore, layout: int, k: int, batch: dict[str, np.ndarray], b: int,
+              rng: np.random.Generator | None, layout_index: int | None = None,
+              params: AugmentParams | None = None) -> None:
+        """Write sample (layout, kept frame k) into slot ``b`` of ``batch`` (NumPy views of a compact batch).
+
+        ``params`` fixes the augmentation instead of drawing it from ``rng`` (tests, tools).
+        """
+        labels_out, explored_out = batch["labels"][b], batch["explored"][b].view(np.uint8)
+        robot_out, traj_out = batch["pose"][b, 0], batch["pose"][b, 1]
+        step = store.step_of(layout, k)
+        path = store.path[layout]
+        if self.augment is not None:
+            h, w = store.shape
+            if params is None:
+                if rng is None:
+                    raise ValueError("augmentation needs a random generator")
+                params = draw_params(rng, self.augment, (h, w))
+            stack = np.empty((h, w, 4), np.uint8)
+            stack[..., 0] = store.labels[layout]
+            stack[..., 1] = store.explored_mask(layout, k)
+            robot, traj = enc.rasterise_pose(path, step, (h, w))
+            stack[..., 2] = robot
+            stack[..., 3] = traj
+            warped = warp_stack(stack, params, self.augment.crop_size)
+            labels_out[:] = warped[..., 0]
+            explored_out[:] = warped[..., 1]
+            robot_out[:] = warped[..., 2]
+            traj_out[:] = warped[..., 3]
+        else:
+            labels_out[:] = store.labels[layout]
+            explored_out[:] = store.explored_mask(layout, k)
+            enc.rasterise_pose(path, step, store.shape, out_robot=robot_out, out_traj=traj_out)
+        cand = enc.candidates_from_counts(enc.class_counts(labels_out, explored_out))
+        frame = int(store.frames[k])
+        if self.train:
+            if rng is None:
+                raise ValueError("training queries need a random generator")
+            q = enc.pick_train_query(cand, rng)
+        else:
+            q = enc.pick_eval_query(cand, str(store.layout_ids[layout]), frame)
+        batch["query"][b] = q
+        batch["layout_index"][b] = layout if layout_index is None else layout_index
+        batch["frame"][b] = frame
+
+
+def numpy_views(batch: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+    return {k: v.numpy() for k, v in batch.items()}

@@ -1,0 +1,205 @@
+"""Model input and targets from an episode state or a stored frame (DESIGN.md section 6).
+
+Input x has 14 channels, float32 values in {0, 1}:
+
+====  ==========================================================================
+0     robot position: filled disk of radius 2 px (``cv2.circle``, 8-connected) at
+      the rounded ``path[step]``
+1     trajectory H_t: ``cv2.polylines`` of the rounded ``path[:step+1]``
+      (thickness 1, 8-connected; a single pose is one pixel)
+2     obstacles B_t = E_t & (labels == wall)
+3     explored E_t
+4-13  local semantic map = one_hot(labels) * E_t, channels in semantics order
+====  ==========================================================================
+
+Positions are (row, col) floats; "rounded" means ``floor(v + 0.5)`` (round half up, unlike
+NumPy's round-half-even), so the same pose always lands on the same pixel.
+
+This module is on the data-loading hot path: the semantic planes are written in one compiled
+pass (numba) straight into the output buffer, which may be a slot of a preallocated batch.
+
+Targets: ``labels`` (ground-truth channel codes), ``explored``, a query q (a room class 0-5) and
+the target mask Y_q = 1[labels == q]. Query rules:
+
+* training (`sample_query`): uniform over the room classes present in the layout that still
+  have at least one unexplored pixel; if every present room class is fully explored, uniform
+  over the present room classes; if the layout has no room pixel at all, living_room.
+* evaluation (`eval_query`): deterministic per (layout id, frame): the same candidate set as
+  training, sorted, indexed by ``(crc32(layout_id) + frame) % len(candidates)``, so successive
+  frames of a layout cycle through its classes and every run evaluates the same queries.
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import cv2
+import numpy as np
+from numba import njit
+
+from semsight_bench import semantics as sem
+
+NUM_CHANNELS = 4 + sem.NUM_CLASSES
+CH_ROBOT, CH_TRAJECTORY, CH_OBSTACLES, CH_EXPLORED, CH_SEMANTIC = 0, 1, 2, 3, 4
+ROBOT_RADIUS_PX = 2
+_ROOM_CLASSES = np.array(sem.ROOM_CLASSES, dtype=np.int64)
+
+
+def round_px(v: np.ndarray) -> np.ndarray:
+    """Round half up to int32 pixel coordinates (the rule used for every rasterised pose)."""
+    return np.floor(np.asarray(v, dtype=np.float64) + 0.5).astype(np.int32)
+
+
+def rasterise_pose(path: np.ndarray, step: int, shape: tuple[int, int], out_robot: np.ndarray | None = None,
+                   out_traj: np.ndarray | None = None, value: float = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Draw channel 0 (robot disk at path[step]) and channel 1 (polyline of path[:step+1]).
+
+    ``out_robot``/``out_traj`` (H,W) uint8 or float32 buffers are zeroed and drawn into in place
+    (cv2 draws on both dtypes); by default new uint8 planes are returned.
+    """
+    path = np.asarray(path)
+    if path.ndim != 2 or path.shape[1] != 2:
+        raise ValueError(f"path must be (S+1, 2) (row, col), got shape {path.shape}")
+    if not 0 <= step < path.shape[0]:
+        raise ValueError(f"step {step} outside 0..{path.shape[0] - 1} of the path")
+    h, w = shape
+    robot = np.zeros((h, w), np.uint8) if out_robot is None else out_robot
+    traj = np.zeros((h, w), np.uint8) if out_traj is None else out_traj
+    if out_robot is not None:
+        robot.fill(0)
+    if out_traj is not None:
+        traj.fill(0)
+    pts = round_px(path[: step + 1])[:, ::-1]  # (x=col, y=row) for OpenCV
+    if pts.shape[0] == 1:
+        pts = np.concatenate([pts, pts])  # cv2.polylines draws nothing for a single point
+    cv2.polylines(traj, [np.ascontiguousarray(pts).reshape(-1, 1, 2)], False, value, 1, cv2.LINE_8)
+    x, y = int(pts[-1, 0]), int(pts[-1, 1])
+    cv2.circle(robot, (x, y), ROBOT_RADIUS_PX, value, -1, cv2.LINE_8)
+    return robot, traj
+
+
+@njit(cache=True, nogil=True)
+def _fill_map_planes(labels, explored, out):  # pragma: no cover - compiled
+    """Write channels 2-13 of ``out`` (14,H,W) float32 from labels (H,W) uint8 and explored (H,W) uint8."""
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            fe = np.float32(explored[i, j] != 0)
+            lab = labels[i, j]
+            out[2, i, j] = fe * np.float32(lab == 7)
+            out[3, i, j] = fe
+            for c in range(10):
+                out[4 + c, i, j] = fe * np.float32(lab == c)
+
+
+@njit(cache=True, nogil=True)
+def _class_counts(labels, explored):  # pragma: no cover - compiled
+    counts = np.zeros((2, 10), np.int64)
+    h, w = labels.shape
+    for i in range(h):
+        for j in range(w):
+            lab = labels[i, j]
+            counts[0, lab] += 1
+            counts[1, lab] += np.int64(explored[i, j] == 0)
+    return counts
+
+
+def _u8(mask: np.ndarray) -> np.ndarray:
+    return mask.view(np.uint8) if mask.dtype == np.bool_ else mask
+
+
+def fill_map_planes(labels: np.ndarray, explored: np.ndarray, out: np.ndarray) -> None:
+    """Channels 2-13 (obstacles, explored, local semantic map) into ``out`` (14,H,W) float32, in place."""
+    _fill_map_planes(labels, _u8(explored), out)
+
+
+def _check_state(labels: np.ndarray, explored: np.ndarray) -> None:
+    if labels.ndim != 2 or labels.dtype != np.uint8:
+        raise ValueError(f"labels must be (H,W) uint8 channel codes, got {labels.dtype} {labels.shape}")
+    if explored.shape != labels.shape:
+        raise ValueError(f"explored shape {explored.shape} != labels shape {labels.shape}")
+    if explored.dtype not in (np.bool_, np.uint8):
+        raise ValueError(f"explored must be bool or 0/1 uint8, got {explored.dtype}")
+
+
+def encode_input(labels: np.ndarray, path: np.ndarray, step: int, explored: np.ndarray,
+                 out: np.ndarray | None = None) -> np.ndarray:
+    """The (14,H,W) float32 input of one episode state (channel table in the module docstring).
+
+    ``labels`` (H,W) uint8 ground truth, ``path`` (S+1,2) float32 (row, col) poses, ``step`` the
+    current step, ``explored`` (H,W) bool E_t. ``out`` may be a preallocated (14,H,W) float32 buffer.
+    """
+    labels = np.asarray(labels)
+    explored = np.asarray(explored)
+    _check_state(labels, explored)
+    h, w = labels.shape
+    if out is None:
+        out = np.empty((NUM_CHANNELS, h, w), np.float32)
+    elif out.shape != (NUM_CHANNELS, h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous (14,{h},{w}) float32 array, got {out.dtype} {out.shape}")
+    rasterise_pose(path, int(step), (h, w), out_robot=out[CH_ROBOT], out_traj=out[CH_TRAJECTORY], value=1.0)
+    fill_map_planes(labels, explored, out)
+    return out
+
+
+def class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
+    """(2,10) int64 pixel counts per class: row 0 all pixels, row 1 unexplored pixels.
+
+    A pass of its own: a histogram inside the plane-writing loop would stop it from vectorising.
+    """
+    _check_state(labels, explored)
+    return _class_counts(labels, _u8(explored))
+
+
+def candidates_from_counts(counts: np.ndarray) -> np.ndarray:
+    """Query candidates from `class_counts`: present room classes with unexplored area, else present, else [living_room]."""
+    present, unexplored = counts[0], counts[1]
+    cand = _ROOM_CLASSES[unexplored[_ROOM_CLASSES] > 0]
+    if cand.size == 0:
+        cand = _ROOM_CLASSES[present[_ROOM_CLASSES] > 0]
+    if cand.size == 0:
+        cand = np.array([sem.LIVING_ROOM], dtype=np.int64)
+    return cand
+
+
+def query_candidates(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
+    """Room classes (sorted) a query is drawn from (rule in the module docstring)."""
+    return candidates_from_counts(class_counts(labels, explored))
+
+
+def pick_train_query(cand: np.ndarray, rng: np.random.Generator) -> int:
+    """Uniform choice among the candidates."""
+    return int(cand[rng.integers(cand.size)])
+
+
+def pick_eval_query(cand: np.ndarray, layout_id: str, frame: int) -> int:
+    """Deterministic choice among the candidates for (layout id, frame)."""
+    return int(cand[(zlib.crc32(str(layout_id).encode()) + int(frame)) % cand.size])
+
+
+def sample_query(labels: np.ndarray, explored: np.ndarray, rng: np.random.Generator) -> int:
+    """Training query: uniform over `query_candidates` (room classes with unexplored area preferred)."""
+    return pick_train_query(query_candidates(labels, explored), rng)
+
+
+def eval_query(labels: np.ndarray, explored: np.ndarray, layout_id: str, frame: int) -> int:
+    """Evaluation query, deterministic per (layout id, frame): cycles through `query_candidates`."""
+    return pick_eval_query(query_candidates(labels, explored), layout_id, frame)
+
+
+def target_mask(labels: np.ndarray, query: int) -> np.ndarray:
+    """Y_q = 1[labels == q] as (H,W) float32."""
+    if query not in sem.ROOM_CLASSES:
+        raise ValueError(f"query {query} is not a room class (0-{sem.NUM_ROOM_CLASSES - 1})")
+    return (labels == query).astype(np.float32)
+
+
+def encode_targets(labels: np.ndarray, explored: np.ndarray, query: int) -> dict[str, np.ndarray]:
+    """Targets of one sample: one-hot ground truth (10,H,W), labels int64, explored bool, query, target mask."""
+    return {
+        "onehot": sem.one_hot(labels),
+        "labels": labels.astype(np.int64),
+        "explored": explored.astype(bool),
+        "query": np.int64(query),
+        "target": target_mask(labels, query),
+    }
