@@ -168,3 +168,20 @@ def test_config_is_configurable_and_validated():
     assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(UserError, match="unknown field"):
         ProceduralConfig.from_dict({"rooms": 3})
+
+
+def test_room_placement_priors():
+    """Bathrooms share a wall with a bedroom; kitchens and most bedrooms open onto the living room side."""
+    k3 = np.ones((9, 9), np.uint8)  # 4 px reach crosses a 2 px interior wall
+    for seed in range(150):
+        fp = generate_floorplan(seed)
+        lab, inst = fp.labels, fp.instances
+        bed = lab == sem.BEDROOM
+        for r in fp.rooms:
+            near = cv2.dilate((inst == r.instance).astype(np.uint8), k3).astype(bool)
+            if r.cls == sem.BATHROOM:
+                assert bed[near].any(), f"seed {seed}: bathroom {r.instance} not next to a bedroom"
+            if r.cls == sem.KITCHEN:
+                assert (lab[near] == sem.LIVING_ROOM).any(), f"seed {seed}: kitchen not next to the living room"
+            if r.cls == sem.BALCONY:
+                assert (lab[near] == sem.OUTSIDE).any(), f"seed {seed}: balcony not on the exterior"

@@ -247,8 +247,11 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
         wing_beds, service_bed = n_bed - 1, 1
     wing: list[int] = [sem.BEDROOM] * wing_beds
     baths_in_wing = n_bath if service_bed == 0 else max(1, n_bath - 1)
-    for _ in range(baths_in_wing):
-        wing.insert(int(rng.integers(0, len(wing) + 1)), sem.BATHROOM)
+    for _ in range(baths_in_wing):  # each bathroom next to a bedroom, not to another bathroom, where possible
+        slots = [i for i in range(len(wing) + 1)
+                 if (i == 0 or wing[i - 1] != sem.BATHROOM) and (i == len(wing) or wing[i] != sem.BATHROOM)]
+        slots = slots or list(range(len(wing) + 1))
+        wing.insert(slots[rng.integers(0, len(slots))], sem.BATHROOM)
     service_baths = n_bath - baths_in_wing
 
     # --- service band (bottom): kitchen near the entrance end (left), then the rest
@@ -260,8 +263,11 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
         service.append(sem.LIVING_ROOM)
     if service_bed:
         service += [sem.BATHROOM] * service_baths + [sem.BEDROOM]
-    if len(service) >= 2 and rng.random() < cfg.p_courtyard_gap:
-        service.insert(int(rng.integers(1, len(service))), sem.OUTSIDE)
+    if len(service) >= 2 and rng.random() < cfg.p_courtyard_gap:  # a U: never between a bathroom and its bedroom
+        private = [i for i, k in enumerate(service) if k in (sem.BATHROOM, sem.BEDROOM)]
+        last = private[0] if private else len(service) - 1
+        if last >= 1:
+            service.insert(int(rng.integers(1, last + 1)), sem.OUTSIDE)
     if service and service[-1] == sem.OUTSIDE:
         service.pop()
 
