@@ -15,7 +15,7 @@ from semsight_bench.metrics import (
     TargetCalibrationMetric,
     functional,
 )
-from semsight_bench.metrics.torch_metrics import boundary_mask_torch, calibration_sums_torch
+from semsight_bench.metrics.torch_metrics import _argmax_channels, boundary_mask_torch, calibration_sums_torch
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
 
 EXPECTED_KEYS = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"] + [
@@ -111,6 +111,20 @@ def test_foresight_matches_numpy_reference(seed):
     assert 0.0 < float(out["pa"]) < 1.0 and 0.0 < float(out["ece"]) < 1.0
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fused_cpu_pass_equals_torch_path(seed):
+    batch = make_batch(seed)
+    fused, plain = ForesightMetrics(fused_cpu=True), ForesightMetrics(fused_cpu=False)
+    mask = torch.rand(batch[2].shape, generator=torch.Generator().manual_seed(seed)) < 0.8
+    for m in (fused, plain):
+        m.update(*batch, mask=mask)
+        m.update(batch[0].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2), *batch[1:])  # strided logits
+    assert torch.equal(fused.cm, plain.cm) and torch.equal(fused.cm_relaxed, plain.cm_relaxed)
+    assert torch.equal(fused.bin_count, plain.bin_count) and fused.sc_sum == plain.sc_sum
+    torch.testing.assert_close(fused.bin_prob, plain.bin_prob, rtol=1e-9, atol=1e-6)
+    torch.testing.assert_close(fused.brier_sum, plain.brier_sum, rtol=1e-9, atol=1e-6)
+
+
 def test_component_metrics_agree_with_umbrella():
     batch = make_batch(3)
     gl, tl, labels, explored, query = batch
@@ -122,8 +136,8 @@ def test_component_metrics_agree_with_umbrella():
     scm.update(gl, labels, explored)
     cal.update(tl[:, 0], labels, explored, query)  # (B,H,W) target logits are accepted too
     parts = {**cmm.compute(), "sc": scm.compute(), **cal.compute()}
-    for k in EXPECTED_KEYS:
-        assert torch.equal(parts[k], ref[k]) or (parts[k].isnan() and ref[k].isnan()), k
+    for k in EXPECTED_KEYS:  # component metrics use the torch path, the umbrella the fused CPU pass
+        assert float(parts[k]) == pytest.approx(float(ref[k]), abs=1e-6, nan_ok=True), k
     cmm2 = ConfusionMatrixMetric()
     cmm2.update(gl.argmax(1), labels, explored)  # class maps instead of logits
     assert torch.equal(cmm2.cm, cmm.cm)
@@ -195,9 +209,15 @@ def test_relaxed_torch_boundary_matches_functional():
     labels[0, 5, 5] = 3  # isolated pixel and image-edge cases
     labels[1, 0, :] = 9
     for tol in (0, 1, 2, 4):
-        np.testing.assert_array_equal(
-            boundary_mask_torch(labels, tol).numpy(), functional.boundary_mask(labels.numpy(), tol)
-        )
+        ref = functional.boundary_mask(labels.numpy(), tol)
+        for use_pool in (True, False):  # max_pool2d path (accelerators) and OpenCV path (CPU)
+            np.testing.assert_array_equal(boundary_mask_torch(labels, tol, use_pool=use_pool).numpy(), ref)
+
+
+def test_cpu_argmax_matches_torch_argmax_with_ties():
+    g = torch.Generator().manual_seed(8)
+    logits = torch.randint(0, 3, (2, NUM_CLASSES, 16, 16), generator=g).float()  # many ties
+    assert torch.equal(_argmax_channels(logits), logits.argmax(dim=1))
 
 
 def test_accumulation_equals_concatenated_batch():

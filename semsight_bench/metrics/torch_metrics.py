@@ -19,6 +19,7 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from semsight_bench.metrics import functional as fn
+from semsight_bench.metrics._pixel_kernels import fused_pixel_pass
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
 
 __all__ = [
@@ -44,12 +45,26 @@ def _check_maps(labels: Tensor, explored: Tensor, mask: Tensor | None) -> None:
         raise ValueError(f"mask shape {tuple(mask.shape)} does not match labels {tuple(labels.shape)}")
 
 
+def _argmax_channels(logits: Tensor) -> Tensor:
+    """argmax over dim 1 (first maximum wins, as ``torch.argmax``); a channel loop on CPU, where
+    ``torch.argmax`` over a strided channel axis is several times slower."""
+    if logits.device.type != "cpu":
+        return logits.argmax(dim=1)
+    best = logits[:, 0].clone()
+    idx = torch.zeros(best.shape, dtype=torch.int64)
+    for c in range(1, logits.shape[1]):
+        better = logits[:, c] > best
+        best = torch.where(better, logits[:, c], best)
+        idx.masked_fill_(better, c)
+    return idx
+
+
 def _pred_labels(pred: Tensor, labels: Tensor, num_classes: int) -> Tensor:
     """Accept (B,C,H,W) logits (argmax over C) or (B,H,W) class maps; returns (B,H,W) int64."""
     if pred.ndim == 4:
         if pred.shape[1] != num_classes:
             raise ValueError(f"global logits must have {num_classes} channels, got {pred.shape[1]}")
-        pred = pred.argmax(dim=1)
+        pred = _argmax_channels(pred)
     if pred.shape != labels.shape:
         raise ValueError(f"prediction shape {tuple(pred.shape)} does not match labels {tuple(labels.shape)}")
     return pred.long()
@@ -65,10 +80,18 @@ def _check_values(labels: Tensor, num_classes: int) -> None:
         raise ValueError(f"labels must hold class codes 0-{num_classes - 1}")
 
 
-def boundary_mask_torch(labels: Tensor, tolerance: int) -> Tensor:
-    """Torch twin of :func:`functional.boundary_mask` for (B,H,W): max-pool != min-pool in the window."""
+def boundary_mask_torch(labels: Tensor, tolerance: int, use_pool: bool | None = None) -> Tensor:
+    """Torch twin of :func:`functional.boundary_mask` for (B,H,W): max-pool != min-pool in the window.
+
+    ``use_pool`` (default: on any non-CPU device) uses ``max_pool2d`` on the labels' device;
+    otherwise the OpenCV filters of ``functional`` run (much faster than CPU ``max_pool2d``).
+    """
     if tolerance <= 0:
         return torch.zeros_like(labels, dtype=torch.bool)
+    if use_pool is None:
+        use_pool = labels.device.type != "cpu"
+    if not use_pool:
+        return torch.from_numpy(fn.boundary_mask(labels.to(torch.uint8).numpy(), tolerance))
     x = labels.to(torch.float32).unsqueeze(1)
     k = 2 * tolerance + 1
     # max_pool2d pads with -inf, so out-of-image pixels never count as a different class.
@@ -93,14 +116,17 @@ def calibration_sums_torch(
     ``per_bin_loop`` (default: on any non-CPU device) sums each bin with a masked reduction
     instead of a weighted ``bincount``, which is non-deterministic on accelerators.
     """
+    if per_bin_loop is None:
+        per_bin_loop = prob.device.type != "cpu"
+    if not per_bin_loop:  # CPU: drop the invalid pixels first (cheap there, saves most of the work)
+        prob, target = prob[valid], target[valid]
+        valid = torch.ones_like(prob, dtype=torch.bool)
     p = prob.to(torch.float32)
     y = target.to(torch.float32)
     idx = torch.clamp(torch.floor(p.double() * bins).long(), 0, bins - 1)  # as functional (float64)
     idx = torch.where(valid, idx, torch.full_like(idx, bins))  # bin ``bins`` collects invalid pixels
     flat = idx.reshape(-1)
     count = torch.bincount(flat, minlength=bins + 1)[:bins]
-    if per_bin_loop is None:
-        per_bin_loop = p.device.type != "cpu"
     if not per_bin_loop:
         sum_p = torch.bincount(flat, weights=p.reshape(-1).double(), minlength=bins + 1)[:bins]
         sum_y = torch.bincount(flat, weights=y.reshape(-1).double(), minlength=bins + 1)[:bins]
@@ -285,6 +311,7 @@ class ForesightMetrics(Metric):
         sc_adjacency_px: int = 4,
         ece_bins: int = 15,
         validate_args: bool = True,
+        fused_cpu: bool = True,
         **kwargs,
     ):
         super().__init__(**kwargs)
@@ -302,6 +329,7 @@ class ForesightMetrics(Metric):
         self.sc_adjacency_px = sc_adjacency_px
         self.ece_bins = ece_bins
         self.validate_args = validate_args
+        self.fused_cpu = fused_cpu
         c = NUM_CLASSES
         self.add_state("cm", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
         self.add_state("cm_relaxed", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
@@ -333,15 +361,29 @@ class ForesightMetrics(Metric):
         explored (B,H,W) bool; query (B,) long; optional mask (B,H,W) bool restricting the pixel
         metrics and calibration (SC always scores the whole completed map)."""
         _check_maps(labels, explored, mask)
-        if global_logits.ndim != 4:
-            raise ValueError(f"global logits must be (B,{NUM_CLASSES},H,W), got {tuple(global_logits.shape)}")
+        if global_logits.ndim != 4 or global_logits.shape[1] != NUM_CLASSES:
+            raise ValueError(
+                f"global logits must be (B,{NUM_CLASSES},H,W) channels, got {tuple(global_logits.shape)}"
+            )
         dev = self.cm.device
         labels = labels.to(dev).long()
         explored = explored.to(dev).bool()
         mask = None if mask is None else mask.to(dev).bool()
-        pred = _pred_labels(global_logits.to(dev), labels, self.num_classes)
         if self.validate_args:
             _check_values(labels, self.num_classes)
+        if dev.type == "cpu" and self.fused_cpu:
+            pred = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
+        else:
+            pred = self._update_pixels_torch(
+                global_logits.to(dev), target_logits, labels, explored, query, mask
+            )
+        self.sc_sum += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
+        self.sc_count += labels.shape[0]
+
+    def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
+        """Pixel metrics with torch ops on the metric's device; returns the argmax map."""
+        dev = self.cm.device
+        pred = _pred_labels(global_logits, labels, self.num_classes)
         valid = _valid_mask(explored, mask)
         self.cm += confusion_matrix_torch(pred, labels, valid, self.num_classes)
         relaxed = valid & ~boundary_mask_torch(labels, self.tolerance)
@@ -352,8 +394,36 @@ class ForesightMetrics(Metric):
         self.bin_prob += sum_p
         self.bin_target += sum_y
         self.brier_sum += brier
-        self.sc_sum += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
-        self.sc_count += labels.shape[0]
+        return pred
+
+    def _update_pixels_fused(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
+        """Pixel metrics in one compiled CPU pass (same semantics as the torch path)."""
+        if target_logits.ndim == 4 and target_logits.shape[1] == 1:
+            target_logits = target_logits[:, 0]
+        if target_logits.shape != labels.shape:
+            raise ValueError(
+                f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
+            )
+        query = query.reshape(-1)
+        if query.numel() != labels.shape[0]:
+            raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
+        lab = labels.numpy()
+        valid = _valid_mask(explored, mask).numpy()
+        near = fn.boundary_mask(lab, self.tolerance)
+        logits = global_logits.detach().cpu()
+        if logits.dtype not in (torch.float32, torch.float64):
+            logits = logits.float()  # bf16/fp16 have no NumPy view
+        tl = target_logits.detach().cpu().to(torch.float32)
+        pred, cm, cm_rel, count, sum_p, sum_y, brier = fused_pixel_pass(
+            logits.numpy(), lab, valid, near, tl.numpy(), query.detach().cpu().long().numpy(), self.ece_bins
+        )
+        self.cm += torch.from_numpy(cm)
+        self.cm_relaxed += torch.from_numpy(cm_rel)
+        self.bin_count += torch.from_numpy(count)
+        self.bin_prob += torch.from_numpy(sum_p)
+        self.bin_target += torch.from_numpy(sum_y)
+        self.brier_sum += brier
+        return torch.from_numpy(pred)
 
     def compute(self) -> dict[str, Tensor]:
         """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""

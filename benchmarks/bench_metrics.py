@@ -1,0 +1,208 @@
+"""Speed of the unexplored-region metrics: ms per 256x256 sample, fast implementation vs a naive
+per-pixel Python loop computing the same quantity, and the speed-up ratio.
+
+Inputs are procedural floorplans (ground truth), "predictions" made from them by relabelling a
+few rooms and adding blob noise, random explored masks and random target probabilities. The
+naive references are also checked to agree with the fast results.
+
+    python benchmarks/bench_metrics.py [--samples 16] [--naive-samples 1] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from collections import deque
+
+import cv2
+import numpy as np
+import torch
+
+from semsight_bench.floorplans.procedural import generate_floorplan
+from semsight_bench.metrics import ForesightMetrics
+from semsight_bench.metrics import functional as fn
+from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
+
+
+def make_samples(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        labels = generate_floorplan(seed * 1000 + i).labels.astype(np.uint8)
+        pred = labels.copy()
+        for c in rng.choice(ROOM_CLASSES, 2, replace=False):  # swap a couple of room classes
+            pred[labels == c] = rng.choice(ROOM_CLASSES)
+        blobs = cv2.resize(rng.random((16, 16)).astype(np.float32), labels.shape[::-1]) > 0.8
+        pred[blobs] = rng.integers(0, NUM_CLASSES)
+        explored = cv2.resize(rng.random((8, 8)).astype(np.float32), labels.shape[::-1]) < 0.4
+        prob = rng.random(labels.shape)
+        out.append((pred, labels, explored, prob, int(rng.choice(ROOM_CLASSES))))
+    return out
+
+
+# ----------------------------------------------------------------------------- naive references
+def naive_confusion(pred, labels, explored):
+    cm = [[0] * NUM_CLASSES for _ in range(NUM_CLASSES)]
+    h, w = labels.shape
+    for r in range(h):
+        for c in range(w):
+            if not explored[r, c]:
+                cm[labels[r, c]][pred[r, c]] += 1
+    return np.array(cm)
+
+
+def naive_boundary(labels, tol=2):
+    h, w = labels.shape
+    out = np.zeros((h, w), dtype=bool)
+    for r in range(h):
+        for c in range(w):
+            v = labels[r, c]
+            for rr in range(max(r - tol, 0), min(r + tol + 1, h)):
+                for cc in range(max(c - tol, 0), min(c + tol + 1, w)):
+                    if labels[rr, cc] != v:
+                        out[r, c] = True
+    return out
+
+
+def naive_edges(m, min_area=16, radius=4):
+    h, w = m.shape
+    ids = np.zeros((h, w), dtype=np.int64)
+    classes = []
+    seen = np.zeros((h, w), dtype=bool)
+    for r in range(h):
+        for c in range(w):
+            if seen[r, c] or m[r, c] >= len(ROOM_CLASSES):
+                continue
+            comp, queue = [], deque([(r, c)])
+            seen[r, c] = True
+            while queue:  # BFS over same-class 8-neighbours
+                y, x = queue.popleft()
+                comp.append((y, x))
+                for dy in (-1, 0, 1):
+                    for dx in (-1, 0, 1):
+                        yy, xx = y + dy, x + dx
+                        if 0 <= yy < h and 0 <= xx < w and not seen[yy, xx] and m[yy, xx] == m[r, c]:
+                            seen[yy, xx] = True
+                            queue.append((yy, xx))
+            if len(comp) >= min_area:
+                classes.append(int(m[r, c]))
+                for y, x in comp:
+                    ids[y, x] = len(classes)
+    pairs = set()
+    for r in range(h):
+        for c in range(w):
+            a = ids[r, c]
+            if a:
+                for rr in range(max(r - radius, 0), min(r + radius + 1, h)):
+                    for cc in range(max(c - radius, 0), min(c + radius + 1, w)):
+                        b = ids[rr, cc]
+                        if b and b != a:
+                            pairs.add((min(a, b), max(a, b)))
+    counts = np.zeros(fn.NUM_EDGE_TYPES, dtype=np.int64)
+    for a, b in pairs:
+        lo, hi = sorted((classes[a - 1], classes[b - 1]))
+        counts[lo * 6 + hi] += 1
+    return counts
+
+
+def naive_sc(pred, labels, explored):
+    filled = np.where(explored, labels, pred)
+    return fn.multiset_jaccard(naive_edges(filled), naive_edges(labels))
+
+
+def naive_ece_brier(prob, y, explored, bins=15):
+    cnt, sp, sy = [0] * bins, [0.0] * bins, [0.0] * bins
+    brier, n = 0.0, 0
+    h, w = prob.shape
+    for r in range(h):
+        for c in range(w):
+            if explored[r, c]:
+                continue
+            p = float(prob[r, c])
+            b = min(int(p * bins), bins - 1)
+            cnt[b] += 1
+            sp[b] += p
+            sy[b] += float(y[r, c])
+            brier += (p - float(y[r, c])) ** 2
+            n += 1
+    return sum(abs(sy[b] - sp[b]) for b in range(bins)) / n, brier / n
+
+
+# ----------------------------------------------------------------------------- timing
+def per_sample_ms(func, samples, repeat=3) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for s in samples:
+            func(*s)
+        best = min(best, (time.perf_counter() - t0) / len(samples))
+    return best * 1e3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=16, help="samples for the fast implementations")
+    ap.add_argument("--naive-samples", type=int, default=1, help="samples for the naive loops (slow)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    samples = make_samples(max(args.samples, args.naive_samples), args.seed)
+    naive = samples[: args.naive_samples]
+
+    def fast_cm(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored))
+
+    def fast_relaxed(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored) & ~fn.boundary_mask(labels, 2))
+
+    def fast_sc(pred, labels, explored, prob, q):
+        return fn.structural_consistency(pred, labels, explored)
+
+    def fast_cal(pred, labels, explored, prob, q):
+        valid = fn.evaluation_mask(explored)
+        return fn.expected_calibration_error(prob, labels == q, valid), fn.brier_score(
+            prob, labels == q, valid
+        )
+
+    rows = [
+        ("confusion matrix (PA/FWIoU/F1)", fast_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e)),
+        (
+            "relaxed confusion (tol 2)",
+            fast_relaxed,
+            lambda p, g, e, pr, q: naive_confusion(p, g, e | naive_boundary(g)),
+        ),
+        ("SC (completed map)", fast_sc, lambda p, g, e, pr, q: naive_sc(p, g, e)),
+        ("ECE + Brier", fast_cal, lambda p, g, e, pr, q: naive_ece_brier(pr, g == q, e)),
+    ]
+    fn.structural_consistency(samples[0][0], samples[0][1], samples[0][2])  # numba warm-up / cache load
+    print(f"machine: {platform.processor() or platform.machine()}, torch threads {torch.get_num_threads()}")
+    print(f"{'metric':34s} {'fast ms':>9s} {'naive ms':>10s} {'ratio':>8s}  agree")
+    for name, fast, slow in rows:
+        agree = all(  # the naive reference must give the same answer
+            np.allclose(np.asarray(fast(*s), dtype=float), np.asarray(slow(*s), dtype=float)) for s in naive
+        )
+        t_fast = per_sample_ms(fast, samples)
+        t_slow = per_sample_ms(slow, naive, repeat=1)
+        print(f"{name:34s} {t_fast:9.3f} {t_slow:10.1f} {t_slow / t_fast:8.0f}x  {agree}")
+
+    # The torchmetrics umbrella on a batch of 8 (CPU), everything at once.
+    b = min(8, len(samples))
+    labels = torch.from_numpy(np.stack([s[1] for s in samples[:b]]).astype(np.int64))
+    pred = torch.from_numpy(np.stack([s[0] for s in samples[:b]]).astype(np.int64))
+    logits = torch.nn.functional.one_hot(pred, NUM_CLASSES).permute(0, 3, 1, 2).float()
+    explored = torch.from_numpy(np.stack([s[2] for s in samples[:b]]))
+    target = torch.logit(torch.from_numpy(np.stack([s[3] for s in samples[:b]])).float(), eps=1e-6)[:, None]
+    query = torch.tensor([s[4] for s in samples[:b]])
+    metric = ForesightMetrics()
+    metric.update(logits, target, labels, explored, query)
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        metric.update(logits, target, labels, explored, query)
+        best = min(best, time.perf_counter() - t0)
+    label = f"ForesightMetrics.update (B={b})"
+    print(f"{label:34s} {best / b * 1e3:9.3f} {'-':>10s} {'-':>8s}  per sample")
+
+
+if __name__ == "__main__":
+    main()
