@@ -33,7 +33,7 @@ from semsight_bench.floorplans.types import Floorplan
 
 Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, in boundary coordinates
 
-#: Smallest interior area (px) a generated room of each class may have (checked on every plan).
+#: Smallest interior area (px, 256 px canvas; scaled by (min(H, W) / 256)^2) a generated room may have.
 MIN_ROOM_AREA: dict[int, int] = {
     sem.BEDROOM: 900,
     sem.LIVING_ROOM: 2500,
@@ -69,8 +69,9 @@ class ProceduralConfig:
 
     def validate(self) -> ProceduralConfig:
         """Raise UserError naming the first invalid field; return self."""
-        if self.height < 128 or self.width < 128:
-            raise UserError(f"ProceduralConfig.height/width: canvas must be at least 128x128, got {self.height}x{self.width}")
+        if min(self.height, self.width) < 192 or max(self.height, self.width) > 2048:
+            raise UserError(f"ProceduralConfig.height/width: canvas must be 192-2048 px per side (doors and walls "
+                            f"do not shrink with the canvas), got {self.height}x{self.width}")
         for name in ("bedrooms", "bathrooms", "balconies", "storage", "door_width", "front_door_width", "footprint_fraction"):
             lo, hi = getattr(self, name)
             if lo > hi or lo < 0:
@@ -493,7 +494,8 @@ def _is_valid(labels: np.ndarray, inst: np.ndarray, rooms: list[_Room], offset: 
     for r in rooms:
         a, b, c, d = r.rect
         area[r.inst] = area.get(r.inst, 0) + int(np.count_nonzero(inst[a + dr:c + dr, b + dc:d + dc]))
-    return all(area[r.inst] >= MIN_ROOM_AREA[r.cls] for r in rooms)
+    scale2 = (min(H, W) / 256.0) ** 2
+    return all(area[r.inst] >= MIN_ROOM_AREA[r.cls] * scale2 for r in rooms)
 
 
 def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Floorplan:
