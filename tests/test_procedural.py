@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+
 import cv2
 import numpy as np
 import pytest
@@ -166,6 +169,8 @@ def test_config_is_configurable_and_validated():
     with pytest.raises(UserError, match="ProceduralConfig.bedrooms"):
         generate_floorplan(0, ProceduralConfig(bedrooms=(3, 2)))
     assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
+    from_json = ProceduralConfig(**json.loads(json.dumps(dataclasses.asdict(cfg))))  # lists become tuples
+    assert from_json == cfg and hash(from_json) == hash(cfg)
     with pytest.raises(UserError, match="unknown field"):
         ProceduralConfig.from_dict({"rooms": 3})
 

@@ -67,6 +67,13 @@ class ProceduralConfig:
     p_stretch_band: float = 0.35
     max_attempts: int = 60
 
+    def __post_init__(self) -> None:
+        # configs often come back from JSON (manifests, YAML) with lists where ranges are tuples
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, list):
+                object.__setattr__(self, f.name, tuple(value))
+
     def validate(self) -> ProceduralConfig:
         """Raise UserError naming the first invalid field; return self."""
         if min(self.height, self.width) < 192 or max(self.height, self.width) > 2048:
