@@ -234,6 +234,16 @@ def _slot_depth(rng: _Draws, kind: int, s: float) -> int:
     return int(round(rng.integers(lo, hi + 1) * s))
 
 
+def _snap_depths(depths: list[int], jog: int) -> list[int]:
+    """Raise each depth to any larger depth less than ``jog`` px away (no tiny facade steps); 0 = gap, kept."""
+    out = list(depths)
+    for d in sorted({d for d in depths if d > 0}, reverse=True):
+        for i, v in enumerate(out):
+            if 0 < d - v < jog:
+                out[i] = d
+    return out
+
+
 def _stretch(widths: list[int], total: int) -> list[int]:
     """Scale integer widths so they sum exactly to ``total``."""
     cum = np.round(np.cumsum(widths) * (total / sum(widths))).astype(int)
@@ -294,9 +304,11 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
     span = max(sum(wing_w), sum(serv_w), living_min) + int(rng.integers(0, int(24 * s) + 1))
     total_w = kitchen_w + span
     # stretching a band to the full span gives straighter facades, but never rooms 35% wider than drawn
-    if rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(wing_w):
+    # (a band within `jog` px of the span is always stretched: real facades have no tiny steps)
+    jog = int(round(8 * s))
+    if span - sum(wing_w) < jog or (rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(wing_w)):
         wing_w = _stretch(wing_w, span)
-    if serv_w and rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(serv_w):
+    if serv_w and (span - sum(serv_w) < jog or (rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(serv_w))):
         serv_w = _stretch(serv_w, span)
 
     # long apartments get a deeper living band, so the hub does not degenerate into a corridor
@@ -308,6 +320,7 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
     if rng.random() < 0.4:
         deepest = max(serv_d, default=0)
         serv_d = [deepest if k not in (sem.OUTSIDE, sem.STORAGE) else d for k, d in zip(service, serv_d, strict=True)]
+    wing_d, serv_d = _snap_depths(wing_d, jog), _snap_depths(serv_d, jog)
     top = max(wing_d)
     b0, b1 = top, top + depth_b
 
@@ -316,7 +329,9 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
         if free <= 0:
             return kitchen_w
         mode = rng.integers(0, 3)
-        return kitchen_w + (0 if mode == 0 else free if mode == 1 else int(rng.integers(0, free + 1)))
+        off = 0 if mode == 0 else free if mode == 1 else int(rng.integers(0, free + 1))
+        off = 0 if off < jog else free if free - off < jog else off
+        return kitchen_w + off
 
     rooms: list[_Room] = []
     inst = 0
@@ -388,6 +403,7 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
         depth = int(round(rng.integers(15, 23) * s))
         length = min(hi - lo, int(round(rng.integers(36, 76) * s)))
         p = int(rng.integers(lo, hi - length + 1))
+        p = lo if p - lo < int(8 * s) else hi - length if hi - length - p < int(8 * s) else p
         if side == "top":
             rect = (line - depth, p, line, p + length)
         elif side == "bottom":
