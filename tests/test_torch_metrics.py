@@ -310,3 +310,42 @@ def test_bad_inputs_raise():
         ForesightMetrics(tolerance=-1)
     with pytest.raises(ValueError, match="ece_bins"):
         ForesightMetrics(ece_bins=0)
+
+
+def _ddp_worker(rank: int, world: int, port: int, queue) -> None:
+    import torch.distributed as dist
+
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
+    try:
+        m = ForesightMetrics()
+        m.update(*make_batch(50 + rank))
+        out = m.compute()  # all-gathers and sums the states of both ranks
+        queue.put((rank, {k: float(v) for k, v in out.items()}))
+    finally:
+        dist.destroy_process_group()
+
+
+@pytest.mark.slow
+def test_real_ddp_gloo_two_ranks_equals_single_process():
+    import socket
+
+    import torch.multiprocessing as mp
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_ddp_worker, args=(r, 2, port, queue)) for r in range(2)]
+    for p in procs:
+        p.start()
+    results = dict(queue.get(timeout=120) for _ in procs)
+    for p in procs:
+        p.join(timeout=60)
+    single = ForesightMetrics()
+    single.update(*make_batch(50))
+    single.update(*make_batch(51))
+    ref = single.compute()
+    for rank in (0, 1):
+        for k in EXPECTED_KEYS:
+            assert results[rank][k] == pytest.approx(float(ref[k]), abs=1e-6, nan_ok=True), (rank, k)
