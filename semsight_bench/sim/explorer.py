@@ -11,6 +11,7 @@ Replanning happens on arrival, when a frontier goal stops being a frontier, and 
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -220,6 +221,8 @@ class Explorer:
             seg = np.hypot(*np.diff(poly, axis=0).T)
             self._poly = poly
             self._cum = np.concatenate([[0.0], np.cumsum(seg)])
+            self._poly_list = [(float(r), float(c)) for r, c in poly]
+            self._cum_list = self._cum.tolist()
             self._arc = 0.0
             self._since_plan = 0
             return True
@@ -228,18 +231,20 @@ class Explorer:
         return False
 
     def _advance(self) -> None:
+        """Move ``step_px`` of arc length along the polyline (plain floats: this runs every step)."""
         st = self.state
-        cum = self._cum
-        self._arc = a = min(self._arc + self.config.step_px, float(cum[-1]))  # type: ignore[index]
-        i = int(np.searchsorted(cum, a, side="right")) - 1
-        i = min(max(i, 0), len(cum) - 2)  # type: ignore[arg-type]
-        seg = cum[i + 1] - cum[i]  # type: ignore[index]
-        t = 0.0 if seg <= 0 else (a - cum[i]) / seg  # type: ignore[index]
-        new = self._poly[i] + t * (self._poly[i + 1] - self._poly[i])  # type: ignore[index]
-        new = self._float32_step(st.position, new)
-        d = new - st.position
-        if d[0] != 0.0 or d[1] != 0.0:
-            st.heading = math.atan2(d[0], d[1])
+        cum = self._cum_list
+        poly = self._poly_list
+        a = min(self._arc + self.config.step_px, cum[-1])
+        self._arc = a
+        i = min(max(bisect.bisect_right(cum, a) - 1, 0), len(cum) - 2)
+        seg = cum[i + 1] - cum[i]
+        t = 0.0 if seg <= 0 else (a - cum[i]) / seg
+        (r0, c0), (r1, c1) = poly[i], poly[i + 1]
+        new = self._float32_step(st.position, np.array([r0 + t * (r1 - r0), c0 + t * (c1 - c0)]))
+        dr, dc = new[0] - st.position[0], new[1] - st.position[1]
+        if dr != 0.0 or dc != 0.0:
+            st.heading = math.atan2(dr, dc)
         st.position = new
 
     def _float32_step(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -254,7 +259,7 @@ class Explorer:
 
     def _sense(self) -> None:
         st = self.state
-        res = self.sensor.sense(self._blocking, st.explored, st.position, st.heading,
+        res = self.sensor.sense_unchecked(self._blocking, st.explored, st.position, st.heading,
                                 self._rng if self.config.sensor_drop > 0 else None)
         if res.count:
             _absorb(res.new_cells, self._nontrav, self._known_trav.view(np.uint8),

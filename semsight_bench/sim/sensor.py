@@ -274,6 +274,11 @@ class RaySensor:
             raise ValueError("sensor: blocking must be a C-contiguous 2-D uint8 array (use blocking_u8)")
         if explored.dtype != np.bool_ or explored.shape != blocking.shape or not explored.flags.c_contiguous:
             raise ValueError("sensor: explored must be a C-contiguous bool array shaped like blocking")
+        return self.sense_unchecked(blocking, explored, position, heading, rng)
+
+    def sense_unchecked(self, blocking: np.ndarray, explored: np.ndarray, position, heading: float = 0.0,
+                        rng: np.random.Generator | None = None) -> SenseResult:
+        """`sense` without the input checks (for callers that hold validated arrays, every step)."""
         if self._buf.shape[0] < explored.size:
             self._buf = np.empty(explored.size, np.int32)
         t = self.tree
