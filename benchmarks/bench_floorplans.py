@@ -112,7 +112,7 @@ def _candidate(seed: int, cfg: P.ProceduralConfig):
     """A painted candidate layout (canonical frame) with its inputs, for the painting benchmarks."""
     rng = P._Draws(np.random.default_rng(seed))
     while True:
-        drawn = P._layout(rng, cfg, (cfg.height, cfg.width))
+        drawn = P._layout(rng, cfg, (cfg.height, cfg.width), (3, 2, 1, 1))
         if drawn is None:
             continue
         rooms, front = drawn

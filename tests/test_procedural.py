@@ -160,6 +160,11 @@ def test_config_is_configurable_and_validated():
     assert len([r for r in fp.rooms if r.cls == sem.BEDROOM]) == 3
     assert len([r for r in fp.rooms if r.cls == sem.BATHROOM]) == 2
     assert not plan_problems(fp)
+    for lo_hi in ((1, 1), (5, 5)):  # the extremes of the supported counts still give valid plans
+        extreme = ProceduralConfig(bedrooms=lo_hi, bathrooms=(3, 3) if lo_hi[0] == 5 else (1, 1), balconies=(3, 3))
+        for seed in range(5):
+            fp = generate_floorplan(seed, extreme)
+            assert len([r for r in fp.rooms if r.cls == sem.BEDROOM]) == lo_hi[0] and not plan_problems(fp)
     small = generate_floorplan(2, ProceduralConfig(height=192, width=192))
     assert small.labels.shape == (192, 192)
     wide = generate_floorplan(3, ProceduralConfig(height=256, width=320))

@@ -250,18 +250,22 @@ def _stretch(widths: list[int], total: int) -> list[int]:
     return np.diff(np.concatenate([[0], cum])).tolist()
 
 
-def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
-    """Draw one candidate layout in the canonical frame; returns (rooms, front door rect) or None."""
-    s = min(canvas) / 256.0
-    n_bed = int(rng.integers(cfg.bedrooms[0], cfg.bedrooms[1] + 1))
-    n_bath = int(rng.integers(cfg.bathrooms[0], cfg.bathrooms[1] + 1))
-    n_balc = int(rng.integers(cfg.balconies[0], cfg.balconies[1] + 1))
-    n_stor = int(rng.integers(cfg.storage[0], cfg.storage[1] + 1))
+def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int], counts: tuple[int, int, int, int],
+            size_scale: float = 1.0):
+    """Draw one candidate layout in the canonical frame; returns (rooms, front door rect) or None.
+
+    ``counts`` = (bedrooms, bathrooms, balconies, storage) wanted; fewer balconies when none fit.
+    ``size_scale`` multiplies all room dimensions (the caller adapts it after too big/small candidates).
+    """
+    s = min(canvas) / 256.0 * size_scale
+    n_bed, n_bath, n_balc, n_stor = counts
 
     # --- private wing (top band): bedrooms with bathroom(s) between or at the ends
     wing_beds = n_bed
     service_bed = 0
-    if n_bed >= 3 and (rng.random() < 0.35 or n_bed + n_bath >= 6):
+    if n_bed >= 5:  # a second private group in the service band
+        wing_beds, service_bed = 3, n_bed - 3
+    elif n_bed >= 3 and (rng.random() < 0.35 or n_bed + n_bath >= 6):
         wing_beds, service_bed = n_bed - 1, 1
     wing: list[int] = [sem.BEDROOM] * wing_beds
     baths_in_wing = n_bath if service_bed == 0 else max(1, n_bath - 1)
@@ -280,7 +284,7 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int]):
     if rng.random() < cfg.p_dining:
         service.append(sem.LIVING_ROOM)
     if service_bed:
-        service += [sem.BATHROOM] * service_baths + [sem.BEDROOM]
+        service += [sem.BATHROOM] * service_baths + [sem.BEDROOM] * service_bed
     if len(service) >= 2 and rng.random() < cfg.p_courtyard_gap:  # a U: never between a bathroom and its bedroom
         private = [i for i, k in enumerate(service) if k in (sem.BATHROOM, sem.BEDROOM)]
         last = private[0] if private else len(service) - 1
@@ -529,11 +533,14 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516])))
     H, W = cfg.height, cfg.width
     area = H * W
+    # room counts are drawn once per seed, so rejected candidates do not bias them towards small plans
+    counts = tuple(int(rng.integers(lo, hi + 1)) for lo, hi in (cfg.bedrooms, cfg.bathrooms, cfg.balconies, cfg.storage))
+    size_scale = 1.0  # shrinks after too-big candidates, grows after too-small ones (many-room configs fit)
     for attempt in range(cfg.max_attempts):
         k_rot = int(rng.integers(0, 4))
         flip = bool(rng.integers(0, 2))
         canvas = (W, H) if k_rot % 2 else (H, W)
-        drawn = _layout(rng, cfg, canvas)
+        drawn = _layout(rng, cfg, canvas, counts, size_scale)  # type: ignore[arg-type]
         if drawn is None:
             continue
         rooms, front = drawn
@@ -542,10 +549,12 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
         r1 = max(r.rect[2] for r in rooms)
         c1 = max(r.rect[3] for r in rooms)
         m = cfg.margin
-        if r1 - r0 + 2 * m > canvas[0] or c1 - c0 + 2 * m > canvas[1]:
-            continue
         frac = sum((r.rect[2] - r.rect[0]) * (r.rect[3] - r.rect[1]) for r in rooms) / area
-        if not cfg.footprint_fraction[0] <= frac <= cfg.footprint_fraction[1]:
+        if r1 - r0 + 2 * m > canvas[0] or c1 - c0 + 2 * m > canvas[1] or frac > cfg.footprint_fraction[1]:
+            size_scale = max(0.7, size_scale * 0.96)
+            continue
+        if frac < cfg.footprint_fraction[0]:
+            size_scale = min(1.4, size_scale * 1.04)
             continue
         dr = int(rng.integers(m - r0, canvas[0] - m - r1 + 1))
         dc = int(rng.integers(m - c0, canvas[1] - m - c1 + 1))
@@ -563,5 +572,5 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
             id=f"procedural-{int(seed):06d}",
             meta={"seed": int(seed), "attempts": attempt + 1, "footprint_fraction": round(frac, 4)},
         )
-    raise RuntimeError(f"procedural generator: no valid plan for seed {seed} in {cfg.max_attempts} attempts; "
-                       "relax ProceduralConfig (canvas size, footprint_fraction, room counts)")
+    raise UserError(f"ProceduralConfig: no valid plan for seed {seed} in {cfg.max_attempts} attempts; relax it "
+                    "(larger canvas, wider footprint_fraction, fewer rooms, more max_attempts)")
