@@ -298,8 +298,12 @@ def test_bad_inputs_raise():
     m = ForesightMetrics()
     with pytest.raises(ValueError, match="explored shape"):
         m.update(gl, tl, labels, explored[:, :10], query)
-    with pytest.raises(ValueError, match="channels"):
+    with pytest.raises(ValueError, match="global logits"):
         m.update(gl[:, :5], tl, labels, explored, query)
+    with pytest.raises(ValueError, match="global logits"):
+        m.update(gl[..., :40], tl, labels, explored, query)  # spatial size must match the labels
+    with pytest.raises(ValueError, match="target logits"):
+        m.update(gl, tl[..., :40], labels, explored, query)
     with pytest.raises(ValueError, match="query"):
         m.update(gl, tl, labels, explored, query[:1])
     with pytest.raises(ValueError, match="target logits"):

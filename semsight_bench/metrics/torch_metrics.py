@@ -1,9 +1,10 @@
 """torchmetrics ``Metric`` classes for the unexplored-region metrics (DESIGN.md section 8).
 
 Every state is reduced by sum, so the metrics are correct under DDP (and mergeable with
-``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. The
-pixel metrics and calibration sums are computed in torch on the inputs' device (no weighted
-``bincount``/``scatter_add`` on accelerators, which are non-deterministic there); SC moves the
+``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. On CPU,
+``ForesightMetrics`` computes the pixel metrics and calibration sums in one compiled pass
+(``_pixel_kernels``); elsewhere in torch on the inputs' device (no weighted
+``bincount``/``scatter_add`` on accelerators, which are non-deterministic there). SC moves the
 argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
 Final values are derived from the summed states with the functional NumPy forms, so the two
 implementations agree by construction. Sum states of probabilities are float64 (not supported
@@ -361,17 +362,24 @@ class ForesightMetrics(Metric):
         explored (B,H,W) bool; query (B,) long; optional mask (B,H,W) bool restricting the pixel
         metrics and calibration (SC always scores the whole completed map)."""
         _check_maps(labels, explored, mask)
-        if global_logits.ndim != 4 or global_logits.shape[1] != NUM_CLASSES:
+        if (
+            global_logits.ndim != 4
+            or global_logits.shape[1] != NUM_CLASSES
+            or global_logits.shape[0] != labels.shape[0]
+            or global_logits.shape[2:] != labels.shape[1:]
+        ):
             raise ValueError(
-                f"global logits must be (B,{NUM_CLASSES},H,W) channels, got {tuple(global_logits.shape)}"
+                f"global logits must be (B,{NUM_CLASSES},H,W) matching labels {tuple(labels.shape)}, "
+                f"got {tuple(global_logits.shape)}"
             )
         dev = self.cm.device
         labels = labels.to(dev).long()
         explored = explored.to(dev).bool()
         mask = None if mask is None else mask.to(dev).bool()
-        if self.validate_args:
+        fused = dev.type == "cpu" and self.fused_cpu
+        if self.validate_args or fused:  # the compiled pass indexes by label: always checked there
             _check_values(labels, self.num_classes)
-        if dev.type == "cpu" and self.fused_cpu:
+        if fused:
             pred = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
         else:
             pred = self._update_pixels_torch(
