@@ -48,15 +48,15 @@ def plan_problems(fp: Floorplan) -> list[str]:
     for cls in (sem.BEDROOM, sem.LIVING_ROOM, sem.KITCHEN, sem.BATHROOM):
         if cls not in present:
             problems.append(f"no {sem.CLASS_NAMES[cls]}")
-    ids = np.unique(inst)
-    for i in ids[ids > 0]:
-        m = inst == i
-        classes = np.unique(lab[m])
-        if classes.size != 1 or classes[0] not in sem.ROOM_CLASSES:
-            problems.append(f"instance {i} mixes classes {classes.tolist()}")
-            continue
-        if m.sum() < PLAUSIBLE_MIN_AREA[int(classes[0])]:
-            problems.append(f"{sem.CLASS_NAMES[int(classes[0])]} of {int(m.sum())} px")
+    key = inst[rooms].astype(np.int64) * 16 + lab[rooms]  # (instance, class) pairs of all room cells
+    counts = np.bincount(key)
+    pairs = np.nonzero(counts)[0]
+    ids, classes = pairs // 16, pairs % 16
+    if np.unique(ids).size != ids.size:
+        problems.append("an instance mixes room classes")
+    for cls, area in zip(classes.tolist(), counts[pairs].tolist(), strict=True):
+        if area < PLAUSIBLE_MIN_AREA[cls]:
+            problems.append(f"{sem.CLASS_NAMES[cls]} of {area} px")
     if (inst[rooms] == 0).any() or (inst[~rooms] != 0).any():
         problems.append("instances do not match room cells")
     return problems
@@ -82,19 +82,25 @@ def _footprint_kind(labels: np.ndarray) -> int:
     return len(cv2.approxPolyDP(max(contours, key=cv2.contourArea), 1.5, True))
 
 
+def _count(fp: Floorplan, cls: int) -> int:
+    """Rooms of a class = distinct instance ids on its cells."""
+    ids = np.unique(fp.instances[fp.labels == cls])
+    return int((ids > 0).sum())
+
+
 def _diversity(plans: list[Floorplan]) -> None:
     digests = {fp.labels.tobytes() for fp in plans}
     assert len(digests) == len(plans), "two identical plans"
     corners = [_footprint_kind(fp.labels) for fp in plans]
     assert sum(c > 4 for c in corners) > 0.6 * len(plans), "footprints are mostly rectangles"
     assert len(set(corners)) >= 4, f"too few footprint shapes: {sorted(set(corners))}"
-    beds = [len([r for r in fp.rooms if r.cls == sem.BEDROOM]) for fp in plans]
-    baths = [len([r for r in fp.rooms if r.cls == sem.BATHROOM]) for fp in plans]
+    beds = [_count(fp, sem.BEDROOM) for fp in plans]
+    baths = [_count(fp, sem.BATHROOM) for fp in plans]
     assert set(beds) == {2, 3, 4}, f"bedroom counts {sorted(set(beds))}"
     assert set(baths) == {1, 2}, f"bathroom counts {sorted(set(baths))}"
-    balconies = [len([r for r in fp.rooms if r.cls == sem.BALCONY]) for fp in plans]
+    balconies = [_count(fp, sem.BALCONY) for fp in plans]
     assert {0, 1, 2} <= set(balconies)
-    assert max(len([r for r in fp.rooms if r.cls == sem.STORAGE]) for fp in plans) == 1
+    assert max(_count(fp, sem.STORAGE) for fp in plans) == 1
     fractions = [(fp.labels != sem.OUTSIDE).mean() for fp in plans]
     assert 0.22 <= min(fractions) and max(fractions) <= 0.48, (min(fractions), max(fractions))
 
