@@ -86,9 +86,10 @@ class ShardTask:
 def split_assignment(num_layouts: int, fractions: Sequence[float], seed: int) -> list[str]:
     """Split name per layout index: a seeded permutation cut at the given fractions."""
     order = rng_for(seed, "split").permutation(num_layouts)
-    counts = np.floor(np.asarray(fractions) * num_layouts).astype(int)
-    # hand rounding remainders to the largest fractions first, deterministically
-    for k in np.argsort(-np.asarray(fractions), kind="stable")[: num_layouts - counts.sum()]:
+    exact = np.asarray(fractions, dtype=np.float64) * num_layouts
+    counts = np.floor(exact + 1e-9).astype(int)
+    # largest-remainder rounding (ties: train, val, test order), so small datasets still get val/test layouts
+    for k in np.argsort(-(exact - counts), kind="stable")[: num_layouts - counts.sum()]:
         counts[k] += 1
     names = np.empty(num_layouts, dtype=object)
     start = 0

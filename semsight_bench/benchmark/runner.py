@@ -1,0 +1,291 @@
+"""`semsight-bench benchmark`: dataset -> train every predictor -> test metrics -> navigation -> report.
+
+Output layout (``--out DIR``)::
+
+    DIR/config.yaml                 the resolved benchmark config
+    DIR/data/                       the generated dataset (unless data.dir points elsewhere)
+    DIR/runs/<run_id>/run.yaml      resolved model/data/trainer config of one run
+    DIR/runs/<run_id>/logs/         CSVLogger metrics.csv and hparams.yaml
+    DIR/runs/<run_id>/tb/           TensorBoard events
+    DIR/runs/<run_id>/checkpoints/  last.ckpt (periodic, for resuming) and final.ckpt
+    DIR/runs/<run_id>/result.json   test metrics, training time, fingerprint (written last)
+    DIR/navigation/<predictor>.json navigation records + summary (and trajectory PNGs)
+    DIR/figures/*.png               Fig. 3/4/5/6-style figures and training curves
+    DIR/results.md, DIR/results.csv
+
+Every stage reuses what a previous run finished: the dataset is verified by checksum, a run whose
+``result.json`` carries the same fingerprint is not retrained, and an interrupted training resumes
+from its ``last.ckpt``.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from semsight_bench.benchmark.config import BenchmarkConfig, RunSpec
+from semsight_bench.dataset.format import atomic_write_bytes
+from semsight_bench.errors import UserError
+
+RESULT_NAME = "result.json"
+
+
+@dataclass
+class BenchmarkPaths:
+    out: Path
+
+    @property
+    def data(self) -> Path:
+        return self.out / "data"
+
+    def run_dir(self, run: RunSpec) -> Path:
+        return self.out / "runs" / run.run_id
+
+    @property
+    def navigation(self) -> Path:
+        return self.out / "navigation"
+
+    @property
+    def figures(self) -> Path:
+        return self.out / "figures"
+
+
+def _say(msg: str) -> None:
+    print(f"[benchmark {datetime.now().strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def _write_yaml(path: Path, data: Any) -> None:
+    atomic_write_bytes(path, yaml.safe_dump(data, sort_keys=False).encode())
+
+
+def _write_json(path: Path, data: Any) -> None:
+    atomic_write_bytes(path, (json.dumps(data, indent=2, default=float) + "\n").encode())
+
+
+# ------------------------------------------------------------------------------------------- data
+def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> Path:
+    """Generate the dataset, or verify and reuse an existing one with the same config."""
+    import dataclasses
+
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.sim import SimConfig
+
+    d = cfg.data
+    data_dir = Path(d["dir"]) if d.get("dir") else paths.data
+    sim = SimConfig.from_dict({**SimConfig().to_dict(), **d["sim"]})
+    kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"], splits=tuple(d["splits"]),
+                                  layouts_per_shard=d["layouts_per_shard"], sim=sim.to_dict())
+    if d["source"] == "procedural":
+        from semsight_bench.floorplans.procedural import ProceduralConfig
+
+        kwargs["procedural"] = dataclasses.asdict(ProceduralConfig())
+    else:
+        from semsight_bench.floorplans.rplan import list_rplan_files
+
+        kwargs["rplan_files"] = tuple(str(p.resolve()) for p in list_rplan_files(d["rplan_dir"]))
+    _say(f"dataset: {d['layouts']} {d['source']} layouts -> {data_dir}")
+    report = generate_dataset(GenerateConfig(**kwargs), data_dir, workers=d["workers"])
+    _say(f"dataset ready ({report.shards_written} shards written, {report.shards_reused} reused, {report.seconds:.0f} s)")
+    return data_dir
+
+
+# ------------------------------------------------------------------------------------ train / test
+def _build(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path):
+    import predictors
+    from datamodules import ExplorationDataModule
+
+    cls = getattr(predictors, run.model_class, None)
+    if cls is None:
+        raise UserError(f"models: unknown predictor class {run.model_class!r}; known: {', '.join(predictors.__all__)}")
+    dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
+    init = {"in_channels": dm.num_channels, **run.init_args}
+    if getattr(cls, "learned", True) and "class_weights" not in init:
+        init["class_weights"] = [float(w) for w in dm.class_weights]
+    return cls(**init), dm
+
+
+def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
+    import lightning as L
+    from lightning.pytorch.callbacks import ModelCheckpoint
+    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+
+    callbacks = []
+    kwargs = dict(trainer_cfg)
+    if learned:
+        every = max(1, int(kwargs.get("max_steps", 1000)) // 4)
+        callbacks.append(ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True, save_top_k=0,
+                                         every_n_train_steps=every))
+    kwargs.setdefault("enable_model_summary", False)
+    kwargs.setdefault("num_sanity_val_steps", 0)
+    return L.Trainer(default_root_dir=str(run_dir), logger=[CSVLogger(str(run_dir), name="logs", version=""),
+                                                            TensorBoardLogger(str(run_dir), name="tb", version="")],
+                     callbacks=callbacks, **kwargs)
+
+
+def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths) -> dict[str, Any]:
+    """Train (or fit) one run and test it; reuse a finished result with the same fingerprint."""
+    import lightning as L
+
+    run_dir = paths.run_dir(run)
+    fingerprint = run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
+    result_path = run_dir / RESULT_NAME
+    if result_path.is_file():
+        old = json.loads(result_path.read_text())
+        if old.get("fingerprint") == fingerprint:
+            _say(f"{run.run_id}: finished earlier, reusing {result_path}")
+            return old
+        _say(f"{run.run_id}: config changed since the last run, starting it again")
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _write_yaml(run_dir / "run.yaml", {"model": {"class_path": f"predictors.{run.model_class}", "init_args": run.init_args},
+                                       "data": {"class_path": "datamodules.ExplorationDataModule",
+                                                "init_args": {"data_dir": str(data_dir), "seed": run.seed, **cfg.datamodule}},
+                                       "trainer": cfg.trainer, "seed_everything": run.seed})
+    L.seed_everything(run.seed, workers=True, verbose=False)
+    model, dm = _build(run, cfg, data_dir)
+    learned = bool(getattr(model, "learned", True)) and run.train
+    trainer = _trainer(run_dir, cfg.trainer, learned)
+    t0 = time.perf_counter()
+    final = run_dir / "checkpoints" / "final.ckpt"
+    if learned:
+        last = run_dir / "checkpoints" / "last.ckpt"
+        resume = str(last) if last.is_file() else None
+        _say(f"{run.run_id}: training {run.model_class} for {cfg.trainer.get('max_steps')} steps"
+             + (f" (resuming from {last})" if resume else ""))
+        trainer.fit(model, datamodule=dm, ckpt_path=resume)
+    else:
+        _say(f"{run.run_id}: non-learned baseline, preparing without training")
+        if hasattr(model, "fit_prior"):
+            model.fit_prior(dm.iter_train_labels())
+    train_seconds = time.perf_counter() - t0
+    trainer.strategy.connect(model)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    trainer.save_checkpoint(str(final)) if learned else _save_plain_checkpoint(model, final)
+    _say(f"{run.run_id}: testing")
+    metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
+    result = {"name": run.name, "run_id": run.run_id, "model": run.model_class, "seed": run.seed,
+              "supervision": getattr(model, "supervision", run.init_args.get("supervision")),
+              "train_seconds": train_seconds if learned else 0.0,
+              "checkpoint": str(final), "fingerprint": fingerprint,
+              "metrics_csv": str(run_dir / "logs" / "metrics.csv"),
+              **{k.removeprefix("test/"): float(v) for k, v in metrics.items()}}
+    _write_json(result_path, result)
+    return result
+
+
+def _save_plain_checkpoint(model: Any, path: Path) -> None:
+    """Checkpoint of a non-learned predictor (its buffers, hyperparameters and class) for navigate/predict."""
+    import torch
+
+    ckpt = {"state_dict": model.state_dict(), "hyper_parameters": dict(model.hparams),
+            "predictor_class": f"{type(model).__module__}.{type(model).__qualname__}",
+            "pytorch-lightning_version": __import__("lightning").__version__}
+    tmp = path.with_suffix(".tmp")
+    torch.save(ckpt, tmp)
+    tmp.replace(path)
+
+
+# ------------------------------------------------------------------------------------- navigation
+def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Run the navigation protocol once per listed predictor (first seed); reuse finished JSONs."""
+    from semsight_bench.cli import main as cli_main
+    from semsight_bench.navigation.records import read_results
+
+    nav = cfg.navigation
+    if not nav:
+        return {}
+    paths.navigation.mkdir(parents=True, exist_ok=True)
+    summaries: dict[str, Any] = {}
+    predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"][:1]
+    targets = predictors or [None]
+    for i, pred in enumerate(targets):
+        policies = [p for p in nav["policies"] if p != "semsight" or pred is not None]
+        if i > 0:
+            policies = [p for p in policies if p == "semsight"] or policies
+        run = next((r for r in results if r["name"] == pred), None) if pred else None
+        label = (pred or "baselines").replace("[", "-").replace("]", "")
+        out = paths.navigation / f"{label}.json"
+        key = {"nav": nav, "policies": policies, "ckpt_fingerprint": run["fingerprint"] if run else None}
+        stamp = paths.navigation / f"{label}.key.json"
+        if not (out.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == key):
+            _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
+                 + (f", predictor {pred}" if pred else ""))
+            argv = ["navigate", "--data", str(data_dir), "--split", nav["split"], "--episodes", str(nav["episodes"]),
+                    "--policies", ",".join(policies), "--out", str(out), "--max-steps", str(nav["max_steps"]),
+                    "--seed", str(nav["seed"]), "--render", str(nav["render"] if i == 0 else 0)]
+            for flag, key_name in (("--lambda-px", "lambda_px"), ("--repredict-every", "repredict_every"),
+                                   ("--batch-size", "batch_size")):
+                if key_name in nav:
+                    argv += [flag, str(nav[key_name])]
+            if run:
+                argv += ["--ckpt", run["checkpoint"], "--model", run["model"]]
+            if i > 0:
+                argv += ["--episodes-file", str(paths.navigation / f"{targets[0].replace('[', '-').replace(']', '')}.json")]
+            rc = cli_main(argv)
+            if rc != 0:
+                raise UserError(f"navigation for {pred or 'baselines'} failed (exit {rc})")
+            _write_json(stamp, key)
+        res = read_results(out)
+        paired = res.summary.get("paired_vs_frontier", {})
+        for policy, summary in res.summary["policies"].items():
+            name = f"semsight ({pred})" if policy == "semsight" else policy
+            summaries.setdefault(name, {**summary["overall"], "paired_steps": (paired.get(policy) or {}).get("steps_difference")})
+    return summaries
+
+
+# ---------------------------------------------------------------------------------------- driver
+def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..., list[Path]] | None = None) -> Path:
+    """Run every stage of the benchmark into ``out``; return the path of results.md."""
+    from semsight_bench.benchmark.results import navigation_table, prediction_tables, write_csv
+
+    t0 = time.perf_counter()
+    paths = BenchmarkPaths(Path(out))
+    paths.out.mkdir(parents=True, exist_ok=True)
+    _write_yaml(paths.out / "config.yaml", cfg.resolved())
+    data_dir = prepare_data(cfg, paths)
+    runs = cfg.runs()
+    results = []
+    for k, run in enumerate(runs, 1):
+        _say(f"run {k}/{len(runs)}: {run.name} (seed {run.seed})")
+        results.append(train_and_test(run, cfg, data_dir, paths))
+    nav = navigate(cfg, data_dir, paths, results)
+    figs: list[Path] = []
+    if cfg.figures.get("enabled", True) and figures_fn is not None:
+        _say("figures")
+        figs = figures_fn(cfg, data_dir, paths, results)
+    csv_rows = [{k: v for k, v in r.items() if k not in ("fingerprint",)} for r in results]
+    write_csv(paths.out / "results.csv", csv_rows)
+    md = [f"# Benchmark results: {cfg.name}", "",
+          f"- command: `semsight-bench benchmark --config {cfg.source_path} --out {paths.out}`",
+          f"- finished: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; this invocation took "
+          f"{time.perf_counter() - t0:.0f} s (stages finished by an earlier invocation were reused)",
+          f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, {_device_text()}",
+          f"- data: {cfg.data['layouts']} {cfg.data['source']} layouts (seed {cfg.data['seed']}); "
+          f"metrics on unexplored pixels of the test split", "",
+          prediction_tables(results)]
+    if nav:
+        md.append(navigation_table(nav))
+    if figs:
+        md += ["### Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figs] + [""]
+    atomic_write_bytes(paths.out / "results.md", "\n".join(md).encode())
+    _say(f"done: {paths.out / 'results.md'}")
+    return paths.out / "results.md"
+
+
+def _device_text() -> str:
+    import os
+
+    import torch
+
+    if torch.cuda.is_available():
+        return f"GPU {torch.cuda.get_device_name(0)}"
+    return f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}"

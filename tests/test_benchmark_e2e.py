@@ -1,0 +1,89 @@
+"""`semsight-bench benchmark` end to end on a tiny config, including resume after a crash mid-run."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from semsight_bench.benchmark import runner
+from semsight_bench.cli import main
+
+TINY = {
+    "name": "tiny",
+    "data": {"layouts": 8, "layouts_per_shard": 4, "workers": 1, "seed": 3,
+             "sim": {"max_steps": 30, "frame_every": 10, "num_frames": 3}},
+    "datamodule": {"train_frames": [0, 1], "batch_size": 2, "num_workers": 0, "crop_size": 64,
+                   "persistent_workers": False},
+    "trainer": {"max_steps": 2, "val_check_interval": 2, "check_val_every_n_epoch": None, "limit_val_batches": 1,
+                "limit_test_batches": 2, "accelerator": "cpu", "enable_progress_bar": False, "log_every_n_steps": 1},
+    "models": [
+        {"name": "PSPNet", "class": "PSPNet",
+         "init_args": {"encoder_name": "resnet18", "encoder_depth": 3, "psp_out_channels": 16}},
+        {"name": "ObservedOnly", "class": "ObservedOnly",
+         "init_args": {"encoder_name": "resnet18", "encoder_depth": 3, "psp_out_channels": 16}},
+        {"name": "CopyObserved", "class": "CopyObserved", "train": False},
+    ],
+    "navigation": {"episodes": 2, "max_steps": 20, "predictors": ["PSPNet"], "render": 1, "batch_size": 4},
+    "figures": {"samples": 1},
+}
+
+
+def test_benchmark_end_to_end_and_resume(tmp_path, monkeypatch, capsys):
+    cfg_path = tmp_path / "tiny.yaml"
+    cfg_path.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "out"
+    real = runner.train_and_test
+    calls = []
+
+    def crash_in_second(run, *a, **k):
+        calls.append(run.name)
+        if run.name == "ObservedOnly":
+            raise KeyboardInterrupt  # the user kills the benchmark during the second training
+        return real(run, *a, **k)
+
+    monkeypatch.setattr(runner, "train_and_test", crash_in_second)
+    assert main(["benchmark", "--config", str(cfg_path), "--out", str(out)]) == 130
+    first = json.loads((out / "runs/PSPNet-seed0/result.json").read_text())
+    monkeypatch.setattr(runner, "train_and_test", real)
+    capsys.readouterr()
+    assert main(["benchmark", "--config", str(cfg_path), "--out", str(out)]) == 0
+    log = capsys.readouterr().out
+    assert "PSPNet-seed0: finished earlier" in log and "ObservedOnly-seed0: training" in log
+    assert json.loads((out / "runs/PSPNet-seed0/result.json").read_text()) == first  # not retrained
+    md = (out / "results.md").read_text()
+    for name in ("PSPNet", "ObservedOnly", "CopyObserved", "semsight (PSPNet)", "frontier", "oracle"):
+        assert f"| {name} |" in md
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 4 and "fwiou" in rows[0]
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert {"fig3_supervision_modes.png", "fig4_heatmap_over_time.png", "fig5_predictions.png",
+            "training_curves.png"} <= set(figs) and any(f.startswith("fig6_") for f in figs)
+    assert (out / "runs/PSPNet-seed0/logs/metrics.csv").is_file()
+    assert any((out / "runs/PSPNet-seed0/tb").iterdir())
+
+
+def test_benchmark_bad_config_is_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**TINY, "models": [{"class": "PSPNet", "supervision": "everything"}]}))
+    assert main(["benchmark", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "supervision 'everything'" in capsys.readouterr().err
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text(yaml.safe_dump({**TINY, "models": [{"class": "NoSuchNet"}]}))
+    assert main(["benchmark", "--config", str(unknown), "--out", str(tmp_path / "o2")]) == 2
+    assert "NoSuchNet" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kinds", ["fig3"])
+def test_figures_command_without_model(tmp_path, kinds, capsys):
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.sim import SimConfig
+
+    generate_dataset(GenerateConfig(layouts=10, layouts_per_shard=5,
+                                    sim=SimConfig(max_steps=20, frame_every=10, num_frames=2).to_dict()),
+                     tmp_path / "d", progress=False)
+    assert main(["figures", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"), "--kinds", kinds]) == 0
+    assert (tmp_path / "f/fig3_supervision_modes.png").is_file()
+    assert main(["figures", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"), "--kinds", "fig5"]) == 2
+    assert "need a predictor" in capsys.readouterr().err
