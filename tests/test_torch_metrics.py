@@ -353,3 +353,19 @@ def test_real_ddp_gloo_two_ranks_equals_single_process():
     for rank in (0, 1):
         for k in EXPECTED_KEYS:
             assert results[rank][k] == pytest.approx(float(ref[k]), abs=1e-6, nan_ok=True), (rank, k)
+
+
+def test_states_keep_dtype_under_module_casts():
+    holder = torch.nn.Module()
+    holder.metric = ForesightMetrics()
+    holder.half()
+    holder.to(torch.bfloat16)  # what "bf16-true" precision does to the LightningModule
+    m = holder.metric
+    assert m.cm.dtype == torch.int64 and m.bin_prob.dtype == torch.float64 and m.sc_sum.dtype == torch.float64
+    batch = make_batch(60)
+    m.update(*batch)
+    ref = ForesightMetrics()
+    ref.update(*batch)
+    assert float(m.compute()["brier"]) == float(ref.compute()["brier"])
+    m.reset()
+    assert m.bin_prob.dtype == torch.float64

@@ -179,7 +179,29 @@ def _pixel_results(cm: Tensor, cm_relaxed: Tensor | None, classes=ROOM_CLASSES) 
 
 
 # ----------------------------------------------------------------------------- metrics
-class ConfusionMatrixMetric(Metric):
+class _FixedDtypeMetric(Metric):
+    """Metric whose states keep the dtype they were declared with.
+
+    torchmetrics already ignores ``.half()``/``.float()``, but ``module.to(torch.bfloat16)``
+    (e.g. Lightning's "bf16-true"/"16-true" precision) would cast the float64 sum states and
+    ruin the accumulation; this restores the declared dtypes (``set_dtype`` still works).
+    """
+
+    def add_state(self, name: str, default, *args, **kwargs) -> None:  # type: ignore[override]
+        super().add_state(name, default, *args, **kwargs)
+        self.__dict__.setdefault("_declared_dtypes", {})[name] = default.dtype
+
+    def _apply(self, fn, exclude_state=""):  # type: ignore[override]
+        this = super()._apply(fn, exclude_state)
+        if not this._dtype_convert:
+            for name, dtype in this.__dict__.get("_declared_dtypes", {}).items():
+                if this._defaults[name].dtype != dtype:
+                    this._defaults[name] = this._defaults[name].to(dtype)
+                    setattr(this, name, getattr(this, name).to(dtype))
+        return this
+
+
+class ConfusionMatrixMetric(_FixedDtypeMetric):
     """Unexplored-pixel confusion matrices, strict and relaxed; computes PA, FWIoU and per-class P/R/F1."""
 
     is_differentiable = False
@@ -217,7 +239,7 @@ class ConfusionMatrixMetric(Metric):
         return _pixel_results(self.cm, self.cm_relaxed)
 
 
-class StructuralConsistencyMetric(Metric):
+class StructuralConsistencyMetric(_FixedDtypeMetric):
     """Mean per-sample SC (typed room-adjacency multiset Jaccard) of the completed maps."""
 
     is_differentiable = False
@@ -247,7 +269,7 @@ class StructuralConsistencyMetric(Metric):
         return _as_tensor(float(self.sc_sum) / n if n else float("nan"), self.sc_sum)
 
 
-class TargetCalibrationMetric(Metric):
+class TargetCalibrationMetric(_FixedDtypeMetric):
     """Binary ECE (equal-width bins) and Brier score of sigmoid(target logits) on unexplored pixels."""
 
     is_differentiable = False
@@ -293,7 +315,7 @@ class TargetCalibrationMetric(Metric):
         return {"ece": _as_tensor(ece, self.bin_prob), "brier": _as_tensor(brier, self.bin_prob)}
 
 
-class ForesightMetrics(Metric):
+class ForesightMetrics(_FixedDtypeMetric):
     """All unexplored-region metrics in one sum-reduced Metric (the predictors' evaluation metric).
 
     ``update(global_logits, target_logits, labels, explored, query)``; ``compute()`` returns
