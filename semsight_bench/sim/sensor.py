@@ -168,14 +168,17 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0, f1,
 
     Rays outside the circular index window f0..f1 are skipped (f0 < 0: full circle). ``keep`` (uint8
     per node, or empty) drops a node's observation where 0. New flat indices go to ``out``.
-    Returns (count, rmin, rmax, cmin, cmax) of the new cells.
+    Returns the number of new cells.
     """
     h, w = blocking.shape
     m = dr.shape[0]
     use_fov = f0 >= 0
     noisy = keep.shape[0] == m
+    bf = blocking.ravel()
+    ef = explored.ravel()
+    uh = np.uint64(h)
+    uw = np.uint64(w)
     n = 0
-    rmin, rmax, cmin, cmax = h, -1, w, -1
     i = 0
     while i < m:
         if use_fov:
@@ -185,38 +188,69 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0, f1,
                     or (a <= f1 + n_rays and f0 + n_rays <= b)):
                 i = skip[i]
                 continue
-        r = r0 + dr[i]
-        c = c0 + dc[i]
-        if r < 0 or r >= h or c < 0 or c >= w:
+        r = r0 + np.int64(dr[i])
+        c = c0 + np.int64(dc[i])
+        if np.uint64(r) >= uh or np.uint64(c) >= uw:  # one unsigned compare per axis (negative wraps)
             i = skip[i]
             continue
-        if explored[r, c] == 0 and (not noisy or keep[i] != 0):
-            explored[r, c] = 1
-            out[n] = r * w + c
+        x = r * w + c
+        if ef[x] == 0 and (not noisy or keep[i] != 0):
+            ef[x] = 1
+            out[n] = x
             n += 1
-        if blocking[r, c] != 0:
+        if bf[x] != 0:
             i = skip[i]
         else:
             i += 1
-    for j in range(n):
-        r = out[j] // w
-        c = out[j] - r * w
-        rmin = min(rmin, r)
-        rmax = max(rmax, r)
-        cmin = min(cmin, c)
-        cmax = max(cmax, c)
-    return n, rmin, rmax, cmin, cmax
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _cast_full(blocking, explored, r0, c0, dr, dc, skip, out):  # pragma: no cover - compiled
+    """`_cast_tree` specialised for the common case (full circle, no noise): fewer branches per node."""
+    h, w = blocking.shape
+    m = dr.shape[0]
+    bf = blocking.ravel()
+    ef = explored.ravel()
+    uh = np.uint64(h)
+    uw = np.uint64(w)
+    n = 0
+    i = 0
+    while i < m:
+        r = r0 + np.int64(dr[i])
+        c = c0 + np.int64(dc[i])
+        if np.uint64(r) >= uh or np.uint64(c) >= uw:
+            i = skip[i]
+            continue
+        x = r * w + c
+        if ef[x] == 0:
+            ef[x] = 1
+            out[n] = x
+            n += 1
+        if bf[x] != 0:
+            i = skip[i]
+        else:
+            i += 1
+    return n
 
 
 class SenseResult(NamedTuple):
-    """Newly seen cells of one sensor update: flat indices (row * W + col) and their bounding box."""
+    """Newly seen cells of one sensor update: flat indices (row * W + col) on a grid of ``width`` columns."""
 
     new_cells: np.ndarray  # (N,) int32 flat indices
-    bbox: tuple[int, int, int, int] | None  # (r0, c0, r1, c1) end-exclusive, None when nothing new
+    width: int
 
     @property
     def count(self) -> int:
         return int(self.new_cells.shape[0])
+
+    @property
+    def bbox(self) -> tuple[int, int, int, int] | None:
+        """(r0, c0, r1, c1) end-exclusive bounding box of the new cells, None when nothing is new."""
+        if not self.new_cells.shape[0]:
+            return None
+        r, c = np.divmod(self.new_cells, self.width)
+        return int(r.min()), int(c.min()), int(r.max()) + 1, int(c.max()) + 1
 
     def rows_cols(self, width: int) -> np.ndarray:
         """(N,2) int32 (row, col) of the new cells."""
@@ -294,9 +328,14 @@ class RaySensor:
             f1 = f0 + len(win) - 1
         r0 = int(math.floor(float(position[0]) + 0.5))
         c0 = int(math.floor(float(position[1]) + 0.5))
-        n, a, b, c, d = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, t.lo, t.hi,
-                                   t.n_rays, f0, f1, keep, self._buf)
-        return SenseResult(self._buf[:n].copy(), (a, c, b + 1, d + 1) if n else None)
+        if not (0 <= r0 < blocking.shape[0] and 0 <= c0 < blocking.shape[1]):
+            raise ValueError(f"sensor: position {tuple(position)} outside the {blocking.shape} grid")
+        if f0 < 0 and keep.shape[0] == 0:
+            n = _cast_full(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, self._buf)
+        else:
+            n = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, t.lo, t.hi,
+                           t.n_rays, f0, f1, keep, self._buf)
+        return SenseResult(self._buf[:n].copy(), int(blocking.shape[1]))
 
 
 def blocking_u8(labels: np.ndarray) -> np.ndarray:
