@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import torch
 
@@ -55,10 +56,13 @@ def is_compact(batch: dict[str, torch.Tensor]) -> bool:
     return "pose" in batch and "x" not in batch
 
 
-def expand_batch(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -> dict[str, torch.Tensor]:
     """Full contract batch from a compact one, on the batch's device (full batches pass through).
 
-    Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample.
+    Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample. On the
+    CPU the map channels are written by the compiled per-sample kernel (one pass instead of a
+    dozen full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
+    accelerators (for tests).
     """
     if not is_compact(batch):
         return batch
@@ -66,7 +70,7 @@ def expand_batch(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     n, h, w = explored.shape
     x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=explored.device)
     x[:, enc.CH_ROBOT:enc.CH_TRAJECTORY + 1] = batch["pose"]
-    if explored.device.type == "cpu":  # one compiled pass per sample beats a dozen full-batch temporaries
+    if explored.device.type == "cpu" and compiled_on_cpu:
         xn, ln, en = x.numpy(), batch["labels"].numpy(), explored.numpy()
         for b in range(n):
             enc.fill_map_planes(ln[b], en[b], xn[b])
@@ -89,6 +93,8 @@ class SampleWriter:
 
     ``augment`` None means no augmentation (evaluation, or training with augmentation off);
     ``train`` selects the query rule (random `sample_query` rule vs deterministic `eval_query`).
+    Query candidates come from the store's per-frame class counts of the un-augmented frame
+    (precomputed at load time: the hot path does no histogram).
     """
 
     def __init__(self, augment: AugmentConfig | None, train: bool) -> None:
@@ -115,12 +121,8 @@ class SampleWriter:
                 if rng is None:
                     raise ValueError("augmentation needs a random generator")
                 params = draw_params(rng, self.augment, (h, w))
-            stack = np.empty((h, w, 4), np.uint8)
-            stack[..., 0] = store.labels[layout]
-            stack[..., 1] = store.explored_mask(layout, k)
             robot, traj = enc.rasterise_pose(path, step, (h, w))
-            stack[..., 2] = robot
-            stack[..., 3] = traj
+            stack = cv2.merge([store.labels[layout], store.explored_mask(layout, k), robot, traj])
             warped = warp_stack(stack, params, self.augment.crop_size)
             labels_out[:] = warped[..., 0]
             explored_out[:] = warped[..., 1]
@@ -130,7 +132,7 @@ class SampleWriter:
             labels_out[:] = store.labels[layout]
             explored_out[:] = store.explored_mask(layout, k)
             enc.rasterise_pose(path, step, store.shape, out_robot=robot_out, out_traj=traj_out)
-        cand = enc.candidates_from_counts(enc.class_counts(labels_out, explored_out))
+        cand = enc.candidates_from_counts(store.class_counts[layout, k])
         frame = int(store.frames[k])
         if self.train:
             if rng is None:

@@ -25,6 +25,7 @@ from semsight_bench.dataset.format import (
     load_manifest,
     pack_explored,
     read_shard,
+    unpack_explored,
 )
 
 
@@ -52,6 +53,7 @@ class EpisodeStore:
     frames: np.ndarray  # (F',) int64 recorded-frame index of each kept frame
     layout_ids: np.ndarray  # (L,) str
     seeds: np.ndarray  # (L,) int64
+    class_counts: np.ndarray  # (L,F',2,10) int32: pixels per class, all / unexplored (for query candidates)
 
     @property
     def num_layouts(self) -> int:
@@ -78,15 +80,12 @@ class EpisodeStore:
         return int(self.frame_steps[layout, self.frames[k]])
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.labels, self.path, self.frame_steps, self.explored, self.seeds))
+        return sum(a.nbytes for a in (self.labels, self.path, self.frame_steps, self.explored, self.seeds,
+                                      self.class_counts))
 
     def unexplored_class_frequencies(self) -> np.ndarray:
         """Fraction of unexplored pixels per class over the kept frames (the manifest's definition)."""
-        counts = np.zeros(sem.NUM_CLASSES, np.float64)
-        for li in range(self.num_layouts):
-            for k in range(self.frames.size):
-                unexplored = self.explored_mask(li, k) == 0
-                counts += np.bincount(self.labels[li][unexplored], minlength=sem.NUM_CLASSES)[: sem.NUM_CLASSES]
+        counts = self.class_counts[:, :, 1].sum(axis=(0, 1), dtype=np.float64)
         total = counts.sum()
         return counts / total if total > 0 else counts
 
@@ -148,6 +147,7 @@ class _Builder:
                 frames=frames,
                 layout_ids=np.empty(t, dtype=f"<U{max(16, s.layout_ids.dtype.itemsize // 4)}"),
                 seeds=np.empty(t, np.int64),
+                class_counts=np.empty((t, frames.size, 2, sem.NUM_CLASSES), np.int32),
             )
         st = self.store
         expect = {"labels": st.labels.shape[1:], "path": st.path.shape[1:], "frame_steps": st.frame_steps.shape[1:]}
@@ -166,6 +166,7 @@ class _Builder:
             st.layout_ids = st.layout_ids.astype(s.layout_ids.dtype)
         st.layout_ids[n0:n1] = s.layout_ids
         st.seeds[n0:n1] = s.seeds
+        st.class_counts[n0:n1] = frame_class_counts(s, st.frames)
         self.n = n1
 
     def finish(self) -> EpisodeStore:
@@ -173,6 +174,28 @@ class _Builder:
         if self.n != self.total:
             raise DatasetFormatError(f"{self.where}: shards hold {self.n} layouts, the manifest lists {self.total}")
         return self.store
+
+
+def frame_class_counts(s: ShardData, frames: np.ndarray) -> np.ndarray:
+    """(L,F',2,10) int32 pixel counts per class of each kept frame: all pixels, unexplored pixels.
+
+    The unexplored counts come from the shard's ``unexplored_class_counts`` array (written by
+    `generate`) when it has the expected (L,F,10) shape, else from one small matmul per layout.
+    """
+    n, f = s.num_layouts, frames.size
+    out = np.empty((n, f, 2, sem.NUM_CLASSES), np.int32)
+    codes = np.arange(sem.NUM_CLASSES, dtype=np.uint8)
+    stored = s.extra.get("unexplored_class_counts")
+    use_stored = stored is not None and stored.shape == (n, s.frame_steps.shape[1], sem.NUM_CLASSES)
+    for li in range(n):
+        out[li, :, 0] = np.bincount(s.labels[li].ravel(), minlength=sem.NUM_CLASSES)[: sem.NUM_CLASSES]
+        if use_stored:
+            out[li, :, 1] = stored[li, frames]
+        else:
+            onehot = (s.labels[li].reshape(1, -1) == codes[:, None]).astype(np.float32)
+            explored = unpack_explored(s.explored[li, frames], s.width).reshape(f, -1)
+            out[li, :, 1] = np.rint((~explored).astype(np.float32) @ onehot.T)
+    return out
 
 
 def shard_from_episode(labels: np.ndarray, path: np.ndarray, frame_steps: np.ndarray, explored: np.ndarray,

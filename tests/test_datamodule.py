@@ -56,7 +56,15 @@ def test_loader_samples_equal_encode_input(data_dir):
         li, k = store.locate(b)
         ref = enc.encode_input(store.labels[li], store.path[li], store.step_of(li, k), store.explored_mask(li, k) == 1)
         np.testing.assert_array_equal(batch["x"][b].numpy(), ref)
+        np.testing.assert_array_equal(store.class_counts[li, k], enc.class_counts(store.labels[li], store.explored_mask(li, k)))
         assert batch["query"][b] == enc.eval_query(store.labels[li], store.explored_mask(li, k), store.layout_ids[li], k)
+
+
+def test_tensor_op_expansion_equals_compiled_expansion(data_dir):
+    batch = next(iter(_dm(data_dir).train_dataloader()))
+    a, b = expand_batch(batch), expand_batch(batch, compiled_on_cpu=False)
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
 
 
 def test_full_batches_from_workers_equal_compact_expanded(data_dir):

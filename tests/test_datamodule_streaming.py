@@ -49,6 +49,7 @@ def test_stored_frame_equals_frame_simulated_on_the_fly(generated):
             live = simulate_layout(spec, int(stored.seeds[li]), stored.frames)
             np.testing.assert_array_equal(live.labels[0], stored.labels[li])
             np.testing.assert_array_equal(live.explored[0], stored.explored[li])
+            np.testing.assert_array_equal(live.class_counts[0], stored.class_counts[li])  # computed == generate's
             a = FrameDataset(stored, None, train=False)
             b = FrameDataset(live, None, train=False)
             n = len(stored.frames)
