@@ -16,6 +16,9 @@ import numpy as np
 from numba import njit
 
 SQRT2 = math.sqrt(2.0)
+# neighbour offsets: the 4 axis moves first, then the 4 diagonals (compile-time constants for numba)
+_DR = (-1, 1, 0, 0, -1, -1, 1, 1)
+_DC = (0, 0, -1, 1, -1, 1, -1, 1)
 
 
 @njit(cache=True, nogil=True)
@@ -80,6 +83,13 @@ def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb,
     """
     h, w = mask.shape
     sq2 = math.sqrt(2.0)
+    mf = mask.ravel()
+    tg = targets.ravel()
+    ef = explored.ravel()
+    tf = trav.ravel()
+    uh = np.uint64(h)
+    uw = np.uint64(w)
+    fmode = min_size > 0
     ha = 0
     ta = 0
     hb = 0
@@ -104,41 +114,45 @@ def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb,
             hb += 1
         if d > dist[u]:
             continue
-        ur = u // w
-        uc = u - ur * w
-        if use_t and targets[ur, uc] != 0:
+        if use_t and tg[u] != 0:
             hit = u
             break
-        if min_size > 0 and d > 0.0 and mark[u] != token and _is_front(explored, trav, ur, uc, h, w):
-            if _cluster_at_least(explored, trav, u, min_size, mark, token, stack):
-                hit = u
-                break
         if d > max_dist:
             dist[u] = math.inf
             break
-        for ddr in range(-1, 2):
-            vr = ur + ddr
-            if vr < 0 or vr >= h:
+        ur = u // w
+        uc = u - ur * w
+        front = False
+        for k in range(8):
+            vr = ur + _DR[k]
+            vc = uc + _DC[k]
+            if np.uint64(vr) >= uh or np.uint64(vc) >= uw:
                 continue
-            for ddc in range(-1, 2):
-                vc = uc + ddc
-                if vc < 0 or vc >= w or (ddr == 0 and ddc == 0) or mask[vr, vc] == 0:
+            v = vr * w + vc
+            if k < 4:
+                if fmode and ef[v] == 0:
+                    front = True
+                if mf[v] == 0:
                     continue
-                v = vr * w + vc
-                if ddr == 0 or ddc == 0:
-                    nd = d + 1.0
-                    if nd < dist[v]:
-                        dist[v] = nd
-                        ka[ta] = nd
-                        va[ta] = v
-                        ta += 1
-                elif mask[ur, vc] != 0 and mask[vr, uc] != 0:
-                    nd = d + sq2
-                    if nd < dist[v]:
-                        dist[v] = nd
-                        kb[tb] = nd
-                        vb[tb] = v
-                        tb += 1
+                nd = d + 1.0
+                if nd < dist[v]:
+                    dist[v] = nd
+                    ka[ta] = nd
+                    va[ta] = v
+                    ta += 1
+            else:
+                if mf[v] == 0 or mf[ur * w + vc] == 0 or mf[vr * w + uc] == 0:
+                    continue
+                nd = d + sq2
+                if nd < dist[v]:
+                    dist[v] = nd
+                    kb[tb] = nd
+                    vb[tb] = v
+                    tb += 1
+        if front and d > 0.0 and mark[u] != token and ef[u] != 0 and tf[u] != 0:
+            if _cluster_at_least(explored, trav, u, min_size, mark, token, stack):
+                hit = u
+                break
     # entries still queued with their current value are tentative: forget them
     for i in range(ha, ta):
         if ka[i] == dist[va[i]]:
