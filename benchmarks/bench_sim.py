@@ -123,14 +123,7 @@ class NaiveExplorer(Explorer):
             path = python_dijkstra(mask, st.cell, goals)
             if path is None or len(path) < 2:
                 continue
-            cells = np.asarray(path, np.float64)
-            st.goal = tuple(path[-1])
-            self._goal_is_frontier = True
-            poly = np.concatenate([st.position[None], cells], axis=0)
-            self._poly = poly
-            self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poly, axis=0).T))])
-            self._arc = 0.0
-            self._since_plan = 0
+            self._follow(tuple(path[-1]), np.asarray(path, np.float64))
             return True
         self._poly = None
         return False
@@ -139,12 +132,19 @@ class NaiveExplorer(Explorer):
 # ----------------------------------------------------------------------------- measurements
 
 
-def _median_ms(fn, items) -> float:
-    times = []
+_CPU: dict[str, float] = {}  # CPU-time (thread_time) medians of "ours", by row name
+
+
+def _median_ms(fn, items, cpu_key: str | None = None) -> float:
+    """Median wall ms of fn over items (and, under ``cpu_key``, the median thread CPU ms)."""
+    times, cpu = [], []
     for it in items:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn(it)
+        cpu.append(time.thread_time() - c0)
         times.append(time.perf_counter() - t0)
+    if cpu_key:
+        _CPU[cpu_key] = 1e3 * float(np.median(cpu))
     return 1e3 * float(np.median(times))
 
 
@@ -166,8 +166,9 @@ def bench_sensor(plans, range_px, res, n_pos, n_naive, rng):
     def pyloop(case):
         python_cast(case[0], np.zeros(case[0].shape, bool), case[1], range_px, res)
 
-    t = _median_ms(ours, cases)
-    alloc = _median_ms(lambda case: np.zeros(case[0].shape, bool), cases)
+    t = _median_ms(ours, cases, cpu_key=f"sensor{range_px}")
+    alloc = _median_ms(lambda case: np.zeros(case[0].shape, bool), cases, cpu_key="alloc")
+    _CPU[f"sensor{range_px}"] -= _CPU["alloc"]
     return t - alloc, _median_ms(dense, cases) - alloc, _median_ms(pyloop, cases[:n_naive]) - alloc
 
 
@@ -175,16 +176,15 @@ def bench_step(plans, cfg, n_naive):
     ex = Explorer(cfg)
     ex.reset(plans[0], 0)
     ex.run()  # warm-up (numba cache load)
-    per_step, steps_ours = [], 0
-    t_all = 0.0
+    per_step, cpu_step, steps_ours = [], [], 0
     for i, plan in enumerate(plans):
         ex.reset(plan, i)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         ep = ex.run()
-        dt = time.perf_counter() - t0
-        t_all += dt
+        cpu_step.append((time.thread_time() - c0) / max(1, ep.steps_taken))
+        per_step.append((time.perf_counter() - t0) / max(1, ep.steps_taken))
         steps_ours += ep.steps_taken
-        per_step.append(dt / max(1, ep.steps_taken))
+    _CPU["step"] = 1e3 * float(np.median(cpu_step))
     naive = []
     nx = NaiveExplorer(cfg)
     for i, plan in enumerate(plans[:n_naive]):
@@ -197,10 +197,11 @@ def bench_step(plans, cfg, n_naive):
 
 def bench_layouts(n, cfg, n_naive):
     generate_floorplan(10_000)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     for s in range(n):
         run_exploration(generate_floorplan(10_000 + s), cfg, s)
     ours = n / (time.perf_counter() - t0)
+    _CPU["layouts"] = n / (time.thread_time() - c0)
     nx = NaiveExplorer(cfg)
     t0 = time.perf_counter()
     for s in range(n_naive):
@@ -240,21 +241,24 @@ def main() -> None:
     for name, rp, res in (("sensor update, 360deg/0.7deg/125px (bar)", 125.0, 0.7),
                           ("sensor update, 360deg/1deg/64px (default)", 64.0, 1.0)):
         ours, dense, pyl = bench_sensor(plans, rp, res, args.positions, args.naive_positions, rng)
-        rows.append((name, "ms/update", ours, "NumPy dense cast", dense))
-        rows.append((name, "ms/update", ours, "pure-Python per-ray loop", pyl))
+        rows.append((name, "ms/update", ours, _CPU[f"sensor{rp}"], "NumPy dense cast", dense))
+        rows.append((name, "ms/update", ours, _CPU[f"sensor{rp}"], "pure-Python per-ray loop", pyl))
     step, naive_step, mean_steps = bench_step(plans, cfg, args.naive_layouts)
-    rows.append(("exploration step (sensor+frontier+planning)", "ms/step", step,
+    rows.append(("exploration step (sensor+frontier+planning)", "ms/step", step, _CPU["step"],
                  "dense cast + NumPy frontiers + Python Dijkstra", naive_step))
     lps, naive_lps = bench_layouts(args.layouts, cfg, args.naive_layouts)
-    rows.append(("generate plan + run_exploration", "layouts/s", lps, "same with the naive explorer", naive_lps))
+    rows.append(("generate plan + run_exploration", "layouts/s", lps, _CPU["layouts"], "same with the naive explorer",
+                 naive_lps))
     b, braw, blay = bench_bytes(plans[:5], cfg)
-    rows.append(("stored explored frame (packbits + savez_compressed)", "bytes/frame", b, "bool savez", braw))
+    rows.append(("stored explored frame (packbits + savez_compressed)", "bytes/frame", b, b, "bool savez", braw))
     print(f"# bench_sim on {platform.processor() or platform.machine()}, numpy {np.__version__}; "
           f"{args.layouts} procedural layouts, mean {mean_steps:.0f} steps/episode (early stop when fully explored)")
-    print(f"{'measure':<52} {'unit':<12} {'ours':>10}  {'reference':<48} {'ref':>10} {'ratio':>8}")
-    for name, unit, ours, ref_name, ref in rows:
+    print(f"{'measure':<52} {'unit':<12} {'ours':>9} {'ours cpu':>9}  {'reference':<48} {'ref':>9} {'ratio':>8}")
+    for name, unit, ours, cpu, ref_name, ref in rows:
         better = ref / ours if unit != "layouts/s" else ours / ref
-        print(f"{name:<52} {unit:<12} {ours:>10.4g}  {ref_name:<48} {ref:>10.4g} {better:>7.1f}x")
+        print(f"{name:<52} {unit:<12} {ours:>9.4g} {cpu:>9.4g}  {ref_name:<48} {ref:>9.4g} {better:>7.1f}x")
+    print("# ours = median wall time on one core; ours cpu = median thread CPU time (less sensitive to a loaded "
+          "machine); ratio = reference / ours (wall)")
     print(f"# one stored layout (labels + path + frame_steps + {cfg.num_frames} packed frames, compressed): "
           f"{blay / 1024:.1f} KiB; {sem.NUM_CLASSES} classes")
 

@@ -214,21 +214,25 @@ class Explorer:
             cells = ctx.path_to(goal)
             if cells is None or len(cells) < 2:
                 continue
-            self.replans += 1
-            st.goal = goal
-            self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
-            poly = np.concatenate([st.position[None], cells.astype(np.float64)], axis=0)
-            seg = np.hypot(*np.diff(poly, axis=0).T)
-            self._poly = poly
-            self._cum = np.concatenate([[0.0], np.cumsum(seg)])
-            self._poly_list = [(float(r), float(c)) for r, c in poly]
-            self._cum_list = self._cum.tolist()
-            self._arc = 0.0
-            self._since_plan = 0
+            self._follow(goal, cells)
             return True
         st.goal = None
         self._poly = None
         return False
+
+    def _follow(self, goal: tuple[int, int], cells: np.ndarray) -> None:
+        """Adopt a new plan: the polyline from the current position through the path cells to ``goal``."""
+        st = self.state
+        self.replans += 1
+        st.goal = goal
+        self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
+        poly = np.concatenate([st.position[None], np.asarray(cells, np.float64)], axis=0)
+        self._poly = poly
+        self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poly, axis=0).T))])
+        self._poly_list = [(float(r), float(c)) for r, c in poly]
+        self._cum_list = self._cum.tolist()
+        self._arc = 0.0
+        self._since_plan = 0
 
     def _advance(self) -> None:
         """Move ``step_px`` of arc length along the polyline (plain floats: this runs every step)."""
