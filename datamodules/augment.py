@@ -58,31 +58,45 @@ class AugmentParams:
 
 
 def draw_params(rng: np.random.Generator, cfg: AugmentConfig, shape: tuple[int, int]) -> AugmentParams:
-    """Random parameters; the crop offset ranges over the canvas padded by ``crop_padding`` on each side.
+    """Random parameters from one draw of 4 uniforms: angle in [-r, r], flip with ``hflip_prob``,
+    crop offset uniform over the canvas padded by ``crop_padding`` on each side.
 
     When the crop is larger than the (padded) canvas the canvas is centred and padded instead
     (MMSegmentation's RandomCrop + Pad behaviour).
     """
-    angle = float(rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)) if cfg.rotation_deg > 0 else 0.0
-    flip = bool(rng.random() < cfg.hflip_prob) if cfg.hflip_prob > 0 else False
+    u = rng.random(4)
+    angle = float((2.0 * u[0] - 1.0) * cfg.rotation_deg)
+    flip = bool(u[1] < cfg.hflip_prob)
     offset = []
-    for size in shape:
+    for size, v in zip(shape, u[2:], strict=True):
         lo, hi = -cfg.crop_padding, size + cfg.crop_padding - cfg.crop_size
-        offset.append(int(rng.integers(lo, hi + 1)) if hi >= lo else (size - cfg.crop_size) // 2)
+        offset.append(lo + min(int(v * (hi - lo + 1)), hi - lo) if hi >= lo else (size - cfg.crop_size) // 2)
     return AugmentParams(angle, flip, (offset[0], offset[1]))
 
 
 def affine_matrix(shape: tuple[int, int], params: AugmentParams) -> np.ndarray:
-    """2x3 forward map (x=col, y=row) from canvas pixels to output pixels, for cv2.warpAffine."""
+    """2x3 forward map (x=col, y=row) from canvas pixels to output pixels, for cv2.warpAffine.
+
+    Rotation by ``angle`` (counter-clockwise, as cv2.getRotationMatrix2D) about the canvas centre
+    ((W-1)/2, (H-1)/2), then the horizontal flip x -> W-1-x, then the crop shift by -offset.
+    Quarter turns use exact 0/1 cosines so they map the grid onto itself.
+    """
     h, w = shape
-    centre = ((w - 1) / 2.0, (h - 1) / 2.0)
-    rot = np.vstack([cv2.getRotationMatrix2D(centre, params.angle, 1.0), [0.0, 0.0, 1.0]])
-    if abs(params.angle % 90.0) < 1e-9 or abs(params.angle % 90.0 - 90.0) < 1e-9:
-        rot[:2, :2] = np.round(rot[:2, :2])  # exact quarter turns (no 6e-17 cosines)
-        rot[:2, 2] = np.round(rot[:2, 2] * 2) / 2
-    flip = np.array([[-1.0, 0.0, w - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]) if params.flip else np.eye(3)
-    shift = np.array([[1.0, 0.0, -params.offset[1]], [0.0, 1.0, -params.offset[0]], [0.0, 0.0, 1.0]])
-    return (shift @ flip @ rot)[:2]
+    cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+    quarter = params.angle / 90.0
+    if abs(quarter - round(quarter)) < 1e-9:
+        cos, sin = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[int(round(quarter)) % 4]
+    else:
+        a = np.deg2rad(params.angle)
+        cos, sin = float(np.cos(a)), float(np.sin(a))
+    # cv2.getRotationMatrix2D(centre, angle, 1): [[c, s, (1-c)cx - s cy], [-s, c, s cx + (1-c) cy]]
+    m = np.array([[cos, sin, (1 - cos) * cx - sin * cy], [-sin, cos, sin * cx + (1 - cos) * cy]])
+    if params.flip:
+        m[0] = -m[0]
+        m[0, 2] += w - 1.0
+    m[0, 2] -= params.offset[1]
+    m[1, 2] -= params.offset[0]
+    return m
 
 
 def is_identity(shape: tuple[int, int], params: AugmentParams, crop_size: int) -> bool:
