@@ -197,3 +197,21 @@ def test_procedural_coverage_many_plans():
         fracs.append((ep.explored[-1] & reach).sum() / reach.sum())
         assert math.isfinite(fracs[-1])
     assert np.mean(fracs) >= 0.9 and np.min(fracs) >= 0.6
+
+
+@pytest.mark.parametrize("overrides", [
+    {"robot_radius": 0},
+    {"robot_radius": 3},
+    {"fov_deg": 90.0, "resolution_deg": 0.5},
+    {"sensor_drop": 0.3},
+    {"step_px": 1.5, "range_px": 20.0},
+    {"min_frontier_size": 1, "replan_every": 1},
+])
+def test_other_configs_keep_the_physics(apartment, overrides):
+    cfg = SimConfig(max_steps=60, num_frames=6, **overrides)
+    ep = run_exploration(apartment, cfg, 4)
+    _check_episode(apartment, ep, cfg)
+    assert ep.steps_taken > 0 and ep.explored[-1].sum() > ep.explored[0].sum() > 50
+    _check_line_of_sight(apartment, ep, cfg, n_cells=15)
+    again = run_exploration(apartment, cfg, 4)
+    assert np.array_equal(ep.explored, again.explored) and np.array_equal(ep.path, again.path)
