@@ -331,8 +331,7 @@ class ExplorationDataModule(pl.LightningDataModule):
         n = math.inf if limit is None else int(limit)
         if self.mode == "cached":
             labels = self.store("train").labels
-            for i in range(min(labels.shape[0], int(min(n, labels.shape[0])))):
-                yield labels[i]
+            yield from labels[: labels.shape[0] if limit is None else int(limit)]
             return
         from semsight_bench.floorplans.procedural import generate_floorplan
 
