@@ -223,10 +223,10 @@ def _cast_full(blocking, explored, r0, c0, dr, dc, skip, out):  # pragma: no cov
             i = skip[i]
             continue
         x = r * w + c
-        if ef[x] == 0:
-            ef[x] = 1
-            out[n] = x
-            n += 1
+        seen = ef[x]  # branchless marking: the seen/unseen test is unpredictable, the write is not
+        ef[x] = 1
+        out[n] = x
+        n += 1 - np.int64(seen)
         if bf[x] != 0:
             i = skip[i]
         else:
@@ -313,8 +313,8 @@ class RaySensor:
     def sense_unchecked(self, blocking: np.ndarray, explored: np.ndarray, position, heading: float = 0.0,
                         rng: np.random.Generator | None = None) -> SenseResult:
         """`sense` without the input checks (for callers that hold validated arrays, every step)."""
-        if self._buf.shape[0] < explored.size:
-            self._buf = np.empty(explored.size, np.int32)
+        if self._buf.shape[0] < explored.size + 1:  # +1: the branchless kernel writes one slot ahead
+            self._buf = np.empty(explored.size + 1, np.int32)
         t = self.tree
         keep = self._no_keep
         if self.drop > 0:
