@@ -4,15 +4,20 @@ from __future__ import annotations
 
 from typing import Any
 
+from lightning.pytorch.utilities import rank_zero_warn
+
 from predictors.pspnet import PSPNet
-from semsight_bench.errors import UserError
 
 
 class ObservedOnly(PSPNet):
-    """PSPNet with ``supervision`` fixed to "observed" (conventional segmentation of what was seen)."""
+    """PSPNet with ``supervision`` fixed to "observed" (conventional segmentation of what was seen).
+
+    Another ``supervision`` value (e.g. carried over from a PSPNet config by ``--model ObservedOnly``)
+    is replaced by "observed" with a warning, so one config serves both models.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         supervision = kwargs.pop("supervision", "observed")
         if supervision != "observed":
-            raise UserError(f"supervision: ObservedOnly is always supervised on 'observed' pixels, got {supervision!r}")
+            rank_zero_warn(f"ObservedOnly: supervision is always 'observed'; ignoring supervision={supervision!r}")
         super().__init__(supervision="observed", **kwargs)

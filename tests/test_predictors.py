@@ -67,8 +67,9 @@ def test_global_channel_mode_reads_the_q_channel(cls, kwargs):
 def test_observed_only_is_pspnet_on_observed_pixels():
     m = ObservedOnly(**TINY_PSP)
     assert isinstance(m, PSPNet) and m.supervision == "observed"
-    with pytest.raises(UserError, match="supervision"):
-        ObservedOnly(**TINY_PSP, supervision="unexplored")
+    with pytest.warns(UserWarning, match="always 'observed'"):
+        carried = ObservedOnly(**TINY_PSP, supervision="unexplored")
+    assert carried.supervision == "observed" and carried.hparams.supervision == "observed"
 
 
 def test_input_size_must_divide_the_encoder_stride():

@@ -1,0 +1,43 @@
+# A CPU-sized SemSight run (a few minutes on 2 cores) that still learns: PSPNet on a ResNet-18 cut
+# at depth 3 (1/8 resolution), 128 px random crops, batch 8, 400 iterations of Adam with the
+# paper's polynomial decay (lr raised to 1e-3 for the short schedule); evaluated on full maps.
+#   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
+#   semsight-bench fit  --config configs/cpu.yaml
+#   semsight-bench test --config configs/cpu.yaml --ckpt_path runs/cpu/lightning_logs/version_0/checkpoints/last.ckpt
+# Baselines on the same data: --model ObservedOnly (same init args), --model CopyObserved, --model FrequencyPrior.
+seed_everything: 0
+trainer:
+  accelerator: cpu
+  max_steps: 400
+  val_check_interval: 200
+  check_val_every_n_epoch: null
+  limit_val_batches: 20
+  log_every_n_steps: 20
+  num_sanity_val_steps: 0
+  default_root_dir: runs/cpu
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args:
+        save_last: true
+        filename: "step{step:06d}"
+        auto_insert_metric_name: false
+model:
+  class_path: predictors.PSPNet
+  init_args:
+    encoder_name: resnet18
+    encoder_depth: 3
+    encoder_weights: null
+    psp_out_channels: 64
+    psp_dropout: 0.1
+    query_mode: film
+    supervision: unexplored
+    lr: 1.0e-3
+    min_lr: 1.0e-5
+    poly_power: 0.9
+data:
+  class_path: datamodules.ExplorationDataModule
+  init_args:
+    data_dir: data/semsight
+    batch_size: 8
+    num_workers: 1
+    crop_size: 128
