@@ -74,7 +74,7 @@ def test_returns_only_new_cells_and_bbox():
     blk, seen = blocking_u8(lab), np.zeros(lab.shape, bool)
     first = sensor.sense(blk, seen, (20.0, 20.0))
     assert first.count == seen.sum() and len(set(first.new_cells.tolist())) == first.count
-    rc = first.rows_cols(lab.shape[1])
+    rc = first.rows_cols()
     assert first.bbox == (rc[:, 0].min(), rc[:, 1].min(), rc[:, 0].max() + 1, rc[:, 1].max() + 1)
     again = sensor.sense(blk, seen, (20.0, 20.0))
     assert again.count == 0 and again.bbox is None
