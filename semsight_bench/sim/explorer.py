@@ -229,7 +229,7 @@ class Explorer:
         poly = np.concatenate([st.position[None], np.asarray(cells, np.float64)], axis=0)
         self._poly = poly
         self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poly, axis=0).T))])
-        self._poly_list = [(float(r), float(c)) for r, c in poly]
+        self._poly_list = poly.tolist()
         self._cum_list = self._cum.tolist()
         self._arc = 0.0
         self._since_plan = 0
@@ -245,21 +245,23 @@ class Explorer:
         seg = cum[i + 1] - cum[i]
         t = 0.0 if seg <= 0 else (a - cum[i]) / seg
         (r0, c0), (r1, c1) = poly[i], poly[i + 1]
-        new = self._float32_step(st.position, np.array([r0 + t * (r1 - r0), c0 + t * (c1 - c0)]))
+        new = self._float32_step(st.position, (r0 + t * (r1 - r0), c0 + t * (c1 - c0)))
         dr, dc = new[0] - st.position[0], new[1] - st.position[1]
         if dr != 0.0 or dc != 0.0:
             st.heading = math.atan2(dr, dc)
         st.position = new
 
-    def _float32_step(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    def _float32_step(self, old: np.ndarray, new: tuple[float, float]) -> np.ndarray:
         """Round ``new`` to float32 (the stored precision) keeping |new - old| <= step_px exactly."""
         step = self.config.step_px
-        out = new.astype(np.float32).astype(np.float64)
+        f32 = np.float32
+        r, c = float(f32(new[0])), float(f32(new[1]))
         shrink = 1.0
-        while math.hypot(out[0] - old[0], out[1] - old[1]) > step:
+        while math.hypot(r - old[0], c - old[1]) > step:
             shrink *= 1.0 - 1e-6
-            out = (old + (new - old) * shrink).astype(np.float32).astype(np.float64)
-        return out
+            r = float(f32(old[0] + (new[0] - old[0]) * shrink))
+            c = float(f32(old[1] + (new[1] - old[1]) * shrink))
+        return np.array([r, c])
 
     def _sense(self) -> None:
         st = self.state

@@ -345,5 +345,12 @@ class RaySensor:
 
 
 def blocking_u8(labels: np.ndarray) -> np.ndarray:
-    """C-contiguous uint8 mask of the ray-blocking cells (walls) of a label map."""
-    return np.ascontiguousarray(sem.blocking_mask(labels), dtype=np.uint8)
+    """C-contiguous uint8 mask of the ray-blocking cells (semantics.BLOCKING_CLASSES) of a label map.
+
+    Built by comparisons rather than a lookup table (fancy indexing of a 256x256 map costs ~0.5 ms).
+    """
+    labels = np.asarray(labels)
+    out = np.zeros(labels.shape, np.bool_)
+    for cls in sem.BLOCKING_CLASSES:
+        out |= labels == cls
+    return out.view(np.uint8)
