@@ -21,6 +21,7 @@ from semsight_bench.sim.planning import (
     eroded_traversable,
     extract_path,
     geodesic_distance,
+    nearest_frontier,
     path_length,
     shortest_path,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "frontier_mask",
     "geodesic_distance",
     "is_frontier",
+    "nearest_frontier",
     "path_length",
     "run_exploration",
     "shortest_path",
