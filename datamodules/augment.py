@@ -104,16 +104,24 @@ def is_identity(shape: tuple[int, int], params: AugmentParams, crop_size: int) -
             and shape == (crop_size, crop_size))
 
 
-def warp_stack(stack: np.ndarray, params: AugmentParams, crop_size: int) -> np.ndarray:
-    """Warp an (H,W,4) uint8 plane stack to (crop,crop,4) with nearest sampling and `FILL` outside."""
+def warp_stack(stack: np.ndarray, params: AugmentParams, crop_size: int, dst: np.ndarray | None = None) -> np.ndarray:
+    """Warp an (H,W,4) uint8 plane stack to (crop,crop,4) with nearest sampling and `FILL` outside.
+
+    ``dst`` (a contiguous (crop,crop,4) uint8 array, e.g. a batch slot) receives the result in place.
+    """
     if stack.ndim != 3 or stack.shape[2] != 4 or stack.dtype != np.uint8:
         raise ValueError(f"stack must be (H,W,4) uint8, got {stack.dtype} {stack.shape}")
     shape = stack.shape[:2]
     if is_identity(shape, params, crop_size):
-        return stack
-    m = affine_matrix(shape, params)
-    return cv2.warpAffine(stack, m, (crop_size, crop_size), flags=cv2.INTER_NEAREST,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=FILL)
+        if dst is None:
+            return stack
+        dst[...] = stack
+        return dst
+    out = cv2.warpAffine(stack, affine_matrix(shape, params), (crop_size, crop_size), dst=dst,
+                         flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=FILL)
+    if dst is not None and not np.shares_memory(out, dst):
+        dst[...] = out
+    return out
 
 
 def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: float = 0.0) -> np.ndarray:

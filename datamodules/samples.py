@@ -1,14 +1,14 @@
 """From a compact episode frame to one slot of a batch (the loading hot path).
 
-Workers build *compact* batches: four uint8 planes per sample, about 260 KB at 256x256,
-instead of the 4.5 MB of the full float32/int64 batch. The full batch is expanded from them
-by `expand_batch` after the transfer to the training device (`ExplorationDataModule.
-on_after_batch_transfer`), where it is a handful of elementwise tensor ops. Each batch is one
-allocation, in shared memory when built inside a DataLoader worker, so a sample is written once
-and reaches the main process without a copy.
+Workers build *compact* batches: four interleaved uint8 planes per sample (labels, explored,
+robot disk, trajectory), 260 KB at 256x256 instead of the 4.5 MB of the full float32/int64
+batch. `expand_batch` turns them into the full batch after the transfer to the training device
+(`ExplorationDataModule.on_after_batch_transfer`), where it is a handful of elementwise ops.
+Each batch is one allocation, in shared memory when built inside a DataLoader worker; the warp
+(or merge) of a sample writes straight into its slot, so a sample is written once and reaches
+the main process without a copy.
 
-Compact batch: ``labels`` uint8 (B,h,w), ``explored`` bool (B,h,w), ``pose`` uint8 (B,2,h,w)
-(robot disk, trajectory), ``query``, ``layout_index``, ``frame`` int64 (B,).
+Compact batch: ``planes`` uint8 (B,h,w,4), ``query``, ``layout_index``, ``frame`` int64 (B,).
 Full batch (the contract): ``x`` float32 (B,14,h,w), ``labels`` int64 (B,h,w), ``explored``
 bool (B,h,w), ``query`` int64 (B,), ``target`` float32 (B,h,w), ``layout_index``, ``frame``.
 (h,w) is the crop size for augmented training batches and the canvas size otherwise.
@@ -28,7 +28,8 @@ from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 
 FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
-COMPACT_KEYS = ("labels", "explored", "pose", "query", "layout_index", "frame")
+COMPACT_KEYS = ("planes", "query", "layout_index", "frame")
+P_LABELS, P_EXPLORED, P_ROBOT, P_TRAJECTORY = range(4)
 
 
 def _empty(shape: tuple[int, ...], dtype: torch.dtype, shared: bool) -> torch.Tensor:
@@ -43,9 +44,7 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
     if shared is None:
         shared = torch.utils.data.get_worker_info() is not None
     return {
-        "labels": _empty((n, h, w), torch.uint8, shared),
-        "explored": _empty((n, h, w), torch.bool, shared),
-        "pose": _empty((n, 2, h, w), torch.uint8, shared),
+        "planes": _empty((n, h, w, 4), torch.uint8, shared),
         "query": _empty((n,), torch.int64, shared),
         "layout_index": _empty((n,), torch.int64, shared),
         "frame": _empty((n,), torch.int64, shared),
@@ -53,37 +52,40 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
 
 
 def is_compact(batch: dict[str, torch.Tensor]) -> bool:
-    return "pose" in batch and "x" not in batch
+    return "planes" in batch and "x" not in batch
 
 
 def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -> dict[str, torch.Tensor]:
     """Full contract batch from a compact one, on the batch's device (full batches pass through).
 
     Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample. On the
-    CPU the map channels are written by the compiled per-sample kernel (one pass instead of a
-    dozen full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
+    CPU the input is written by the compiled per-sample kernel (one pass instead of a dozen
+    full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
     accelerators (for tests).
     """
     if not is_compact(batch):
         return batch
-    explored = batch["explored"]
-    n, h, w = explored.shape
-    x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=explored.device)
-    x[:, enc.CH_ROBOT:enc.CH_TRAJECTORY + 1] = batch["pose"]
-    if explored.device.type == "cpu" and compiled_on_cpu:
-        xn, ln, en = x.numpy(), batch["labels"].numpy(), explored.numpy()
+    planes = batch["planes"]
+    n, h, w, _ = planes.shape
+    labels = planes[..., P_LABELS].long()
+    explored = planes[..., P_EXPLORED] != 0
+    if planes.device.type == "cpu" and compiled_on_cpu:
+        x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32)
+        xn, pn = x.numpy(), planes.numpy()
         for b in range(n):
-            enc.fill_map_planes(ln[b], en[b], xn[b])
-        labels = batch["labels"].long()
+            enc.encode_from_planes(pn[b], xn[b])
     else:
-        labels = batch["labels"].long()
+        x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=planes.device)
+        x[:, enc.CH_ROBOT] = planes[..., P_ROBOT] != 0
+        x[:, enc.CH_TRAJECTORY] = planes[..., P_TRAJECTORY] != 0
         x[:, enc.CH_OBSTACLES] = explored & (labels == sem.WALL)
         x[:, enc.CH_EXPLORED] = explored
-        classes = torch.arange(sem.NUM_CLASSES, device=labels.device).view(1, -1, 1, 1)
+        classes = torch.arange(sem.NUM_CLASSES, device=planes.device).view(1, -1, 1, 1)
         x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
-    out = {k: v for k, v in batch.items() if k not in ("pose", "labels")}
+    out = {k: v for k, v in batch.items() if k != "planes"}
     out["x"] = x
     out["labels"] = labels
+    out["explored"] = explored
     out["target"] = (labels == batch["query"].view(-1, 1, 1)).float()
     return out
 
@@ -111,27 +113,22 @@ class SampleWriter:
 
         ``params`` fixes the augmentation instead of drawing it from ``rng`` (tests, tools).
         """
-        labels_out, explored_out = batch["labels"][b], batch["explored"][b].view(np.uint8)
-        robot_out, traj_out = batch["pose"][b, 0], batch["pose"][b, 1]
+        slot = batch["planes"][b]
         step = store.step_of(layout, k)
         path = store.path[layout]
+        h, w = store.shape
+        robot, traj = enc.rasterise_pose(path, step, (h, w))
+        planes = [store.labels[layout], store.explored_mask(layout, k), robot, traj]
         if self.augment is not None:
-            h, w = store.shape
             if params is None:
                 if rng is None:
                     raise ValueError("augmentation needs a random generator")
                 params = draw_params(rng, self.augment, (h, w))
-            robot, traj = enc.rasterise_pose(path, step, (h, w))
-            stack = cv2.merge([store.labels[layout], store.explored_mask(layout, k), robot, traj])
-            warped = warp_stack(stack, params, self.augment.crop_size)
-            labels_out[:] = warped[..., 0]
-            explored_out[:] = warped[..., 1]
-            robot_out[:] = warped[..., 2]
-            traj_out[:] = warped[..., 3]
+            warp_stack(cv2.merge(planes), params, self.augment.crop_size, dst=slot)
         else:
-            labels_out[:] = store.labels[layout]
-            explored_out[:] = store.explored_mask(layout, k)
-            enc.rasterise_pose(path, step, store.shape, out_robot=robot_out, out_traj=traj_out)
+            merged = cv2.merge(planes, dst=slot)
+            if not np.shares_memory(merged, slot):
+                slot[...] = merged
         cand = enc.candidates_from_counts(store.class_counts[layout, k])
         frame = int(store.frames[k])
         if self.train:

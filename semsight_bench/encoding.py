@@ -80,16 +80,59 @@ def rasterise_pose(path: np.ndarray, step: int, shape: tuple[int, int], out_robo
 
 @njit(cache=True, nogil=True)
 def _fill_map_planes(labels, explored, out):  # pragma: no cover - compiled
-    """Write channels 2-13 of ``out`` (14,H,W) float32 from labels (H,W) uint8 and explored (H,W) uint8."""
+    """Write channels 2-13 of ``out`` (14,H,W) float32 from labels (H,W) uint8 and explored (H,W) uint8.
+
+    Row by row, one output plane at a time (see `_fill_from_planes`).
+    """
     h, w = labels.shape
+    fe = np.empty(w, np.float32)
     for i in range(h):
         for j in range(w):
-            fe = np.float32(explored[i, j] != 0)
-            lab = labels[i, j]
-            out[2, i, j] = fe * np.float32(lab == 7)
-            out[3, i, j] = fe
-            for c in range(10):
-                out[4 + c, i, j] = fe * np.float32(lab == c)
+            fe[j] = np.float32(explored[i, j] != 0)
+        for j in range(w):
+            out[2, i, j] = fe[j] * np.float32(labels[i, j] == 7)
+        for j in range(w):
+            out[3, i, j] = fe[j]
+        for c in range(10):
+            for j in range(w):
+                out[4 + c, i, j] = fe[j] * np.float32(labels[i, j] == c)
+
+
+@njit(cache=True, nogil=True)
+def _fill_from_planes(planes, out):  # pragma: no cover - compiled
+    """All 14 channels of ``out`` (14,H,W) float32 from interleaved (H,W,4) uint8 planes
+    (labels, explored, robot disk, trajectory).
+
+    Row by row, one output plane at a time: the 14 planes lie a power of two apart, and writing
+    all of them per pixel thrashes the L1 cache sets.
+    """
+    h, w = planes.shape[0], planes.shape[1]
+    lab = np.empty(w, np.uint8)
+    fe = np.empty(w, np.float32)
+    for i in range(h):
+        for j in range(w):
+            lab[j] = planes[i, j, 0]
+            fe[j] = np.float32(planes[i, j, 1] != 0)
+        for j in range(w):
+            out[0, i, j] = np.float32(planes[i, j, 2] != 0)
+        for j in range(w):
+            out[1, i, j] = np.float32(planes[i, j, 3] != 0)
+        for j in range(w):
+            out[2, i, j] = fe[j] * np.float32(lab[j] == 7)
+        for j in range(w):
+            out[3, i, j] = fe[j]
+        for c in range(10):
+            for j in range(w):
+                out[4 + c, i, j] = fe[j] * np.float32(lab[j] == c)
+
+
+def encode_from_planes(planes: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The 14-channel input from interleaved (H,W,4) uint8 planes: labels, explored (0/1), robot
+    disk and trajectory as drawn by `rasterise_pose`. Equals `encode_input` of the same state."""
+    if planes.ndim != 3 or planes.shape[2] != 4 or planes.dtype != np.uint8:
+        raise ValueError(f"planes must be (H,W,4) uint8, got {planes.dtype} {planes.shape}")
+    _fill_from_planes(planes, out)
+    return out
 
 
 @njit(cache=True, nogil=True)

@@ -129,9 +129,10 @@ def test_draw_params_ranges():
 
 def test_augmentation_only_on_train(data_dir):
     dm = _dm(data_dir, crop_size=48)
-    assert next(iter(dm.train_dataloader()))["labels"].shape[-1] == 48
-    assert next(iter(dm.val_dataloader()))["labels"].shape[-1] == 64
-    assert next(iter(_dm(data_dir, crop_size=48, augment=False).train_dataloader()))["labels"].shape[-1] == 64
+    assert dm.expand(next(iter(dm.train_dataloader())))["labels"].shape[-1] == 48
+    assert dm.expand(next(iter(dm.val_dataloader())))["labels"].shape[-1] == 64
+    off = _dm(data_dir, crop_size=48, augment=False)
+    assert off.expand(next(iter(off.train_dataloader())))["labels"].shape[-1] == 64
 
 
 def test_no_layout_in_two_splits(data_dir):
