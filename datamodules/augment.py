@@ -1,15 +1,15 @@
 """Training augmentation (paper Section V-A): rotation, horizontal flip, random crop with padding.
 
 One affine map (rotation about the canvas centre, optional horizontal flip, crop offset) is
-applied with nearest-neighbour sampling to the four compact planes of a sample at once
-(labels, explored, robot disk, trajectory), and the 14 input channels, the target mask and the
-loss masks are derived from the warped planes afterwards. Because nearest-neighbour warping
-only copies source pixels, this equals warping the encoded tensor channel by channel: input,
-targets and masks stay aligned by construction.
+applied with nearest-neighbour sampling to the packed byte plane of a sample (labels, explored,
+robot disk and trajectory bits: `semsight_bench.encoding.pack_state`), and the 14 input
+channels, the target mask and the loss masks are derived from the warped plane afterwards.
+Because nearest-neighbour warping only copies source pixels, this equals warping the encoded
+tensor channel by channel: input, targets and masks stay aligned by construction.
 
-Fill values for pixels that come from outside the canvas (rotated corners, crop padding):
-labels -> outside (9), explored -> 0, robot/trajectory -> 0, hence all input channels 0 and
-target 0. The padded area is unexplored "outside", which is the truth beyond any RPLAN-style
+Fill value for pixels that come from outside the canvas (rotated corners, crop padding): the
+packed byte of "outside, unexplored, no robot, no trajectory", i.e. labels -> outside (9),
+explored -> 0, robot/trajectory -> 0, hence all input channels 0 and target 0. The padded area is unexplored "outside", which is the truth beyond any RPLAN-style
 canvas (the building never touches the border), so the unexplored-pixel loss there teaches the
 model to predict outside beyond the footprint instead of being an arbitrary ignore region.
 """
@@ -24,8 +24,8 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
 
-#: Fill per plane of the (H,W,4) uint8 stack: labels, explored, robot, trajectory.
-FILL = (float(sem.OUTSIDE), 0.0, 0.0, 0.0)
+#: Fill of a packed plane outside the canvas: outside, all bits clear.
+PACKED_FILL = float(sem.OUTSIDE)
 
 
 @dataclass(frozen=True)
@@ -104,31 +104,22 @@ def is_identity(shape: tuple[int, int], params: AugmentParams, crop_size: int) -
             and shape == (crop_size, crop_size))
 
 
-def warp_stack(stack: np.ndarray, params: AugmentParams, crop_size: int, dst: np.ndarray | None = None) -> np.ndarray:
-    """Warp an (H,W,4) uint8 plane stack to (crop,crop,4) with nearest sampling and `FILL` outside.
+def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: float = 0.0,
+               dst: np.ndarray | None = None) -> np.ndarray:
+    """Warp one (H,W) plane (uint8 or float32) to (crop,crop) with nearest sampling and ``fill`` outside.
 
-    ``dst`` (a contiguous (crop,crop,4) uint8 array, e.g. a batch slot) receives the result in place.
+    ``dst`` (a contiguous (crop,crop) array of the plane's dtype, e.g. a batch slot) receives the
+    result in place.
     """
-    if stack.ndim != 3 or stack.shape[2] != 4 or stack.dtype != np.uint8:
-        raise ValueError(f"stack must be (H,W,4) uint8, got {stack.dtype} {stack.shape}")
-    shape = stack.shape[:2]
-    if is_identity(shape, params, crop_size):
-        if dst is None:
-            return stack
-        dst[...] = stack
-        return dst
-    out = cv2.warpAffine(stack, affine_matrix(shape, params), (crop_size, crop_size), dst=dst,
-                         flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=FILL)
-    if dst is not None and not np.shares_memory(out, dst):
-        dst[...] = out
-    return out
-
-
-def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: float = 0.0) -> np.ndarray:
-    """Warp one (H,W) uint8/float32 plane exactly like `warp_stack` does (for tests and tools)."""
     shape = plane.shape[:2]
     if is_identity(shape, params, crop_size):
-        return plane.copy()
-    return cv2.warpAffine(plane, affine_matrix(shape, params), (crop_size, crop_size), flags=cv2.INTER_NEAREST,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
-
+        if dst is None:
+            return plane.copy()
+        dst[...] = plane
+        return dst
+    out = cv2.warpAffine(plane, affine_matrix(shape, params), (crop_size, crop_size), dst=dst,
+                         flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
+    if dst is not None and not np.shares_memory(out, dst):
+        dst[...] = out
+        return dst
+    return out

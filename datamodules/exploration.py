@@ -96,9 +96,9 @@ class ExplorationDataModule(pl.LightningDataModule):
             (0 with crop_size = canvas size is the paper's setting: no shift).
         class_weights: 10 loss weights overriding the manifest-derived ones.
         verify_checksums: check each shard's sha256 against the manifest when loading.
-        compact_batches: workers send compact uint8 planes and `on_after_batch_transfer` expands
-            them into the full batch on the device (17x less inter-process and host-to-device
-            traffic). Lightning calls the hook itself; when iterating a loader by hand, pass each
+        compact_batches: workers send one packed byte per pixel and `on_after_batch_transfer`
+            expands it into the full batch on the device (70x less inter-process and
+            host-to-device traffic). Lightning calls the hook itself; when iterating a loader by hand, pass each
             batch through `expand` (or set this to False to get full batches from the loader).
         procedural: streaming: ProceduralConfig fields (default: the manifest's, else defaults).
         sim: streaming: SimConfig fields (default: the manifest's, else defaults).

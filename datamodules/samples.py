@@ -1,14 +1,14 @@
 """From a compact episode frame to one slot of a batch (the loading hot path).
 
-Workers build *compact* batches: four interleaved uint8 planes per sample (labels, explored,
-robot disk, trajectory), 260 KB at 256x256 instead of the 4.5 MB of the full float32/int64
-batch. `expand_batch` turns them into the full batch after the transfer to the training device
-(`ExplorationDataModule.on_after_batch_transfer`), where it is a handful of elementwise ops.
-Each batch is one allocation, in shared memory when built inside a DataLoader worker; the warp
-(or merge) of a sample writes straight into its slot, so a sample is written once and reaches
-the main process without a copy.
+Workers build *compact* batches: one packed byte per pixel (`semsight_bench.encoding.
+pack_state`: labels in bits 0-3, explored, robot disk, trajectory), 64 KB per sample at 256x256
+instead of the 4.5 MB of the full float32/int64 batch. `expand_batch` turns it into the full
+batch after the transfer to the training device (`ExplorationDataModule.on_after_batch_transfer`),
+where it is a handful of elementwise ops. Each batch is one allocation, in shared memory when
+built inside a DataLoader worker; the warp of a sample writes straight into its slot, so a
+sample is written once and reaches the main process without a copy.
 
-Compact batch: ``planes`` uint8 (B,h,w,4), ``query``, ``layout_index``, ``frame`` int64 (B,).
+Compact batch: ``packed`` uint8 (B,h,w), ``query``, ``layout_index``, ``frame`` int64 (B,).
 Full batch (the contract): ``x`` float32 (B,14,h,w), ``labels`` int64 (B,h,w), ``explored``
 bool (B,h,w), ``query`` int64 (B,), ``target`` float32 (B,h,w), ``layout_index``, ``frame``.
 (h,w) is the crop size for augmented training batches and the canvas size otherwise.
@@ -18,18 +18,16 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 import torch
 
-from datamodules.augment import AugmentConfig, AugmentParams, draw_params, warp_stack
+from datamodules.augment import PACKED_FILL, AugmentConfig, AugmentParams, draw_params, warp_plane
 from datamodules.store import EpisodeStore
 from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 
 FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
-COMPACT_KEYS = ("planes", "query", "layout_index", "frame")
-P_LABELS, P_EXPLORED, P_ROBOT, P_TRAJECTORY = range(4)
+COMPACT_KEYS = ("packed", "query", "layout_index", "frame")
 
 
 def _empty(shape: tuple[int, ...], dtype: torch.dtype, shared: bool) -> torch.Tensor:
@@ -44,7 +42,7 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
     if shared is None:
         shared = torch.utils.data.get_worker_info() is not None
     return {
-        "planes": _empty((n, h, w, 4), torch.uint8, shared),
+        "packed": _empty((n, h, w), torch.uint8, shared),
         "query": _empty((n,), torch.int64, shared),
         "layout_index": _empty((n,), torch.int64, shared),
         "frame": _empty((n,), torch.int64, shared),
@@ -52,7 +50,7 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
 
 
 def is_compact(batch: dict[str, torch.Tensor]) -> bool:
-    return "planes" in batch and "x" not in batch
+    return "packed" in batch and "x" not in batch
 
 
 def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -> dict[str, torch.Tensor]:
@@ -65,24 +63,24 @@ def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -
     """
     if not is_compact(batch):
         return batch
-    planes = batch["planes"]
-    n, h, w, _ = planes.shape
-    labels = planes[..., P_LABELS].long()
-    explored = planes[..., P_EXPLORED] != 0
-    if planes.device.type == "cpu" and compiled_on_cpu:
+    packed = batch["packed"]
+    n, h, w = packed.shape
+    labels = (packed & enc.LABEL_MASK).long()
+    explored = (packed & enc.BIT_EXPLORED) != 0
+    if packed.device.type == "cpu" and compiled_on_cpu:
         x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32)
-        xn, pn = x.numpy(), planes.numpy()
+        xn, pn = x.numpy(), packed.numpy()
         for b in range(n):
-            enc.encode_from_planes(pn[b], xn[b])
+            enc.encode_packed(pn[b], xn[b])
     else:
-        x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=planes.device)
-        x[:, enc.CH_ROBOT] = planes[..., P_ROBOT] != 0
-        x[:, enc.CH_TRAJECTORY] = planes[..., P_TRAJECTORY] != 0
+        x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=packed.device)
+        x[:, enc.CH_ROBOT] = (packed & enc.BIT_ROBOT) != 0
+        x[:, enc.CH_TRAJECTORY] = (packed & enc.BIT_TRAJECTORY) != 0
         x[:, enc.CH_OBSTACLES] = explored & (labels == sem.WALL)
         x[:, enc.CH_EXPLORED] = explored
-        classes = torch.arange(sem.NUM_CLASSES, device=planes.device).view(1, -1, 1, 1)
+        classes = torch.arange(sem.NUM_CLASSES, device=packed.device).view(1, -1, 1, 1)
         x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
-    out = {k: v for k, v in batch.items() if k != "planes"}
+    out = {k: v for k, v in batch.items() if k != "packed"}
     out["x"] = x
     out["labels"] = labels
     out["explored"] = explored
@@ -113,22 +111,20 @@ class SampleWriter:
 
         ``params`` fixes the augmentation instead of drawing it from ``rng`` (tests, tools).
         """
-        slot = batch["planes"][b]
+        slot = batch["packed"][b]
         step = store.step_of(layout, k)
-        path = store.path[layout]
         h, w = store.shape
-        robot, traj = enc.rasterise_pose(path, step, (h, w))
-        planes = [store.labels[layout], store.explored_mask(layout, k), robot, traj]
+        robot, traj = enc.rasterise_pose(store.path[layout], step, (h, w))
+        labels, explored = store.labels[layout], store.explored_mask(layout, k)
         if self.augment is not None:
             if params is None:
                 if rng is None:
                     raise ValueError("augmentation needs a random generator")
                 params = draw_params(rng, self.augment, (h, w))
-            warp_stack(cv2.merge(planes), params, self.augment.crop_size, dst=slot)
+            packed = enc.pack_state(labels, explored, robot, traj)
+            warp_plane(packed, params, self.augment.crop_size, fill=PACKED_FILL, dst=slot)
         else:
-            merged = cv2.merge(planes, dst=slot)
-            if not np.shares_memory(merged, slot):
-                slot[...] = merged
+            enc.pack_state(labels, explored, robot, traj, out=slot)
         cand = enc.candidates_from_counts(store.class_counts[layout, k])
         frame = int(store.frames[k])
         if self.train:

@@ -98,25 +98,45 @@ def _fill_map_planes(labels, explored, out):  # pragma: no cover - compiled
                 out[4 + c, i, j] = fe[j] * np.float32(labels[i, j] == c)
 
 
+#: Bits of a packed sample byte: labels in bits 0-3, then explored, robot disk, trajectory.
+LABEL_MASK, BIT_EXPLORED, BIT_ROBOT, BIT_TRAJECTORY = 0x0F, 0x10, 0x20, 0x40
+
+
+def pack_state(labels: np.ndarray, explored: np.ndarray, robot: np.ndarray, traj: np.ndarray,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """One uint8 per pixel holding everything the input and targets are derived from.
+
+    ``labels | explored << 4 | robot << 5 | trajectory << 6`` (each mask 0/1 or bool). A packed
+    plane is 1 byte/pixel against 56 for the float32 input, and warps as a single channel with
+    nearest sampling (fill = outside, all bits clear).
+    """
+    _check_state(labels, explored)
+    out = np.empty(labels.shape, np.uint8) if out is None else out
+    np.left_shift(_u8(explored), 4, out=out)
+    out |= labels
+    out |= _u8(robot) << 5
+    out |= _u8(traj) << 6
+    return out
+
+
 @njit(cache=True, nogil=True)
-def _fill_from_planes(planes, out):  # pragma: no cover - compiled
-    """All 14 channels of ``out`` (14,H,W) float32 from interleaved (H,W,4) uint8 planes
-    (labels, explored, robot disk, trajectory).
+def _fill_from_packed(packed, out):  # pragma: no cover - compiled
+    """All 14 channels of ``out`` (14,H,W) float32 from a packed (H,W) uint8 plane.
 
     Row by row, one output plane at a time: the 14 planes lie a power of two apart, and writing
     all of them per pixel thrashes the L1 cache sets.
     """
-    h, w = planes.shape[0], planes.shape[1]
+    h, w = packed.shape
     lab = np.empty(w, np.uint8)
     fe = np.empty(w, np.float32)
     for i in range(h):
         for j in range(w):
-            lab[j] = planes[i, j, 0]
-            fe[j] = np.float32(planes[i, j, 1] != 0)
+            lab[j] = packed[i, j] & 15
+            fe[j] = np.float32((packed[i, j] >> 4) & 1)
         for j in range(w):
-            out[0, i, j] = np.float32(planes[i, j, 2] != 0)
+            out[0, i, j] = np.float32((packed[i, j] >> 5) & 1)
         for j in range(w):
-            out[1, i, j] = np.float32(planes[i, j, 3] != 0)
+            out[1, i, j] = np.float32((packed[i, j] >> 6) & 1)
         for j in range(w):
             out[2, i, j] = fe[j] * np.float32(lab[j] == 7)
         for j in range(w):
@@ -126,12 +146,13 @@ def _fill_from_planes(planes, out):  # pragma: no cover - compiled
                 out[4 + c, i, j] = fe[j] * np.float32(lab[j] == c)
 
 
-def encode_from_planes(planes: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """The 14-channel input from interleaved (H,W,4) uint8 planes: labels, explored (0/1), robot
-    disk and trajectory as drawn by `rasterise_pose`. Equals `encode_input` of the same state."""
-    if planes.ndim != 3 or planes.shape[2] != 4 or planes.dtype != np.uint8:
-        raise ValueError(f"planes must be (H,W,4) uint8, got {planes.dtype} {planes.shape}")
-    _fill_from_planes(planes, out)
+def encode_packed(packed: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The 14-channel input from a `pack_state` plane; equals `encode_input` of the same state."""
+    if packed.ndim != 2 or packed.dtype != np.uint8:
+        raise ValueError(f"packed must be (H,W) uint8, got {packed.dtype} {packed.shape}")
+    if out is None:
+        out = np.empty((NUM_CHANNELS, *packed.shape), np.float32)
+    _fill_from_packed(packed, out)
     return out
 
 

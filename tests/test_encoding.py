@@ -105,3 +105,12 @@ def test_class_counts():
     counts = enc.class_counts(labels, explored)
     np.testing.assert_array_equal(counts[0], np.bincount(labels.ravel(), minlength=10))
     np.testing.assert_array_equal(counts[1], np.bincount(labels[~explored], minlength=10))
+
+
+def test_packed_state_encodes_like_encode_input():
+    labels, path, explored = _episode()
+    for step in range(4):
+        robot, traj = enc.rasterise_pose(path, step, labels.shape)
+        packed = enc.pack_state(labels, explored, robot, traj)
+        assert packed.dtype == np.uint8 and (packed & enc.LABEL_MASK == labels).all()
+        np.testing.assert_array_equal(enc.encode_packed(packed), enc.encode_input(labels, path, step, explored))
