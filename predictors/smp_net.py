@@ -109,24 +109,26 @@ class SMPForesightNet(nn.Module):
         self.target_head = FiLMTargetHead(feat_channels) if query_mode == "film" else None
         self._prune_unused_encoder_stages()
 
-    @torch.enable_grad()
+    @torch.no_grad()
     def _prune_unused_encoder_stages(self) -> None:
         """Drop encoder children that a shallow ``encoder_depth`` never runs (smp keeps e.g. ResNet's
         layer3/layer4 at depth 3): fewer parameters, smaller checkpoints, and no unused parameters
-        under DDP. Found with one eval-mode forward/backward on a zero input (no RNG consumed)."""
+        under DDP. Found with forward hooks during one eval-mode pass on a zero input (no RNG used)."""
+        called: set[str] = set()
+        hooks = [child.register_forward_hook(lambda *_, name=name: called.add(name))
+                 for name, child in self.encoder.named_children()]
         was_training = self.training
         self.eval()
-        size = max(64, 2 * self.divisor)
-        x = torch.zeros(2, self.in_channels, size, size)
-        features = self.encoder(x)
-        sum(f.float().sum() for f in features[1:]).backward()
+        try:
+            size = max(32, 2 * self.divisor)
+            self.encoder(torch.zeros(1, self.in_channels, size, size))
+        finally:
+            for hook in hooks:
+                hook.remove()
+            self.train(was_training)
         for name, child in list(self.encoder.named_children()):
-            params = list(child.parameters())
-            if params and all(p.grad is None for p in params):
+            if name not in called and any(True for _ in child.parameters()):
                 setattr(self.encoder, name, nn.Identity())
-        for p in self.parameters():
-            p.grad = None
-        self.train(was_training)
 
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """(B,in,H,W), (B,) -> global logits (B,10,H,W), target logits (B,1,H,W)."""

@@ -193,3 +193,19 @@ def test_baselines_validate_test_and_fit(tmp_path):
     assert torch.equal(loaded.net.prior, fp.net.prior)
     val = _quiet_trainer(tmp_path).validate(loaded, dm, verbose=False)[0]
     assert 0.0 <= val["val/pa"] <= 1.0
+
+
+def test_a_new_file_in_the_package_is_discovered(tmp_path, monkeypatch):
+    import sys
+
+    (tmp_path / "my_pred_for_test.py").write_text(
+        "from predictors.copy_observed import CopyObserved\n\n\n"
+        "class MyPredForTest(CopyObserved):\n    pass\n"
+    )
+    monkeypatch.setattr(predictors, "__path__", [*predictors.__path__, str(tmp_path)])
+    try:
+        found = predictors._discover()
+        assert set(found) == {"MyPredForTest"}
+        assert issubclass(found["MyPredForTest"], predictors.ForesightPredictor)
+    finally:
+        sys.modules.pop("predictors.my_pred_for_test", None)
