@@ -140,6 +140,14 @@ def bench_naive(data_dir: str, batch_size: int, samples: int) -> float:
 
 
 # ----------------------------------------------------------------------------- memory
+def _vm_hwm_mb() -> float:
+    """Peak RSS of this process image (VmHWM; unlike ru_maxrss it is not inherited across fork+exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def memory_child(data_dir: str, workers: int, batch_size: int) -> None:
     """Load every split of ``data_dir`` and iterate a few training batches; print peak RSS as JSON."""
     from datamodules import ExplorationDataModule
@@ -158,7 +166,7 @@ def memory_child(data_dir: str, workers: int, batch_size: int) -> None:
     layouts = sum(dm.store(s).num_layouts for s in ("train", "val", "test"))
     print(json.dumps({
         "layouts": layouts, "samples": samples, "load_s": load_s, "store_mb": store_bytes / 2**20,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_rss_mb": _vm_hwm_mb(),
         "peak_rss_children_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
         "decoded_14ch_gb_if_held": samples * 14 * 256 * 256 * 4 / 2**30,
     }))
@@ -231,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         result["memory"] = mem
         print(f"memory: {mem['layouts']} layouts, {mem['samples']} samples loaded in {mem['load_s']:.1f} s; "
               f"compact store {mem['store_mb']:.0f} MB; peak RSS main {mem['peak_rss_mb']:.0f} MB, "
-              f"largest worker {mem['peak_rss_children_mb']:.0f} MB (decoded 14-ch tensors would be "
+              f"largest worker {mem['peak_rss_children_mb']:.0f} MB incl. pages shared with main (decoded 14-ch tensors would be "
               f"{mem['decoded_14ch_gb_if_held']:.0f} GB)")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
