@@ -229,3 +229,17 @@ def test_two_persistent_workers_match_main_process(data_dir):
     pairs = torch.cat(seen)
     assert pairs.shape[0] == 2 * 16 * 4
     assert len({tuple(p) for p in pairs.tolist()}) == 16 * 4  # each epoch sees every train sample once
+
+
+def test_distributed_sampler_splits_cached_samples_between_ranks(data_dir):
+    from torch.utils.data import DataLoader, DistributedSampler
+
+    from datamodules.datasets import passthrough_collate
+
+    ds = _dm(data_dir).train_dataloader().dataset
+    seen = []
+    for rank in range(2):
+        sampler = DistributedSampler(ds, num_replicas=2, rank=rank, shuffle=True, seed=0)
+        loader = DataLoader(ds, batch_size=4, sampler=sampler, collate_fn=passthrough_collate)
+        seen.append({(int(li), int(f)) for b in loader for li, f in zip(b["layout_index"], b["frame"], strict=True)})
+    assert not (seen[0] & seen[1]) and len(seen[0] | seen[1]) == len(ds)
