@@ -327,3 +327,13 @@ def test_parse_policies():
         parse_policies("frontier,greedy")
     with pytest.raises(UserError, match="lambda"):
         make_policy("semsight", SIM, lambda_px=0)
+
+
+def test_margin_skips_unknown_cells_next_to_explored_space():
+    from semsight_bench.navigation.scoring import counted_unknown
+
+    unknown = np.zeros((20, 20), bool)
+    unknown[:, 10:] = True
+    assert counted_unknown(unknown, 0) is unknown
+    deep = counted_unknown(unknown, 3)
+    assert not deep[:, :13].any() and deep[:, 13:].all()  # cols 10-12 lie within 3 px of the known cols

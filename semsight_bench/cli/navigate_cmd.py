@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lambda-px", type=float, default=64.0, help="semsight distance scale lambda in px (default 64)")
     p.add_argument("--repredict-every", type=int, default=10, help="semsight: refresh P_q at most every k steps (default 10)")
     p.add_argument("--window-px", type=int, default=16, help="semsight: half-size r of the P_q window around frontier cells (default 16)")
+    p.add_argument("--margin-px", type=float, default=0.0,
+                   help="semsight: ignore unknown cells within this distance of explored ones when scoring (default 0)")
     p.add_argument("--seed", type=int, default=0, help="episode-list seed (default 0)")
     p.add_argument("--layouts", type=int, default=None, help="use only the first N layouts of the split")
     p.add_argument("--render", type=int, default=0, metavar="K", help="write trajectory PNGs of the first K episodes")
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         model = load_predictor(args.ckpt, args.model, args.data, args.device)
     from semsight_bench.navigation.checkpoint import model_device
 
-    policies = [make_policy(n, sim_config, args.lambda_px, args.repredict_every, args.window_px) for n in names]
+    policies = [make_policy(n, sim_config, args.lambda_px, args.repredict_every, args.window_px, args.margin_px) for n in names]
     keep = {e.index for e in episodes.episodes[: args.render]}
     t0 = time.perf_counter()
     records, traces, stats = run_navigation(plans, episodes, policies, sim_config, model, args.batch_size,

@@ -44,6 +44,7 @@ class NavigationEvalCallback(Callback):
         lambda_px: float = 64.0,
         repredict_every: int = 10,
         window_px: int = 16,
+        margin_px: float = 0.0,
         batch_size: int = 16,
         data_dir: str | None = None,
         procedural: dict[str, Any] | None = None,
@@ -61,6 +62,7 @@ class NavigationEvalCallback(Callback):
         self.lambda_px = float(lambda_px)
         self.repredict_every = int(repredict_every)
         self.window_px = int(window_px)
+        self.margin_px = float(margin_px)
         self.batch_size = int(batch_size)
         self.data_dir = data_dir
         self.procedural = procedural
@@ -103,7 +105,7 @@ class NavigationEvalCallback(Callback):
         self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source)
 
     def _policy(self, name: str):
-        return make_policy(name, self._sim_config, self.lambda_px, self.repredict_every, self.window_px)
+        return make_policy(name, self._sim_config, self.lambda_px, self.repredict_every, self.window_px, self.margin_px)
 
     # ------------------------------------------------------------------------------------ hook
     def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from semsight_bench.errors import UserError
 from semsight_bench.navigation import world
-from semsight_bench.navigation.scoring import cluster_scores, window_mean_unknown
+from semsight_bench.navigation.scoring import cluster_scores, counted_unknown, window_mean_unknown
 from semsight_bench.sim import planning
 
 if TYPE_CHECKING:
@@ -81,6 +81,7 @@ class SemSightPolicy(Policy):
     repredict_every: int = 10
     window_px: int = 16
     min_frontier_size: int = 8
+    margin_px: float = 0.0
     name = "semsight"
     uses_prediction = True
 
@@ -90,7 +91,9 @@ class SemSightPolicy(Policy):
         if self.repredict_every < 1:
             raise UserError(f"--repredict-every: must be >= 1, got {self.repredict_every}")
         if self.window_px < 0:
-            raise UserError(f"window_px: must be >= 0, got {self.window_px}")
+            raise UserError(f"--window-px: must be >= 0, got {self.window_px}")
+        if self.margin_px < 0:
+            raise UserError(f"--margin-px: must be >= 0, got {self.margin_px}")
 
     def needs_prediction(self, agent: NavAgent) -> bool:
         return agent.prob is None or agent.t - agent.pred_step >= self.repredict_every
@@ -102,7 +105,7 @@ class SemSightPolicy(Policy):
             return False
         dist, _ = planning.geodesic_distance(mask, [agent.cell])
         prob = agent.prob if agent.prob is not None else np.zeros(agent.explored.shape, np.float32)
-        wmean = window_mean_unknown(prob, agent.unknown(), self.window_px)
+        wmean = window_mean_unknown(prob, counted_unknown(agent.unknown(), self.margin_px), self.window_px)
         score, _, _ = cluster_scores(labels, n, wmean, dist, self.lambda_px)
         best = int(np.argmax(score))
         if not np.isfinite(score[best]):
@@ -116,8 +119,9 @@ class SemSightPolicy(Policy):
 
     def config(self) -> dict[str, Any]:
         return {"name": self.name, "lambda_px": self.lambda_px, "repredict_every": self.repredict_every,
-                "window_px": self.window_px, "min_frontier_size": self.min_frontier_size,
-                "score": "(max_cluster window_mean_unknown(P_q) + 1e-3) * exp(-d_geo / lambda_px)"}
+                "window_px": self.window_px, "margin_px": self.margin_px, "min_frontier_size": self.min_frontier_size,
+                "score": "(max over cluster cells of window mean of P_q over unknown cells beyond margin_px + 1e-3)"
+                         " * exp(-d_geo / lambda_px)"}
 
 
 @dataclass
@@ -138,12 +142,14 @@ class OraclePolicy(Policy):
         return False
 
 
-def make_policy(name: str, sim_config, lambda_px: float = 64.0, repredict_every: int = 10, window_px: int = 16) -> Policy:
+def make_policy(name: str, sim_config, lambda_px: float = 64.0, repredict_every: int = 10, window_px: int = 16,
+                margin_px: float = 0.0) -> Policy:
     """A policy by name with the simulator's frontier parameters."""
     if name == "frontier":
         return FrontierPolicy(int(sim_config.replan_every), int(sim_config.min_frontier_size))
     if name == "semsight":
-        return SemSightPolicy(float(lambda_px), int(repredict_every), int(window_px), int(sim_config.min_frontier_size))
+        return SemSightPolicy(float(lambda_px), int(repredict_every), int(window_px), int(sim_config.min_frontier_size),
+                              float(margin_px))
     if name == "oracle":
         return OraclePolicy()
     raise UserError(f"--policies: unknown policy {name!r}; expected one of {', '.join(POLICY_NAMES)}")

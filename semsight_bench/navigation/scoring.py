@@ -2,15 +2,21 @@
 
 Rule (PEANUT-style, stated once here and in the docs):
 
-    s(c)     = max over frontier cells f of cluster c of  mean{ P_q(u) : u unknown, |u - f|_inf <= r }
+    s(c)     = max over frontier cells f of cluster c of  mean{ P_q(u) : u in U, |u - f|_inf <= r }
     score(c) = (s(c) + eps) * exp(-d_geo(c) / lambda)
+
+with U the unknown cells farther than ``margin_px`` (Euclidean) from every explored cell
+(``margin_px`` = 0: all unknown cells).
 
 ``r`` = ``window_px`` (the window is a (2r+1)^2 square), ``d_geo(c)`` the geodesic distance over
 known traversable space from the robot to the nearest cell of c, ``lambda`` = ``lambda_px``, and
 ``eps`` a small floor so that a cluster in front of an all-zero prediction still has a
 distance-ordered score (with P_q = 0 everywhere the rule reduces to nearest-frontier). Only
 unknown cells count: a prediction is worth something only where nothing has been seen. The
-window mean is two box filters (P_q * U and U), so the cost is independent of ``r``.
+window mean is two box filters (P_q * U and U), so the cost is independent of ``r``. The margin
+exists because a convolutional predictor's P_q bleeds a few pixels from the explored area (where
+its target head is unsupervised) into the unknown cells right behind every frontier; skipping
+them keeps that artefact, common to all clusters, out of the ranking.
 """
 
 from __future__ import annotations
@@ -20,6 +26,14 @@ import numpy as np
 from scipy import ndimage
 
 EPS = 1e-3
+
+
+def counted_unknown(unknown: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
+    """Unknown cells farther than ``margin_px`` from every known cell (all unknown cells for 0)."""
+    if margin_px <= 0:
+        return unknown
+    dist = cv2.distanceTransform(unknown.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return dist > float(margin_px)
 
 
 def window_mean_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
