@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -176,10 +177,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{m:<10} {best[m]['samples_per_s']:>10.2f} {best[m]['s_per_step']:>8.3f} "
               f"{best[m]['peak_rss_mb']:>12.0f} {runs:>22}")
     verdict = "PASS" if ratio >= BAR else "FAIL"
-    print(f"lightning / bare = {ratio:.3f}  (bar >= {BAR}: {verdict})")
+    med = {m: statistics.median(r["samples_per_s"] for r in results[m]) for m in results}
+    print(f"lightning / bare = {ratio:.3f} (best of each; median of each: "
+          f"{med['lightning'] / med['bare']:.3f})  (bar >= {BAR}: {verdict})")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"results": results, "ratio": ratio, "bar": BAR, "pass": ratio >= BAR}, fh, indent=2)
+            json.dump({"results": results, "ratio": ratio, "median_ratio": med["lightning"] / med["bare"], "bar": BAR, "pass": ratio >= BAR}, fh, indent=2)
     return 0
 
 

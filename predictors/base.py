@@ -135,9 +135,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def _log_metrics(self, stage: str) -> None:
         metrics = self.val_metrics if stage == "val" else self.test_metrics
-        # ForesightMetrics reduces its (sum) states across processes in compute(): no sync_dist needed here.
+        # ForesightMetrics reduces its (sum) states across processes in compute(), so every rank holds the
+        # same values; sync_dist (a mean of equal numbers, once per epoch) only silences Lightning's DDP warning.
         values = {f"{stage}/{k}": v.float() for k, v in metrics.compute().items()}
-        self.log_dict(values, prog_bar=False)
+        self.log_dict(values, prog_bar=False, sync_dist=True)
         metrics.reset()
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
