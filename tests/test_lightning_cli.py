@@ -91,9 +91,10 @@ def test_predict_writes_arrays_and_pngs(fitted, dataset, tmp_path):
 
 def test_unknown_model_name_is_one_readable_line(dataset, capsys):
     rc = main(["fit", "--model", "PSPNett", *_data(dataset)])
-    err = capsys.readouterr().err.strip()
+    err = capsys.readouterr().err.strip().splitlines()[-1]
     assert rc == 2
-    assert err.count("\n") == 0 and "unknown model 'PSPNett'" in err and "PSPNet" in err and "UNet" in err
+    assert err.startswith("semsight-bench: error:") and "unknown model 'PSPNett'" in err
+    assert "PSPNet" in err and "UNet" in err
 
 
 def test_unknown_model_in_config_file(dataset, tmp_path, capsys):
@@ -115,7 +116,9 @@ def test_out_of_range_config_values_fail_clearly(dataset, capsys, args, expected
     rc = main(["fit", *TINY_MODEL, *args, *_data(dataset), *QUIET])
     err = capsys.readouterr().err.strip()
     assert rc == 2
-    assert expected in err and err.count("\n") == 0, err
+    last = err.splitlines()[-1]  # the one-line message (Lightning/jsonargparse warnings may precede it)
+    assert last.startswith("semsight-bench: error:") and expected in last, err
+    assert "Traceback" not in err and "usage:" not in err
 
 
 def test_checkpoint_from_another_channel_count_fails_clearly(fitted, capsys):

@@ -196,6 +196,7 @@ def test_baselines_validate_test_and_fit(tmp_path):
 
 
 def test_a_new_file_in_the_package_is_discovered(tmp_path, monkeypatch):
+    import gc
     import sys
 
     (tmp_path / "my_pred_for_test.py").write_text(
@@ -209,3 +210,8 @@ def test_a_new_file_in_the_package_is_discovered(tmp_path, monkeypatch):
         assert issubclass(found["MyPredForTest"], predictors.ForesightPredictor)
     finally:
         sys.modules.pop("predictors.my_pred_for_test", None)
+        if hasattr(predictors, "my_pred_for_test"):  # import_module binds the submodule on the package
+            delattr(predictors, "my_pred_for_test")
+        found = None
+        gc.collect()  # drop the class from ForesightPredictor.__subclasses__() (jsonargparse lists them)
+    assert "MyPredForTest" not in {c.__name__ for c in predictors.CopyObserved.__subclasses__()}
