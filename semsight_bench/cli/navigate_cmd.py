@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-steps", type=int, default=300, help="step budget per episode (default 300)")
     p.add_argument("--lambda-px", type=float, default=64.0, help="semsight distance scale lambda in px (default 64)")
     p.add_argument("--repredict-every", type=int, default=10, help="semsight: refresh P_q at most every k steps (default 10)")
-    p.add_argument("--window-px", type=int, default=16, help="semsight: half-size r of the P_q window around frontier cells (default 16)")
+    p.add_argument("--window-px", type=int, default=32, help="semsight: half-size r of the P_q window around frontier cells (default 32)")
     p.add_argument("--margin-px", type=float, default=0.0,
                    help="semsight: ignore unknown cells within this distance of explored ones when scoring (default 0)")
     p.add_argument("--seed", type=int, default=0, help="episode-list seed (default 0)")

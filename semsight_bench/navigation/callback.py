@@ -43,7 +43,7 @@ class NavigationEvalCallback(Callback):
         seed: int = 0,
         lambda_px: float = 64.0,
         repredict_every: int = 10,
-        window_px: int = 16,
+        window_px: int = 32,
         margin_px: float = 0.0,
         batch_size: int = 16,
         data_dir: str | None = None,

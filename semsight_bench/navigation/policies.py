@@ -79,7 +79,7 @@ class SemSightPolicy(Policy):
 
     lambda_px: float = 64.0
     repredict_every: int = 10
-    window_px: int = 16
+    window_px: int = 32
     min_frontier_size: int = 8
     margin_px: float = 0.0
     name = "semsight"
@@ -142,7 +142,7 @@ class OraclePolicy(Policy):
         return False
 
 
-def make_policy(name: str, sim_config, lambda_px: float = 64.0, repredict_every: int = 10, window_px: int = 16,
+def make_policy(name: str, sim_config, lambda_px: float = 64.0, repredict_every: int = 10, window_px: int = 32,
                 margin_px: float = 0.0) -> Policy:
     """A policy by name with the simulator's frontier parameters."""
     if name == "frontier":
