@@ -98,6 +98,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if self.channels_last:
             self.to(memory_format=torch.channels_last)
 
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Record the predictor's class so `navigate`/`figures` can load a checkpoint without --model."""
+        checkpoint["predictor_class"] = f"{type(self).__module__}.{type(self).__qualname__}"
+
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Refuse a checkpoint trained for another channel count with a clear message."""
         hp = checkpoint.get("hyper_parameters") or {}

@@ -122,10 +122,11 @@ def test_out_of_range_config_values_fail_clearly(dataset, capsys, args, expected
 
 
 def test_checkpoint_from_another_channel_count_fails_clearly(fitted, capsys):
-    _, ckpt = fitted
+    root, ckpt = fitted
     data12 = ["--data", "test_predictors_base.SyntheticDataModule", "--data.num_channels", "12",
               "--data.size", "64"]
-    rc = main(["test", *TINY_MODEL, *data12, *QUIET, "--trainer.logger", "false", "--ckpt_path", str(ckpt)])
+    rc = main(["test", *TINY_MODEL, *data12, *QUIET, "--trainer.logger", "false",
+               "--trainer.default_root_dir", str(root), "--ckpt_path", str(ckpt)])
     err = capsys.readouterr().err
     assert rc == 2
     assert "in_channels=14" in err and "in_channels=12" in err
