@@ -53,7 +53,7 @@ def test_benchmark_end_to_end_and_resume(tmp_path, monkeypatch, capsys):
     assert "PSPNet-seed0: finished earlier" in log and "ObservedOnly-seed0: training" in log
     assert json.loads((out / "runs/PSPNet-seed0/result.json").read_text()) == first  # not retrained
     md = (out / "results.md").read_text()
-    for name in ("PSPNet", "ObservedOnly", "CopyObserved", "semsight (PSPNet)", "frontier", "oracle"):
+    for name in ("PSPNet", "ObservedOnly", "CopyObserved", "semsight (PSPNet, P_q: target head)", "frontier", "oracle"):
         assert f"| {name} |" in md
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 4 and "fwiou" in rows[0]

@@ -12,11 +12,11 @@ data:
 datamodule:
   batch_size: 8
   num_workers: 2
-  crop_size: 256
+  crop_size: 128
   augment: true
 trainer:
-  max_steps: 600
-  val_check_interval: 300
+  max_steps: 1000
+  val_check_interval: 500
   check_val_every_n_epoch: null
   limit_val_batches: 10
   accelerator: auto
@@ -26,10 +26,10 @@ seeds: [0]
 models:
   - name: PSPNet
     class: PSPNet
-    init_args: {encoder_name: resnet18, encoder_depth: 3}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3}
   - name: ObservedOnly
     class: ObservedOnly
-    init_args: {encoder_name: resnet18, encoder_depth: 3}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3}
   - name: CopyObserved
     class: CopyObserved
     train: false
@@ -42,6 +42,8 @@ navigation:
   max_steps: 300
   policies: [frontier, semsight, oracle]
   predictors: [PSPNet]
+  pq_sources: [target, global]   # the paper's target head, and the global head's q channel
+  margin_px: 16
   render: 2
 figures:
   samples: 3

@@ -23,7 +23,7 @@ TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigat
 DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir"}
 MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train"}
 NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
-            "seed", "batch_size"}
+            "seed", "batch_size", "pq_sources", "window_px", "margin_px"}
 FIG_KEYS = {"samples", "episode_frames", "enabled"}
 
 
@@ -157,6 +157,11 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
         nav.setdefault("predictors", [])
         nav.setdefault("render", 2)
         nav.setdefault("seed", 0)
+        nav.setdefault("pq_sources", ["target"])
+        if not isinstance(nav["pq_sources"], list) or not set(nav["pq_sources"]) <= {"target", "global"} \
+                or not nav["pq_sources"]:
+            raise UserError(f"{where}: navigation.pq_sources must be a non-empty list of target/global, "
+                            f"got {nav['pq_sources']!r}")
     figs = dict(raw.get("figures") or {})
     _check_keys(figs, FIG_KEYS, f"{where}: figures")
     figs.setdefault("enabled", True)

@@ -196,7 +196,11 @@ def _save_plain_checkpoint(model: Any, path: Path) -> None:
 
 # ------------------------------------------------------------------------------------- navigation
 def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Run the navigation protocol once per listed predictor (first seed); reuse finished JSONs."""
+    """Run the navigation protocol per listed predictor (first seed) and P_q source; reuse finished JSONs.
+
+    The first job runs every policy on a freshly drawn episode list (and renders); later jobs run only
+    `semsight` on the same list (``--episodes-file``), so all rows compare the same episodes.
+    """
     from semsight_bench.cli import main as cli_main
     from semsight_bench.navigation.records import read_results
 
@@ -206,39 +210,45 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     paths.navigation.mkdir(parents=True, exist_ok=True)
     summaries: dict[str, Any] = {}
     predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"][:1]
-    targets = predictors or [None]
-    for i, pred in enumerate(targets):
+    jobs = [(p, src) for p in predictors for src in nav["pq_sources"]] or [(None, "target")]
+    first_out: Path | None = None
+    for i, (pred, pq_source) in enumerate(jobs):
         policies = [p for p in nav["policies"] if p != "semsight" or pred is not None]
         if i > 0:
             policies = [p for p in policies if p == "semsight"] or policies
         run = next((r for r in results if r["name"] == pred), None) if pred else None
-        label = (pred or "baselines").replace("[", "-").replace("]", "")
+        label = ((pred or "baselines") + (f"-{pq_source}" if pred else "")).replace("[", "-").replace("]", "")
         out = paths.navigation / f"{label}.json"
-        key = {"nav": nav, "policies": policies, "ckpt_fingerprint": run["fingerprint"] if run else None}
+        key = {"nav": nav, "policies": policies, "pq_source": pq_source,
+               "ckpt_fingerprint": run["fingerprint"] if run else None}
         stamp = paths.navigation / f"{label}.key.json"
         if not (out.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == key):
             _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
-                 + (f", predictor {pred}" if pred else ""))
+                 + (f", predictor {pred}, P_q from its {pq_source} head" if pred else ""))
             argv = ["navigate", "--data", str(data_dir), "--split", nav["split"], "--episodes", str(nav["episodes"]),
                     "--policies", ",".join(policies), "--out", str(out), "--max-steps", str(nav["max_steps"]),
-                    "--seed", str(nav["seed"]), "--render", str(nav["render"] if i == 0 else 0)]
+                    "--seed", str(nav["seed"]), "--render", str(nav["render"] if i == 0 else 0),
+                    "--pq-source", pq_source, "--no-per-class"]
             for flag, key_name in (("--lambda-px", "lambda_px"), ("--repredict-every", "repredict_every"),
-                                   ("--batch-size", "batch_size")):
+                                   ("--batch-size", "batch_size"), ("--window-px", "window_px"),
+                                   ("--margin-px", "margin_px")):
                 if key_name in nav:
                     argv += [flag, str(nav[key_name])]
             if run:
                 argv += ["--ckpt", run["checkpoint"], "--model", run["model"]]
-            if i > 0:
-                argv += ["--episodes-file", str(paths.navigation / f"{targets[0].replace('[', '-').replace(']', '')}.json")]
+            if first_out is not None:
+                argv += ["--episodes-file", str(first_out)]
             rc = cli_main(argv)
             if rc != 0:
                 raise UserError(f"navigation for {pred or 'baselines'} failed (exit {rc})")
             _write_json(stamp, key)
+        first_out = first_out or out
         res = read_results(out)
         paired = res.summary.get("paired_vs_frontier", {})
         for policy, summary in res.summary["policies"].items():
-            name = f"semsight ({pred})" if policy == "semsight" else policy
-            summaries.setdefault(name, {**summary["overall"], "paired_steps": (paired.get(policy) or {}).get("steps_difference")})
+            name = f"semsight ({pred}, P_q: {pq_source} head)" if policy == "semsight" else policy
+            summaries.setdefault(name, {**summary["overall"],
+                                        "paired_steps": (paired.get(policy) or {}).get("steps_difference")})
     return summaries
 
 

@@ -36,6 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window-px", type=int, default=32, help="semsight: half-size r of the P_q window around frontier cells (default 32)")
     p.add_argument("--margin-px", type=float, default=0.0,
                    help="semsight: ignore unknown cells within this distance of explored ones when scoring (default 0)")
+    p.add_argument("--pq-source", default="target", choices=("target", "global"),
+                   help="semsight: P_q from the query-conditioned target head (default) or the global head's q channel")
     p.add_argument("--seed", type=int, default=0, help="episode-list seed (default 0)")
     p.add_argument("--layouts", type=int, default=None, help="use only the first N layouts of the split")
     p.add_argument("--render", type=int, default=0, metavar="K", help="write trajectory PNGs of the first K episodes")
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     keep = {e.index for e in episodes.episodes[: args.render]}
     t0 = time.perf_counter()
     records, traces, stats = run_navigation(plans, episodes, policies, sim_config, model, args.batch_size,
-                                            args.lockstep, keep)
+                                            args.lockstep, keep, pq_source=args.pq_source)
     elapsed = time.perf_counter() - t0
     config = {
         "data": str(args.data),
@@ -107,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         "max_steps": episodes.max_steps,
         "seed": episodes.seed,
         "batch_size": args.batch_size,
+        "pq_source": args.pq_source,
         "lockstep": args.lockstep,
         "sim": sim_config.to_dict(),
         "timing": {**stats.to_json(), "total_s": elapsed},

@@ -46,13 +46,23 @@ class Trace:
     record: EpisodeResult
 
 
-class BatchedPredictor:
-    """Turns agents into model inputs and P_q maps: one forward pass per chunk of ``batch_size``."""
+PQ_SOURCES = ("target", "global")
 
-    def __init__(self, model: Any, batch_size: int = 32) -> None:
+
+class BatchedPredictor:
+    """Turns agents into model inputs and P_q maps: one forward pass per chunk of ``batch_size``.
+
+    ``pq_source`` picks the map that steers the policy: ``"target"`` = sigmoid of the query-conditioned
+    target head (the paper's P_q), ``"global"`` = sigmoid of channel q of the global head.
+    """
+
+    def __init__(self, model: Any, batch_size: int = 32, pq_source: str = "target") -> None:
         from semsight_bench.navigation.checkpoint import model_device
 
+        if pq_source not in PQ_SOURCES:
+            raise ValueError(f"pq_source: expected one of {', '.join(PQ_SOURCES)}, got {pq_source!r}")
         self.model = model
+        self.pq_source = pq_source
         self.batch_size = max(1, int(batch_size))
         self.device = model_device(model)
 
@@ -69,7 +79,9 @@ class BatchedPredictor:
             with torch.inference_mode():
                 xt = torch.from_numpy(x).to(self.device, non_blocking=True)
                 qt = torch.from_numpy(q).to(self.device)
-                _, target_logits = self.model(xt, qt)
+                global_logits, target_logits = self.model(xt, qt)
+                if self.pq_source == "global":
+                    target_logits = global_logits[torch.arange(len(chunk), device=qt.device), qt]
                 prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
             out.extend(prob[i] for i in range(len(chunk)))
         return out
@@ -149,6 +161,7 @@ def run_navigation(
     batch_size: int = 32,
     lockstep: int = 64,
     keep: set[int] | None = None,
+    pq_source: str = "target",
 ) -> tuple[list[EpisodeResult], dict[str, dict[int, Trace]], RunStats]:
     """Run all ``policies`` on the same ``episodes``; ``model`` is the predictor for prediction-guided ones."""
     episodes.check_plans(plans)
@@ -156,7 +169,7 @@ def run_navigation(
     if model is None or callable(model) and not hasattr(model, "parameters") and hasattr(model, "batch_size"):
         predictor = model  # None, or an agent-level predictor such as TruthPredictor
     else:
-        predictor = BatchedPredictor(model, batch_size)
+        predictor = BatchedPredictor(model, batch_size, pq_source)
     cache: dict[int, world.PlanMaps] = {}
     records: list[EpisodeResult] = []
     trajectories: dict[str, dict[int, Trace]] = {}

@@ -1,0 +1,47 @@
+"""BatchedPredictor's P_q source: the target head or channel q of the global head."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from semsight_bench.navigation.runner import BatchedPredictor
+
+
+class FixedHeads(nn.Module):
+    """Global channel c is the constant c - 5; the target map is the constant 2."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.dummy = nn.Parameter(torch.zeros(()))
+
+    def forward(self, x, q):
+        b, _, h, w = x.shape
+        g = (torch.arange(10, dtype=torch.float32) - 5).view(1, 10, 1, 1).expand(b, 10, h, w)
+        return g, torch.full((b, 1, h, w), 2.0)
+
+
+class FakeAgent:
+    def __init__(self, q: int) -> None:
+        self.q, self.t = q, 0
+        self.labels = np.zeros((16, 16), np.uint8)
+        self.explored = np.zeros((16, 16), bool)
+
+    def trajectory(self):
+        return np.array([[8.0, 8.0]], np.float32)
+
+
+@pytest.mark.parametrize("source,expected", [("target", lambda q: 2.0), ("global", lambda q: q - 5.0)])
+def test_pq_source_selects_the_head(source, expected):
+    pred = BatchedPredictor(FixedHeads(), batch_size=2, pq_source=source)
+    maps = pred([FakeAgent(0), FakeAgent(3), FakeAgent(5)])
+    for q, m in zip((0, 3, 5), maps, strict=True):
+        assert m.shape == (16, 16)
+        np.testing.assert_allclose(m, 1 / (1 + np.exp(-expected(q))), rtol=1e-6)
+
+
+def test_unknown_pq_source_is_refused():
+    with pytest.raises(ValueError, match="pq_source"):
+        BatchedPredictor(FixedHeads(), pq_source="middle")
