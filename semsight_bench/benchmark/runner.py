@@ -199,7 +199,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     """Run the navigation protocol per listed predictor (first seed) and P_q source; reuse finished JSONs.
 
     The first job runs every policy on a freshly drawn episode list (and renders); later jobs run only
-    `semsight` on the same list (``--episodes-file``), so all rows compare the same episodes.
+    `frontier` and `semsight` on the same list (``--episodes-file``), so all rows compare the same
+    episodes and each semsight row gets its paired difference against frontier.
     """
     from semsight_bench.cli import main as cli_main
     from semsight_bench.navigation.records import read_results
@@ -214,8 +215,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         policies = [p for p in nav["policies"] if p != "semsight" or pred is not None]
-        if i > 0:
-            policies = [p for p in policies if p == "semsight"] or policies
+        if i > 0:  # frontier again (cheap, deterministic) so the paired difference is computed per job
+            policies = [p for p in policies if p in ("frontier", "semsight")] or policies
         run = next((r for r in results if r["name"] == pred), None) if pred else None
         label = ((pred or "baselines") + (f"-{pq_source}" if pred else "")).replace("[", "-").replace("]", "")
         out = paths.navigation / f"{label}.json"
