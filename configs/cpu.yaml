@@ -1,5 +1,5 @@
 # A CPU-sized SemSight run (a few minutes on 2 cores) that still learns: PSPNet on a ResNet-18 cut
-# at depth 3 (1/8 resolution), 128 px random crops, batch 8, 400 iterations of Adam with the
+# at depth 3 (1/8 resolution), 128 px random crops, batch 8, 1000 iterations of Adam with the
 # paper's polynomial decay (lr raised to 1e-3 for the short schedule); evaluated on full maps.
 #   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
 #   semsight-bench fit  --config configs/cpu.yaml
@@ -8,8 +8,8 @@
 seed_everything: 0
 trainer:
   accelerator: cpu
-  max_steps: 400
-  val_check_interval: 200
+  max_steps: 1000
+  val_check_interval: 500
   check_val_every_n_epoch: null
   limit_val_batches: 20
   log_every_n_steps: 20

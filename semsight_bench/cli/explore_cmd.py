@@ -51,21 +51,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _load_plan(args: argparse.Namespace):
-    from semsight_bench.errors import UserError
+    from semsight_bench.cli.floorplan_cmd import load_plan_from_args
 
-    if args.source == "procedural":
-        if args.path is not None:
-            raise UserError("--path: only used with --source rplan")
-        from semsight_bench.floorplans.procedural import generate_floorplan
-
-        return generate_floorplan(args.seed)
-    if args.path is None:
-        raise UserError("--path: required with --source rplan (an RPLAN PNG file)")
-    if not args.path.is_file():
-        raise UserError(f"--path {args.path}: no such file")
-    from semsight_bench.floorplans.rplan import load_rplan
-
-    return load_rplan(args.path)
+    return load_plan_from_args(args)
 
 
 def render_frame(labels, explored, path, step: int, scale: int = 2):

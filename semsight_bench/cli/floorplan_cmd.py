@@ -41,7 +41,8 @@ def _check_suffix(path: Path, suffix: str, option: str) -> None:
         raise UserError(f"{option} {path}: expected a {suffix} file name")
 
 
-def _load_one(args: argparse.Namespace):
+def load_plan_from_args(args: argparse.Namespace):
+    """The one Floorplan named by --source/--seed/--path (shared by `floorplan` and `explore`)."""
     from semsight_bench.errors import UserError
 
     if args.source == "procedural":
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         _check_suffix(args.npz, ".npz", "--npz")
     if not 1 <= args.scale <= 8:
         raise UserError(f"--scale: must be 1-8, got {args.scale}")
-    plan = _load_one(args)
+    plan = load_plan_from_args(args)
     rgb = render_plan(plan, args.scale)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     if not ok:
