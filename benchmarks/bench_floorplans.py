@@ -116,10 +116,7 @@ def _candidate(seed: int, cfg: P.ProceduralConfig):
         if drawn is None:
             continue
         rooms, front = drawn
-        r0 = min(r.rect[0] for r in rooms)
-        c0 = min(r.rect[1] for r in rooms)
-        r1 = max(r.rect[2] for r in rooms)
-        c1 = max(r.rect[3] for r in rooms)
+        r0, c0, r1, c1 = P.rooms_bbox(rooms)
         if r1 - r0 + 2 * cfg.margin <= cfg.height and c1 - c0 + 2 * cfg.margin <= cfg.width:
             offset = ((cfg.height - r1 - r0) // 2, (cfg.width - c1 - c0) // 2)
             return rooms, front, offset, rng

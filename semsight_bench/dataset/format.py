@@ -140,6 +140,22 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
+def read_json_file(
+    path: str | os.PathLike, missing: str | None, error: type[Exception] = DatasetFormatError, hint: str = ""
+) -> Any:
+    """Parse a JSON file; a missing file raises ``error("{path}: {missing}")`` (or returns None when
+    ``missing`` is None) and undecodable content raises ``error("{path}: not valid JSON (...){hint}")``."""
+    path = Path(path)
+    if not path.is_file():
+        if missing is None:
+            return None
+        raise error(f"{path}: {missing}")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid JSON ({exc}){hint}") from exc
+
+
 def validate_shard_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
     """Check names, dtypes and mutually consistent shapes; raise DatasetFormatError naming ``where``."""
     missing = [k for k in REQUIRED_ARRAYS if k not in arrays]
@@ -223,12 +239,7 @@ def write_manifest(directory: str | os.PathLike, manifest: Manifest) -> None:
 def load_manifest(directory: str | os.PathLike) -> Manifest:
     """Load and validate ``DIR/manifest.json``; raise DatasetFormatError with the file and the problem."""
     path = Path(directory) / MANIFEST_NAME
-    if not path.is_file():
-        raise DatasetFormatError(f"{path}: manifest not found (is {directory} a `semsight-bench generate` output directory?)")
-    try:
-        raw = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetFormatError(f"{path}: not valid JSON ({exc})") from exc
+    raw = read_json_file(path, f"manifest not found (is {directory} a `semsight-bench generate` output directory?)")
     if not isinstance(raw, dict):
         raise DatasetFormatError(f"{path}: top level must be an object")
     if raw.get("format") != FORMAT_NAME:

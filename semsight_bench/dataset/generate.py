@@ -175,21 +175,12 @@ def _run_task(args: tuple[GenerateConfig, ShardTask, str]) -> tuple[str, str]:
     return task.file, sha
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid JSON ({exc}); use --overwrite to start again") from exc
-
-
 def _existing_record(out: Path) -> tuple[dict[str, Any] | None, dict[str, str]]:
     """(stored config, {file: sha256}) from a finished manifest or an interrupted run's progress file."""
     if (out / fmt.MANIFEST_NAME).is_file():
         manifest = fmt.load_manifest(out)
         return manifest.config, {s.file: s.sha256 for s in manifest.shards}
-    progress = _read_json(out / PROGRESS_NAME)
+    progress = fmt.read_json_file(out / PROGRESS_NAME, None, UserError, "; use --overwrite to start again")
     if progress is None:
         return None, {}
     return progress.get("config"), dict(progress.get("shards", {}))

@@ -250,6 +250,12 @@ def _stretch(widths: list[int], total: int) -> list[int]:
     return np.diff(np.concatenate([[0], cum])).tolist()
 
 
+def rooms_bbox(rooms: list[_Room]) -> Rect:
+    """Bounding box (r0, c0, r1, c1), end-exclusive, of a candidate layout's rectangles."""
+    return (min(r.rect[0] for r in rooms), min(r.rect[1] for r in rooms),
+            max(r.rect[2] for r in rooms), max(r.rect[3] for r in rooms))
+
+
 def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int], counts: tuple[int, int, int, int],
             size_scale: float = 1.0):
     """Draw one candidate layout in the canonical frame; returns (rooms, front door rect) or None.
@@ -544,10 +550,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
         if drawn is None:
             continue
         rooms, front = drawn
-        r0 = min(r.rect[0] for r in rooms)
-        c0 = min(r.rect[1] for r in rooms)
-        r1 = max(r.rect[2] for r in rooms)
-        c1 = max(r.rect[3] for r in rooms)
+        r0, c0, r1, c1 = rooms_bbox(rooms)
         m = cfg.margin
         frac = sum((r.rect[2] - r.rect[0]) * (r.rect[3] - r.rect[1]) for r in rooms) / area
         if r1 - r0 + 2 * m > canvas[0] or c1 - c0 + 2 * m > canvas[1] or frac > cfg.footprint_fraction[1]:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from semsight_bench import semantics as sem
-from semsight_bench.dataset.format import atomic_write_bytes
+from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
 from semsight_bench.errors import UserError
 from semsight_bench.seeding import rng_for
 
@@ -155,12 +155,7 @@ def save_episodes(path: str | Path, episodes: EpisodeList) -> Path:
 def load_episodes(path: str | Path) -> EpisodeList:
     """Read and validate an episode list written by `save_episodes` (or the ``episodes`` entry of a result JSON)."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: episode list not found")
-    try:
-        raw = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid JSON ({exc})") from exc
+    raw = read_json_file(path, "episode list not found", UserError)
     if isinstance(raw, dict) and raw.get("format") != EPISODES_FORMAT and isinstance(raw.get("episodes"), dict):
         raw = raw["episodes"]  # a navigation result file embeds its episode list
     return EpisodeList.from_json(raw, str(path))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from semsight_bench.dataset.format import atomic_write_bytes
+from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
 from semsight_bench.errors import UserError
 from semsight_bench.navigation.episodes import EpisodeList
 from semsight_bench.navigation.metrics import EpisodeResult, summary_table
@@ -56,12 +56,7 @@ def write_results(path: str | Path, results: NavResults) -> Path:
 def read_results(path: str | Path) -> NavResults:
     """Read and validate a result JSON written by `write_results`."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{path}: result file not found")
-    try:
-        raw = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid JSON ({exc})") from exc
+    raw = read_json_file(path, "result file not found", UserError)
     if not isinstance(raw, dict) or raw.get("format") != RESULTS_FORMAT:
         raise UserError(f"{path}: field 'format' is not {RESULTS_FORMAT!r}")
     if raw.get("version") != RESULTS_VERSION:
