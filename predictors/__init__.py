@@ -17,10 +17,11 @@ from predictors.frequency_prior import FrequencyPrior
 from predictors.loss import MaskedLossMixin
 from predictors.observed_only import ObservedOnly
 from predictors.pspnet import PSPNet
+from predictors.registry import resolve_predictor_class
 from predictors.unet import UNet
 from predictors.writer import PredictionWriter
 
-_BUILTIN_MODULES = {"base", "copy_observed", "frequency_prior", "loss", "observed_only", "pspnet", "smp_net",
+_BUILTIN_MODULES = {"base", "copy_observed", "frequency_prior", "loss", "observed_only", "pspnet", "registry", "smp_net",
                     "unet", "writer"}
 
 
@@ -52,4 +53,5 @@ def available() -> dict[str, type[ForesightPredictor]]:
 
 
 __all__ = ["ForesightPredictor", "NonLearnedPredictor", "MaskedLossMixin", "PredictionWriter", "available",
+           "resolve_predictor_class",
            "CopyObserved", "FrequencyPrior", "ObservedOnly", "PSPNet", "UNet", *sorted(_DISCOVERED)]

@@ -1,11 +1,19 @@
-"""``ForesightPredictor``: the LightningModule every predictor subclasses (DESIGN.md section 7).
+"""``ForesightPredictor``: the LightningModule every predictor subclasses.
 
-A subclass only builds ``self.net`` (a plain ``nn.Module`` with
-``forward(x (B,C_in,H,W), query (B,)) -> (global_logits (B,10,H,W), target_logits (B,1,H,W))``);
-this class adds the masked loss (``MaskedLossMixin``), train/val/test/predict steps, logging under
+The contract of a subclass (checked at the first forward pass, with a one-line error):
+
+- call ``super().__init__(**kwargs)`` first, then assign ``self.net``: a plain ``nn.Module`` with
+  ``forward(x (B,C_in,H,W) float, query (B,) long) -> (global_logits (B,10,H,W), target_logits (B,1,H,W))``;
+  ``self.in_channels`` tells it how many input channels to expect (14 for the standard encoding);
+- that is all a learned predictor needs. A rule-based baseline subclasses ``NonLearnedPredictor``
+  instead; one that must be estimated from the train split sets ``needs_fitting = True`` and
+  implements ``fit_baseline(datamodule)`` and ``fitted``.
+
+This class adds the masked loss (``MaskedLossMixin``), train/val/test/predict steps, logging under
 stable names (``train/loss``, ``val/loss``, ``val/<metric>``, ``test/<metric>``), Adam with the
-paper's polynomial LR decay stepped per iteration, optional channels_last, and checks that a
-checkpoint's / the data's channel count match the model's.
+paper's polynomial LR decay stepped per iteration, optional channels_last, the class path in every
+checkpoint (so ``--ckpt_path``, ``navigate --ckpt`` and ``figures`` rebuild the right class), and
+checks that a checkpoint's / the data's channel count match the model's.
 """
 
 from __future__ import annotations
@@ -20,7 +28,25 @@ from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
 from predictors.loss import MaskedLossMixin, Supervision
+from predictors.registry import class_path
 from semsight_bench.errors import UserError
+from semsight_bench.semantics import NUM_CLASSES
+
+#: Lightning's instantiator for hyperparameters that carry ``_class_path`` (what LightningCLI writes).
+CLI_INSTANTIATOR = "lightning.pytorch.cli.instantiate_module"
+
+
+def stamp_class(checkpoint: dict[str, Any], cls: type) -> None:
+    """Write the class path into a checkpoint dict the way LightningCLI does, plus ``predictor_class``.
+
+    ``hyper_parameters`` then holds ``_class_path`` and ``_instantiator`` like a checkpoint of a model
+    that LightningCLI built, so ``--ckpt_path`` and ``load_from_checkpoint`` treat both alike.
+    """
+    checkpoint["predictor_class"] = class_path(cls)
+    hparams = checkpoint.setdefault("hyper_parameters", {})
+    if "_class_path" not in hparams:
+        hparams["_class_path"] = class_path(cls)
+        hparams["_instantiator"] = CLI_INSTANTIATOR
 
 
 def poly_lr_factor(step: int, total_steps: int, lr: float, min_lr: float, power: float) -> float:
@@ -29,11 +55,35 @@ def poly_lr_factor(step: int, total_steps: int, lr: float, min_lr: float, power:
     return ((1.0 - t / total_steps) ** power * (lr - min_lr) + min_lr) / lr
 
 
+class MissingNet(nn.Module):
+    """Placeholder for ``self.net`` until a subclass assigns its network; calling it explains the contract."""
+
+    def __init__(self, owner: str) -> None:
+        super().__init__()
+        self.owner = owner
+
+    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        raise UserError(f"{self.owner}: assign self.net (an nn.Module mapping (x, query) to (global (B,10,H,W), "
+                        f"target (B,1,H,W)) logits) in __init__ after super().__init__()")
+
+
+def check_net_outputs(owner: str, x: Tensor, out: Any) -> None:
+    """Refuse a net whose outputs do not follow the predictor contract, naming what is wrong."""
+    if not (isinstance(out, (tuple, list)) and len(out) == 2 and all(isinstance(t, Tensor) for t in out)):
+        raise UserError(f"{owner}.net: must return a tuple (global_logits, target_logits), got {type(out).__name__}")
+    b, _, h, w = x.shape
+    for label, tensor, channels in (("global_logits", out[0], NUM_CLASSES), ("target_logits", out[1], 1)):
+        if tuple(tensor.shape) != (b, channels, h, w):
+            raise UserError(f"{owner}.net: {label} has shape {tuple(tensor.shape)}, expected {(b, channels, h, w)}")
+
+
 class ForesightPredictor(MaskedLossMixin, LightningModule):
     """Base LightningModule of all predictors: loss, steps, metrics, optimiser and schedule."""
 
     #: False for rule-based baselines: no optimiser, ``fit`` only prepares them (see NonLearnedPredictor).
     learned: bool = True
+    #: The network: assigned by each subclass in ``__init__`` (see the module docstring for its signature).
+    net: nn.Module
 
     def __init__(
         self,
@@ -74,14 +124,19 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
         self.val_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
         self.test_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
-        self.net: nn.Module = nn.Identity()  # replaced by subclasses
+        self.net = MissingNet(type(self).__name__)  # each subclass assigns its network after this
+        self._outputs_checked = False
 
     # ----------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """(B,C_in,H,W) float, (B,) long -> global logits (B,10,H,W), target logits (B,1,H,W)."""
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
-        return self.net(x, query)
+        out = self.net(x, query)
+        if not self._outputs_checked:  # once: the contract holds for every later batch of the same net
+            check_net_outputs(type(self).__name__, x, out)
+            self._outputs_checked = True
+        return out
 
     def _check_channels(self, channels: int, where: str) -> None:
         if int(channels) != self.in_channels:
@@ -99,8 +154,14 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             self.to(memory_format=torch.channels_last)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Record the predictor's class so `navigate`/`figures` can load a checkpoint without --model."""
-        checkpoint["predictor_class"] = f"{type(self).__module__}.{type(self).__qualname__}"
+        """Record the predictor's class (``predictor_class`` and LightningCLI's ``hyper_parameters._class_path``).
+
+        LightningCLI rebuilds the model of ``--ckpt_path`` from ``hyper_parameters``: with ``_class_path``
+        it instantiates that class with the stored arguments; without it, it would read them as options of
+        the base class and refuse them. Models built by LightningCLI carry it already; models built in
+        Python (the benchmark, tests, user scripts) get it here.
+        """
+        stamp_class(checkpoint, type(self))
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Refuse a checkpoint trained for another channel count with a clear message."""
@@ -195,17 +256,42 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 class NonLearnedPredictor(ForesightPredictor):
     """Base of rule-based baselines: no optimiser; ``fit`` only prepares them.
 
-    ``fit`` runs ``setup("fit")`` (where e.g. FrequencyPrior estimates its prior), one no-op
-    training step, the validation loop, then stops and writes ``<ClassName>.ckpt`` into the
-    ModelCheckpoint directory (carrying the baseline's buffers; it becomes the callback's best and
-    last checkpoint). ``validate``/``test``/``predict`` work on a fresh instance directly.
+    A baseline estimated from data declares it: ``needs_fitting = True`` and ``fit_baseline(datamodule)``
+    (the train split, un-augmented), with ``fitted`` telling whether it has run or a checkpoint restored
+    it. ``setup`` fits an unfitted one from the trainer's datamodule (unless a checkpoint is being
+    loaded); the benchmark and ``navigate --model NAME --data DIR`` call ``fit_baseline`` themselves.
+    ``fit`` runs ``setup("fit")``, one no-op training step, the validation loop, then stops and writes
+    ``<ClassName>.ckpt`` into the ModelCheckpoint directory (carrying the baseline's buffers; it becomes
+    the callback's best and last checkpoint). ``validate``/``test``/``predict`` work on a fresh instance.
     """
 
     learned = False
+    #: True for baselines that must be estimated from the train split before they predict.
+    needs_fitting: bool = False
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.automatic_optimization = False
+
+    @property
+    def fitted(self) -> bool:
+        """Whether the baseline is ready to predict (always, unless ``needs_fitting``)."""
+        return True
+
+    def fit_baseline(self, datamodule: Any) -> None:
+        """Estimate the baseline from ``datamodule``'s train split; baselines with ``needs_fitting`` override it."""
+        if self.needs_fitting:
+            raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not implemented")
+
+    def setup(self, stage: str) -> None:
+        """Fit an unfitted baseline from the trainer's datamodule (not when a checkpoint restores it)."""
+        super().setup(stage)
+        trainer = self._trainer
+        if not self.needs_fitting or self.fitted or trainer is None or trainer.ckpt_path is not None:
+            return
+        dm = getattr(trainer, "datamodule", None)
+        if dm is not None:
+            self.fit_baseline(dm)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         self.trainer.should_stop = True

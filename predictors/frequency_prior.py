@@ -1,8 +1,8 @@
 """``FrequencyPrior``: the per-pixel class prior of the training split, a non-learned baseline.
 
 p_c(i,j) = (n_c(i,j) + alpha) / (n(i,j) + C * alpha) over the train split's ground-truth maps
-(``datamodule.iter_train_labels()``, un-augmented), estimated in ``setup`` or by an explicit
-``fit_prior(labels_iter)``, stored as a buffer so checkpoints carry it. Outputs logit(p): the global
+(``datamodule.iter_train_labels()``, un-augmented), estimated by ``fit_baseline(datamodule)`` (which
+``setup``, the benchmark and ``navigate`` call) or by an explicit ``fit_prior(labels_iter)``, stored as a buffer so checkpoints carry it. Outputs logit(p): the global
 argmax is the most frequent class at each pixel, the target map is p_q. With ``keep_observed``
 (default True) explored pixels copy the observed labels as CopyObserved does (the metrics score
 unexplored pixels only, so this only changes the completed maps that ``predict`` writes).
@@ -97,6 +97,8 @@ class FrequencyPriorNet(nn.Module):
 class FrequencyPrior(NonLearnedPredictor):
     """Per-pixel class frequencies of the train split (Laplace ``smoothing``), optionally copying observed labels."""
 
+    needs_fitting = True
+
     def __init__(self, prior_size: int | None = None, smoothing: float = 1.0, keep_observed: bool = True,
                  **kwargs: Any) -> None:
         """``prior_size`` None: the size of the training maps (checked to be square or not, all equal)."""
@@ -123,12 +125,9 @@ class FrequencyPrior(NonLearnedPredictor):
         if stored is not None:
             self.net.resize_buffer(tuple(stored.shape))
 
-    def setup(self, stage: str) -> None:
-        """Estimate the prior from ``datamodule.iter_train_labels()`` unless fitted or a checkpoint restores it."""
-        super().setup(stage)
-        trainer = self._trainer
-        if self.fitted or trainer is None or trainer.ckpt_path is not None:
-            return
-        dm = getattr(trainer, "datamodule", None)
-        if dm is not None and hasattr(dm, "iter_train_labels"):
-            self.fit_prior(dm.iter_train_labels())
+    def fit_baseline(self, datamodule: Any) -> None:
+        """Estimate the prior from ``datamodule.iter_train_labels()`` (the train split's ground-truth maps)."""
+        if not hasattr(datamodule, "iter_train_labels"):
+            raise UserError(f"FrequencyPrior: the datamodule {type(datamodule).__name__} has no iter_train_labels() "
+                            "to estimate the prior from")
+        self.fit_prior(datamodule.iter_train_labels())

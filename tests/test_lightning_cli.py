@@ -93,7 +93,8 @@ def test_unknown_model_name_is_one_readable_line(dataset, capsys):
     rc = main(["fit", "--model", "PSPNett", *_data(dataset)])
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert rc == 2
-    assert err.startswith("semsight-bench: error:") and "unknown model 'PSPNett'" in err
+    assert err.startswith("semsight-bench: error: model:") and "PSPNett" in err
+    assert "import path" in err  # jsonargparse's own words are kept
     assert "PSPNet" in err and "UNet" in err
 
 
@@ -101,7 +102,8 @@ def test_unknown_model_in_config_file(dataset, tmp_path, capsys):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("model:\n  class_path: NoSuchNet\n")
     assert main(["fit", "--config", str(cfg), *_data(dataset)]) == 2
-    assert "unknown model 'NoSuchNet'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "model:" in err and "NoSuchNet" in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize(

@@ -1,23 +1,38 @@
-"""README.md is generated from docs/: it must be up to date, and its quick-start commands must exist."""
+"""README.md is a front page: short, its links resolve, and CI installs and tests exactly as it says."""
 
-import importlib.util
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_readme_is_built_from_docs():
-    spec = importlib.util.spec_from_file_location("build_readme", ROOT / "docs" / "build_readme.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert (ROOT / "README.md").read_text() == mod.build(), "run: python docs/build_readme.py"
+def _bash_blocks(text: str) -> list[str]:
+    return re.findall(r"```bash\n(.*?)```", text, flags=re.S)
 
 
-def test_ci_runs_the_readme_commands():
-    readme = (ROOT / "README.md").read_text()
-    ci = (ROOT / ".ci" / "run").read_text()
-    assert 'pip install torch==2.14.1 torchvision==0.29.1 && pip install -e ".[dev]"' in readme
-    assert "python -m pytest" in readme
-    assert "pip install torch==2.14.1 torchvision==0.29.1" in ci and 'pip install -e ".[dev]"' in ci
-    assert ci.strip().splitlines()[-1] == "python -m pytest"
+def test_readme_is_a_short_front_page():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    assert "DESIGN.md" not in text  # contracts are explained, not cited
+
+
+def test_readme_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    links = re.findall(r"\]\(([^)#]+)\)", text)
+    assert links
+    missing = [link for link in links if not link.startswith("http") and not (ROOT / link).exists()]
+    assert not missing, f"README links to missing files: {missing}"
+
+
+def test_ci_installs_and_tests_as_the_readme_says():
+    blocks = _bash_blocks((ROOT / "README.md").read_text())
+    installs = [line.strip() for line in blocks[0].splitlines() if line.strip().startswith("pip install")]
+    assert installs, "the README's first bash block must install the project"
+    assert blocks[1].strip() == "python -m pytest"
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    for step in installs:  # CI may add -q, nothing else
+        assert any(line.replace(" -q", "") == step for line in ci), f".ci/run does not run {step!r}"
+    assert ci[-1] == "python -m pytest"
+    assert any("venv" in line for line in ci), ".ci/run must build a fresh virtual environment"
     assert (ROOT / "configs" / "benchmark" / "quick.yaml").is_file()
+    assert (ROOT / "tested-versions.txt").is_file()

@@ -100,12 +100,10 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> Path:
 
 # ------------------------------------------------------------------------------------ train / test
 def _build(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path):
-    import predictors
     from datamodules import ExplorationDataModule
+    from predictors.registry import resolve_predictor_class
 
-    cls = getattr(predictors, run.model_class, None)
-    if cls is None:
-        raise UserError(f"models: unknown predictor class {run.model_class!r}; known: {', '.join(predictors.__all__)}")
+    cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class")
     dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
     init = {"in_channels": dm.num_channels, **run.init_args}
     if getattr(cls, "learned", True) and "class_weights" not in init:
@@ -146,7 +144,10 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
         _say(f"{run.run_id}: config changed since the last run, starting it again")
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    _write_yaml(run_dir / "run.yaml", {"model": {"class_path": f"predictors.{run.model_class}", "init_args": run.init_args},
+    from predictors.registry import class_path, resolve_predictor_class
+
+    model_path = class_path(resolve_predictor_class(run.model_class, f"models: {run.name}: class"))
+    _write_yaml(run_dir / "run.yaml", {"model": {"class_path": model_path, "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
                                                 "init_args": {"data_dir": str(data_dir), "seed": run.seed, **cfg.datamodule}},
                                        "trainer": cfg.trainer, "seed_everything": run.seed})
@@ -164,8 +165,8 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
         trainer.fit(model, datamodule=dm, ckpt_path=resume)
     else:
         _say(f"{run.run_id}: non-learned baseline, preparing without training")
-        if hasattr(model, "fit_prior"):
-            model.fit_prior(dm.iter_train_labels())
+        if getattr(model, "needs_fitting", False):
+            model.fit_baseline(dm)
     train_seconds = time.perf_counter() - t0
     trainer.strategy.connect(model)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -186,9 +187,11 @@ def _save_plain_checkpoint(model: Any, path: Path) -> None:
     """Checkpoint of a non-learned predictor (its buffers, hyperparameters and class) for navigate/predict."""
     import torch
 
+    from predictors.base import stamp_class
+
     ckpt = {"state_dict": model.state_dict(), "hyper_parameters": dict(model.hparams),
-            "predictor_class": f"{type(model).__module__}.{type(model).__qualname__}",
             "pytorch-lightning_version": __import__("lightning").__version__}
+    stamp_class(ckpt, type(model))
     tmp = path.with_suffix(".tmp")
     torch.save(ckpt, tmp)
     tmp.replace(path)

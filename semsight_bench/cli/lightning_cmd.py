@@ -1,7 +1,8 @@
 """`semsight-bench fit|validate|test|predict`: LightningCLI over ``predictors`` and ``datamodules``.
 
-``--model <ClassName>`` picks any predictor exported by ``predictors`` and ``--data <ClassName>``
-any LightningDataModule exported by ``datamodules`` (e.g. ``ExplorationDataModule``). The data's
+``--model`` takes a built-in predictor by class name (``PSPNet``) or any ``ForesightPredictor``
+subclass by dotted path (``mypkg.nets.MyNet``), ``--data`` a LightningDataModule the same way
+(``ExplorationDataModule``): jsonargparse resolves both, by the rule of ``predictors.registry``. The data's
 ``num_channels`` and ``class_weights`` are linked into the model's ``in_channels`` and
 ``class_weights`` when the classes are instantiated. ``predict`` writes .npz + .png per sample
 through ``predictors.writer.PredictionWriter`` (``--prediction_writer.output_dir``).
@@ -13,90 +14,48 @@ from __future__ import annotations
 import re
 import sys
 import warnings
-from pathlib import Path
 from typing import Any
 
 _EXIT_BAD_INPUT = 2
 
 
-def _registry(package: str, base: type) -> dict[str, type]:
-    module = __import__(package)
-    return {name: obj for name, obj in vars(module).items()
-            if isinstance(obj, type) and issubclass(obj, base) and obj is not base}
-
-
-def _class_choice(argv: list[str], key: str) -> list[str]:
-    """Class names given for ``--<key>`` on the command line or as ``<key>.class_path`` / ``<key>: Name`` in --config files."""
-    names: list[str] = []
-    for i, arg in enumerate(argv):
-        if arg == f"--{key}" and i + 1 < len(argv):
-            names.append(argv[i + 1])
-        elif arg.startswith(f"--{key}="):
-            names.append(arg.split("=", 1)[1])
-        elif arg in (f"--{key}.class_path",) and i + 1 < len(argv):
-            names.append(argv[i + 1])
-        elif arg.startswith(f"--{key}.class_path="):
-            names.append(arg.split("=", 1)[1])
-    for i, arg in enumerate(argv):
-        path = argv[i + 1] if arg in ("--config", "-c") and i + 1 < len(argv) else (
-            arg.split("=", 1)[1] if arg.startswith("--config=") else None)
-        if path is None or not Path(path).is_file():
-            continue
-        try:
-            import yaml
-
-            cfg = yaml.safe_load(Path(path).read_text()) or {}
-        except Exception:  # jsonargparse reports unreadable configs itself
-            continue
-        value = cfg.get(key) if isinstance(cfg, dict) else None
-        if isinstance(value, dict) and isinstance(value.get("class_path"), str):
-            names.append(value["class_path"])
-        elif isinstance(value, str):
-            names.append(value)
-    return names
-
-
-def _check_names(argv: list[str], key: str, registry: dict[str, type], package: str) -> str | None:
-    """A readable one-line error for a class name that is neither exported by ``package`` nor a dotted path."""
-    for name in _class_choice(argv, key):
-        if name.startswith(("{", "[")) or name.endswith((".yaml", ".yml", ".json")):
-            continue  # inline JSON or a sub-config file: let jsonargparse handle it
-        if "." in name:
-            mod, _, cls = name.rpartition(".")
-            try:
-                module = __import__(mod, fromlist=[cls])
-                if isinstance(getattr(module, cls, None), type):
-                    continue
-            except ImportError:
-                pass
-            return f"--{key}: cannot import {name!r}"
-        if name not in registry:
-            return (f"--{key}: unknown {key} {name!r}; available: {', '.join(sorted(registry)) or '(none)'} "
-                    f"(or a dotted import path)")
-    return None
-
-
 _NOISE = ("Does not validate against any of the Union subtypes", "Subtypes:", "Errors:", "Given value",
           "- Problem with given class_path", "- Expected a <class 'NoneType'>")
+#: jsonargparse's guess that a string was meant as a config file: true of every class name it cannot import.
+_PATH_GUESS = "Expected a path but"
 
 
 def condense_error(message: str) -> str:
-    """One readable line from jsonargparse's nested Union/subclass error text.
+    """One line from jsonargparse's nested Union/subclass error text, keeping jsonargparse's own words.
 
-    E.g. ``model.supervision: Expected a typing.Literal['unexplored', 'observed', 'all']. Got value: foo``.
+    E.g. ``model.supervision: Expected a typing.Literal['unexplored', 'observed', 'all']. Got value: foo``;
+    for a class that cannot be resolved, ``model: Expected a dot import path string: NoSuch`` plus a hint
+    naming the built-in predictors.
     """
     keys: list[str] = []
+    details: list[str] = []
     for raw in message.splitlines():
         line = raw.strip()
         match = re.fullmatch(r'Parser key "(.+)":', line)
         if match:
-            keys.append(match.group(1))
-            continue
-        if not line or line.startswith(_NOISE):
+            if not details:
+                keys.append(match.group(1))
             continue
         detail = line[2:] if line.startswith("- ") else line
-        return f"{'.'.join(keys)}: {detail}" if keys else detail
-    return message.strip().splitlines()[0] if message.strip() else "invalid arguments"
+        if not line or line.startswith(_NOISE) or detail.startswith(_NOISE):
+            continue
+        if detail not in details:
+            details.append(detail)
+    if not details:
+        return message.strip().splitlines()[0] if message.strip() else "invalid arguments"
+    specific = [d for d in details if not d.startswith(_PATH_GUESS)] or details
+    text = specific[0]
+    key = ".".join(keys)
+    if key == "model" and "import path" in text:
+        import predictors
+
+        text += f" (built-in predictors: {', '.join(sorted(predictors.available()))}; or a dotted path mypkg.MyNet)"
+    return f"{key}: {text}" if key else text
 
 
 def _make_cli_class() -> type:
@@ -131,18 +90,10 @@ def run_lightning(argv: list[str]) -> int:
     """
     from lightning.pytorch import LightningDataModule
 
-    import datamodules
+    import datamodules  # noqa: F401  (imports the built-in datamodules so jsonargparse finds them by name)
     import predictors
 
     argv = list(argv)
-    models = predictors.available()
-    data = _registry("datamodules", LightningDataModule)
-    for key, registry, package in (("model", models, "predictors"), ("data", data, "datamodules")):
-        problem = _check_names(argv, key, registry, package)
-        if problem:
-            print(f"semsight-bench: error: {problem}", file=sys.stderr)
-            return _EXIT_BAD_INPUT
-    del datamodules
     cli_class = _make_cli_class()
     kwargs: dict[str, Any] = dict(
         model_class=predictors.ForesightPredictor,

@@ -1,17 +1,15 @@
 """Load the predictor that steers the `semsight` policy: from a Lightning checkpoint or by class name.
 
-Class resolution: a checkpoint's top-level ``predictor_class`` entry ("module.ClassName") wins;
-otherwise ``model`` (a class name exported by the `predictors` package, or "module.ClassName").
-Non-learned baselines (``learned = False``) need no checkpoint; one that must be fitted to data
-(it has ``fit_prior(labels_iter)``, e.g. FrequencyPrior) is fitted on the train split of ``data``.
+Class resolution (``predictors.registry.resolve_predictor_class``): a checkpoint's top-level
+``predictor_class`` entry ("module.ClassName") wins; otherwise ``model`` (a built-in class name or a
+dotted path). Non-learned baselines (``learned = False``) need no checkpoint; one that declares
+``needs_fitting`` (e.g. FrequencyPrior) is fitted with ``fit_baseline`` on the train split of ``data``.
 Every problem is a one-line `UserError` naming the file or option.
 """
 
 from __future__ import annotations
 
-import importlib
 import zipfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,20 +19,10 @@ EXPECTED_CHANNELS = 14
 
 
 def resolve_class(name: str, where: str = "--model") -> type:
-    """A predictor class from "ClassName" (looked up in `predictors`) or "module.ClassName"."""
-    if "." in name:
-        module_name, _, cls_name = name.rpartition(".")
-    else:
-        module_name, cls_name = "predictors", name
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise UserError(f"{where}: cannot import module {module_name!r} for predictor {name!r} ({exc})") from exc
-    cls = getattr(module, cls_name, None)
-    if not isinstance(cls, type):
-        known = sorted(k for k, v in vars(importlib.import_module("predictors")).items() if isinstance(v, type))
-        raise UserError(f"{where}: unknown predictor {name!r}; known: {', '.join(known)}")
-    return cls
+    """A predictor class from a built-in name or a dotted path (the project's one resolver)."""
+    from predictors.registry import resolve_predictor_class
+
+    return resolve_predictor_class(name, where)
 
 
 def _read_checkpoint(path: Path) -> dict[str, Any]:
@@ -51,19 +39,6 @@ def _read_checkpoint(path: Path) -> dict[str, Any]:
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
         raise UserError(f"{path}: not a Lightning checkpoint (no 'state_dict' entry)")
     return ckpt
-
-
-def train_labels(data_dir: str | Path) -> Iterator:
-    """Ground-truth (H,W) uint8 label maps of the train split of a generated dataset, in shard order."""
-    from semsight_bench.dataset.format import load_manifest, read_shard
-
-    manifest = load_manifest(data_dir)
-    shards = manifest.shards_of("train")
-    if not shards:
-        raise UserError(f"{data_dir}: the dataset has no train split to fit the predictor on")
-    for info in shards:
-        shard = read_shard(Path(data_dir) / info.file, info.sha256)
-        yield from shard.labels
 
 
 def check_channels(model: Any, where: str, expected: int = EXPECTED_CHANNELS) -> None:
@@ -109,10 +84,12 @@ def load_predictor(
         if getattr(cls, "learned", True):
             raise UserError(f"--model {model}: a learned predictor needs its trained weights: pass --ckpt model.ckpt")
         net = cls()
-        if hasattr(net, "fit_prior"):
+        if getattr(net, "needs_fitting", False):
             if data_dir is None:
                 raise UserError(f"--model {model}: must be fitted: pass --data DIR (fits on its train split) or --ckpt")
-            net.fit_prior(train_labels(data_dir))
+            from datamodules import ExplorationDataModule
+
+            net.fit_baseline(ExplorationDataModule(data_dir=str(data_dir)))
     check_channels(net, f"predictor {cls.__name__}")
     return net.to(select_device(device)).eval()
 
