@@ -1,12 +1,12 @@
 """Procedural floorplan generation speed (plans/s on one core), with naive baselines measured in the same run.
 
 Rows:
-  generate_floorplan          the full generator (layout, painting, validation), 256x256;
+  generate_floorplan v2/v1    the full generator (layout, painting, validation), 256x256, default v2 and the first v1;
                               "per s" is the best wall-clock throughput of --repeats runs
                               (and, next row, per CPU-second of this process), median ms over all plans
   reachability: cv2.floodFill the generator's reachability check
   reachability: Python BFS    the same check as a pure-Python 4-neighbour BFS (naive baseline)
-  painting: NumPy slicing     rooms, exterior wall (cv2.erode), interior walls, doors
+  painting: NumPy slicing     (v1) rooms, exterior wall (cv2.erode), interior walls, doors
   painting: per-pixel Python  the same rasterisation with per-pixel loops (naive baseline)
 
 Usage: python benchmarks/bench_floorplans.py [--count 1000] [--seed 0] [--repeats 3] [--baseline-count 10] [--no-pin]
@@ -133,22 +133,26 @@ def main() -> None:
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
-    cfg = P.DEFAULT_CONFIG
-    P.generate_floorplan(args.seed)  # warm-up
-
+    cfg = P.ProceduralConfig(generator="v1")  # the naive rows replay v1's painting step
     rows = []
-    times: list[float] = []
-    best_rate = best_cpu_rate = 0.0
-    for _ in range(args.repeats):  # best of N repeats: other processes on a shared machine only slow runs down
-        t_all, c_all = time.perf_counter(), time.process_time()
-        for s in range(args.seed, args.seed + args.count):
-            t0 = time.perf_counter()
-            P.generate_floorplan(s, cfg)  # not kept: holding 1000 plans would measure page faults
-            times.append(time.perf_counter() - t0)
-        best_rate = max(best_rate, args.count / (time.perf_counter() - t_all))
-        best_cpu_rate = max(best_cpu_rate, args.count / (time.process_time() - c_all))
-    rows.append(("generate_floorplan (256x256)", args.count, statistics.median(times) * 1e3, best_rate, None))
-    rows.append(("  same, per CPU-second", args.count, 1e3 / best_cpu_rate, best_cpu_rate, None))
+    bar_rate = 0.0
+    for gen in ("v2", "v1"):  # v2 is the default generator
+        gcfg = P.ProceduralConfig(generator=gen)
+        P.generate_floorplan(args.seed, gcfg)  # warm-up
+        times: list[float] = []
+        best_rate = best_cpu_rate = 0.0
+        for _ in range(args.repeats):  # best of N repeats: other processes on a shared machine only slow runs down
+            t_all, c_all = time.perf_counter(), time.process_time()
+            for s in range(args.seed, args.seed + args.count):
+                t0 = time.perf_counter()
+                P.generate_floorplan(s, gcfg)  # not kept: holding 1000 plans would measure page faults
+                times.append(time.perf_counter() - t0)
+            best_rate = max(best_rate, args.count / (time.perf_counter() - t_all))
+            best_cpu_rate = max(best_cpu_rate, args.count / (time.process_time() - c_all))
+        rows.append((f"generate_floorplan {gen} (256x256)", args.count, statistics.median(times) * 1e3, best_rate, None))
+        rows.append(("  same, per CPU-second", args.count, 1e3 / best_cpu_rate, best_cpu_rate, None))
+        if gen == "v2":
+            bar_rate, bar_wall = best_cpu_rate, best_rate
 
     sample = [P.generate_floorplan(s, cfg) for s in range(args.seed, args.seed + args.baseline_count)]
     starts = [tuple(int(v) for v in np.argwhere(p.labels == sem.ENTRANCE_DOOR)[0]) for p in sample]
@@ -191,9 +195,9 @@ def main() -> None:
     print(f"{'step':<32}{'n':>6}{'median ms':>12}{'per s':>12}{'naive/fast':>12}")
     for name, n, ms, rate, ratio in rows:
         print(f"{name:<32}{n:>6}{ms:>12.3f}{rate:>12.1f}{(f'{ratio:.0f}x' if ratio else ''):>12}")
-    verdict = "PASS" if best_cpu_rate >= 200 else "FAIL"
-    print(f"bar: >= 200 plans/s on one core -> {verdict} ({best_cpu_rate:.0f} plans per CPU-second; wall clock "
-          f"{best_rate:.0f} plans/s, lower when other processes share the core)")
+    verdict = "PASS" if bar_rate >= 200 else "FAIL"
+    print(f"bar: >= 200 plans/s on one core (default v2) -> {verdict} ({bar_rate:.0f} plans per CPU-second; wall clock "
+          f"{bar_wall:.0f} plans/s, lower when other processes share the core)")
 
 
 if __name__ == "__main__":

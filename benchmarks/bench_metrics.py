@@ -1,4 +1,4 @@
-"""Speed of the unexplored-region metrics: ms per 256x256 sample, fast implementation vs a naive
+"""Speed of the protocol-v2 metrics: ms per 256x256 sample, fast implementation vs a naive
 per-pixel Python loop computing the same quantity, and the speed-up ratio.
 
 Inputs are procedural floorplans (ground truth), "predictions" made from them by relabelling a
@@ -22,7 +22,7 @@ import torch
 from semsight_bench.floorplans.procedural import generate_floorplan
 from semsight_bench.metrics import ForesightMetrics
 from semsight_bench.metrics import functional as fn
-from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
 
 def make_samples(n: int, seed: int):
@@ -36,20 +36,50 @@ def make_samples(n: int, seed: int):
         blobs = cv2.resize(rng.random((16, 16)).astype(np.float32), labels.shape[::-1]) > 0.8
         pred[blobs] = rng.integers(0, NUM_CLASSES)
         explored = cv2.resize(rng.random((8, 8)).astype(np.float32), labels.shape[::-1]) < 0.4
-        prob = rng.random(labels.shape)
-        out.append((pred, labels, explored, prob, int(rng.choice(ROOM_CLASSES))))
+        prob = rng.random(labels.shape).astype(np.float32)
+        present = [c for c in ROOM_CLASSES if np.any((labels == c) & ~explored)]  # as the eval query rule
+        out.append((pred, labels, explored, prob, int(rng.choice(present or list(ROOM_CLASSES)))))
     return out
 
 
 # ----------------------------------------------------------------------------- naive references
-def naive_confusion(pred, labels, explored):
+def naive_confusion(pred, labels, explored, inside_only=False):
     cm = [[0] * NUM_CLASSES for _ in range(NUM_CLASSES)]
     h, w = labels.shape
     for r in range(h):
         for c in range(w):
-            if not explored[r, c]:
+            if not explored[r, c] and not (inside_only and labels[r, c] == OUTSIDE):
                 cm[labels[r, c]][pred[r, c]] += 1
     return np.array(cm)
+
+
+def naive_auc_ap(prob, y, valid):
+    """Exact ROC-AUC and AP by sorting the region's pixels in Python (ties: AUC 1/2, AP one threshold)."""
+    pairs = sorted((float(prob[r, c]), bool(y[r, c])) for r in range(prob.shape[0]) for c in range(prob.shape[1])
+                   if valid[r, c])
+    n_pos = sum(t for _, t in pairs)
+    n_neg = len(pairs) - n_pos
+    auc_num, neg_below, i = 0.0, 0, 0
+    while i < len(pairs):  # ascending, one tie group at a time
+        j = i
+        while j < len(pairs) and pairs[j][0] == pairs[i][0]:
+            j += 1
+        pos_g = sum(t for _, t in pairs[i:j])
+        neg_g = (j - i) - pos_g
+        auc_num += pos_g * (neg_below + 0.5 * neg_g)
+        neg_below += neg_g
+        i = j
+    ap, tp, fp, i = 0.0, 0, 0, len(pairs)
+    while i > 0:  # descending thresholds
+        j = i
+        while j > 0 and pairs[j - 1][0] == pairs[i - 1][0]:
+            j -= 1
+        pos_g = sum(t for _, t in pairs[j:i])
+        tp += pos_g
+        fp += (i - j) - pos_g
+        ap += pos_g / n_pos * tp / (tp + fp)
+        i = j
+    return auc_num / (n_pos * n_neg), ap
 
 
 def naive_boundary(labels, tol=2):
@@ -164,8 +194,19 @@ def main() -> None:
             prob, labels == q, valid
         )
 
+    def fast_inside_cm(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.region_masks(labels, explored)["inside"])
+
+    def fast_rank(pred, labels, explored, prob, q):
+        logit = np.log(prob) - np.log1p(-prob)
+        hist = fn.pq_histogram(logit[None], labels[None], np.array([q]), fn.region_masks(labels, explored)["inside"][None])
+        return fn.roc_auc_from_histogram(hist[q, 0], hist[q, 1]), fn.average_precision_from_histogram(hist[q, 0], hist[q, 1])
+
     rows = [
         ("confusion matrix (PA/FWIoU/F1)", fast_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e)),
+        ("inside confusion (mIoU/F1)", fast_inside_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e, True)),
+        ("P_q AUC + AP (4096-bin histogram)", fast_rank,
+         lambda p, g, e, pr, q: naive_auc_ap(pr, g == q, ~e & (g != OUTSIDE))),
         (
             "relaxed confusion (tol 2)",
             fast_relaxed,
@@ -178,14 +219,16 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, torch threads {torch.get_num_threads()}")
     print(f"{'metric':34s} {'fast ms':>9s} {'naive ms':>10s} {'ratio':>8s}  agree")
     for name, fast, slow in rows:
+        atol = 1e-3 if name.startswith("P_q") else 1e-8  # histogram ranking scores: within 1e-3 of exact
         agree = all(  # the naive reference must give the same answer
-            np.allclose(np.asarray(fast(*s), dtype=float), np.asarray(slow(*s), dtype=float)) for s in naive
+            np.allclose(np.asarray(fast(*s), dtype=float), np.asarray(slow(*s), dtype=float), atol=atol)
+            for s in naive
         )
         t_fast = per_sample_ms(fast, samples)
         t_slow = per_sample_ms(slow, naive, repeat=1)
         print(f"{name:34s} {t_fast:9.3f} {t_slow:10.1f} {t_slow / t_fast:8.0f}x  {agree}")
 
-    # The torchmetrics umbrella on a batch of 8 (CPU), everything at once.
+    # The torchmetrics umbrella on a batch of 8 (CPU): every metric of both regions at once.
     b = min(8, len(samples))
     labels = torch.from_numpy(np.stack([s[1] for s in samples[:b]]).astype(np.int64))
     pred = torch.from_numpy(np.stack([s[0] for s in samples[:b]]).astype(np.int64))
@@ -200,7 +243,7 @@ def main() -> None:
         t0 = time.perf_counter()
         metric.update(logits, target, labels, explored, query)
         best = min(best, time.perf_counter() - t0)
-    label = f"ForesightMetrics.update (B={b})"
+    label = f"ForesightMetrics.update (B={b}, v2)"
     print(f"{label:34s} {best / b * 1e3:9.3f} {'-':>10s} {'-':>8s}  per sample")
 
 

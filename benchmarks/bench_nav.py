@@ -2,7 +2,8 @@
 
 Runs the same seeded episode list on procedural plans under every policy and prints a table:
 episodes/s, ms/step, and for semsight the share of wall time in prediction (encoding + forward)
-vs simulation, batched lockstep against the naive reference (episodes one by one, batch of 1).
+vs simulation, batched lockstep against the naive reference (episodes one by one, batch of 1),
+plus semsight steered by the true target mask (``pq_source = truth``) under both rules.
 The predictor is a tiny smp UNet (resnet18, depth 3, random weights: speed does not depend on
 training) or any predictor given by --ckpt/--model. Bar: frontier >= 20 episodes/s.
 
@@ -42,9 +43,10 @@ def main() -> None:
 
     from semsight_bench.floorplans.procedural import generate_floorplan
     from semsight_bench.navigation.checkpoint import load_predictor, select_device
+    from semsight_bench.navigation.config import NavigationConfig
     from semsight_bench.navigation.episodes import EpisodeList, make_episodes
     from semsight_bench.navigation.policies import make_policy
-    from semsight_bench.navigation.runner import BatchedPredictor, RunStats, run_policy
+    from semsight_bench.navigation.runner import BatchedPredictor, RunStats, TruthPredictor, run_policy
     from semsight_bench.sim import SimConfig
 
     if args.threads:
@@ -61,19 +63,21 @@ def main() -> None:
     # warm-up: numba kernels and the first forward pass are not what we measure
     warm = EpisodeList(episodes.episodes[:2], episodes.seed, episodes.sim, 20, episodes.layout_ids)
     for p in ("frontier", "oracle"):
-        run_policy(plans, warm, make_policy(p, sim), sim)
-    run_policy(plans, warm, make_policy("semsight", sim), sim, BatchedPredictor(model, 2), lockstep=2)
+        run_policy(plans, warm, make_policy(p), sim)
+    run_policy(plans, warm, make_policy("semsight"), sim, BatchedPredictor(model, 2), lockstep=2)
+    run_policy(plans, warm, make_policy("semsight", NavigationConfig(rule="frontier-rank")), sim, TruthPredictor())
 
     rows = []
 
-    def measure(label: str, policy: str, predictor=None, lockstep: int = 1, eps=episodes):
+    def measure(label: str, policy: str, predictor=None, lockstep: int = 1, eps=episodes, rule: str = "mass-per-cost"):
         stats = RunStats()
         t0 = time.perf_counter()
         cpu0 = time.process_time()
-        recs, _ = run_policy(plans, eps, make_policy(policy, sim), sim, predictor, lockstep, stats=stats)
+        recs, _ = run_policy(plans, eps, make_policy(policy, NavigationConfig(rule=rule)), sim, predictor, lockstep,
+                             stats=stats)
         wall = time.perf_counter() - t0
         cpu = time.process_time() - cpu0
-        steps = sum(r.steps if r.success else min(r.steps, args.max_steps) for r in recs)
+        steps = sum(r.steps_to_reach for r in recs)  # steps simulated (the episode runs until reached)
         rows.append({"label": label, "episodes": len(recs), "wall": wall, "cpu": cpu, "steps": steps,
                      "predict": stats.predict_s, "maps": stats.predicted_maps,
                      "mean_steps": sum(r.steps for r in recs) / len(recs)})
@@ -81,6 +85,8 @@ def main() -> None:
 
     measure("frontier", "frontier")
     measure("oracle", "oracle")
+    measure("semsight mass-per-cost, P_q truth", "semsight", TruthPredictor(), args.lockstep)
+    measure("semsight frontier-rank, P_q truth", "semsight", TruthPredictor(), args.lockstep, rule="frontier-rank")
     batched = measure(f"semsight ({name}, lockstep {args.lockstep}, batch {args.batch_size})", "semsight",
                       BatchedPredictor(model, args.batch_size), args.lockstep)
     n_naive = args.naive_episodes or len(episodes)
@@ -91,7 +97,7 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads "
           f"{torch.get_num_threads()}, device {next(iter(model.parameters()), torch.zeros(0)).device}; "
           f"{len(episodes)} episodes on {len(plans)} procedural plans, budget {args.max_steps} steps")
-    head = f"{'run':<52} {'episodes/s':>10} {'ms/step':>8} {'mean Steps':>10} {'predict %':>9} {'maps':>6} {'CPU s':>7}"
+    head = f"{'run':<52} {'episodes/s':>10} {'ms/step':>8} {'Steps seen':>10} {'predict %':>9} {'maps':>6} {'CPU s':>7}"
     print(head)
     print("-" * len(head))
     for r in rows:

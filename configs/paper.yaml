@@ -17,7 +17,7 @@ trainer:
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
-        monitor: val/fwiou
+        monitor: val/inside/fwiou_relaxed
         mode: max
         save_last: true
         filename: "step{step:06d}"

@@ -55,9 +55,9 @@ class FrameDataset(Dataset):
     """
 
     def __init__(self, store: EpisodeStore, augment: AugmentConfig | None, train: bool, seed: int = 0,
-                 compact: bool = True) -> None:
+                 compact: bool = True, early_states: float = 0.0, sim: Any = None) -> None:
         self.store = store
-        self.writer = SampleWriter(augment, train)
+        self.writer = SampleWriter(augment, train, early_states, sim)
         self.seed = seed
         self.compact = compact
         self._rng: np.random.Generator | None = None
@@ -138,12 +138,12 @@ class StreamingTrainDataset(IterableDataset):
 
     def __init__(self, spec: StreamSpec, frames: Sequence[int], batch_size: int, augment: AugmentConfig | None,
                  layouts_per_epoch: int, buffer_layouts: int = 4, exclude: Sequence[int] = (),
-                 rank: int = 0, world_size: int = 1, compact: bool = True) -> None:
+                 rank: int = 0, world_size: int = 1, compact: bool = True, early_states: float = 0.0) -> None:
         self.spec = spec
         self.compact = compact
         self.frames = list(frames)
         self.batch_size = batch_size
-        self.writer = SampleWriter(augment, train=True)
+        self.writer = SampleWriter(augment, train=True, early_states=early_states, sim=spec.sim)
         self.layouts_per_epoch = layouts_per_epoch
         self.buffer_layouts = max(1, buffer_layouts)
         self.exclude = frozenset(int(s) for s in exclude)

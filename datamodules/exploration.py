@@ -46,6 +46,9 @@ from semsight_bench.errors import UserError
 from semsight_bench.seeding import derive_seed
 
 DEFAULT_TRAIN_FRAMES = tuple(range(10))
+#: Recorded frames evaluated by val/test/predict unless ``eval_frames`` says otherwise (protocol v2:
+#: the first 10, steps 10-100; a dataset with fewer recorded frames evaluates all of them).
+DEFAULT_EVAL_FRAMES = tuple(range(10))
 
 
 def class_weights_from_frequencies(freqs: list[float] | np.ndarray) -> torch.Tensor:
@@ -87,7 +90,8 @@ class ExplorationDataModule(pl.LightningDataModule):
         persistent_workers: keep workers alive between epochs (ignored when num_workers = 0).
         pin_memory: pin batches for faster host-to-GPU copies.
         train_frames: recorded-frame indices used for training (default the first 10, as the paper).
-        eval_frames: recorded-frame indices used for val/test (default all recorded frames).
+        eval_frames: recorded-frame indices used for val/test/predict (default the first 10, as
+            protocol v2 evaluates; all recorded frames when there are fewer).
         augment: random rotation/flip/crop on training batches (never on val/test).
         rotation_deg: rotation angles are uniform in [-rotation_deg, rotation_deg] (paper: 180).
         hflip_prob: probability of a horizontal flip.
@@ -107,6 +111,10 @@ class ExplorationDataModule(pl.LightningDataModule):
         val_layouts: streaming: size of the fixed validation set.
         test_layouts: streaming: size of the fixed test set.
         seed: base seed of the streaming sets, shuffling and augmentation.
+        early_states: probability that a training sample is replaced by the same episode at a uniformly
+            random step in [0, its frame's step], the explored mask replayed from the stored path
+            (`semsight_bench.sim.replay`): training sees the early states navigation asks about (steps
+            0-9 are before the first recorded frame) without moving the recorded frames.
     """
 
     def __init__(
@@ -134,6 +142,7 @@ class ExplorationDataModule(pl.LightningDataModule):
         val_layouts: int = 50,
         test_layouts: int = 50,
         seed: int = 0,
+        early_states: float = 0.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -176,6 +185,9 @@ class ExplorationDataModule(pl.LightningDataModule):
         self.buffer_layouts = buffer_layouts
         self.val_layouts, self.test_layouts = val_layouts, test_layouts
         self.seed = seed
+        if not 0.0 <= float(early_states) <= 1.0:
+            raise UserError(f"data.early_states: must be a probability in [0, 1], got {early_states!r}")
+        self.early_states = float(early_states)
         self._procedural_arg, self._sim_arg = procedural, sim
         self._manifest: Manifest | None = None
         self._stores: dict[str, EpisodeStore] = {}
@@ -224,6 +236,8 @@ class ExplorationDataModule(pl.LightningDataModule):
             cfg = self.manifest.config if self.manifest is not None else {}
             sim_d = self._sim_arg if self._sim_arg is not None else cfg.get("sim")
             proc_d = self._procedural_arg if self._procedural_arg is not None else cfg.get("procedural")
+            if self._procedural_arg is None and isinstance(proc_d, dict) and "generator" not in proc_d:
+                proc_d = {**proc_d, "generator": "v1"}  # manifests written before v2 existed were made with v1
             if self.manifest is not None and cfg.get("source", "procedural") != "procedural" and self._procedural_arg is None:
                 raise UserError(f"{self.data_dir}/manifest.json: config.source is {cfg.get('source')!r}; "
                                 "streaming mode simulates procedural layouts only (pass data.procedural to force it)")
@@ -232,6 +246,13 @@ class ExplorationDataModule(pl.LightningDataModule):
             self._spec = StreamSpec(self.seed, sim, proc)
         return self._spec
 
+    def _replay_sim(self) -> Any:
+        """SimConfig the cached episodes were recorded with (to replay early states from their paths)."""
+        from semsight_bench.sim import SimConfig
+
+        sim = self.manifest.config.get("sim") if self.manifest is not None else None
+        return SimConfig.from_dict(dict(sim)) if sim else SimConfig().validate()
+
     def _stream_store(self, split: str, frames: list[int] | None) -> EpisodeStore:
         key = f"stream-{split}-{frames}"
         if key not in self._stores:
@@ -239,9 +260,33 @@ class ExplorationDataModule(pl.LightningDataModule):
             self._stores[key] = simulate_layouts(self.stream_spec(), eval_layout_seeds(self.seed, split, n), frames)
         return self._stores[key]
 
+    def _num_recorded_frames(self, split: str) -> int:
+        """Recorded frames per layout: the sim config's ``num_frames``, else read from the split's first shard."""
+        if self.mode == "streaming":
+            return int(self.stream_spec().sim.num_frames)
+        manifest = self.manifest
+        assert manifest is not None and self.data_dir is not None
+        sim = manifest.config.get("sim")
+        if isinstance(sim, dict) and isinstance(sim.get("num_frames"), int):
+            return int(sim["num_frames"])
+        entries = manifest.shards_of(split)
+        if not entries:
+            raise UserError(f"{self.data_dir / 'manifest.json'}: no shards for split {split!r}")
+        try:
+            with np.load(self.data_dir / entries[0].file, allow_pickle=False) as shard:
+                return int(shard["frame_steps"].shape[1])
+        except (OSError, KeyError, ValueError, IndexError) as exc:
+            raise UserError(f"{self.data_dir / entries[0].file}: cannot read frame_steps ({exc})") from None
+
+    def eval_frames_of(self, split: str) -> list[int]:
+        """Recorded-frame indices evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not recorded)."""
+        if self.eval_frames is not None:
+            return list(self.eval_frames)
+        return list(DEFAULT_EVAL_FRAMES[: self._num_recorded_frames(split)])
+
     def store(self, split: str) -> EpisodeStore:
         """The compact episodes of ``split`` ("train", "val", "test") with its frames selected."""
-        frames = self.train_frames if split == "train" else self.eval_frames
+        frames = self.train_frames if split == "train" else self.eval_frames_of(split)
         if self.mode == "streaming":
             if split == "train":
                 raise UserError("streaming mode has no stored training split (training layouts are simulated on the fly)")
@@ -269,7 +314,8 @@ class ExplorationDataModule(pl.LightningDataModule):
             exclude = eval_layout_seeds(self.seed, "val", self.val_layouts) + eval_layout_seeds(self.seed, "test", self.test_layouts)
             self._train_stream = StreamingTrainDataset(
                 self.stream_spec(), self.train_frames, self.batch_size, self.augment_or_none(),
-                self.layouts_per_epoch, self.buffer_layouts, exclude, compact=self.compact_batches)
+                self.layouts_per_epoch, self.buffer_layouts, exclude, compact=self.compact_batches,
+                early_states=self.early_states)
         return self._train_stream
 
     def _rank(self) -> tuple[int, int]:
@@ -293,7 +339,8 @@ class ExplorationDataModule(pl.LightningDataModule):
             ds.set_rank(*self._rank())
             return EpochDataLoader(ds, batch_size=None, generator=self._generator("loader-train"), **self._loader_kwargs())
         ds = FrameDataset(self.store("train"), self.augment_or_none(), train=True, seed=self.seed,
-                          compact=self.compact_batches)
+                          compact=self.compact_batches, early_states=self.early_states,
+                          sim=self._replay_sim() if self.early_states > 0 else None)
         return DataLoader(ds, batch_size=self.batch_size, shuffle=True, collate_fn=passthrough_collate,
                           generator=self._generator("loader-train"), **self._loader_kwargs())
 
@@ -346,6 +393,43 @@ class ExplorationDataModule(pl.LightningDataModule):
                 continue
             count += 1
             yield generate_floorplan(s, spec.procedural).labels
+
+    def iter_train_samples(self, limit: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Un-augmented ``(x (14,H,W) float32, labels (H,W) uint8)`` of the training frames (for fitted baselines).
+
+        One item per (train layout, frame in ``train_frames``), encoded exactly as the loaders do
+        without augmentation. Cached: the stored train split. Streaming: the layouts of epoch 0,
+        each simulated here (slow: pass ``limit``). ``limit`` caps the number of samples.
+        """
+        from semsight_bench.encoding import encode_input
+
+        n = math.inf if limit is None else int(limit)
+        if n <= 0:
+            return
+        count = 0
+        for store in self._train_sample_stores():
+            for li in range(store.num_layouts):
+                for k in range(int(store.frames.size)):
+                    x = encode_input(store.labels[li], store.path[li], store.step_of(li, k),
+                                     store.explored_mask(li, k) == 1)
+                    yield x, store.labels[li]
+                    count += 1
+                    if count >= n:
+                        return
+
+    def _train_sample_stores(self) -> Iterator[EpisodeStore]:
+        """The stored train split (cached), or one simulated store per epoch-0 streaming layout."""
+        if self.mode == "cached":
+            yield self.store("train")
+            return
+        from datamodules.datasets import simulate_layout
+
+        spec = self.stream_spec()
+        exclude = set(self._train_stream_dataset().exclude)
+        for g in range(self.layouts_per_epoch):
+            s = train_layout_seed(self.seed, g)
+            if s not in exclude:
+                yield simulate_layout(spec, s, self.train_frames)
 
     def layout_ids(self, split: str) -> list[str]:
         """Layout ids of a stored split, indexed by a batch's ``layout_index``."""

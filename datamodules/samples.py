@@ -17,6 +17,7 @@ bool (B,h,w), ``query`` int64 (B,), ``target`` float32 (B,h,w), ``layout_index``
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import torch
@@ -97,9 +98,30 @@ class SampleWriter:
     (precomputed at load time: the hot path does no histogram).
     """
 
-    def __init__(self, augment: AugmentConfig | None, train: bool) -> None:
+    def __init__(self, augment: AugmentConfig | None, train: bool, early_states: float = 0.0,
+                 sim: Any = None) -> None:
+        """``early_states`` p > 0 (training): with probability p a sample is the same episode at a random step
+        in [0, the frame's step], its explored mask replayed from the stored path (``sim``: its SimConfig)."""
         self.augment = augment
         self.train = train
+        self.early_states = float(early_states)
+        self._replay_sim = sim
+        self._replay: Any = None
+
+    def _early_state(self, store: EpisodeStore, layout: int, step: int,
+                     rng: np.random.Generator) -> tuple[int, np.ndarray, np.ndarray]:
+        """(step, explored uint8 (H,W), class counts (2,10)) of a replayed state at a random earlier step."""
+        if self._replay is None:  # built lazily: once per worker process
+            from semsight_bench.sim.replay import ExploredReplay
+
+            self._replay = ExploredReplay(self._replay_sim)
+        t = int(rng.integers(0, step + 1))
+        labels = store.labels[layout]
+        explored = self._replay.explored_at(labels, store.path[layout], t)
+        flat = labels.ravel().astype(np.int64)
+        counts = np.stack([np.bincount(flat, minlength=sem.NUM_CLASSES),
+                           np.bincount(flat[~explored.ravel()], minlength=sem.NUM_CLASSES)]).astype(np.int32)
+        return t, explored.view(np.uint8), counts
 
     def out_shape(self, store: EpisodeStore) -> tuple[int, int]:
         return (self.augment.crop_size,) * 2 if self.augment is not None else store.shape
@@ -114,8 +136,13 @@ class SampleWriter:
         slot = batch["packed"][b]
         step = store.step_of(layout, k)
         h, w = store.shape
+        counts = store.class_counts[layout, k]
+        labels, explored = store.labels[layout], None
+        if self.train and self.early_states > 0 and rng is not None and rng.random() < self.early_states:
+            step, explored, counts = self._early_state(store, layout, step, rng)
+        if explored is None:
+            explored = store.explored_mask(layout, k)
         robot, traj = enc.rasterise_pose(store.path[layout], step, (h, w))
-        labels, explored = store.labels[layout], store.explored_mask(layout, k)
         if self.augment is not None:
             if params is None:
                 if rng is None:
@@ -125,7 +152,7 @@ class SampleWriter:
             warp_plane(packed, params, self.augment.crop_size, fill=PACKED_FILL, dst=slot)
         else:
             enc.pack_state(labels, explored, robot, traj, out=slot)
-        cand = enc.candidates_from_counts(store.class_counts[layout, k])
+        cand = enc.candidates_from_counts(counts)
         frame = int(store.frames[k])
         if self.train:
             if rng is None:

@@ -14,6 +14,7 @@ import pkgutil
 from predictors.base import ForesightPredictor, NonLearnedPredictor
 from predictors.copy_observed import CopyObserved
 from predictors.frequency_prior import FrequencyPrior
+from predictors.layout_prior import LayoutPrior
 from predictors.loss import MaskedLossMixin
 from predictors.observed_only import ObservedOnly
 from predictors.pspnet import PSPNet
@@ -21,7 +22,7 @@ from predictors.registry import resolve_predictor_class
 from predictors.unet import UNet
 from predictors.writer import PredictionWriter
 
-_BUILTIN_MODULES = {"base", "copy_observed", "frequency_prior", "loss", "observed_only", "pspnet", "registry", "smp_net",
+_BUILTIN_MODULES = {"base", "copy_observed", "frequency_prior", "layout_prior", "loss", "observed_only", "pspnet", "registry", "smp_net",
                     "unet", "writer"}
 
 
@@ -54,4 +55,4 @@ def available() -> dict[str, type[ForesightPredictor]]:
 
 __all__ = ["ForesightPredictor", "NonLearnedPredictor", "MaskedLossMixin", "PredictionWriter", "available",
            "resolve_predictor_class",
-           "CopyObserved", "FrequencyPrior", "ObservedOnly", "PSPNet", "UNet", *sorted(_DISCOVERED)]
+           "CopyObserved", "FrequencyPrior", "LayoutPrior", "ObservedOnly", "PSPNet", "UNet", *sorted(_DISCOVERED)]

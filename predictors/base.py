@@ -27,10 +27,10 @@ import torch
 from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
-from predictors.loss import MaskedLossMixin, Supervision
+from predictors.loss import MaskedLossMixin, Supervision, TargetSupervision
 from predictors.registry import class_path
 from semsight_bench.errors import UserError
-from semsight_bench.semantics import NUM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES
 
 #: Lightning's instantiator for hyperparameters that carry ``_class_path`` (what LightningCLI writes).
 CLI_INSTANTIATOR = "lightning.pytorch.cli.instantiate_module"
@@ -99,8 +99,16 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         max_steps: int | None = None,
         channels_last: bool = False,
         metric_tolerance: int = 2,
+        target_supervision: TargetSupervision = "unobserved",
+        all_queries: bool = False,
     ) -> None:
-        """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps)."""
+        """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
+
+        ``target_supervision``: ``unobserved`` teaches the target map Y_q on unexplored pixels and 0 on
+        explored ones (the paper's definition); ``global_mask`` is version 1 (the global term's mask).
+        ``all_queries``: in training, supervise the target map for every room class present in each
+        sample (each sample passes through the net once per present class) instead of the one sampled q.
+        """
         super().__init__()
         if int(in_channels) < 1:
             raise UserError(f"in_channels: must be >= 1, got {in_channels}")
@@ -117,7 +125,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if int(metric_tolerance) < 0:
             raise UserError(f"metric_tolerance: must be >= 0, got {metric_tolerance}")
         self.save_hyperparameters(ignore=["class_weights"])
-        self._init_loss(supervision, lambda_global, lambda_area, class_weights)
+        self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision)
+        self.all_queries = bool(all_queries)
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
         from semsight_bench.metrics import ForesightMetrics
@@ -181,8 +190,25 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"], batch["target"])
         return global_logits, target_logits, losses
 
+    def _all_queries_step(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Loss with one row per (sample, present room class); the global term counts each sample once."""
+        labels = batch["labels"].long()
+        present = torch.stack([(labels == q).flatten(1).any(dim=1) for q in range(NUM_ROOM_CLASSES)], dim=1)
+        present[present.sum(dim=1) == 0, 0] = True  # a sample without rooms still gets its global term
+        rows, queries = present.nonzero(as_tuple=True)
+        first = torch.ones_like(rows, dtype=torch.bool)
+        first[1:] = rows[1:] != rows[:-1]
+        x = batch["x"][rows]
+        global_logits, target_logits = self(x, queries)
+        target = (labels[rows] == queries.view(-1, 1, 1)).float()
+        return self.compute_loss(global_logits, target_logits, labels[rows], batch["explored"][rows], target,
+                                 global_rows=first)
+
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        _, _, losses = self._step(batch)
+        if self.all_queries:
+            losses = self._all_queries_step(batch)
+        else:
+            _, _, losses = self._step(batch)
         bs = batch["x"].shape[0]
         self.log("train/loss", losses["loss"], on_step=True, on_epoch=False, prog_bar=True, batch_size=bs,
                  sync_dist=True)

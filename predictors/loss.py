@@ -1,8 +1,15 @@
-"""Masked, class-weighted BCE of DESIGN.md section 7 / the SemSight paper's loss equation.
+"""Masked, class-weighted BCE: the SemSight paper's loss equation.
 
 L = lambda_global * BCE_w(global_logits, onehot(labels)) + lambda_area * BCE(target_logits, target)
 
-with, for a supervision mask m (B,H,W) in {0,1} and N = sum(m) the number of supervised pixels
+The global term covers the pixels that ``supervision`` selects (``unexplored``: SemSight, 1 - E_t;
+``observed``: the observed-only baseline, E_t; ``all``). The target term follows the paper's
+definition of the target map, "the probability that an *unobserved* pixel belongs to q" (its Fig. 4
+fades to zero once a room is observed): with ``target_supervision="unobserved"`` (the default) it
+covers every pixel with target Y_q * (1 - E_t), so explored space is taught 0; ``"global_mask"``
+(version 1, kept for the ablation) puts it on the global term's mask with target Y_q.
+
+With, for a mask m (B,H,W) in {0,1} and N = sum(m) the number of supervised pixels
 (each pixel counted once, not once per channel):
 
     BCE_w = -(1/N) * sum_c w_c * sum_{b,i,j} m_bij * [y log s(x) + (1-y) log(1-s(x))]_bijc
@@ -27,6 +34,8 @@ from semsight_bench.semantics import NUM_CLASSES
 
 Supervision = Literal["unexplored", "observed", "all"]
 SUPERVISION_MODES: tuple[str, ...] = ("unexplored", "observed", "all")
+TargetSupervision = Literal["unobserved", "global_mask"]
+TARGET_SUPERVISION_MODES: tuple[str, ...] = ("unobserved", "global_mask")
 
 
 def supervision_mask(explored: Tensor, mode: str) -> Tensor:
@@ -72,6 +81,7 @@ class MaskedLossMixin:
     """
 
     supervision: str
+    target_supervision: str
     lambda_global: float
     lambda_area: float
     class_weights: Tensor
@@ -82,11 +92,16 @@ class MaskedLossMixin:
         lambda_global: float = 1.0,
         lambda_area: float = 1.0,
         class_weights: Sequence[float] | Tensor | None = None,
+        target_supervision: str = "unobserved",
     ) -> None:
         if supervision not in SUPERVISION_MODES:
             raise UserError(
                 f"supervision: unknown mode {supervision!r}; expected one of {', '.join(SUPERVISION_MODES)}"
             )
+        if target_supervision not in TARGET_SUPERVISION_MODES:
+            raise UserError(f"target_supervision: unknown mode {target_supervision!r}; expected one of "
+                            f"{', '.join(TARGET_SUPERVISION_MODES)}")
+        self.target_supervision = target_supervision
         for name, value in (("lambda_global", lambda_global), ("lambda_area", lambda_area)):
             if not (float(value) >= 0.0) or float(value) == float("inf"):
                 raise UserError(f"{name}: must be a finite number >= 0, got {value}")
@@ -108,16 +123,24 @@ class MaskedLossMixin:
         labels: Tensor,
         explored: Tensor,
         target: Tensor,
+        global_rows: Tensor | None = None,
     ) -> dict[str, Tensor]:
         """Loss terms for one batch: ``{"loss", "loss_global", "loss_area", "supervised_px"}``.
 
         global_logits (B,C,H,W), target_logits (B,1,H,W) or (B,H,W), labels (B,H,W) long,
-        explored (B,H,W) bool, target (B,H,W) float.
+        explored (B,H,W) bool, target (B,H,W) float (Y_q). ``global_rows`` (B,) bool, when given, limits
+        the global term to those rows (several queries of one sample share one global map).
         """
         mask = supervision_mask(explored, self.supervision)
         onehot = F.one_hot(labels.long(), global_logits.shape[1]).permute(0, 3, 1, 2)
-        loss_global = masked_weighted_bce(global_logits, onehot, mask, self.class_weights)
+        g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
+        loss_global = masked_weighted_bce(global_logits, onehot, g_mask, self.class_weights)
         t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
-        loss_area = masked_weighted_bce(t_logits, target.unsqueeze(1), mask)
+        if self.target_supervision == "unobserved":
+            t_mask = torch.ones_like(mask)
+            t_target = target * (~explored.bool()).to(target.dtype)
+        else:
+            t_mask, t_target = mask, target
+        loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
         return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "supervised_px": mask.sum()}

@@ -12,7 +12,8 @@ class PSPNet(ForesightPredictor):
     """PSPNet on ``encoder_name`` (ResNet-50 as in the paper); ``query_mode`` "film" or "global_channel".
 
     ``encoder_output_stride`` (8 or 16, with encoder_depth 5) gives a dilated encoder as in
-    MMSegmentation's PSPNet-R50-D8; ``None`` keeps smp's plain strided encoder.
+    MMSegmentation's PSPNet-R50-D8; ``None`` keeps smp's plain strided encoder. ``input_downsample`` k
+    runs the network on the input average-pooled by k (see ``SMPForesightNet``).
     """
 
     def __init__(
@@ -24,6 +25,7 @@ class PSPNet(ForesightPredictor):
         psp_out_channels: int = 512,
         psp_dropout: float = 0.2,
         query_mode: Literal["film", "global_channel"] = "film",
+        input_downsample: int = 1,
         **kwargs: Any,
     ) -> None:
         super().__init__(**kwargs)
@@ -34,6 +36,7 @@ class PSPNet(ForesightPredictor):
             encoder_weights=encoder_weights,
             in_channels=self.in_channels,
             query_mode=query_mode,
+            input_downsample=input_downsample,
             encoder_output_stride=encoder_output_stride,
             psp_out_channels=psp_out_channels,
             psp_dropout=psp_dropout,

@@ -9,6 +9,9 @@ segmentation head and a query-conditioned target logit map from a second head:
 - ``query_mode="global_channel"`` (ablation): the target logit map is the global head's channel q.
 
 Both outputs are bilinearly resized to the input size (PSPNet decodes at 1/8 or 1/2**depth).
+``input_downsample`` k > 1 average-pools the input by k before the encoder: the network sees the
+whole canvas at 1/k resolution for ~1/k^2 of the cost (rooms span tens of pixels, so little is lost),
+the CPU recipe's way to keep the full-map context of 256 px crops at the price of 128 px ones.
 """
 
 from __future__ import annotations
@@ -65,8 +68,12 @@ class SMPForesightNet(nn.Module):
         psp_out_channels: int = 512,
         psp_dropout: float = 0.2,
         decoder_channels: Sequence[int] | None = None,
+        input_downsample: int = 1,
     ) -> None:
         super().__init__()
+        if int(input_downsample) < 1:
+            raise UserError(f"input_downsample: must be an integer >= 1, got {input_downsample}")
+        self.input_downsample = int(input_downsample)
         if query_mode not in QUERY_MODES:
             raise UserError(f"query_mode: unknown mode {query_mode!r}; expected one of {', '.join(QUERY_MODES)}")
         if not 1 <= int(encoder_depth) <= 5:
@@ -100,9 +107,9 @@ class SMPForesightNet(nn.Module):
         self.arch = arch
         self.query_mode = query_mode
         self.in_channels = int(in_channels)
-        self.divisor = 2 ** int(encoder_depth) if encoder_output_stride is None else min(
+        self.divisor = (2 ** int(encoder_depth) if encoder_output_stride is None else min(
             2 ** int(encoder_depth), int(encoder_output_stride)
-        )
+        ))
         self.encoder = model.encoder
         self.decoder = model.decoder
         self.global_head = model.segmentation_head
@@ -135,8 +142,11 @@ class SMPForesightNet(nn.Module):
         h, w = x.shape[-2:]
         if x.shape[1] != self.in_channels:
             raise ValueError(f"input x: expected {self.in_channels} channels, got {x.shape[1]}")
-        if h % self.divisor or w % self.divisor:
-            raise ValueError(f"input x: height and width must be divisible by {self.divisor}, got {h}x{w}")
+        divisor = self.divisor * self.input_downsample
+        if h % divisor or w % divisor:
+            raise ValueError(f"input x: height and width must be divisible by {divisor}, got {h}x{w}")
+        if self.input_downsample > 1:
+            x = F.avg_pool2d(x, self.input_downsample)
         features = self.decoder(self.encoder(x))
         global_logits = self.global_head(features)
         if global_logits.shape[-2:] != (h, w):

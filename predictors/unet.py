@@ -19,6 +19,7 @@ class UNet(ForesightPredictor):
         encoder_weights: str | None = None,
         decoder_channels: Sequence[int] | None = None,
         query_mode: Literal["film", "global_channel"] = "film",
+        input_downsample: int = 1,
         **kwargs: Any,
     ) -> None:
         """``decoder_channels`` defaults to the last ``encoder_depth`` of (256, 128, 64, 32, 16)."""
@@ -30,5 +31,6 @@ class UNet(ForesightPredictor):
             encoder_weights=encoder_weights,
             in_channels=self.in_channels,
             query_mode=query_mode,
+            input_downsample=input_downsample,
             decoder_channels=decoder_channels,
         )

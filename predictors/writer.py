@@ -2,10 +2,14 @@
 
 Per sample ``<name>.npz`` holds ``completed`` (uint8 (H,W): observed labels where explored,
 the prediction elsewhere), ``predicted`` (uint8 raw argmax), ``target_prob`` (float32 P_q),
-``labels`` (uint8 ground truth, when the batch has it), ``explored`` (bool) and ``query`` (int);
+``labels`` (uint8 ground truth, when the batch has it), ``explored`` (bool), ``query`` (int) and,
+when the batch carries it, ``frame`` (int, the recorded-frame index);
 ``<name>.png`` shows input | completed | ground truth | P_q heatmap | legend.
 ``<name>`` is ``layout{layout_index:06d}_frame{frame:02d}_q{query}`` when the batch carries those
-fields, else ``batch{batch_idx:05d}_{i:02d}_rank{rank}``.
+fields, else ``batch{batch_idx:05d}_{i:02d}_rank{rank}``. ``frame`` is the *recorded*-frame index
+(frame k is recorded at step 10(k+1)), not the position within the evaluated frames, so with
+``eval_frames: [3, 7]`` the names carry ``frame03`` and ``frame07``; by default predict, like
+test, covers recorded frames 0-9.
 """
 
 from __future__ import annotations
@@ -80,6 +84,8 @@ class PredictionWriter(BasePredictionWriter):
                       "explored": explored[i], "query": np.int64(q)}
             if labels is not None:
                 arrays["labels"] = labels[i]
+            if "frame" in batch:
+                arrays["frame"] = np.int64(int(batch["frame"][i]))
             _save_npz(self.output_dir / f"{name}.npz", **arrays)
             if self.write_png:
                 self._png(self.output_dir / f"{name}.png", observed, explored[i], completed,

@@ -113,7 +113,7 @@ def read_csv_log(path: str | Path) -> dict[str, list[tuple[int, float]]]:
     return series
 
 
-def training_curves_figure(logs: Mapping[str, str | Path], keys: Sequence[str] = ("train/loss", "val/loss", "val/fwiou", "val/pa", "val/sc")) -> np.ndarray:
+def training_curves_figure(logs: Mapping[str, str | Path], keys: Sequence[str] = ("train/loss", "val/loss", "val/inside/miou", "val/inside/pa", "val/inside/pq_auc")) -> np.ndarray:
     """Training curves of several runs (name -> metrics.csv), one subplot per key, as an RGB array."""
     import matplotlib
 

@@ -55,15 +55,20 @@ def test_shipped_configs_are_valid():
 
 
 def test_aggregate_and_tables(tmp_path):
-    rows = [{"name": "A", "seed": 0, "fwiou": 0.5, "pa": 0.6, "train_seconds": 10},
-            {"name": "A", "seed": 1, "fwiou": 0.7, "pa": 0.8, "train_seconds": 12},
-            {"name": "B", "seed": 0, "fwiou": 0.1, "pa": 0.2}]
-    agg = aggregate(rows, ["fwiou", "pa"])
-    assert agg["A"]["fwiou"][0] == pytest.approx(0.6) and agg["A"]["fwiou"][1] == pytest.approx(0.1414, abs=1e-3)
-    assert agg["B"]["pa"] == (0.2, 0.0, 1)
+    rows = [{"name": "A", "seed": 0, "inside_pa": 0.5, "inside_pa_relaxed": 0.6, "canvas_fwiou": 0.9,
+             "train_seconds": 10},
+            {"name": "A", "seed": 1, "inside_pa": 0.7, "inside_pa_relaxed": 0.8, "canvas_fwiou": 0.7,
+             "train_seconds": 12},
+            {"name": "B", "seed": 0, "inside_pa": 0.1, "inside_pa_relaxed": 0.2, "canvas_fwiou": 0.3}]
+    agg = aggregate(rows, ["inside_pa", "inside_pa_relaxed"])
+    assert agg["A"]["inside_pa"][0] == pytest.approx(0.6)
+    assert agg["A"]["inside_pa"][1] == pytest.approx(0.1414, abs=1e-3)
+    assert agg["B"]["inside_pa_relaxed"] == (0.2, 0.0, 1)
     md = prediction_tables(rows)
-    assert "| A | 2 | 60.0 ± 14.1 | 70.0 ± 14.1 |" in md and "| B | 1 | 10.0 | 20.0 |" in md
+    inside, canvas = md.split("### Whole canvas")
+    assert "| A | 2 | 60.0 ± 14.1 | 70.0 ± 14.1 |" in inside and "| B | 1 | 10.0 | 20.0 |" in inside
+    assert "| A | 2 | 80.0 ± 14.1 |" in canvas and "| B | 1 | 30.0 |" in canvas
     nav = navigation_table({"frontier": {"steps": {"mean": 50, "low": 40, "high": 60, "n": 3}}})
     assert "50.0 [40.0, 60.0]" in nav
     p = write_csv(tmp_path / "r.csv", rows)
-    assert list(csv.DictReader(open(p)))[2]["fwiou"] == "0.1"
+    assert list(csv.DictReader(open(p)))[2]["inside_pa"] == "0.1"

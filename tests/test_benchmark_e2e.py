@@ -56,7 +56,8 @@ def test_benchmark_end_to_end_and_resume(tmp_path, monkeypatch, capsys):
     for name in ("PSPNet", "ObservedOnly", "CopyObserved", "semsight (PSPNet, P_q: target head)", "frontier", "oracle"):
         assert f"| {name} |" in md
     rows = (out / "results.csv").read_text().splitlines()
-    assert len(rows) == 4 and "fwiou" in rows[0]
+    header = rows[0].split(",")
+    assert len(rows) == 4 and {"inside_pa", "inside_miou", "inside_f1_bedroom", "canvas_fwiou", "canvas_sc"} <= set(header)
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert {"fig3_supervision_modes.png", "fig4_heatmap_over_time.png", "fig5_predictions.png",
             "training_curves.png"} <= set(figs) and any(f.startswith("fig6_") for f in figs)

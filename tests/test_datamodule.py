@@ -243,3 +243,31 @@ def test_distributed_sampler_splits_cached_samples_between_ranks(data_dir):
         loader = DataLoader(ds, batch_size=4, sampler=sampler, collate_fn=passthrough_collate)
         seen.append({(int(li), int(f)) for b in loader for li, f in zip(b["layout_index"], b["frame"], strict=True)})
     assert not (seen[0] & seen[1]) and len(seen[0] | seen[1]) == len(ds)
+
+
+def test_early_states_replay_earlier_steps(tmp_path):
+    """early_states=1: every training sample is its episode at a step <= its frame's, E_t replayed exactly."""
+    from datamodules import ExplorationDataModule
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.sim import SimConfig
+    from semsight_bench.sim.replay import ExploredReplay
+
+    sim = SimConfig(max_steps=20, frame_every=10, num_frames=2)
+    generate_dataset(GenerateConfig(layouts=4, layouts_per_shard=2, sim=sim.to_dict()), tmp_path / "d", progress=False)
+    dm = ExplorationDataModule(data_dir=str(tmp_path / "d"), batch_size=4, num_workers=0, augment=False,
+                               early_states=1.0, train_frames=[1])
+    dm.setup("fit")
+    batch = dm.expand(next(iter(dm.train_dataloader())))
+    store = dm.store("train")
+    replay = ExploredReplay(sim)
+    recorded = [store.explored_mask(int(i), 0).astype(bool) for i in batch["layout_index"]]
+    shrunk = 0
+    for b, layout in enumerate(batch["layout_index"].tolist()):
+        e = batch["explored"][b].numpy()
+        assert (e <= recorded[b]).all()  # an earlier state sees a subset of the frame's
+        # it is exactly the replay at some step <= 20
+        assert any(np.array_equal(e, replay.explored_at(store.labels[layout], store.path[layout], t)) for t in range(21))
+        shrunk += int(e.sum() < recorded[b].sum())
+    assert shrunk >= 1
+    with pytest.raises(UserError, match="early_states"):
+        ExplorationDataModule(data_dir=str(tmp_path / "d"), early_states=1.5)

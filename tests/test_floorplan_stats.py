@@ -55,3 +55,27 @@ def test_procedural_counts_match_generator_rooms():
     assert s["rooms_per_plan"]["bedroom"]["mean"] == np.mean(beds)
     assert s["front_doors_per_plan"] == {"mean": 1.0, "min": 1.0, "max": 1.0}
     assert 0.25 <= s["footprint_fraction"]["min"] and s["footprint_fraction"]["max"] <= 0.45
+
+
+def test_door_graph_depth_and_shapes():
+    from semsight_bench.floorplans.stats import (
+        door_graph,
+        format_comparison,
+        graph_depths,
+        room_shapes,
+        structure_stats,
+    )
+
+    fp = _plan(False)
+    adj, front = door_graph(fp)
+    assert adj == {1: {2, 3}, 2: {1}, 3: {1}} and front == {1}
+    assert graph_depths(adj, front) == {1: 1, 2: 2, 3: 2}
+    shapes = room_shapes(fp)
+    assert shapes[1][0] == sem.LIVING_ROOM and shapes[1][1] == 18 * 36 and shapes[1][2] == 2.0
+    assert 17 <= shapes[1][3] <= 19 and shapes[1][4] == 1.0  # an 18 px wide room: corridor-like
+    st = structure_stats(fp)
+    assert st["living_degree"] == 2 and st["depth_max"] == 2 and st["corridors"] == 1 and st["leaf_share"] == 2 / 3
+    s = floorplan_stats([fp, _plan(True)])
+    assert s["plans_with_corridor"] == 1.0 and s["depth_histogram"] == {"2": 2}
+    table = format_comparison({"a": s, "b": s})
+    assert "| door-graph depth from the front door |" in table and table.count("\n") > 20

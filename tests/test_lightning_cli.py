@@ -60,12 +60,13 @@ def test_test_and_validate_log_contract_metrics(fitted, dataset, capsys):
                "--trainer.default_root_dir", str(root), "--ckpt_path", str(ckpt)])
     assert rc == 0
     out = capsys.readouterr().out
-    for key in ("test/fwiou", "test/pa", "test/sc", "test/f1_bedroom", "test/ece", "test/brier", "test/loss"):
+    for key in ("test/inside/pa", "test/inside/miou", "test/inside/f1_bedroom", "test/inside/pq_auc",
+                "test/canvas/fwiou", "test/canvas/pa", "test/canvas/sc", "test/canvas/pq_ece", "test/loss"):
         assert key in out
     rc = main(["validate", "--model", "CopyObserved", *_data(dataset), *QUIET, "--trainer.logger", "false",
                "--trainer.default_root_dir", str(root)])
     assert rc == 0
-    assert "val/fwiou" in capsys.readouterr().out
+    assert "val/inside/pa" in capsys.readouterr().out
 
 
 def test_predict_writes_arrays_and_pngs(fitted, dataset, tmp_path):

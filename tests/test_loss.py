@@ -39,7 +39,7 @@ def _loss_and_grads(loss_fn, gl, tl, labels, explored, target):
 
 @pytest.mark.parametrize("mode, perturb_where", [("unexplored", "explored"), ("observed", "unexplored")])
 def test_loss_ignores_exactly_the_unsupervised_pixels(mode, perturb_where):
-    loss_fn = _Loss(supervision=mode, class_weights=torch.linspace(0.5, 2.0, 10))
+    loss_fn = _Loss(supervision=mode, class_weights=torch.linspace(0.5, 2.0, 10), target_supervision="global_mask")
     gl, tl, labels, explored, target = _inputs()
     base_loss, base_gg, base_tg = _loss_and_grads(loss_fn, gl, tl, labels, explored, target)
     region = explored if perturb_where == "explored" else ~explored
@@ -80,7 +80,8 @@ def test_value_matches_paper_equation_with_numpy():
     glob = (w.double().numpy()[None, :, None, None] * bce * m[:, None]).sum() / n
     st = 1 / (1 + np.exp(-tx))
     yt = target.double().numpy()
-    area = (-(yt * np.log(st) + (1 - yt) * np.log(1 - st)) * m).sum() / n
+    yt = yt * m  # the target map is taught 0 on explored pixels, over every pixel
+    area = (-(yt * np.log(st) + (1 - yt) * np.log(1 - st))).sum() / m.size
     assert out["loss_global"].item() == pytest.approx(glob, rel=1e-5)
     assert out["loss_area"].item() == pytest.approx(area, rel=1e-5)
     assert out["loss"].item() == pytest.approx(0.7 * glob + 1.3 * area, rel=1e-5)
@@ -109,7 +110,7 @@ def test_class_weights_scale_their_channel_term():
 def test_no_supervised_pixel_is_zero_loss_with_grad_not_nan():
     gl, tl, labels, _, target = _inputs(4)
     explored = torch.ones_like(labels, dtype=torch.bool)  # everything explored -> N = 0 in unexplored mode
-    loss, gg, tg = _loss_and_grads(_Loss(), gl, tl, labels, explored, target)
+    loss, gg, tg = _loss_and_grads(_Loss(target_supervision="global_mask"), gl, tl, labels, explored, target)
     assert loss.item() == 0.0 and not torch.isnan(loss)
     assert gg is not None and torch.all(gg == 0) and torch.all(tg == 0)
 
@@ -144,3 +145,32 @@ def test_masked_weighted_bce_counts_pixels_once():
     mask = torch.tensor([[[1.0, 0.0], [0.0, 0.0]]])
     # one supervised pixel, 10 channels each log(2): sum over channels / N=1
     assert masked_weighted_bce(logits, target, mask).item() == pytest.approx(10 * np.log(2))
+
+
+def test_target_map_is_taught_zero_on_explored_pixels():
+    """Default target supervision: every pixel, target Y_q * (1 - E_t); v1 keeps the global mask and Y_q."""
+    gl, tl, labels, explored, target = _inputs(7)
+    v2 = _Loss()
+    _, _, tg = _loss_and_grads(v2, gl, tl, labels, explored, target)
+    tg = tg[:, 0]
+    # on an explored target pixel the gradient pushes the logit down (target 0): d BCE / d logit = s(x) - 0 > 0
+    hit = explored & (target > 0)
+    assert hit.any() and torch.all(tg[hit] > 0)
+    assert torch.all(tg != 0)  # every pixel is supervised
+    # unexplored target pixels keep target 1: the gradient is s(x) - 1 < 0
+    miss = ~explored & (target > 0)
+    assert torch.all(tg[miss] < 0)
+    _, _, tg1 = _loss_and_grads(_Loss(target_supervision="global_mask"), gl, tl, labels, explored, target)
+    assert torch.all(tg1[:, 0][explored] == 0)
+    with pytest.raises(UserError, match="target_supervision"):
+        _Loss(target_supervision="nope")
+
+
+def test_global_rows_limit_the_global_term():
+    gl, tl, labels, explored, target = _inputs(8, b=3)
+    full = _Loss().compute_loss(gl[:1], tl[:1], labels[:1], explored[:1], target[:1])
+    rows = torch.tensor([True, False, False])
+    gl2 = gl.clone()
+    gl2[1:] += 100.0  # rows excluded from the global term
+    part = _Loss(lambda_area=0.0).compute_loss(gl2, tl, labels, explored, target, global_rows=rows)
+    assert part["loss_global"].item() == pytest.approx(full["loss_global"].item(), rel=1e-6)

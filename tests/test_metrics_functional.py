@@ -396,3 +396,110 @@ def test_ece_brier_match_reference(rng):
     )
     assert np.isnan(fn.expected_calibration_error(p, y, np.zeros_like(valid)))
     assert np.isnan(fn.brier_score(p, y, np.zeros_like(valid)))
+
+
+# ----------------------------------------------------------------------------- protocol v2: regions, mIoU, ranking
+
+
+def exact_auc(score, y):
+    """Mann-Whitney AUC with average ranks for ties (NumPy sorting), independent of the histograms."""
+    score, y = np.asarray(score, np.float64), np.asarray(y, bool)
+    order = np.argsort(score, kind="mergesort")
+    s = score[order]
+    ranks = np.empty(s.size)
+    starts = np.flatnonzero(np.r_[True, s[1:] != s[:-1]])
+    ends = np.r_[starts[1:], s.size]
+    for a, b in zip(starts, ends, strict=True):
+        ranks[a:b] = 0.5 * (a + 1 + b)  # mean of 1-based ranks a+1..b
+    r = np.empty(s.size)
+    r[order] = ranks
+    n_pos, n_neg = y.sum(), (~y).sum()
+    return (r[y].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg)
+
+
+def exact_ap(score, y):
+    """Step-wise average precision over distinct thresholds, descending (NumPy sorting)."""
+    score, y = np.asarray(score, np.float64), np.asarray(y, bool)
+    order = np.argsort(-score, kind="mergesort")
+    s, t = score[order], y[order]
+    last = np.r_[s[1:] != s[:-1], True]  # last index of each tie group
+    tp, fp = np.cumsum(t)[last], np.cumsum(~t)[last]
+    d_tp = np.diff(np.r_[0, tp])
+    return float(np.sum(d_tp / y.sum() * tp / (tp + fp)))
+
+
+def test_region_masks():
+    labels = np.array([[OUTSIDE, BEDROOM], [WALL, OUTSIDE]])
+    explored = np.array([[0, 0], [1, 0]])
+    masks = fn.region_masks(labels, explored)
+    np.testing.assert_array_equal(masks["canvas"], [[True, True], [False, True]])
+    np.testing.assert_array_equal(masks["inside"], [[False, True], [False, False]])
+    masks = fn.region_masks(labels, explored, mask=np.array([[1, 0], [1, 1]], bool))
+    np.testing.assert_array_equal(masks["inside"], [[False, False], [False, False]])
+
+
+def test_mean_iou_over_present_room_classes(rng):
+    labels, pred = blocky_map(rng), blocky_map(rng)
+    valid = rng.random(labels.shape) < 0.7
+    cm = fn.confusion_matrix(pred, labels, valid)
+    ious = []
+    for c in ROOM_CLASSES:
+        g, p = labels[valid] == c, pred[valid] == c
+        if g.any():
+            ious.append(np.sum(g & p) / np.sum(g | p))
+    assert fn.mean_iou(cm) == pytest.approx(np.mean(ious), abs=1e-12)
+    only_bed = np.zeros((NUM_CLASSES, NUM_CLASSES), np.int64)
+    only_bed[BEDROOM, BEDROOM] = 3
+    only_bed[OUTSIDE, KITCHEN] = 5  # kitchen predicted but absent from the ground truth: not averaged
+    assert fn.mean_iou(only_bed) == 1.0
+    assert np.isnan(fn.mean_iou(np.zeros((NUM_CLASSES, NUM_CLASSES))))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_histogram_auc_ap_match_exact_sorting(seed):
+    rng = np.random.default_rng(seed)
+    n = 3000
+    y = rng.random(n) < 0.2
+    logits = rng.normal(0, 2.5, n) + 1.5 * y - 2.0
+    logits[rng.random(n) < 0.05] = rng.choice([-30.0, 30.0])  # saturated values land in the end bins
+    p = 1.0 / (1.0 + np.exp(-logits.astype(np.float32).astype(np.float64)))
+    labels = np.where(y, BEDROOM, LIVING_ROOM).reshape(1, 1, n)
+    hist = fn.pq_histogram(logits.reshape(1, 1, n), labels, np.array([BEDROOM]), np.ones((1, 1, n), bool))
+    assert hist.shape == (6, 2, fn.PQ_BINS) and hist.sum() == n and hist[1:].sum() == 0
+    neg, pos = hist[BEDROOM, 0], hist[BEDROOM, 1]
+    auc, ap = fn.roc_auc_from_histogram(neg, pos), fn.average_precision_from_histogram(neg, pos)
+    assert auc == pytest.approx(exact_auc(p, y), abs=1e-3)
+    assert ap == pytest.approx(exact_ap(p, y), abs=1e-3)
+    assert abs(auc - exact_auc(p, y)) <= fn.auc_tie_bound(neg, pos) + 1e-12
+    # with one score per bin (bin indices as scores) the histogram forms are exact
+    b = fn.pq_bin_index(logits)
+    assert auc == pytest.approx(exact_auc(b, y), abs=1e-12)
+    assert ap == pytest.approx(exact_ap(b, y), abs=1e-12)
+
+
+def test_histogram_auc_ap_hand_cases():
+    assert fn.roc_auc_from_histogram([0, 2], [1, 0]) == 0.0
+    assert fn.roc_auc_from_histogram([2, 0], [0, 1]) == 1.0
+    assert fn.roc_auc_from_histogram([1], [1]) == 0.5  # one tied bin
+    assert fn.average_precision_from_histogram([2, 0], [0, 1]) == 1.0
+    # scores: pos 0.9, neg 0.8, pos 0.1 -> AP = 1/2 * 1 + 1/2 * 2/3
+    assert fn.average_precision_from_histogram([0, 1, 0], [1, 0, 1]) == pytest.approx(0.5 + 1 / 3)
+    assert np.isnan(fn.roc_auc_from_histogram([3], [0])) and np.isnan(fn.average_precision_from_histogram([3], [0]))
+
+
+def test_pq_ranking_scores_mean_over_queries_with_both_labels():
+    hist = np.zeros((6, 2, 4), np.int64)
+    hist[BEDROOM, 0, 0], hist[BEDROOM, 1, 3] = 5, 5  # AUC 1, AP 1
+    hist[KITCHEN, 0, 3], hist[KITCHEN, 1, 0] = 2, 2  # AUC 0, AP 1/2
+    hist[BATHROOM, 1, 2] = 7  # no negatives: skipped
+    auc, ap = fn.pq_ranking_scores(hist)
+    assert auc == pytest.approx(0.5) and ap == pytest.approx(0.75)
+    assert all(np.isnan(v) for v in fn.pq_ranking_scores(np.zeros((6, 2, 4))))
+
+
+def test_pq_bin_index_edges():
+    r, n = fn.PQ_LOGIT_RANGE, fn.PQ_BINS
+    idx = fn.pq_bin_index(np.array([-100.0, -r, 0.0, r - 1e-6, r, 100.0, np.nan]))
+    assert idx.tolist() == [0, 0, n // 2, n - 1, n - 1, n - 1, 0]
+    with pytest.raises(ValueError, match="query"):
+        fn.pq_histogram(np.zeros((1, 2, 2)), np.zeros((1, 2, 2)), np.array([7]), np.ones((1, 2, 2), bool))

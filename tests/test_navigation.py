@@ -14,7 +14,8 @@ from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.types import Floorplan
 from semsight_bench.navigation import world
-from semsight_bench.navigation.agent import NavAgent, advance_along
+from semsight_bench.navigation.agent import NavAgent
+from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.navigation.episodes import (
     EpisodeList,
     NavEpisode,
@@ -26,12 +27,18 @@ from semsight_bench.navigation.episodes import (
 from semsight_bench.navigation.metrics import EpisodeResult, path_length, spl_value, summary_table
 from semsight_bench.navigation.policies import make_policy, parse_policies
 from semsight_bench.navigation.records import NavResults, read_results, write_results
-from semsight_bench.navigation.runner import TruthPredictor, run_navigation, run_policy
+from semsight_bench.navigation.runner import BatchedPredictor, TruthPredictor, run_policies, run_policy
 from semsight_bench.navigation.scoring import cluster_scores, window_mean_unknown
 from semsight_bench.navigation.stats import paired_difference, t_interval, wilson_interval
 from semsight_bench.sim import SimConfig
 
 SIM = SimConfig(range_px=16)
+
+
+def run_navigation(plans, eps, policies, sim, model=None, batch_size=32, lockstep=64, keep=None):
+    """The in-memory runner with a model (or an agent-level predictor such as TruthPredictor)."""
+    pred = model if model is None or isinstance(model, TruthPredictor) else BatchedPredictor(model, batch_size)
+    return run_policies(plans, eps, policies, sim, pred, lockstep, keep)
 
 
 def _plan(door: bool = True, opening: bool = False, size: int = 64) -> Floorplan:
@@ -86,12 +93,12 @@ def test_target_behind_single_door_is_found_by_every_policy():
     eps = _episode(plan, start, sem.BEDROOM)
     assert math.isfinite(eps.episodes[0].shortest_path_px)
     model = ConstantTargetNet(np.full(plan.shape, 0.5))
-    policies = [make_policy(n, SIM) for n in ("frontier", "semsight", "oracle")]
+    policies = [make_policy(n) for n in ("frontier", "semsight", "oracle")]
     records, traces, _ = run_navigation([plan], eps, policies, SIM, model=model, keep={0})
     for r in records:
         assert r.success, r
         assert r.end_reason == "success"
-        assert r.steps < 200
+        assert r.steps <= r.steps_to_reach < 200
     # every trajectory goes through the door to stand on a bedroom cell
     for name, t in traces.items():
         cells = np.floor(t[0].path.astype(np.float64) + 0.5).astype(int)
@@ -112,7 +119,7 @@ def test_unreachable_target_ends_as_failure_without_hanging():
     model = ConstantTargetNet(np.full(plan.shape, 0.5))
     for name in ("frontier", "semsight", "oracle"):
         maps = world.PlanMaps.build(plan.labels, SIM)
-        agent = NavAgent(maps, eps.episodes[0], make_policy(name, SIM), SIM, max_steps=10_000)
+        agent = NavAgent(plan, maps, eps.episodes[0], make_policy(name), SIM, max_steps=10_000)
         n = 0
         while not agent.done:
             if agent.prepare():
@@ -121,8 +128,9 @@ def test_unreachable_target_ends_as_failure_without_hanging():
             n += 1
             assert n < 500, f"{name} keeps running on an unreachable target"
         r = agent.result()
-        assert not r.success and r.steps == 10_000 and r.spl == 0.0 and r.shortest_path_px is None
-        assert r.end_reason in ("no_frontier", "stuck")
+        assert not r.success and r.steps_to_reach == 10_000 and r.spl == 0.0 and r.shortest_path_px is None
+        assert r.steps == 10_000 and not r.discovered
+        assert r.end_reason == "no_goal"
     del model
 
 
@@ -162,7 +170,7 @@ def procedural_run():
     sim = SimConfig()
     plans = [generate_floorplan(s) for s in (11, 12, 13)]
     eps = make_episodes(plans, 6, 0, sim, max_steps=300)
-    policies = [make_policy(n, sim) for n in ("frontier", "semsight", "oracle")]
+    policies = [make_policy(n) for n in ("frontier", "semsight", "oracle")]
     model = ConstantTargetNet(np.random.default_rng(0).random((256, 256)))
     records, _, stats = run_navigation(plans, eps, policies, sim, model=model, batch_size=4, lockstep=6)
     return plans, eps, records, stats, model
@@ -176,10 +184,10 @@ def test_oracle_is_exact_and_never_beaten(procedural_run):
         assert oracle.success
         assert oracle.spl == pytest.approx(1.0, abs=1e-9)
         assert oracle.path_length_px <= e.shortest_path_px + 1e-6
-        # discretisation: the last step may stop short, never more than one step of slack
-        assert oracle.steps == pytest.approx(e.shortest_path_px / 4.0, abs=1.0 + 1e-6)
+        # discretisation: the robot stands on q up to one step before the path's end
+        assert oracle.steps_to_reach == pytest.approx(e.shortest_path_px / 4.0, abs=1.0 + 1e-6)
         for name in ("frontier", "semsight"):
-            assert by[(name, e.index)].steps >= oracle.steps, (name, e)
+            assert by[(name, e.index)].steps_to_reach >= oracle.steps_to_reach - 1, (name, e)
 
 
 def test_semsight_predictions_are_batched(procedural_run):
@@ -192,9 +200,7 @@ def test_semsight_predictions_are_batched(procedural_run):
 def test_lockstep_does_not_change_results(procedural_run):
     plans, eps, records, _, model = procedural_run
     sim = SimConfig()
-    from semsight_bench.navigation.runner import BatchedPredictor
-
-    one_by_one, _ = run_policy(plans, eps, make_policy("semsight", sim), sim, BatchedPredictor(model, 1), lockstep=1)
+    one_by_one, _ = run_policy(plans, eps, make_policy("semsight"), sim, BatchedPredictor(model, 1), lockstep=1)
     batched = [r for r in records if r.policy == "semsight"]
     assert one_by_one == batched
 
@@ -206,21 +212,13 @@ def test_perfect_prediction_beats_frontier_on_average():
     sim = SimConfig()
     plans = [generate_floorplan(s) for s in range(20, 28)]
     eps = make_episodes(plans, 16, 1, sim)
-    records, _, _ = run_navigation(plans, eps, [make_policy("frontier", sim), make_policy("semsight", sim)], sim,
+    records, _, _ = run_navigation(plans, eps, [make_policy("frontier"), make_policy("semsight")], sim,
                                    model=TruthPredictor())
     steps = {p: np.mean([r.steps for r in records if r.policy == p]) for p in ("frontier", "semsight")}
     assert steps["semsight"] < steps["frontier"]
 
 
 # ---------------------------------------------------------------------------------- pieces
-def test_advance_along_moves_step_px_of_arc():
-    wps = np.array([[0, 0], [0, 3], [4, 3]], np.int32)
-    pos, i = advance_along(np.array([0.0, 0.0]), wps, 1, 4.0)
-    assert np.allclose(pos, [1.0, 3.0]) and i == 2
-    pos, i = advance_along(pos, wps, i, 10.0)
-    assert np.allclose(pos, [4.0, 3.0]) and i == 3
-
-
 def test_scoring_prefers_probable_and_near_clusters():
     h, w = 40, 40
     unknown = np.zeros((h, w), bool)
@@ -269,8 +267,8 @@ def test_spl_and_path_length():
 
 
 def _record(ep, policy, steps, success=True, target=0):
-    return EpisodeResult(ep, policy, target, success, steps, float(steps * 4), float(steps * 4), 1.0 if success else 0.0,
-                         0.5, 1, 0, "success" if success else "max_steps")
+    return EpisodeResult(ep, policy, target, steps, steps, success, 1.0 if success else 0.0, float(steps * 4),
+                         float(steps * 4), 0.5, 0.2, 0.5, success, 0, "success" if success else "max_steps")
 
 
 def test_summary_per_class_and_paired():
@@ -290,7 +288,7 @@ def test_json_round_trip(tmp_path):
     back = load_episodes(p)
     assert back.to_json() == eps.to_json()
     back.check_plans([plan])
-    records, _, _ = run_navigation([plan], eps, [make_policy("frontier", SIM)], SIM)
+    records, _, _ = run_navigation([plan], eps, [make_policy("frontier")], SIM)
     res = NavResults(eps, records, {"k": 1})
     out = write_results(tmp_path / "nav.json", res)
     again = read_results(out)
@@ -325,8 +323,16 @@ def test_parse_policies():
     assert parse_policies("frontier, oracle,frontier") == ["frontier", "oracle"]
     with pytest.raises(UserError, match="unknown policy 'greedy'"):
         parse_policies("frontier,greedy")
-    with pytest.raises(UserError, match="lambda"):
-        make_policy("semsight", SIM, lambda_px=0)
+    with pytest.raises(UserError, match="--lambda-px"):
+        NavigationConfig(lambda_px=0).validate()
+    with pytest.raises(UserError, match="--semsight-rule"):
+        NavigationConfig(rule="greedy").validate()
+    with pytest.raises(UserError, match="--pq-source"):
+        NavigationConfig(pq_source="oracle").validate()
+    with pytest.raises(UserError, match="navigation: unknown key"):
+        NavigationConfig.from_dict({"lamda_px": 3})
+    assert make_policy("semsight").config()["rule"] == "mass-per-cost"
+    assert make_policy("semsight", NavigationConfig(rule="frontier-rank")).config()["rule"] == "frontier-rank"
 
 
 def test_margin_skips_unknown_cells_next_to_explored_space():

@@ -13,7 +13,7 @@ from semsight_bench.errors import UserError
 from semsight_bench.navigation.checkpoint import load_predictor, resolve_class
 from semsight_bench.navigation.records import read_results
 
-PROCEDURAL = {"height": 192, "width": 192}
+PROCEDURAL = {"height": 192, "width": 192, "generator": "v1"}  # v2 needs room for its corridor
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_navigate_with_frequency_prior_fitted_on_train(dataset, tmp_path):
         (["--data", "/nonexistent/dir"], "directory not found"),
         (["--policies", "frontier,wander"], "unknown policy 'wander'"),
         (["--policies", "semsight"], "needs a predictor"),
-        (["--episodes", "0"], "--episodes: must be >= 1"),
+        (["--episodes", "0"], "--episodes: must be an integer >= 1"),
         (["--policies", "semsight", "--model", "UNet"], "needs its trained weights"),
         (["--policies", "semsight", "--model", "NoSuchNet"], "unknown predictor 'NoSuchNet'"),
         (["--policies", "semsight", "--ckpt", "/nonexistent.ckpt"], "checkpoint not found"),

@@ -181,8 +181,9 @@ def test_frequency_prior_errors():
 def test_baselines_validate_test_and_fit(tmp_path):
     dm = SyntheticDataModule(num_samples=4, batch_size=4)
     res = _quiet_trainer(tmp_path).test(CopyObserved(), dm, verbose=False)[0]
-    assert {"test/fwiou", "test/pa", "test/sc", "test/f1_bedroom", "test/ece", "test/brier"} <= set(res)
-    assert res["test/pa"] == pytest.approx(0.0, abs=1e-6) or res["test/pa"] < 0.2  # outside is rare here
+    assert {"test/inside/pa", "test/inside/miou", "test/inside/f1_bedroom", "test/canvas/fwiou", "test/canvas/sc",
+            "test/canvas/pq_ece", "test/canvas/pq_brier", "test/explored_pq_mean"} <= set(res)
+    assert res["test/inside/pa"] == 0.0  # CopyObserved predicts outside at every unexplored pixel
     fp = FrequencyPrior()
     trainer = _quiet_trainer(tmp_path, max_steps=5)
     trainer.fit(fp, dm)  # estimates the prior in setup("fit"), no optimiser, writes a checkpoint
@@ -192,7 +193,7 @@ def test_baselines_validate_test_and_fit(tmp_path):
     loaded = FrequencyPrior.load_from_checkpoint(ckpt, weights_only=False)
     assert torch.equal(loaded.net.prior, fp.net.prior)
     val = _quiet_trainer(tmp_path).validate(loaded, dm, verbose=False)[0]
-    assert 0.0 <= val["val/pa"] <= 1.0
+    assert 0.0 <= val["val/inside/pa"] <= 1.0
 
 
 def test_a_new_file_in_the_package_is_discovered(tmp_path, monkeypatch):
@@ -215,3 +216,40 @@ def test_a_new_file_in_the_package_is_discovered(tmp_path, monkeypatch):
         found = None
         gc.collect()  # drop the class from ForesightPredictor.__subclasses__() (jsonargparse lists them)
     assert "MyPredForTest" not in {c.__name__ for c in predictors.CopyObserved.__subclasses__()}
+
+
+def test_input_downsample_keeps_the_output_size_and_refuses_bad_values():
+    from predictors import PSPNet, UNet
+
+    x, q = torch.zeros(2, 14, 64, 64), torch.tensor([0, 3])
+    for model in (PSPNet(encoder_name="resnet18", encoder_depth=3, psp_out_channels=16, input_downsample=2),
+                  UNet(encoder_name="resnet18", encoder_depth=3, decoder_channels=[16, 8, 8], input_downsample=2)):
+        g, t = model(x, q)
+        assert g.shape == (2, 10, 64, 64) and t.shape == (2, 1, 64, 64)
+    with pytest.raises(UserError, match="input_downsample"):
+        PSPNet(encoder_name="resnet18", encoder_depth=3, input_downsample=0)
+
+
+def test_all_queries_supervises_every_present_room_class():
+    from predictors import PSPNet
+
+    torch.manual_seed(0)
+    model = PSPNet(encoder_name="resnet18", encoder_depth=3, psp_out_channels=16, all_queries=True)
+    labels = torch.full((2, 64, 64), 9, dtype=torch.long)
+    labels[0, :20, :20], labels[0, 30:, 30:], labels[1, 10:30, 10:30] = 0, 3, 2  # sample 0: 2 rooms, sample 1: 1
+    explored = torch.zeros(2, 64, 64, dtype=torch.bool)
+    explored[:, :8] = True
+    batch = {"x": torch.rand(2, 14, 64, 64), "labels": labels, "explored": explored,
+             "query": torch.tensor([0, 2]), "target": torch.zeros(2, 64, 64)}
+    seen = []
+    real_forward = model.net.forward
+
+    def spy(x, query):
+        seen.append(query.tolist())
+        return real_forward(x, query)
+
+    model.net.forward = spy
+    losses = model._all_queries_step(batch)
+    assert seen == [[0, 3, 2]]  # one row per (sample, present room class)
+    assert torch.isfinite(losses["loss"]) and losses["loss"] > 0
+    losses["loss"].backward()

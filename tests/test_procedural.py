@@ -1,4 +1,4 @@
-"""The procedural generator's bars: validity of 1,000 plans, diversity, determinism, configuration."""
+"""The first procedural generator (v1, `generator="v1"`) keeps its bars: validity of 1,000 plans, diversity, determinism, configuration."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floo
 #: Independent plausibility minimum per room class (px at ~0.07 m/px: bedroom ~3 m2, bathroom ~1 m2).
 PLAUSIBLE_MIN_AREA = {sem.BEDROOM: 600, sem.LIVING_ROOM: 1500, sem.KITCHEN: 300, sem.BATHROOM: 200,
                       sem.BALCONY: 100, sem.STORAGE: 80}
+V1 = ProceduralConfig(generator="v1")
 K4 = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
 
 
@@ -66,7 +67,7 @@ def _check_range(seeds: range) -> list[Floorplan]:
     plans = []
     bad = {}
     for seed in seeds:
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V1)
         problems = plan_problems(fp)
         if problems:
             bad[seed] = problems
@@ -111,7 +112,7 @@ def test_1000_plans_valid_and_diverse():
 
 
 def test_checker_catches_broken_plans():
-    fp = generate_floorplan(7)
+    fp = generate_floorplan(7, V1)
     lab = fp.labels.copy()
     lab[lab == sem.DOORWAY] = sem.WALL  # seal every interior door
     assert any("unreachable" in p for p in plan_problems(Floorplan(lab, fp.instances, "t", "t")))
@@ -121,15 +122,15 @@ def test_checker_catches_broken_plans():
 
 
 def test_determinism_and_id():
-    a, b = generate_floorplan(123), generate_floorplan(123)
+    a, b = generate_floorplan(123, V1), generate_floorplan(123, V1)
     assert a.labels.tobytes() == b.labels.tobytes() and a.instances.tobytes() == b.instances.tobytes()
     assert a.id == "procedural-000123" and a.source == "procedural"
-    assert generate_floorplan(124).labels.tobytes() != a.labels.tobytes()
+    assert generate_floorplan(124, V1).labels.tobytes() != a.labels.tobytes()
     assert a.labels.flags["C_CONTIGUOUS"] and a.instances.flags["C_CONTIGUOUS"]
 
 
 def test_geometry_conventions():
-    fp = generate_floorplan(5)
+    fp = generate_floorplan(5, V1)
     lab = fp.labels
     # exterior wall is 3 px: an outside cell's inward neighbours along a row are 3 walls then inside
     row = lab[:, :].copy()
@@ -148,7 +149,7 @@ def test_living_room_is_a_hub():
     """Most rooms open onto the living room: the cells behind most interior doors are living room."""
     share = []
     for seed in range(30):
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V1)
         near = cv2.dilate((fp.labels == sem.DOORWAY).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         _, cc = cv2.connectedComponents((fp.labels == sem.DOORWAY).astype(np.uint8), connectivity=8)
         n_doors = int(cc.max())
@@ -161,19 +162,20 @@ def test_living_room_is_a_hub():
 
 
 def test_config_is_configurable_and_validated():
-    cfg = ProceduralConfig(bedrooms=(3, 3), bathrooms=(2, 2), interior_wall=3, door_width=(14, 14))
+    cfg = ProceduralConfig(bedrooms=(3, 3), bathrooms=(2, 2), interior_wall=3, door_width=(14, 14), generator="v1")
     fp = generate_floorplan(1, cfg)
     assert len([r for r in fp.rooms if r.cls == sem.BEDROOM]) == 3
     assert len([r for r in fp.rooms if r.cls == sem.BATHROOM]) == 2
     assert not plan_problems(fp)
     for lo_hi in ((1, 1), (5, 5)):  # the extremes of the supported counts still give valid plans
-        extreme = ProceduralConfig(bedrooms=lo_hi, bathrooms=(3, 3) if lo_hi[0] == 5 else (1, 1), balconies=(3, 3))
+        extreme = ProceduralConfig(bedrooms=lo_hi, bathrooms=(3, 3) if lo_hi[0] == 5 else (1, 1), balconies=(3, 3),
+                                   generator="v1")
         for seed in range(5):
             fp = generate_floorplan(seed, extreme)
             assert len([r for r in fp.rooms if r.cls == sem.BEDROOM]) == lo_hi[0] and not plan_problems(fp)
-    small = generate_floorplan(2, ProceduralConfig(height=192, width=192))
+    small = generate_floorplan(2, ProceduralConfig(height=192, width=192, generator="v1"))
     assert small.labels.shape == (192, 192)
-    wide = generate_floorplan(3, ProceduralConfig(height=256, width=320))
+    wide = generate_floorplan(3, ProceduralConfig(height=256, width=320, generator="v1"))
     assert wide.labels.shape == (256, 320)
     with pytest.raises(UserError, match="ProceduralConfig.interior_wall"):
         ProceduralConfig(interior_wall=0).validate()
@@ -190,7 +192,7 @@ def test_room_placement_priors():
     """Bathrooms share a wall with a bedroom; kitchens and most bedrooms open onto the living room side."""
     k3 = np.ones((9, 9), np.uint8)  # 4 px reach crosses a 2 px interior wall
     for seed in range(150):
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V1)
         lab, inst = fp.labels, fp.instances
         bed = lab == sem.BEDROOM
         for r in fp.rooms:

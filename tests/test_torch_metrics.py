@@ -1,4 +1,4 @@
-"""torchmetrics classes: agreement with independent NumPy, accumulation, sum-reduction (two ranks)."""
+"""torchmetrics classes: agreement with independent NumPy (both regions), accumulation, sum-reduction."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 from scipy import ndimage
+from test_metrics_functional import exact_ap, exact_auc
 from torchmetrics.utilities.data import dim_zero_sum
 
 from semsight_bench.metrics import (
@@ -13,41 +14,60 @@ from semsight_bench.metrics import (
     ForesightMetrics,
     StructuralConsistencyMetric,
     TargetCalibrationMetric,
+    flat_metric_name,
     functional,
+    metric_keys,
 )
-from semsight_bench.metrics.torch_metrics import _argmax_channels, boundary_mask_torch, calibration_sums_torch
-from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
+from semsight_bench.metrics.torch_metrics import (
+    _argmax_channels,
+    boundary_mask_torch,
+    calibration_sums_torch,
+    pq_histogram_torch,
+)
+from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
-EXPECTED_KEYS = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"] + [
+REGION_KEYS = ["pa", "pa_relaxed", "fwiou", "fwiou_relaxed", "miou", "sc"] + [
+    f"{k}_{CLASS_NAMES[c]}" for c in ROOM_CLASSES for k in ("precision", "recall", "f1")
+] + ["pq_auc", "pq_ap", "pq_ece", "pq_brier"]
+EXPECTED_KEYS = [f"{r}/{k}" for r in ("inside", "canvas") for k in REGION_KEYS] + ["explored_pq_mean"]
+#: v1 key -> v2 canvas key (the canvas numbers are the version-1 numbers)
+V1_KEYS = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"] + [
     f"{k}_{CLASS_NAMES[c]}" for c in ROOM_CLASSES for k in ("precision", "recall", "f1")
 ]
+V1_TO_CANVAS = {k: "canvas/" + {"ece": "pq_ece", "brier": "pq_brier"}.get(k, k) for k in V1_KEYS}
 
 
 def make_batch(seed: int, b: int = 3, size: int = 48, block: int = 8):
-    """Random room-like labels, logits that mostly agree with them, explored masks, queries."""
+    """Random room-like labels (about a third outside), logits that mostly agree, explored masks, queries."""
     g = torch.Generator().manual_seed(seed)
     k = size // block
     labels = torch.randint(0, NUM_CLASSES, (b, k, k), generator=g)
+    labels[torch.rand(b, k, k, generator=g) < 0.25] = OUTSIDE
     labels = labels.repeat_interleave(block, 1).repeat_interleave(block, 2)
     onehot = torch.nn.functional.one_hot(labels, NUM_CLASSES).permute(0, 3, 1, 2).float()
     global_logits = 2.0 * onehot + torch.randn(b, NUM_CLASSES, size, size, generator=g) * 1.5
-    target_logits = torch.randn(b, 1, size, size, generator=g) * 2.0
-    explored = torch.rand(b, size, size, generator=g) < 0.35
     query = torch.randint(0, 6, (b,), generator=g)
+    pos = (labels == query.view(-1, 1, 1)).float()
+    target_logits = (torch.randn(b, 1, size, size, generator=g) * 2.0 + 1.5 * pos[:, None] - 1.0)
+    explored = torch.rand(b, size, size, generator=g) < 0.35
     return global_logits, target_logits, labels, explored, query
 
 
 # ----------------------------------------------------------------------------- independent references
 
 
-def np_reference(global_logits, target_logits, labels, explored, query, tol=2, bins=15):
-    """Straightforward NumPy evaluation of every ForesightMetrics key."""
+def np_region_reference(global_logits, target_logits, labels, explored, query, region, mask=None, tol=2, bins=15):
+    """Straightforward NumPy evaluation of every per-region key (without SC) from the definitions."""
     pred = global_logits.argmax(1).numpy()
     lab = labels.numpy()
     ex = explored.numpy()
-    prob = 1.0 / (1.0 + np.exp(-target_logits[:, 0].double().numpy()))
-    y = lab == query.numpy()[:, None, None]
-    valid = ~ex
+    logit = target_logits[:, 0].numpy().astype(np.float32)
+    prob = torch.sigmoid(target_logits[:, 0].float()).double().numpy()
+    qmap = np.broadcast_to(query.numpy()[:, None, None], lab.shape)
+    y = lab == qmap
+    valid = ~ex if mask is None else ~ex & mask.numpy()
+    if region == "inside":
+        valid = valid & (lab != OUTSIDE)
     near = np.zeros_like(valid)
     for i in range(lab.shape[0]):  # boundary: min/max filters over a (2t+1) square, nearest-edge padding
         hi = ndimage.maximum_filter(lab[i], size=2 * tol + 1, mode="nearest")
@@ -64,6 +84,7 @@ def np_reference(global_logits, target_logits, labels, explored, query, tol=2, b
                 fw += np.mean(gt == c) * inter / union
         out["fwiou" + suffix] = fw
     gt, pr = lab[valid], pred[valid]
+    ious = []
     for c in ROOM_CLASSES:
         tp = np.sum((gt == c) & (pr == c))
         p = tp / max(np.sum(pr == c), 1)
@@ -71,20 +92,46 @@ def np_reference(global_logits, target_logits, labels, explored, query, tol=2, b
         out[f"precision_{CLASS_NAMES[c]}"] = p
         out[f"recall_{CLASS_NAMES[c]}"] = r
         out[f"f1_{CLASS_NAMES[c]}"] = 0.0 if p + r == 0 else 2 * p * r / (p + r)
+        if np.any(gt == c):
+            ious.append(tp / np.sum((gt == c) | (pr == c)))
+    out["miou"] = np.mean(ious)
     pv, yv = prob[valid], y[valid].astype(np.float64)
     ece = 0.0
     for b in range(bins):
         inb = (pv >= b / bins) & ((pv < (b + 1) / bins) if b < bins - 1 else (pv <= 1.0))
         if inb.any():
             ece += inb.mean() * abs(yv[inb].mean() - pv[inb].mean())
-    out["ece"] = ece
-    out["brier"] = np.mean((pv - yv) ** 2)
+    out["pq_ece"] = ece
+    out["pq_brier"] = np.mean((pv - yv) ** 2)
+    aucs, aps = [], []
+    for q in ROOM_CLASSES:  # pooled over the region's pixels of all samples with query q
+        sel = valid & (qmap == q)
+        if y[sel].any() and (~y[sel]).any():
+            score = 1.0 / (1.0 + np.exp(-logit[sel].astype(np.float64)))
+            aucs.append(exact_auc(score, y[sel]))
+            aps.append(exact_ap(score, y[sel]))
+    out["pq_auc"], out["pq_ap"] = np.mean(aucs), np.mean(aps)
+    return {f"{region}/{k}": v for k, v in out.items()}
+
+
+def np_reference(global_logits, target_logits, labels, explored, query, mask=None):
+    """Both regions (pixel keys), explored_pq_mean, and the SC of both completed maps."""
+    out = {}
+    for region in ("inside", "canvas"):
+        out.update(np_region_reference(global_logits, target_logits, labels, explored, query, region, mask))
+    prob = torch.sigmoid(target_logits[:, 0].float()).double().numpy()
+    seen = explored.numpy() if mask is None else explored.numpy() & mask.numpy()
+    out["explored_pq_mean"] = prob[seen].mean()
+    pred, lab, ex = global_logits.argmax(1).numpy(), labels.numpy(), explored.numpy()
+    out["canvas/sc"] = np.mean(functional.structural_consistency(pred, lab, ex))
+    out["inside/sc"] = np.mean(functional.structural_consistency(pred, lab, ex | (lab == OUTSIDE)))
     return out
 
 
-def assert_close_dict(got: dict, ref: dict, atol=1e-5):
+def assert_close_dict(got: dict, ref: dict, atol=1e-5, ranking_atol=1e-3):
     for k, v in ref.items():
-        assert float(got[k]) == pytest.approx(float(v), abs=atol, nan_ok=True), k
+        tol = ranking_atol if k.endswith(("pq_auc", "pq_ap")) else atol
+        assert float(got[k]) == pytest.approx(float(v), abs=tol, nan_ok=True), k
 
 
 # ----------------------------------------------------------------------------- tests
@@ -94,8 +141,12 @@ def test_keys_and_dtype():
     m = ForesightMetrics()
     m.update(*make_batch(0))
     out = m.compute()
-    assert list(out) == EXPECTED_KEYS == ForesightMetrics.keys()
+    assert list(out) == EXPECTED_KEYS == ForesightMetrics.keys() == metric_keys()
     assert all(v.dtype == torch.float32 and v.ndim == 0 for v in out.values())
+    assert all(0.0 <= float(v) <= 1.0 for v in out.values())
+    flat = [flat_metric_name(k) for k in out]
+    assert flat[:2] == ["inside_pa", "inside_pa_relaxed"] and "canvas_f1_bedroom" in flat
+    assert "inside_pq_auc" in flat and flat[-1] == "explored_pq_mean" and len(set(flat)) == len(flat)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -105,10 +156,39 @@ def test_foresight_matches_numpy_reference(seed):
     m.update(*batch)
     out = m.compute()
     assert_close_dict(out, np_reference(*batch))
-    pred, labels, explored = batch[0].argmax(1).numpy(), batch[2].numpy(), batch[3].numpy()
-    sc_ref = np.mean(functional.structural_consistency(pred, labels, explored))
-    assert float(out["sc"]) == pytest.approx(sc_ref, abs=1e-6)
-    assert 0.0 < float(out["pa"]) < 1.0 and 0.0 < float(out["ece"]) < 1.0
+    assert 0.0 < float(out["inside/pa"]) < 1.0 and 0.0 < float(out["inside/pq_auc"]) < 1.0
+    assert float(out["inside/pq_auc"]) > 0.6  # the batch's target logits carry signal
+    bounds = m.auc_tie_bounds()
+    for region in ("inside", "canvas"):
+        assert 0.0 <= bounds[region] < 5e-3
+
+
+def test_canvas_is_version_1_and_inside_ignores_outside_pixels():
+    """canvas = the v1 computation (all unexplored pixels); inside = v1 restricted by ``labels != outside``."""
+    batch = make_batch(9)
+    gl, tl, labels, explored, query = batch
+    m = ForesightMetrics()
+    m.update(*batch)
+    out = m.compute()
+    for mask, region in ((None, "canvas"), (labels != OUTSIDE, "inside")):
+        cmm, cal = ConfusionMatrixMetric(), TargetCalibrationMetric()
+        cmm.update(gl, labels, explored, mask=mask)
+        cal.update(tl, labels, explored, query, mask=mask)
+        v1 = {**cmm.compute(), **cal.compute()}
+        for k in v1:
+            key = f"{region}/" + {"ece": "pq_ece", "brier": "pq_brier"}.get(k, k)
+            assert float(out[key]) == pytest.approx(float(v1[k]), abs=1e-6, nan_ok=True), key
+    # predictions at unexplored *outside* pixels change canvas scores but no inside score
+    gl2, tl2 = gl.clone(), tl.clone()
+    out_px = (labels == OUTSIDE) & ~explored
+    gl2.permute(0, 2, 3, 1)[out_px] = torch.randn(int(out_px.sum()), NUM_CLASSES) * 10
+    tl2[:, 0][out_px] = torch.randn(int(out_px.sum())) * 10
+    m2 = ForesightMetrics()
+    m2.update(gl2, tl2, labels, explored, query)
+    out2 = m2.compute()
+    for k in REGION_KEYS:
+        assert torch.equal(out[f"inside/{k}"], out2[f"inside/{k}"]) or out[f"inside/{k}"].isnan(), k
+    assert not torch.equal(out["canvas/pa"], out2["canvas/pa"])
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -119,10 +199,34 @@ def test_fused_cpu_pass_equals_torch_path(seed):
     for m in (fused, plain):
         m.update(*batch, mask=mask)
         m.update(batch[0].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2), *batch[1:])  # strided logits
-    assert torch.equal(fused.cm, plain.cm) and torch.equal(fused.cm_relaxed, plain.cm_relaxed)
-    assert torch.equal(fused.bin_count, plain.bin_count) and fused.sc_sum == plain.sc_sum
-    torch.testing.assert_close(fused.bin_prob, plain.bin_prob, rtol=1e-9, atol=1e-6)
-    torch.testing.assert_close(fused.brier_sum, plain.brier_sum, rtol=1e-9, atol=1e-6)
+    for name in ("cm", "cm_relaxed", "bin_count", "pq_hist", "explored_count", "sc_sum"):
+        assert torch.equal(getattr(fused, name), getattr(plain, name)), name
+    for name in ("bin_prob", "bin_target", "brier_sum", "explored_prob_sum"):
+        torch.testing.assert_close(getattr(fused, name), getattr(plain, name), rtol=1e-9, atol=1e-6)
+
+
+def test_pq_histogram_torch_matches_functional():
+    gl, tl, labels, explored, query = make_batch(13)
+    valid = ~explored
+    ref = functional.pq_histogram(tl[:, 0].numpy(), labels.numpy(), query.numpy(), valid.numpy())
+    got = pq_histogram_torch(tl[:, 0], labels == query.view(-1, 1, 1), query, valid, functional.PQ_BINS,
+                             functional.PQ_LOGIT_RANGE)
+    np.testing.assert_array_equal(got.numpy(), ref)
+
+
+def test_ranking_accuracy_on_a_larger_pooled_split():
+    """Histogram AUC/AP vs exact sorting on 8 x 96 x 96 maps with confident, mostly-negative logits."""
+    g = torch.Generator().manual_seed(77)
+    gl, _, labels, explored, query = make_batch(77, b=8, size=96)
+    pos = (labels == query.view(-1, 1, 1)).float()
+    tl = (torch.randn(labels.shape, generator=g) * 1.5 - 6.0 + 4.0 * pos)[:, None]
+    m = ForesightMetrics()
+    m.update(gl, tl, labels, explored, query)
+    out = m.compute()
+    for region in ("inside", "canvas"):
+        ref = np_region_reference(gl, tl, labels, explored, query, region)
+        for k in ("pq_auc", "pq_ap"):
+            assert float(out[f"{region}/{k}"]) == pytest.approx(ref[f"{region}/{k}"], abs=1e-3), (region, k)
 
 
 def test_component_metrics_agree_with_umbrella():
@@ -136,8 +240,8 @@ def test_component_metrics_agree_with_umbrella():
     scm.update(gl, labels, explored)
     cal.update(tl[:, 0], labels, explored, query)  # (B,H,W) target logits are accepted too
     parts = {**cmm.compute(), "sc": scm.compute(), **cal.compute()}
-    for k in EXPECTED_KEYS:  # component metrics use the torch path, the umbrella the fused CPU pass
-        assert float(parts[k]) == pytest.approx(float(ref[k]), abs=1e-6, nan_ok=True), k
+    for k in V1_KEYS:  # component metrics use the torch path, the umbrella the fused CPU pass
+        assert float(parts[k]) == pytest.approx(float(ref[V1_TO_CANVAS[k]]), abs=1e-6, nan_ok=True), k
     cmm2 = ConfusionMatrixMetric()
     cmm2.update(gl.argmax(1), labels, explored)  # class maps instead of logits
     assert torch.equal(cmm2.cm, cmm.cm)
@@ -146,30 +250,29 @@ def test_component_metrics_agree_with_umbrella():
 def test_perfect_and_all_wrong():
     _, tl, labels, explored, query = make_batch(4)
     onehot = torch.nn.functional.one_hot(labels, NUM_CLASSES).permute(0, 3, 1, 2).float()
-    m = ForesightMetrics()
-    m.update(onehot, tl, labels, explored, query)
-    out = m.compute()
-    present = set(labels[~explored].unique().tolist())
-    for k in ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc"] + [
-        f"f1_{CLASS_NAMES[c]}" for c in ROOM_CLASSES if c in present
-    ]:
-        assert float(out[k]) == 1.0, k
-    wrong = torch.roll(onehot, 1, dims=1)  # predicts (label + 1) % C everywhere
-    m = ForesightMetrics()
-    m.update(wrong, tl, labels, explored, query)
-    out = m.compute()
-    for k in ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed"] + [
-        f"f1_{CLASS_NAMES[c]}" for c in present if c < 6
-    ]:
-        assert float(out[k]) == 0.0, k
-    # perfectly confident, correct target map: ECE = Brier = 0
+    # perfectly confident, correct target map: ECE = Brier = 0, AUC = AP = 1
     target = (labels == query.view(-1, 1, 1)).float() * 40.0 - 20.0
     m = ForesightMetrics()
     m.update(onehot, target, labels, explored, query)
     out = m.compute()
-    assert float(out["ece"]) == pytest.approx(0.0, abs=1e-7) and float(out["brier"]) == pytest.approx(
-        0.0, abs=1e-7
-    )
+    present = set(labels[~explored].unique().tolist())
+    for region in ("inside", "canvas"):
+        for k in ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "miou", "sc", "pq_auc", "pq_ap"] + [
+            f"f1_{CLASS_NAMES[c]}" for c in ROOM_CLASSES if c in present
+        ]:
+            assert float(out[f"{region}/{k}"]) == 1.0, (region, k)
+        assert float(out[f"{region}/pq_ece"]) == pytest.approx(0.0, abs=1e-7)
+        assert float(out[f"{region}/pq_brier"]) == pytest.approx(0.0, abs=1e-7)
+    assert float(out["explored_pq_mean"]) < 0.5
+    wrong = torch.roll(onehot, 1, dims=1)  # predicts (label + 1) % C everywhere
+    m = ForesightMetrics()
+    m.update(wrong, -target, labels, explored, query)
+    out = m.compute()
+    for region in ("inside", "canvas"):
+        for k in ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "miou", "pq_auc"] + [
+            f"f1_{CLASS_NAMES[c]}" for c in present if c < 6
+        ]:
+            assert float(out[f"{region}/{k}"]) == 0.0, (region, k)
 
 
 def test_explored_pixels_ignored():
@@ -184,10 +287,10 @@ def test_explored_pixels_ignored():
         m.update(g, t, labels, explored, query)
         outs.append(m.compute())
     assert not torch.equal(gl.argmax(1)[explored], gl2.argmax(1)[explored])
-    for k in EXPECTED_KEYS:
-        if k != "sc":  # SC uses the observed labels at explored pixels, hence also invariant
+    for k in EXPECTED_KEYS:  # SC uses the observed labels at explored pixels, hence also invariant
+        if k != "explored_pq_mean":
             assert torch.equal(outs[0][k], outs[1][k]) or outs[0][k].isnan(), k
-    assert torch.equal(outs[0]["sc"], outs[1]["sc"])
+    assert not torch.equal(outs[0]["explored_pq_mean"], outs[1]["explored_pq_mean"])
 
 
 def test_extra_mask_restricts_pixels():
@@ -196,12 +299,9 @@ def test_extra_mask_restricts_pixels():
     mask[:, :, :24] = True
     m = ForesightMetrics()
     m.update(gl, tl, labels, explored, query, mask=mask)
-    ref = np_reference(gl, tl, labels, explored | ~mask, query)
+    ref = np_reference(gl, tl, labels, explored, query, mask=mask)
     out = m.compute()
-    assert_close_dict(
-        {k: out[k] for k in ("pa", "fwiou", "ece", "brier")},
-        {k: ref[k] for k in ("pa", "fwiou", "ece", "brier")},
-    )
+    assert_close_dict(out, {k: v for k, v in ref.items() if not k.endswith("/sc")})  # SC: whole maps
 
 
 def test_relaxed_torch_boundary_matches_functional():
@@ -230,7 +330,7 @@ def test_accumulation_equals_concatenated_batch():
     a, o = acc.compute(), one.compute()
     for k in EXPECTED_KEYS:
         assert float(a[k]) == pytest.approx(float(o[k]), abs=1e-6), k
-    assert torch.equal(acc.cm, one.cm) and torch.equal(acc.bin_count, one.bin_count)
+    assert torch.equal(acc.cm, one.cm) and torch.equal(acc.pq_hist, one.pq_hist)
 
 
 def test_sum_reduction_two_ranks():
@@ -270,11 +370,14 @@ def test_reset_and_empty():
     m = ForesightMetrics()
     m.update(*make_batch(30))
     m.reset()
-    assert int(m.cm.sum()) == 0 and int(m.sc_count) == 0
+    assert int(m.cm.sum()) == 0 and int(m.sc_count) == 0 and int(m.pq_hist.sum()) == 0
     gl, tl, labels, explored, query = make_batch(31)
     m.update(gl, tl, labels, torch.ones_like(explored), query)  # fully explored: no evaluated pixel
     out = m.compute()
-    assert out["pa"].isnan() and out["ece"].isnan() and float(out["sc"]) == 1.0
+    for region in ("inside", "canvas"):
+        assert out[f"{region}/pa"].isnan() and out[f"{region}/pq_ece"].isnan() and out[f"{region}/pq_auc"].isnan()
+        assert float(out[f"{region}/sc"]) == 1.0
+    assert not out["explored_pq_mean"].isnan()
 
 
 def test_calibration_loop_path_equals_bincount_path():
@@ -306,6 +409,8 @@ def test_bad_inputs_raise():
         m.update(gl, tl[..., :40], labels, explored, query)
     with pytest.raises(ValueError, match="query"):
         m.update(gl, tl, labels, explored, query[:1])
+    with pytest.raises(ValueError, match="query"):
+        m.update(gl, tl, labels, explored, query + 6)  # not a room class
     with pytest.raises(ValueError, match="target logits"):
         m.update(gl, tl.expand(-1, 2, -1, -1), labels, explored, query)
     with pytest.raises(ValueError, match="class codes"):
@@ -314,6 +419,8 @@ def test_bad_inputs_raise():
         ForesightMetrics(tolerance=-1)
     with pytest.raises(ValueError, match="ece_bins"):
         ForesightMetrics(ece_bins=0)
+    with pytest.raises(ValueError, match="metric key"):
+        flat_metric_name("inside/")
 
 
 def _ddp_worker(rank: int, world: int, port: int, queue) -> None:
@@ -366,6 +473,6 @@ def test_states_keep_dtype_under_module_casts():
     m.update(*batch)
     ref = ForesightMetrics()
     ref.update(*batch)
-    assert float(m.compute()["brier"]) == float(ref.compute()["brier"])
+    assert float(m.compute()["inside/pq_brier"]) == float(ref.compute()["inside/pq_brier"])
     m.reset()
     assert m.bin_prob.dtype == torch.float64

@@ -20,10 +20,13 @@ from semsight_bench.errors import UserError
 
 SUPERVISION_MODES = ("unexplored", "observed", "all")
 TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures"}
-DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir"}
+DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir", "r2v_dir"}
+DATA_SOURCES = ("procedural", "rplan", "r2v")
 MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train"}
 NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
-            "seed", "batch_size", "pq_sources", "window_px", "margin_px"}
+            "seed", "batch_size", "pq_sources", "window_px", "margin_px", "rule", "mass_window_px",
+            "cost_offset_px", "lockstep"}
+NAV_PQ_SOURCES = ("target", "global", "truth")
 FIG_KEYS = {"samples", "episode_frames", "enabled"}
 
 
@@ -104,12 +107,17 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     data = dict(raw.get("data") or {})
     _check_keys(data, DATA_KEYS, f"{where}: data")
     data.setdefault("source", "procedural")
-    if data["source"] not in ("procedural", "rplan"):
-        raise UserError(f"{where}: data.source must be procedural or rplan, got {data['source']!r}")
-    if data["source"] == "rplan" and not data.get("rplan_dir"):
-        raise UserError(f"{where}: data.rplan_dir is required when data.source is rplan")
-    data.setdefault("layouts", 2000)
-    _positive_int(data["layouts"], f"{where}: data.layouts")
+    if data["source"] not in DATA_SOURCES:
+        raise UserError(f"{where}: data.source must be one of {', '.join(DATA_SOURCES)}, got {data['source']!r}")
+    for src in ("rplan", "r2v"):
+        if data["source"] == src and not data.get(f"{src}_dir"):
+            raise UserError(f"{where}: data.{src}_dir is required when data.source is {src}")
+    if data["source"] == "r2v":
+        data.setdefault("layouts", None)  # None: every accepted R2V plan (refused files are skipped)
+    else:
+        data.setdefault("layouts", 2000)
+    if data["layouts"] is not None:
+        _positive_int(data["layouts"], f"{where}: data.layouts")
     data.setdefault("seed", 0)
     data.setdefault("workers", 2)
     _positive_int(data["workers"], f"{where}: data.workers")
@@ -158,10 +166,14 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
         nav.setdefault("render", 2)
         nav.setdefault("seed", 0)
         nav.setdefault("pq_sources", ["target"])
-        if not isinstance(nav["pq_sources"], list) or not set(nav["pq_sources"]) <= {"target", "global"} \
+        if not isinstance(nav["pq_sources"], list) or not set(nav["pq_sources"]) <= set(NAV_PQ_SOURCES) \
                 or not nav["pq_sources"]:
-            raise UserError(f"{where}: navigation.pq_sources must be a non-empty list of target/global, "
+            raise UserError(f"{where}: navigation.pq_sources must be a non-empty list of target/global/truth, "
                             f"got {nav['pq_sources']!r}")
+        from semsight_bench.navigation.config import NavigationConfig
+
+        NavigationConfig.from_dict({k: nav[k] for k in nav if k not in ("split", "predictors", "pq_sources")},
+                                   f"{where}: navigation")
     figs = dict(raw.get("figures") or {})
     _check_keys(figs, FIG_KEYS, f"{where}: figures")
     figs.setdefault("enabled", True)

@@ -88,11 +88,25 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> Path:
         from semsight_bench.floorplans.procedural import ProceduralConfig
 
         kwargs["procedural"] = dataclasses.asdict(ProceduralConfig())
+    elif d["source"] == "r2v":
+        from semsight_bench.floorplans.r2v import iter_r2v
+
+        good, bad, reasons = [], [], []
+        for p, result in iter_r2v(d["r2v_dir"]):
+            (bad if isinstance(result, str) else good).append(str(p.resolve()))
+            if isinstance(result, str):
+                reasons.append(result)
+        if not good:
+            raise UserError(f"data.r2v_dir {d['r2v_dir']}: no valid R2V files")
+        if bad:
+            _say(f"dataset: {len(bad)} of {len(good) + len(bad)} R2V files refused and skipped (listed in the manifest)")
+        kwargs.update(layouts=len(good) if d["layouts"] is None else d["layouts"], r2v_dir=str(Path(d["r2v_dir"]).resolve()),
+                      r2v_files=tuple(good), skipped_files=tuple(bad), skip_reasons=tuple(reasons))
     else:
         from semsight_bench.floorplans.rplan import list_rplan_files
 
         kwargs["rplan_files"] = tuple(str(p.resolve()) for p in list_rplan_files(d["rplan_dir"]))
-    _say(f"dataset: {d['layouts']} {d['source']} layouts -> {data_dir}")
+    _say(f"dataset: {kwargs['layouts']} {d['source']} layouts -> {data_dir}")
     report = generate_dataset(GenerateConfig(**kwargs), data_dir, workers=d["workers"])
     _say(f"dataset ready ({report.shards_written} shards written, {report.shards_reused} reused, {report.seconds:.0f} s)")
     return data_dir
@@ -132,6 +146,8 @@ def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
 def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths) -> dict[str, Any]:
     """Train (or fit) one run and test it; reuse a finished result with the same fingerprint."""
     import lightning as L
+
+    from semsight_bench.benchmark.results import flat_test_metrics
 
     run_dir = paths.run_dir(run)
     fingerprint = run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
@@ -178,7 +194,7 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
               "train_seconds": train_seconds if learned else 0.0,
               "checkpoint": str(final), "fingerprint": fingerprint,
               "metrics_csv": str(run_dir / "logs" / "metrics.csv"),
-              **{k.removeprefix("test/"): float(v) for k, v in metrics.items()}}
+              **flat_test_metrics(metrics)}
     _write_json(result_path, result)
     return result
 
@@ -199,13 +215,15 @@ def _save_plain_checkpoint(model: Any, path: Path) -> None:
 
 # ------------------------------------------------------------------------------------- navigation
 def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Run the navigation protocol per listed predictor (first seed) and P_q source; reuse finished JSONs.
+    """Run the navigation protocol (v2) per listed predictor (first seed) and P_q source; reuse finished JSONs.
 
-    The first job runs every policy on a freshly drawn episode list (and renders); later jobs run only
-    `frontier` and `semsight` on the same list (``--episodes-file``), so all rows compare the same
-    episodes and each semsight row gets its paired difference against frontier.
+    Calls the library entry `semsight_bench.navigation.run_navigation`. The first job runs every policy
+    on a freshly drawn episode list (and renders); later jobs run only `frontier` and `semsight` on the
+    same list, so all rows compare the same episodes and each semsight row gets its paired differences
+    against frontier. ``pq_sources: [truth]`` adds one job steered by the true target mask (no predictor).
     """
-    from semsight_bench.cli import main as cli_main
+    from semsight_bench.navigation import NavigationConfig, run_navigation
+    from semsight_bench.navigation.checkpoint import load_predictor
     from semsight_bench.navigation.records import read_results
 
     nav = cfg.navigation
@@ -214,45 +232,50 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     paths.navigation.mkdir(parents=True, exist_ok=True)
     summaries: dict[str, Any] = {}
     predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"][:1]
-    jobs = [(p, src) for p in predictors for src in nav["pq_sources"]] or [(None, "target")]
+    jobs = [(None, "truth") if src == "truth" else (p, src) for src in nav["pq_sources"]
+            for p in (predictors if src != "truth" else [None])]
+    jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
+    options = {k: nav[k] for k in ("lambda_px", "repredict_every", "batch_size", "window_px", "margin_px", "rule",
+                                   "mass_window_px", "cost_offset_px", "lockstep") if k in nav}
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
-        policies = [p for p in nav["policies"] if p != "semsight" or pred is not None]
+        steered = pred is not None or pq_source == "truth"
+        policies = [p for p in nav["policies"] if p != "semsight" or steered]
         if i > 0:  # frontier again (cheap, deterministic) so the paired difference is computed per job
             policies = [p for p in policies if p in ("frontier", "semsight")] or policies
         run = next((r for r in results if r["name"] == pred), None) if pred else None
-        label = ((pred or "baselines") + (f"-{pq_source}" if pred else "")).replace("[", "-").replace("]", "")
+        label = "truth" if pq_source == "truth" else \
+            ((pred or "baselines") + (f"-{pq_source}" if pred else "")).replace("[", "-").replace("]", "")
         out = paths.navigation / f"{label}.json"
-        key = {"nav": nav, "policies": policies, "pq_source": pq_source,
+        key = {"protocol": 2, "nav": nav, "policies": policies, "pq_source": pq_source,
                "ckpt_fingerprint": run["fingerprint"] if run else None}
         stamp = paths.navigation / f"{label}.key.json"
         if not (out.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == key):
             _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
-                 + (f", predictor {pred}, P_q from its {pq_source} head" if pred else ""))
-            argv = ["navigate", "--data", str(data_dir), "--split", nav["split"], "--episodes", str(nav["episodes"]),
-                    "--policies", ",".join(policies), "--out", str(out), "--max-steps", str(nav["max_steps"]),
-                    "--seed", str(nav["seed"]), "--render", str(nav["render"] if i == 0 else 0),
-                    "--pq-source", pq_source, "--no-per-class"]
-            for flag, key_name in (("--lambda-px", "lambda_px"), ("--repredict-every", "repredict_every"),
-                                   ("--batch-size", "batch_size"), ("--window-px", "window_px"),
-                                   ("--margin-px", "margin_px")):
-                if key_name in nav:
-                    argv += [flag, str(nav[key_name])]
-            if run:
-                argv += ["--ckpt", run["checkpoint"], "--model", run["model"]]
-            if first_out is not None:
-                argv += ["--episodes-file", str(first_out)]
-            rc = cli_main(argv)
-            if rc != 0:
-                raise UserError(f"navigation for {pred or 'baselines'} failed (exit {rc})")
+                 + (f", predictor {pred}, P_q from its {pq_source} head" if pred else "")
+                 + (", P_q = true target mask" if pq_source == "truth" else ""))
+            config = NavigationConfig.from_dict({
+                "episodes": nav["episodes"], "max_steps": nav["max_steps"], "seed": nav["seed"],
+                "policies": policies, "pq_source": pq_source, "render": nav["render"] if i == 0 else 0, **options,
+            }, "navigation")
+            model = load_predictor(run["checkpoint"], run["model"], data_dir) if run and "semsight" in policies \
+                and pq_source != "truth" else None
+            meta = {"ckpt": run["checkpoint"], "model": run["model"]} if run else {}
+            run_navigation(data_dir, nav["split"], config, model, first_out, out, meta)
             _write_json(stamp, key)
         first_out = first_out or out
         res = read_results(out)
         paired = res.summary.get("paired_vs_frontier", {})
         for policy, summary in res.summary["policies"].items():
-            name = f"semsight ({pred}, P_q: {pq_source} head)" if policy == "semsight" else policy
+            if policy == "semsight":
+                name = "semsight (P_q: truth)" if pq_source == "truth" else f"semsight ({pred}, P_q: {pq_source} head)"
+            else:
+                name = policy
+            diffs = paired.get(policy) or {}
             summaries.setdefault(name, {**summary["overall"],
-                                        "paired_steps": (paired.get(policy) or {}).get("steps_difference")})
+                                        "paired_steps": diffs.get("steps_difference"),
+                                        "paired_steps_to_reach": diffs.get("steps_to_reach_difference"),
+                                        "paired_spl": diffs.get("spl_difference")})
     return summaries
 
 

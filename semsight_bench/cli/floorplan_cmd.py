@@ -7,16 +7,17 @@ import io
 import json
 from pathlib import Path
 
-_SOURCES = ("procedural", "rplan")
+_SOURCES = ("procedural", "rplan", "r2v")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("floorplan", help="render one floorplan (procedural or RPLAN) as a colour PNG with legend",
+    p = subparsers.add_parser("floorplan", help="render one floorplan (procedural, RPLAN or R2V) as a colour PNG with legend",
                               description="Render one floorplan as a colour PNG with a legend; optionally save its "
                                           "arrays (labels: channel codes uint8, instances) as .npz.")
     p.add_argument("--source", choices=_SOURCES, default="procedural", help="plan source (default: procedural)")
     p.add_argument("--seed", type=int, default=0, help="procedural seed (default: 0)")
-    p.add_argument("--path", type=Path, help="RPLAN PNG file (with --source rplan)")
+    p.add_argument("--path", type=Path, help="RPLAN PNG file (--source rplan) or R2V .txt file (--source r2v)")
+    p.add_argument("--r2v-dir", type=Path, help="R2V dataset root, for the layout id (--source r2v; default: the file's folder)")
     p.add_argument("--out", type=Path, required=True, help="output image (.png)")
     p.add_argument("--npz", type=Path, help="also save arrays `labels` and `instances` to this .npz")
     p.add_argument("--scale", type=int, default=2, help="nearest-neighbour upscale of the image (default: 2)")
@@ -24,13 +25,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     s = subparsers.add_parser("floorplan-stats", help="statistics table of a set of floorplans",
                               description="Print statistics of procedural plans (seeds SEED..SEED+COUNT-1) or of "
-                                          "RPLAN PNGs (a file or a directory, optionally filtered by a split file).")
+                                          "RPLAN PNGs (a file or a directory, optionally filtered by a split file) "
+                                          "or of the R2V plans of a folder (refused files are skipped and counted).")
     s.add_argument("--source", choices=_SOURCES, default="procedural", help="plan source (default: procedural)")
     s.add_argument("--count", type=int, default=500, help="number of procedural plans (default: 500)")
     s.add_argument("--seed", type=int, default=0, help="first procedural seed (default: 0)")
-    s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (with --source rplan)")
+    s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
+    s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
-    s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file")
+    s.add_argument("--generator", choices=("v1", "v2"), default="v2", help="procedural generator (default: v2)")
+    s.add_argument("--compare", nargs="+", metavar="SPEC",
+                   help="print a side-by-side table instead: each SPEC is procedural-v1, procedural-v2, r2v "
+                        "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
+    s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
     s.set_defaults(func=run_stats)
 
 
@@ -49,8 +56,16 @@ def load_plan_from_args(args: argparse.Namespace):
         from semsight_bench.floorplans.procedural import generate_floorplan
 
         if args.path is not None:
-            raise UserError("--path: only used with --source rplan")
+            raise UserError("--path: only used with --source rplan or r2v")
         return generate_floorplan(args.seed)
+    if args.source == "r2v":
+        from semsight_bench.floorplans.r2v import load_r2v
+
+        if args.path is None:
+            raise UserError("--path: required with --source r2v (an R2V .txt plan file)")
+        if args.path.is_dir():
+            raise UserError(f"--path {args.path}: expected one .txt plan file, got a directory")
+        return load_r2v(args.path, root=getattr(args, "r2v_dir", None))
     from semsight_bench.floorplans.rplan import load_rplan
 
     if args.path is None:
@@ -96,19 +111,84 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _r2v_plans(args: argparse.Namespace):
+    """Accepted R2V plans of --r2v-dir (or --path); each refused file is counted and summarised on stderr."""
+    import sys
+    from collections import Counter
+
+    from semsight_bench.errors import UserError
+    from semsight_bench.floorplans.r2v import iter_r2v, r2v_paths
+
+    if args.split is not None:
+        raise UserError("--split: only used with --source rplan")
+    where = args.r2v_dir if args.r2v_dir is not None else args.path
+    if where is None:
+        raise UserError("--r2v-dir: required with --source r2v (a folder of R2V .txt plans)")
+    files, root = r2v_paths(where)
+    refused: Counter[str] = Counter()
+    for _, result in iter_r2v(root, files):
+        if isinstance(result, str):
+            refused[result.split(": ", 1)[-1].split(" (")[0]] += 1
+            continue
+        yield result
+    if refused:
+        print(f"semsight-bench: {sum(refused.values())} of {len(files)} R2V files refused: "
+              + "; ".join(f"{n} x {r}" for r, n in refused.most_common(5)), file=sys.stderr)
+
+
+def _procedural_plans(args: argparse.Namespace, generator: str):
+    from semsight_bench.errors import UserError
+    from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+
+    if args.count < 1:
+        raise UserError(f"--count: must be >= 1, got {args.count}")
+    cfg = ProceduralConfig(generator=generator)
+    return (generate_floorplan(s, cfg) for s in range(args.seed, args.seed + args.count))
+
+
+def _compare(args: argparse.Namespace) -> int:
+    """`floorplan-stats --compare SPEC...`: one column per source, the statistics of DESIGN.md's comparison."""
+    from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
+    from semsight_bench.errors import UserError
+    from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
+    from semsight_bench.floorplans.stats import floorplan_stats, format_comparison
+
+    named = {}
+    for spec in args.compare:
+        if spec in ("procedural-v1", "procedural-v2"):
+            named[spec] = floorplan_stats(_procedural_plans(args, spec[-2:]))
+        elif spec == "r2v":
+            named[spec] = floorplan_stats(_r2v_plans(argparse.Namespace(**{**vars(args), "split": None})))
+        elif spec == "rplan":
+            if args.path is None:
+                raise UserError("--path: required for --compare rplan (an RPLAN PNG file or directory)")
+            rplan_paths(args.path, args.split)
+            named[spec] = floorplan_stats(iter_rplan(args.path, args.split))
+        elif spec.lower().endswith(".json"):
+            named[Path(spec).stem] = read_json_file(Path(spec), "file not found", UserError)
+        else:
+            raise UserError(f"--compare {spec}: expected procedural-v1, procedural-v2, r2v, rplan or a .json file")
+    print(format_comparison(named))
+    if args.json is not None:
+        _check_suffix(args.json, ".json", "--json")
+        atomic_write_bytes(args.json, (json.dumps(named, indent=2) + "\n").encode())
+        print(f"wrote {args.json}")
+    return 0
+
+
 def run_stats(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.format import atomic_write_bytes
     from semsight_bench.errors import UserError
     from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table
 
+    if getattr(args, "compare", None):
+        return _compare(args)
     if args.source == "procedural":
-        from semsight_bench.floorplans.procedural import generate_floorplan
-
-        if args.path is not None or args.split is not None:
-            raise UserError("--path/--split: only used with --source rplan")
-        if args.count < 1:
-            raise UserError(f"--count: must be >= 1, got {args.count}")
-        plans = (generate_floorplan(s) for s in range(args.seed, args.seed + args.count))
+        if args.path is not None or args.split is not None or args.r2v_dir is not None:
+            raise UserError("--path/--split/--r2v-dir: only used with --source rplan or r2v")
+        plans = _procedural_plans(args, getattr(args, "generator", "v2"))
+    elif args.source == "r2v":
+        plans = _r2v_plans(args)
     else:
         from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
 

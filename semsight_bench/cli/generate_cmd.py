@@ -26,16 +26,18 @@ SIM_FLAGS = {  # flag -> SimConfig field
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("generate", help="simulate exploration on floorplans and write an episode dataset",
                        description=__doc__)
-    p.add_argument("--source", choices=("procedural", "rplan"), default="procedural")
+    p.add_argument("--source", choices=("procedural", "rplan", "r2v"), default="procedural")
     p.add_argument("--layouts", type=int, default=None,
-                   help="number of layouts (procedural: seeds SEED..SEED+N-1; default 2000; rplan: default all files)")
+                   help="number of layouts (procedural: seeds SEED..SEED+N-1; default 2000; rplan, r2v: default all "
+                        "(accepted) files)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--rplan-dir", type=Path, help="directory of RPLAN PNGs (--source rplan)")
+    p.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (--source r2v)")
     p.add_argument("--split-file", type=Path, help="optional text file listing the RPLAN file names to use")
     p.add_argument("--skip-bad", action="store_true",
-                   help="rplan: skip unreadable/invalid files (each reported by name, listed in the manifest) "
+                   help="rplan, r2v: skip unreadable/invalid files (each reported by name, listed in the manifest) "
                         "instead of failing")
     p.add_argument("--splits", default="0.8,0.1,0.1", help="train,val,test fractions (default 0.8,0.1,0.1)")
     p.add_argument("--layouts-per-shard", type=int, default=50)
@@ -80,6 +82,31 @@ def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     return good, bad
 
 
+def _r2v_files(args: argparse.Namespace) -> tuple[list[str], list[str], list[str]]:
+    """(accepted files, refused files, reasons) of --r2v-dir; a refusal is fatal without --skip-bad."""
+    from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files
+
+    if args.r2v_dir is None:
+        raise UserError("generate: --source r2v needs --r2v-dir DIR")
+    if args.split_file is not None:
+        raise UserError("generate: --split-file is only used with --source rplan")
+    good, bad, reasons = [], [], []
+    for f, result in iter_r2v(args.r2v_dir, list_r2v_files(args.r2v_dir)):
+        if isinstance(result, str):
+            if not args.skip_bad:
+                raise UserError(f"{result} (use --skip-bad to skip invalid files)")
+            print(f"semsight-bench: skipping {result}", file=sys.stderr)
+            bad.append(str(Path(f).resolve()))
+            reasons.append(result)
+        else:
+            good.append(str(Path(f).resolve()))
+    if not good:
+        raise UserError(f"{args.r2v_dir}: no valid R2V files")
+    if bad:
+        print(f"semsight-bench: {len(good)} R2V files accepted, {len(bad)} skipped", file=sys.stderr)
+    return good, bad, reasons
+
+
 def run(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
     from semsight_bench.sim import SimConfig
@@ -98,6 +125,10 @@ def run(args: argparse.Namespace) -> int:
 
         kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
                       procedural=dataclasses.asdict(ProceduralConfig()))
+    elif args.source == "r2v":
+        good, bad, reasons = _r2v_files(args)
+        kwargs.update(layouts=len(good) if args.layouts is None else args.layouts, r2v_dir=str(Path(args.r2v_dir).resolve()),
+                      r2v_files=tuple(good), skipped_files=tuple(bad), skip_reasons=tuple(reasons))
     else:
         good, bad = _rplan_files(args)
         kwargs.update(layouts=len(good) if args.layouts is None else args.layouts,

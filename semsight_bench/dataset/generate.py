@@ -32,7 +32,7 @@ from semsight_bench.errors import UserError
 from semsight_bench.seeding import derive_seed, rng_for
 
 PROGRESS_NAME = ".progress.json"
-SOURCES = ("procedural", "rplan")
+SOURCES = ("procedural", "rplan", "r2v")
 #: Extra per-shard array: unexplored-pixel class counts per (layout, frame), for class frequencies.
 COUNTS_ARRAY = "unexplored_class_counts"
 
@@ -51,6 +51,9 @@ class GenerateConfig:
     procedural: dict[str, Any] | None = None
     rplan_files: tuple[str, ...] = ()  # absolute paths, rplan source only
     skipped_files: tuple[str, ...] = ()
+    r2v_dir: str | None = None  # absolute dataset root (layout ids are relative to it), r2v source only
+    r2v_files: tuple[str, ...] = ()  # absolute paths of the accepted plans, r2v source only
+    skip_reasons: tuple[str, ...] = ()  # one-line reason per skipped file (r2v), same order as skipped_files
 
     def validate(self) -> None:
         if self.source not in SOURCES:
@@ -65,12 +68,21 @@ class GenerateConfig:
             raise UserError(f"generate: freq_frames must be >= 1, got {self.freq_frames}")
         if self.source == "rplan" and len(self.rplan_files) < self.layouts:
             raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.rplan_files)} RPLAN files")
+        if self.source == "r2v":
+            if not self.r2v_dir:
+                raise UserError("generate: source r2v needs r2v_dir (the dataset root)")
+            if len(self.r2v_files) < self.layouts:
+                raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.r2v_files)} accepted "
+                                "R2V files")
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["splits"] = list(self.splits)
         d["rplan_files"] = list(self.rplan_files)
         d["skipped_files"] = list(self.skipped_files)
+        if self.source != "r2v":  # keep configs of the other sources (and their stored manifests) unchanged
+            for key in ("r2v_dir", "r2v_files", "skip_reasons"):
+                d.pop(key)
         return json.loads(json.dumps(d))  # JSON-normal form (tuples -> lists) so stored and new configs compare equal
 
 
@@ -112,7 +124,7 @@ def plan_shards(config: GenerateConfig) -> list[ShardTask]:
 
 
 def layout_seed(config: GenerateConfig, index: int) -> int:
-    """Floorplan seed of layout ``index`` (procedural: ``seed + index``; rplan: the index)."""
+    """Floorplan seed of layout ``index`` (procedural: ``seed + index``; rplan, r2v: the index)."""
     return config.seed + index if config.source == "procedural" else index
 
 
@@ -128,6 +140,10 @@ def load_layout(config: GenerateConfig, index: int):
 
         pcfg = ProceduralConfig(**config.procedural) if config.procedural else None
         return generate_floorplan(layout_seed(config, index), pcfg)
+    if config.source == "r2v":
+        from semsight_bench.floorplans.r2v import load_r2v
+
+        return load_r2v(config.r2v_files[index], root=config.r2v_dir)
     from semsight_bench.floorplans.rplan import load_rplan
 
     return load_rplan(config.rplan_files[index])

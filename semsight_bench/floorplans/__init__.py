@@ -1,6 +1,7 @@
-"""Floorplans: the `Floorplan` type, the procedural generator, the RPLAN loader and plan statistics."""
+"""Floorplans: the `Floorplan` type, the procedural generator, the RPLAN and R2V loaders and plan statistics."""
 
 from semsight_bench.floorplans.procedural import MIN_ROOM_AREA, ProceduralConfig, generate_floorplan
+from semsight_bench.floorplans.r2v import iter_r2v, iter_r2v_plans, list_r2v_files, load_r2v, parse_r2v
 from semsight_bench.floorplans.rplan import (
     floorplan_to_rplan,
     iter_rplan,
@@ -22,9 +23,14 @@ __all__ = [
     "floorplan_to_rplan",
     "format_stats_table",
     "generate_floorplan",
+    "iter_r2v",
+    "iter_r2v_plans",
     "iter_rplan",
+    "list_r2v_files",
     "list_rplan_files",
+    "load_r2v",
     "load_rplan",
+    "parse_r2v",
     "rplan_paths",
     "write_rplan_png",
 ]

@@ -66,6 +66,14 @@ class ProceduralConfig:
     p_kitchen_in_living_band: float = 0.25
     p_stretch_band: float = 0.35
     max_attempts: int = 60
+    #: "v2" (default: corridor apartments, procedural_v2.py) or "v1" (the first generator, living-room spine).
+    generator: str = "v2"
+    #: v2 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
+    v2_bedrooms: tuple[int, int] = (1, 3)
+    v2_wet_rooms: tuple[int, int] = (2, 3)  # wet core: 1 unit bath, 2 washroom + bath, 3 toilet + washroom + bath
+    v2_closets: tuple[int, int] = (1, 4)
+    v2_balconies: tuple[int, int] = (0, 2)
+    p_rect_footprint: float = 0.2
 
     def __post_init__(self) -> None:
         # configs often come back from JSON (manifests, YAML) with lists where ranges are tuples
@@ -102,6 +110,15 @@ class ProceduralConfig:
                 raise UserError(f"ProceduralConfig.{name}: must be a probability in [0, 1], got {getattr(self, name)}")
         if self.max_attempts < 1:
             raise UserError(f"ProceduralConfig.max_attempts: must be >= 1, got {self.max_attempts}")
+        if self.generator not in GENERATORS:
+            raise UserError(f"ProceduralConfig.generator: must be one of {', '.join(GENERATORS)}, got {self.generator!r}")
+        for name, lo_min, hi_max in (("v2_bedrooms", 1, 3), ("v2_wet_rooms", 1, 3), ("v2_closets", 0, 6),
+                                     ("v2_balconies", 0, 2)):
+            lo, hi = getattr(self, name)
+            if not lo_min <= lo <= hi <= hi_max:
+                raise UserError(f"ProceduralConfig.{name}: need {lo_min} <= min <= max <= {hi_max}, got ({lo}, {hi})")
+        if not 0.0 <= self.p_rect_footprint <= 1.0:
+            raise UserError(f"ProceduralConfig.p_rect_footprint: must be a probability in [0, 1], got {self.p_rect_footprint}")
         return self
 
     def to_dict(self) -> dict:
@@ -118,6 +135,8 @@ class ProceduralConfig:
         return cls(**kwargs).validate()
 
 
+#: Selectable generators (ProceduralConfig.generator).
+GENERATORS = ("v1", "v2")
 DEFAULT_CONFIG = ProceduralConfig()
 
 
@@ -536,6 +555,10 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     cfg = DEFAULT_CONFIG if config is None else config
     if config is not None:
         cfg.validate()
+    if cfg.generator == "v2":
+        from semsight_bench.floorplans.procedural_v2 import generate_v2
+
+        return generate_v2(seed, cfg)
     rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516])))
     H, W = cfg.height, cfg.width
     area = H * W

@@ -12,6 +12,7 @@ from collections.abc import Iterable
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from semsight_bench import semantics as sem
 from semsight_bench.floorplans.types import Floorplan
@@ -56,11 +57,133 @@ def footprint_shape(labels: np.ndarray) -> tuple[int, float]:
     return corners, float(1.0 - cv2.contourArea(c) / hull) if hull > 0 else 0.0
 
 
+#: How far (px) from a door's cells a room may lie and still count as one of its sides (R2V doors cut 5 px).
+DOOR_REACH = 3
+#: A living_room instance nowhere wider than this (px, inscribed width) is counted as a corridor (~2 m).
+CORRIDOR_MAX_WIDTH = 30
+#: A room filling less than this share of its bounding box counts as non-rectangular (L-shapes, notches).
+RECT_FILL = 0.92
+
+
+def _door_sides(door_cc: np.ndarray, inst: np.ndarray) -> dict[int, set[int]]:
+    """Room instances within DOOR_REACH px (4 directions) of each door component: {door id: {instances}}."""
+    H, W = inst.shape
+    rr, cc = np.nonzero(door_cc)
+    keys = []
+    for d in range(1, DOOR_REACH + 1):
+        for dy, dx in ((-d, 0), (d, 0), (0, -d), (0, d)):
+            r, c = rr + dy, cc + dx
+            ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
+            i = inst[r[ok], c[ok]].astype(np.int64)
+            k = door_cc[rr[ok], cc[ok]].astype(np.int64)
+            keys.append((k << 32 | i)[i > 0])
+    sides: dict[int, set[int]] = {}
+    if keys:
+        for key in np.unique(np.concatenate(keys)).tolist():
+            sides.setdefault(key >> 32, set()).add(key & 0xFFFFFFFF)
+    return sides
+
+
+def door_graph(plan: Floorplan) -> tuple[dict[int, set[int]], set[int]]:
+    """(adjacency {instance: neighbour instances}, instances the front door opens onto).
+
+    Edges are interior doors (the rooms on its sides) and open connections (two instances touching
+    without a wall, e.g. R2V's split living-dining-kitchen). Computed from the arrays only.
+    """
+    lab, inst = plan.labels, plan.instances
+    ids = np.unique(inst[inst > 0]).tolist()
+    adj: dict[int, set[int]] = {i: set() for i in ids}
+    n, door_cc = cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)
+    if n > 1:
+        for rooms in _door_sides(door_cc, inst).values():
+            for a in rooms:
+                adj[a] |= rooms - {a}
+    for a, b in ((inst[:, :-1], inst[:, 1:]), (inst[:-1, :], inst[1:, :])):
+        touch = (a != b) & (a > 0) & (b > 0)
+        if touch.any():
+            for x, y in np.unique(np.stack([a[touch], b[touch]], 1).astype(np.int64), axis=0).tolist():
+                adj[x].add(y)
+                adj[y].add(x)
+    n, front_cc = cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)
+    front: set[int] = set()
+    if n > 1:
+        for rooms in _door_sides(front_cc, inst).values():
+            front |= rooms
+    return adj, front
+
+
+def graph_depths(adj: dict[int, set[int]], front: set[int]) -> dict[int, int]:
+    """Door-graph depth of every reachable room: 1 for rooms the front door opens onto (BFS)."""
+    depth = {r: 1 for r in front if r in adj}
+    frontier = list(depth)
+    while frontier:
+        nxt = []
+        for r in frontier:
+            for o in adj[r]:
+                if o not in depth:
+                    depth[o] = depth[r] + 1
+                    nxt.append(o)
+        frontier = nxt
+    return depth
+
+
+def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, float]]:
+    """Per instance: (class, area, bbox aspect long/short, inscribed width px, area / bbox area).
+
+    The inscribed width (2 x the largest distance to a non-room cell) tells corridors from rooms.
+    """
+    lab, inst = plan.labels, plan.instances
+    ids = np.unique(inst[inst > 0])
+    if ids.size == 0:
+        return {}
+    inner = inst > 0  # open connections (two instances touching without a wall) count as room edges too
+    inner[:, :-1] &= ~((inst[:, :-1] != inst[:, 1:]) & (inst[:, 1:] > 0))
+    inner[:-1, :] &= ~((inst[:-1, :] != inst[1:, :]) & (inst[1:, :] > 0))
+    dt = cv2.distanceTransform(inner.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    width = ndimage.maximum(dt, inst, ids) * 2.0
+    out = {}
+    objs = ndimage.find_objects(inst.astype(np.int32))
+    area = np.bincount(inst.ravel().astype(np.int64))
+    for i, w in zip(ids.tolist(), np.atleast_1d(width).tolist(), strict=True):
+        sl = objs[i - 1]
+        h, wd = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
+        cls = int(np.bincount(lab[sl][inst[sl] == i], minlength=sem.NUM_CLASSES).argmax())
+        out[i] = (cls, int(area[i]), max(h, wd) / max(min(h, wd), 1), float(w), int(area[i]) / (h * wd))
+    return out
+
+
+def structure_stats(plan: Floorplan) -> dict[str, float]:
+    """Structural numbers of one plan (door graph, corridors, room shapes); see floorplan_stats."""
+    shapes = room_shapes(plan)
+    adj, front = door_graph(plan)
+    depth = graph_depths(adj, front)
+    living = [i for i, s in shapes.items() if s[0] == sem.LIVING_ROOM]
+    main = max(living, key=lambda i: shapes[i][1]) if living else None
+    foot = int(np.count_nonzero(plan.labels != sem.OUTSIDE))
+    rooms = [i for i, s in shapes.items() if s[0] != sem.BALCONY]
+    others = [i for i in rooms if shapes[i][0] != sem.LIVING_ROOM and adj[i]]
+    corridors = [i for i in living if shapes[i][3] <= CORRIDOR_MAX_WIDTH]
+    return {
+        "living_degree": float(len(adj[main])) if main is not None else 0.0,
+        "main_living_share": shapes[main][1] / foot if main is not None and foot else 0.0,
+        "depth_max": float(max(depth.values(), default=0)),
+        "depth_mean": float(np.mean(list(depth.values()))) if depth else 0.0,
+        "off_living_share": float(np.mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i]) for i in others]))
+        if others else 0.0,
+        "corridors": float(len(corridors)),
+        "leaf_share": float(np.mean([len(adj[i]) == 1 for i in rooms])) if rooms else 0.0,
+        "aspect_mean": float(np.mean([shapes[i][2] for i in rooms])) if rooms else 0.0,
+        "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
+        "unreached_rooms": float(len([i for i in shapes if i not in depth])),
+    }
+
+
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
     """Statistics of a set of plans (JSON-serialisable dict; see docs/sections/floorplans.md for keys)."""
     per_class: list[list[int]] = [[] for _ in sem.ROOM_CLASSES]
     area: list[list[float]] = [[] for _ in AREA_CLASSES]
     doors, front_doors, foot_frac, corners, deficit, totals = [], [], [], [], [], []
+    structure: dict[str, list[float]] = {}
     digests = set()
     n = 0
     sources: Counter[str] = Counter()
@@ -83,6 +206,8 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         k, d = footprint_shape(lab)
         corners.append(k)
         deficit.append(d)
+        for key, value in structure_stats(plan).items():
+            structure.setdefault(key, []).append(value)
     count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c]).items())}
                   for c in sem.ROOM_CLASSES}
     return {
@@ -99,6 +224,9 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         "footprint_corners_histogram": {str(k): v for k, v in sorted(Counter(corners).items())},
         "non_rectangular_share": float(np.mean([k > 4 for k in corners])) if n else 0.0,
         "hull_deficit": _summary(deficit),
+        "structure": {k: _summary(v) for k, v in structure.items()},
+        "plans_with_corridor": float(np.mean([c > 0 for c in structure.get("corridors", [])])) if n else 0.0,
+        "depth_histogram": {str(k): v for k, v in sorted(Counter(int(d) for d in structure.get("depth_max", [])).items())},
     }
 
 
@@ -126,4 +254,62 @@ def format_stats_table(stats: dict) -> str:
     hist = " ".join(f"{k}:{v}" for k, v in stats["footprint_corners_histogram"].items())
     lines.append(f"{'footprint corners':<26} {hist}   (4 = rectangle, 6 = L, 8+ = T/U/stepped)")
     lines.append(f"{'non-rectangular share':<26} {100 * stats['non_rectangular_share']:.1f}%")
+    if "structure" in stats:
+        lines.append("")
+        for key, label in STRUCTURE_LABELS.items():
+            s = stats["structure"][key]
+            lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
+        lines.append(f"{'plans with a corridor':<34} {100 * stats['plans_with_corridor']:.1f}%")
+        hist = " ".join(f"{k}:{v}" for k, v in stats["depth_histogram"].items())
+        lines.append(f"{'door-graph depth histogram':<34} {hist}")
+    return "\n".join(lines)
+
+
+#: Row labels of the structural statistics (keys of ``structure_stats``).
+STRUCTURE_LABELS = {
+    "living_degree": "main living room door-graph degree",
+    "main_living_share": "main living room share of footprint",
+    "depth_max": "door-graph depth from the front door",
+    "depth_mean": "mean room depth",
+    "off_living_share": "rooms not opening onto living/corr.",
+    "corridors": "corridor-like living_room instances",
+    "leaf_share": "rooms with one connection",
+    "aspect_mean": "room bbox aspect (long/short)",
+    "non_rect_room_share": "non-rectangular room share",
+    "unreached_rooms": "rooms without a door-graph path",
+}
+
+
+def comparison_rows(stats: dict) -> list[tuple[str, str]]:
+    """(label, formatted value) rows of the side-by-side comparison, for one ``floorplan_stats`` result."""
+    rows = [("plans", f"{stats['plans']}"), ("rooms per plan (min-max)",
+            f"{stats['rooms_total']['mean']:.2f} ({stats['rooms_total']['min']:.0f}-{stats['rooms_total']['max']:.0f})")]
+    for name in ("bedroom", "living_room", "kitchen", "bathroom", "balcony", "storage"):
+        rows.append((f"{name} per plan / % footprint", f"{stats['rooms_per_plan'][name]['mean']:.2f} / "
+                     f"{100 * stats['area_fraction_of_footprint'][name]:.1f}%"))
+    rows.append(("interior doors per plan", f"{stats['interior_doors_per_plan']['mean']:.2f}"))
+    rows.append(("footprint % of canvas", f"{100 * stats['footprint_fraction']['mean']:.1f}%"))
+    rows.append(("rectangular footprints", f"{100 * (1 - stats['non_rectangular_share']):.1f}%"))
+    rows.append(("convex-hull deficit", f"{100 * stats['hull_deficit']['mean']:.1f}%"))
+    st = stats.get("structure", {})
+    for key, label in STRUCTURE_LABELS.items():
+        if key in st:
+            pct = key.endswith("share")
+            v = st[key]["mean"]
+            rows.append((label, f"{100 * v:.1f}%" if pct else f"{v:.2f}"))
+    if st:
+        rows.append(("plans with a corridor", f"{100 * stats['plans_with_corridor']:.1f}%"))
+    return rows
+
+
+def format_comparison(named: dict[str, dict]) -> str:
+    """Side-by-side table (plain text, Markdown-compatible) of several ``floorplan_stats`` results."""
+    cols = {name: dict(comparison_rows(s)) for name, s in named.items()}
+    labels = [label for label, _ in comparison_rows(next(iter(named.values())))]
+    widths = [max(len(name), 14) for name in named]
+    lines = ["| statistic | " + " | ".join(f"{n:>{w}}" for n, w in zip(named, widths, strict=True)) + " |",
+             "|---|" + "|".join("---:" for _ in named) + "|"]
+    for label in labels:
+        lines.append(f"| {label} | " + " | ".join(f"{cols[n].get(label, '-'):>{w}}"
+                                                  for n, w in zip(named, widths, strict=True)) + " |")
     return "\n".join(lines)

@@ -1,9 +1,11 @@
-"""Fused CPU pass for the pixel metrics of a batch (numba, ``cache=True``).
+"""Fused CPU pass for the pixel metrics of a batch, both regions at once (numba, ``cache=True``).
 
-One sequential sweep over the pixels computes the argmax of the global logits, the strict and
-relaxed confusion matrices and the calibration sums of the target map. On CPU this is several
-times faster than the equivalent chain of torch ops (which also suffer from OpenMP contention on
-busy machines) and it is deterministic. Semantics are those of ``functional``.
+One sequential sweep over the pixels computes the argmax of the global logits and, for the
+``inside`` and ``canvas`` regions, the strict and relaxed confusion matrices, the calibration sums
+and the P_q ranking histograms, plus the P_q sum over explored pixels. On CPU this is several times
+faster than the equivalent chain of torch ops (which also suffer from OpenMP contention on busy
+machines) and it is deterministic. Results are *added* to the output arrays (the metric's states).
+Semantics are those of ``functional``; region 0 is ``inside``, region 1 ``canvas``.
 """
 
 from __future__ import annotations
@@ -15,25 +17,31 @@ import numpy as np
 
 
 @nb.njit(cache=True)
-def fused_pixel_pass(
+def fused_region_pass(
     logits: np.ndarray,  # (B, C, H, W) float
     labels: np.ndarray,  # (B, H, W) int, 0..C-1
-    valid: np.ndarray,  # (B, H, W) bool: evaluated pixels (unexplored & mask)
+    valid: np.ndarray,  # (B, H, W) bool: canvas pixels (unexplored & mask)
     near: np.ndarray,  # (B, H, W) bool: within tolerance of a ground-truth class boundary
-    target_logits: np.ndarray,  # (B, H, W) float
-    query: np.ndarray,  # (B,) int
-    bins: int,
-):
-    """Returns (pred uint8 (B,H,W), cm, cm_relaxed int64 (C,C), bin_count int64, bin_prob,
-    bin_target float64 (bins,), brier_sum float64)."""
+    explored: np.ndarray,  # (B, H, W) bool: explored pixels counted by explored_pq_mean (explored & mask)
+    target_logits: np.ndarray,  # (B, H, W) float32
+    query: np.ndarray,  # (B,) int, room classes
+    outside: int,
+    pq_range: float,
+    pred: np.ndarray,  # out (B, H, W) uint8
+    cm: np.ndarray,  # acc (2, C, C) int64
+    cm_rel: np.ndarray,  # acc (2, C, C) int64
+    cal_count: np.ndarray,  # acc (2, bins) int64
+    cal_p: np.ndarray,  # acc (2, bins) float64
+    cal_y: np.ndarray,  # acc (2, bins) float64
+    brier: np.ndarray,  # acc (2,) float64
+    hist: np.ndarray,  # acc (2, Q, 2, pq_bins) int64
+    explored_sum: np.ndarray,  # acc (1,) float64
+    explored_count: np.ndarray,  # acc (1,) int64
+) -> None:
     b_n, c_n, h, w = logits.shape
-    pred = np.empty((b_n, h, w), dtype=np.uint8)
-    cm = np.zeros((c_n, c_n), dtype=np.int64)
-    cm_rel = np.zeros((c_n, c_n), dtype=np.int64)
-    count = np.zeros(bins, dtype=np.int64)
-    sum_p = np.zeros(bins, dtype=np.float64)
-    sum_y = np.zeros(bins, dtype=np.float64)
-    brier = 0.0
+    bins = cal_count.shape[1]
+    pq_bins = hist.shape[3]
+    pq_scale = pq_bins / (2.0 * pq_range)
     for b in range(b_n):
         q = query[b]
         for r in range(h):
@@ -46,23 +54,32 @@ def fused_pixel_pass(
                         best = v
                         k = ch
                 pred[b, r, c] = k
-                if not valid[b, r, c]:
-                    continue
-                g = labels[b, r, c]
-                cm[g, k] += 1
-                if not near[b, r, c]:
-                    cm_rel[g, k] += 1
                 # sigmoid in float32 (as torch.sigmoid on float32 logits), binned in float64
                 x = np.float32(target_logits[b, r, c])
                 p = np.float64(np.float32(1.0) / (np.float32(1.0) + np.exp(-x)))
+                if explored[b, r, c]:
+                    explored_sum[0] += p
+                    explored_count[0] += 1
+                if not valid[b, r, c]:
+                    continue
+                g = labels[b, r, c]
                 y = 1.0 if g == q else 0.0
                 idx = int(math.floor(p * bins))
-                if idx > bins - 1:
-                    idx = bins - 1
-                if idx < 0:
-                    idx = 0
-                count[idx] += 1
-                sum_p[idx] += p
-                sum_y[idx] += y
-                brier += (p - y) * (p - y)
-    return pred, cm, cm_rel, count, sum_p, sum_y, brier
+                idx = min(max(idx, 0), bins - 1)
+                xd = np.float64(x)
+                if not xd >= -pq_range:  # also NaN
+                    xd = -pq_range
+                if xd > pq_range:
+                    xd = pq_range
+                hb = min(int(math.floor((xd + pq_range) * pq_scale)), pq_bins - 1)
+                yi = 1 if g == q else 0
+                first = 0 if g != outside else 1  # outside pixels belong to the canvas region only
+                for reg in range(first, 2):
+                    cm[reg, g, k] += 1
+                    if not near[b, r, c]:
+                        cm_rel[reg, g, k] += 1
+                    cal_count[reg, idx] += 1
+                    cal_p[reg, idx] += p
+                    cal_y[reg, idx] += y
+                    brier[reg] += (p - y) * (p - y)
+                    hist[reg, q, yi, hb] += 1

@@ -20,6 +20,13 @@ Conventions
 * Binary ECE: 15 equal-width bins on [0, 1], bin ``b = min(floor(p * bins), bins - 1)``;
   ``ECE = sum_b (n_b / N) * |mean(y in b) - mean(p in b)| = (1/N) * sum_b |sum(y in b) - sum(p in b)|``
   with p the positive-class probability and y the 0/1 label. Brier = ``mean((p - y)^2)``.
+* Regions (protocol v2): ``canvas`` = the evaluated pixels above; ``inside`` = those whose ground
+  truth is not ``outside`` (:func:`region_masks`). The ground truth only selects pixels.
+* Ranking scores of P_q (ROC-AUC, AP) come from fixed-bin histograms of the target *logit*
+  (:data:`PQ_BINS` equal-width bins on [-PQ_LOGIT_RANGE, PQ_LOGIT_RANGE], clamped; a monotone
+  re-binning of P_q that is fine where P_q is near 0 or 1), one per query class and label, so they
+  are sums (DDP-reducible). Scores in one bin count as tied; :func:`auc_tie_bound` bounds the
+  resulting AUC error.
 """
 
 from __future__ import annotations
@@ -30,10 +37,20 @@ import cv2
 import numpy as np
 
 from semsight_bench.metrics._sc_kernels import label_rooms, room_adjacency
-from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
+from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
 __all__ = [
     "NUM_EDGE_TYPES",
+    "PQ_BINS",
+    "PQ_LOGIT_RANGE",
+    "auc_tie_bound",
+    "average_precision_from_histogram",
+    "mean_iou",
+    "pq_bin_index",
+    "pq_histogram",
+    "pq_ranking_scores",
+    "region_masks",
+    "roc_auc_from_histogram",
     "boundary_mask",
     "calibration_bins",
     "calibration_from_bins",
@@ -56,6 +73,11 @@ __all__ = [
 #: (a, b) has index ``a * 6 + b`` in a 36-long count vector (entries with a > b stay 0).
 NUM_EDGE_TYPES = len(ROOM_CLASSES) * len(ROOM_CLASSES)
 
+#: Histogram bins of the target logit for ROC-AUC / AP, and the clamped logit range they cover
+#: (bin width 2 * 16 / 4096 = 1/128 in logit, i.e. under 0.2% of P_q at P_q = 0.5).
+PQ_BINS = 4096
+PQ_LOGIT_RANGE = 16.0
+
 
 def _check_same_shape(name_a: str, a: np.ndarray, name_b: str, b: np.ndarray) -> None:
     if a.shape != b.shape:
@@ -71,6 +93,16 @@ def evaluation_mask(explored: np.ndarray, mask: np.ndarray | None = None) -> np.
         _check_same_shape("mask", mask, "explored", explored)
         keep &= mask
     return keep
+
+
+def region_masks(
+    labels: np.ndarray, explored: np.ndarray, mask: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """``{"inside": unexplored & labels != outside [& mask], "canvas": unexplored [& mask]}``."""
+    canvas = evaluation_mask(explored, mask)
+    labels = np.asarray(labels)
+    _check_same_shape("labels", labels, "explored", np.asarray(explored))
+    return {"inside": canvas & (labels != OUTSIDE), "canvas": canvas}
 
 
 def confusion_matrix(
@@ -112,6 +144,20 @@ def fwiou(cm: np.ndarray) -> float:
     union = t + cm.sum(axis=0) - tp
     iou = np.divide(tp, union, out=np.zeros_like(tp), where=union > 0)
     return float(np.sum(t * iou) / total)
+
+
+def mean_iou(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> float:
+    """Mean IoU n_ii / (t_i + sum_j n_ji - n_ii) over ``classes`` present in the ground truth (t_i > 0).
+
+    NaN when none of them is present among the evaluated pixels.
+    """
+    cm = np.asarray(cm, dtype=np.float64)
+    idx = np.asarray(list(classes), dtype=np.int64)
+    t = cm.sum(axis=1)[idx]
+    tp = np.diag(cm)[idx]
+    union = t + cm.sum(axis=0)[idx] - tp
+    present = t > 0
+    return float(np.mean(tp[present] / union[present])) if present.any() else float("nan")
 
 
 def precision_recall_f1(cm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -303,3 +349,92 @@ def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> d
         out[f"recall_{name}"] = float(recall[c])
         out[f"f1_{name}"] = float(f1[c])
     return out
+
+
+# ----------------------------------------------------------------------------- ranking (P_q AUC / AP)
+def pq_bin_index(logits: np.ndarray, bins: int = PQ_BINS, logit_range: float = PQ_LOGIT_RANGE) -> np.ndarray:
+    """Histogram bin of each target logit: ``floor((clip(x, -R, R) + R) * bins / 2R)``, top edge in the last bin.
+
+    Computed in float64 from the float32 logit (as the compiled metric pass does); NaN goes to bin 0.
+    """
+    x = np.asarray(logits, dtype=np.float32).astype(np.float64)
+    x = np.nan_to_num(x, nan=-logit_range)
+    idx = np.floor((np.clip(x, -logit_range, logit_range) + logit_range) * (bins / (2.0 * logit_range)))
+    return np.clip(idx.astype(np.int64), 0, bins - 1)
+
+
+def pq_histogram(
+    logits: np.ndarray,
+    labels: np.ndarray,
+    query: np.ndarray,
+    valid: np.ndarray,
+    bins: int = PQ_BINS,
+    logit_range: float = PQ_LOGIT_RANGE,
+) -> np.ndarray:
+    """(6, 2, bins) int64 counts of the target-logit bin per query class and label (0: labels != q, 1: == q).
+
+    ``logits``, ``labels``, ``valid`` are (B, H, W); ``query`` (B,) holds room classes 0-5.
+    """
+    logits, labels, valid = np.asarray(logits), np.asarray(labels), np.asarray(valid, dtype=bool)
+    _check_same_shape("logits", logits, "labels", labels)
+    _check_same_shape("valid", valid, "labels", labels)
+    q = np.asarray(query, dtype=np.int64).reshape(-1)
+    if labels.ndim != 3 or q.size != labels.shape[0]:
+        raise ValueError(f"query must have one entry per sample of (B,H,W) labels, got {q.size} for {labels.shape}")
+    if q.size and (q.min() < 0 or q.max() >= len(ROOM_CLASSES)):
+        raise ValueError(f"query must hold room classes 0-{len(ROOM_CLASSES) - 1}")
+    qmap = np.broadcast_to(q[:, None, None], labels.shape)
+    pos = labels.astype(np.int64) == qmap
+    code = (qmap[valid] * 2 + pos[valid]) * bins + pq_bin_index(logits[valid], bins, logit_range)
+    return np.bincount(code, minlength=len(ROOM_CLASSES) * 2 * bins).reshape(len(ROOM_CLASSES), 2, bins)
+
+
+def roc_auc_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
+    """ROC-AUC (Mann-Whitney, ties count 1/2) of scores given as per-bin counts in ascending score order.
+
+    NaN unless both classes have a sample. Exact for the binned scores; see :func:`auc_tie_bound`.
+    """
+    neg = np.asarray(neg, dtype=np.float64)
+    pos = np.asarray(pos, dtype=np.float64)
+    n_neg, n_pos = neg.sum(), pos.sum()
+    if n_neg <= 0 or n_pos <= 0:
+        return float("nan")
+    below = np.cumsum(neg) - neg  # negatives in strictly lower bins
+    return float(np.sum(pos * (below + 0.5 * neg)) / (n_pos * n_neg))
+
+
+def average_precision_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
+    """Average precision sum_k (R_k - R_{k-1}) P_k, thresholds at the bins from the top (a bin's scores tie).
+
+    Equals step-wise AP (as sklearn's ``average_precision_score``) of the binned scores; NaN without positives.
+    """
+    neg = np.asarray(neg, dtype=np.float64)[::-1]
+    pos = np.asarray(pos, dtype=np.float64)[::-1]
+    n_pos = pos.sum()
+    if n_pos <= 0:
+        return float("nan")
+    tp, fp = np.cumsum(pos), np.cumsum(neg)
+    hit = pos > 0
+    return float(np.sum(pos[hit] * tp[hit] / (tp[hit] + fp[hit])) / n_pos)
+
+
+def auc_tie_bound(neg: np.ndarray, pos: np.ndarray) -> float:
+    """Largest possible |binned AUC - AUC of the unbinned scores|: half the share of (pos, neg) pairs in one bin."""
+    neg = np.asarray(neg, dtype=np.float64)
+    pos = np.asarray(pos, dtype=np.float64)
+    denom = neg.sum() * pos.sum()
+    return float(0.5 * np.sum(neg * pos) / denom) if denom > 0 else float("nan")
+
+
+def pq_ranking_scores(hist: np.ndarray) -> tuple[float, float]:
+    """(mean ROC-AUC, mean AP) over the query classes of a (6, 2, bins) histogram having both labels; NaN if none."""
+    hist = np.asarray(hist)
+    aucs, aps = [], []
+    for q in range(hist.shape[0]):
+        neg, pos = hist[q, 0], hist[q, 1]
+        if neg.sum() > 0 and pos.sum() > 0:
+            aucs.append(roc_auc_from_histogram(neg, pos))
+            aps.append(average_precision_from_histogram(neg, pos))
+    if not aucs:
+        return float("nan"), float("nan")
+    return float(np.mean(aucs)), float(np.mean(aps))

@@ -1,14 +1,15 @@
-"""torchmetrics ``Metric`` classes for the unexplored-region metrics (DESIGN.md section 8).
+"""torch helpers and single-purpose torchmetrics classes for the unexplored-pixel metrics.
+
+The protocol-v2 umbrella metric (both regions) is ``semsight_bench.metrics.foresight.ForesightMetrics``;
+it reuses the helpers here. The component classes below score the pixels they are given
+(unexplored, optionally restricted by ``mask``: pass ``labels != outside`` for the ``inside`` region).
 
 Every state is reduced by sum, so the metrics are correct under DDP (and mergeable with
-``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. On CPU,
-``ForesightMetrics`` computes the pixel metrics and calibration sums in one compiled pass
-(``_pixel_kernels``); elsewhere in torch on the inputs' device (no weighted
-``bincount``/``scatter_add`` on accelerators, which are non-deterministic there). SC moves the
-argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
-Final values are derived from the summed states with the functional NumPy forms, so the two
-implementations agree by construction. Sum states of probabilities are float64 (not supported
-on Apple MPS).
+``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. Torch
+paths avoid weighted ``bincount``/``scatter_add`` on accelerators (non-deterministic there). SC
+moves the argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
+Final values are derived from the summed states with the functional NumPy forms. Sum states of
+probabilities are float64 (not supported on Apple MPS).
 """
 
 from __future__ import annotations
@@ -20,17 +21,16 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from semsight_bench.metrics import functional as fn
-from semsight_bench.metrics._pixel_kernels import fused_pixel_pass
-from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, ROOM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
 
 __all__ = [
     "ConfusionMatrixMetric",
-    "ForesightMetrics",
     "StructuralConsistencyMetric",
     "TargetCalibrationMetric",
     "boundary_mask_torch",
     "calibration_sums_torch",
     "confusion_matrix_torch",
+    "pq_histogram_torch",
 ]
 
 
@@ -136,6 +136,20 @@ def calibration_sums_torch(
         sum_y = torch.stack([torch.where(idx == b, y, 0.0).sum(dtype=torch.float64) for b in range(bins)])
     brier = torch.where(valid, (p - y) ** 2, 0.0).sum(dtype=torch.float64)
     return count, sum_p, sum_y, brier
+
+
+def pq_histogram_torch(
+    target_logits: Tensor, target: Tensor, query: Tensor, valid: Tensor, bins: int, logit_range: float
+) -> Tensor:
+    """(6, 2, bins) int64 counts of the target-logit bin per query class and label over ``valid``
+    (:func:`functional.pq_histogram`; an unweighted ``bincount``, deterministic on accelerators)."""
+    x = torch.nan_to_num(target_logits.to(torch.float32).double(), nan=-logit_range)
+    idx = torch.floor((x.clamp(-logit_range, logit_range) + logit_range) * (bins / (2.0 * logit_range))).long()
+    idx = idx.clamp(0, bins - 1)
+    code = (query.long().view(-1, 1, 1) * 2 + target.long()) * bins + idx
+    n = len(ROOM_CLASSES) * 2 * bins
+    code = torch.where(valid, code, torch.full_like(code, n))
+    return torch.bincount(code.reshape(-1), minlength=n + 1)[:n].reshape(len(ROOM_CLASSES), 2, bins)
 
 
 def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
@@ -313,158 +327,3 @@ class TargetCalibrationMetric(_FixedDtypeMetric):
         n = int(count.sum())
         brier = float(self.brier_sum) / n if n else float("nan")
         return {"ece": _as_tensor(ece, self.bin_prob), "brier": _as_tensor(brier, self.bin_prob)}
-
-
-class ForesightMetrics(_FixedDtypeMetric):
-    """All unexplored-region metrics in one sum-reduced Metric (the predictors' evaluation metric).
-
-    ``update(global_logits, target_logits, labels, explored, query)``; ``compute()`` returns
-    pa, fwiou, pa_relaxed, fwiou_relaxed, sc, ece, brier, precision_<c>, recall_<c>, f1_<c> for
-    the six room classes (names from ``semantics.CLASS_NAMES``), all float32 scalars.
-    """
-
-    is_differentiable = False
-    higher_is_better = None
-    full_state_update = False
-
-    def __init__(
-        self,
-        tolerance: int = 2,
-        sc_min_area: int = 16,
-        sc_adjacency_px: int = 4,
-        ece_bins: int = 15,
-        validate_args: bool = True,
-        fused_cpu: bool = True,
-        **kwargs,
-    ):
-        super().__init__(**kwargs)
-        if tolerance < 0:
-            raise ValueError(f"tolerance must be >= 0, got {tolerance}")
-        if sc_min_area < 1:
-            raise ValueError(f"sc_min_area must be >= 1, got {sc_min_area}")
-        if sc_adjacency_px < 0:
-            raise ValueError(f"sc_adjacency_px must be >= 0, got {sc_adjacency_px}")
-        if ece_bins < 1:
-            raise ValueError(f"ece_bins must be >= 1, got {ece_bins}")
-        self.num_classes = NUM_CLASSES
-        self.tolerance = tolerance
-        self.sc_min_area = sc_min_area
-        self.sc_adjacency_px = sc_adjacency_px
-        self.ece_bins = ece_bins
-        self.validate_args = validate_args
-        self.fused_cpu = fused_cpu
-        c = NUM_CLASSES
-        self.add_state("cm", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
-        self.add_state("cm_relaxed", default=torch.zeros(c, c, dtype=torch.int64), dist_reduce_fx="sum")
-        self.add_state("sc_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("sc_count", default=torch.tensor(0, dtype=torch.int64), dist_reduce_fx="sum")
-        self.add_state("bin_count", default=torch.zeros(ece_bins, dtype=torch.int64), dist_reduce_fx="sum")
-        self.add_state("bin_prob", default=torch.zeros(ece_bins, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("bin_target", default=torch.zeros(ece_bins, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
-
-    @staticmethod
-    def keys() -> list[str]:
-        """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
-        keys = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"]
-        for c in ROOM_CLASSES:
-            keys += [f"precision_{CLASS_NAMES[c]}", f"recall_{CLASS_NAMES[c]}", f"f1_{CLASS_NAMES[c]}"]
-        return keys
-
-    def update(
-        self,
-        global_logits: Tensor,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        query: Tensor,
-        mask: Tensor | None = None,
-    ) -> None:
-        """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
-        explored (B,H,W) bool; query (B,) long; optional mask (B,H,W) bool restricting the pixel
-        metrics and calibration (SC always scores the whole completed map)."""
-        _check_maps(labels, explored, mask)
-        if (
-            global_logits.ndim != 4
-            or global_logits.shape[1] != NUM_CLASSES
-            or global_logits.shape[0] != labels.shape[0]
-            or global_logits.shape[2:] != labels.shape[1:]
-        ):
-            raise ValueError(
-                f"global logits must be (B,{NUM_CLASSES},H,W) matching labels {tuple(labels.shape)}, "
-                f"got {tuple(global_logits.shape)}"
-            )
-        dev = self.cm.device
-        labels = labels.to(dev).long()
-        explored = explored.to(dev).bool()
-        mask = None if mask is None else mask.to(dev).bool()
-        fused = dev.type == "cpu" and self.fused_cpu
-        if self.validate_args or fused:  # the compiled pass indexes by label: always checked there
-            _check_values(labels, self.num_classes)
-        if fused:
-            pred = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
-        else:
-            pred = self._update_pixels_torch(
-                global_logits.to(dev), target_logits, labels, explored, query, mask
-            )
-        self.sc_sum += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
-        self.sc_count += labels.shape[0]
-
-    def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
-        """Pixel metrics with torch ops on the metric's device; returns the argmax map."""
-        dev = self.cm.device
-        pred = _pred_labels(global_logits, labels, self.num_classes)
-        valid = _valid_mask(explored, mask)
-        self.cm += confusion_matrix_torch(pred, labels, valid, self.num_classes)
-        relaxed = valid & ~boundary_mask_torch(labels, self.tolerance)
-        self.cm_relaxed += confusion_matrix_torch(pred, labels, relaxed, self.num_classes)
-        prob, target = _target_inputs(target_logits.to(dev), labels, query.to(dev))
-        count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.ece_bins)
-        self.bin_count += count
-        self.bin_prob += sum_p
-        self.bin_target += sum_y
-        self.brier_sum += brier
-        return pred
-
-    def _update_pixels_fused(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
-        """Pixel metrics in one compiled CPU pass (same semantics as the torch path)."""
-        if target_logits.ndim == 4 and target_logits.shape[1] == 1:
-            target_logits = target_logits[:, 0]
-        if target_logits.shape != labels.shape:
-            raise ValueError(
-                f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
-            )
-        query = query.reshape(-1)
-        if query.numel() != labels.shape[0]:
-            raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
-        lab = labels.numpy()
-        valid = _valid_mask(explored, mask).numpy()
-        near = fn.boundary_mask(lab, self.tolerance)
-        logits = global_logits.detach().cpu()
-        if logits.dtype not in (torch.float32, torch.float64):
-            logits = logits.float()  # bf16/fp16 have no NumPy view
-        tl = target_logits.detach().cpu().to(torch.float32)
-        pred, cm, cm_rel, count, sum_p, sum_y, brier = fused_pixel_pass(
-            logits.numpy(), lab, valid, near, tl.numpy(), query.detach().cpu().long().numpy(), self.ece_bins
-        )
-        self.cm += torch.from_numpy(cm)
-        self.cm_relaxed += torch.from_numpy(cm_rel)
-        self.bin_count += torch.from_numpy(count)
-        self.bin_prob += torch.from_numpy(sum_p)
-        self.bin_target += torch.from_numpy(sum_y)
-        self.brier_sum += brier
-        return torch.from_numpy(pred)
-
-    def compute(self) -> dict[str, Tensor]:
-        """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
-        out = _pixel_results(self.cm, self.cm_relaxed)
-        n_sc = int(self.sc_count)
-        out["sc"] = _as_tensor(float(self.sc_sum) / n_sc if n_sc else float("nan"), self.cm)
-        count = self.bin_count.detach().cpu().numpy()
-        out["ece"] = _as_tensor(
-            fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy()),
-            self.cm,
-        )
-        n = int(count.sum())
-        out["brier"] = _as_tensor(float(self.brier_sum) / n if n else float("nan"), self.cm)
-        return {k: out[k] for k in self.keys()}

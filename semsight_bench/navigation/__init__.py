@@ -1,8 +1,12 @@
-"""Closed-loop navigation to a target room class (DESIGN.md section 9): episodes, policies, metrics, runner.
+"""Closed-loop navigation to a target room class (DESIGN.md section 9), protocol v2, as a library.
 
-Light at import: the heavy pieces (torch, Lightning) are imported by the modules that need them.
+Entry point: ``run_navigation(data_dir, split, config, predictor=None, episodes_file=None, out=None)``
+with a `NavigationConfig`. Light at import: the heavy pieces (torch, Lightning) are imported by the
+modules that need them.
 """
 
+from semsight_bench.navigation.api import run_navigation
+from semsight_bench.navigation.config import POLICY_NAMES, SEMSIGHT_RULES, NavigationConfig, parse_policies
 from semsight_bench.navigation.episodes import (
     EpisodeList,
     NavEpisode,
@@ -11,18 +15,21 @@ from semsight_bench.navigation.episodes import (
     save_episodes,
 )
 from semsight_bench.navigation.metrics import EpisodeResult, format_table, summary_table
-from semsight_bench.navigation.policies import POLICY_NAMES, make_policy, parse_policies
+from semsight_bench.navigation.policies import make_policy
 
 __all__ = [
     "POLICY_NAMES",
+    "SEMSIGHT_RULES",
     "EpisodeList",
     "EpisodeResult",
     "NavEpisode",
+    "NavigationConfig",
     "format_table",
     "load_episodes",
     "make_episodes",
     "make_policy",
     "parse_policies",
+    "run_navigation",
     "save_episodes",
     "summary_table",
 ]

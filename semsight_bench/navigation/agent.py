@@ -1,181 +1,133 @@
-"""One navigation episode under one policy, advanced step by step (the lockstep runner drives many).
+"""One navigation episode under one policy, driven through the simulator's own `Explorer`.
 
-Per step: (1) ``prepare`` decides whether a new goal is needed and whether that needs a fresh
-prediction (the runner then batches those and calls ``set_prediction``); (2) ``advance`` picks the
-goal (target mode if a seen target cell is reachable over known space, else the policy's frontier
-choice), moves ``step_px`` of arc length along the planned path, senses, and checks success
-(the robot's cell, ``round(position)``, has class q). Episodes end on success, at ``max_steps``, or
-when the policy has no reachable goal left (no frontier, unreachable target: a failure that ends
-at once instead of idling).
+Motion, sensing, planning masks and replanning triggers are the explorer's (the data policy's
+movement model); this module adds only the task around it, in the explorer's goal-chooser hook:
+once a seen target cell is reachable over known space the robot plans straight to the nearest one
+(target mode, for every policy except the oracle, whose fixed path already goes there), otherwise
+the policy picks the goal from an `Observation`. Per step the lockstep runner calls ``prepare``
+(True when the coming goal choice needs a fresh P_q; the runner batches those and calls
+``set_prediction``) and then ``advance``. The episode ends on standing on a target cell
+(success), at ``max_steps``, or when no goal is left.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from semsight_bench.floorplans.types import Floorplan
 from semsight_bench.navigation import world
 from semsight_bench.navigation.episodes import NavEpisode
-from semsight_bench.navigation.metrics import EpisodeResult, exploration_ratio, path_length, spl_value
-from semsight_bench.navigation.policies import Policy
+from semsight_bench.navigation.metrics import (
+    EpisodeResult,
+    exploration_ratio,
+    inside_ratio,
+    path_length,
+    spl_value,
+)
+from semsight_bench.navigation.policies import Observation, Policy
 from semsight_bench.seeding import rng_for
-from semsight_bench.sim import planning
-from semsight_bench.sim.state import cell_of
-
-
-def advance_along(pos: np.ndarray, waypoints: np.ndarray, start_idx: int, step_px: float) -> tuple[np.ndarray, int]:
-    """Move up to ``step_px`` of arc length from ``pos`` along ``waypoints[start_idx:]``; returns (pos, next index)."""
-    remaining = float(step_px)
-    cur = pos.astype(np.float64)
-    i = start_idx
-    n = len(waypoints)
-    while i < n and remaining > 1e-9:
-        wp = waypoints[i].astype(np.float64)
-        seg = float(np.hypot(wp[0] - cur[0], wp[1] - cur[1]))
-        if seg <= remaining + 1e-9:
-            cur = wp
-            remaining -= seg
-            i += 1
-        else:
-            cur = cur + (wp - cur) * (remaining / seg)
-            remaining = 0.0
-    return cur, i
+from semsight_bench.sim.explorer import Explorer, PlanningContext
 
 
 class NavAgent:
     """State of one (episode, policy) pair; see the module docstring for the step cycle."""
 
-    def __init__(self, maps: world.PlanMaps, episode: NavEpisode, policy: Policy, sim_config, max_steps: int,
-                 seed: int = 0) -> None:
+    def __init__(self, plan: Floorplan, maps: world.PlanMaps, episode: NavEpisode, policy: Policy, sim_config,
+                 max_steps: int, seed: int = 0) -> None:
         self.maps = maps
         self.episode = episode
         self.policy = policy
-        self.sim = sim_config
         self.max_steps = int(max_steps)
-        self.step_px = float(sim_config.step_px)
         self.q = int(episode.target)
         self.labels = maps.labels
         self.target_cells = maps.labels == self.q
-        self.sensor = world.make_sensor(sim_config)
-        self.rng = rng_for(seed, "nav-sensor", episode.index) if sim_config.sensor_drop > 0 else None
-        self.explored = np.zeros(maps.labels.shape, np.bool_)
-        self.pos = np.array(episode.start, dtype=np.float64)
-        self.heading = 0.0  # atan2(d_row, d_col) of the last move, as in the simulator
-        self.path: list[np.ndarray] = [self.pos.copy()]
-        self.t = 0
+        self._target_flat = self.target_cells.ravel()
+        cfg = replace(sim_config, max_steps=self.max_steps, frame_every=1, num_frames=1,
+                      replan_every=int(policy.replan_every or sim_config.replan_every))
+        self.explorer = Explorer(cfg, goal_chooser=self._choose)
+        sensor_seed = int(rng_for(seed, "nav-sensor", episode.index).integers(2**31))
+        self.explorer.reset(plan, sensor_seed, start=episode.start, heading=0.0)
+        self.state = self.explorer.state
+        self.prob: np.ndarray | None = None
+        self.pred_step = -(10**9)
+        self.predictions = 0
         self.done = False
         self.success = False
         self.end_reason = "max_steps"
         self.seen_step: int | None = None
-        self.target_seen = False
-        self.mode = "explore"  # "explore" | "target"
-        self.goal: tuple[int, int] | None = None
-        self.goal_step = 0
-        self.waypoints = np.zeros((0, 2), np.int32)
-        self.wp_idx = 0
-        self.prob: np.ndarray | None = None
-        self.pred_step = -(10**9)
-        self.predictions = 0
-        self._need_goal = False
-        self.bbox: tuple[int, int, int, int] | None = None  # explored cells' bounding box (r0, c0, r1, c1)
-        self._sense()
-        policy.reset(self)
+        self._ratios: tuple[float, float] | None = None
+        self._check_seen()
 
-    # ----------------------------------------------------------------------------- geometry
+    # ----------------------------------------------------------------------------- views
     @property
-    def cell(self) -> tuple[int, int]:
-        return cell_of(self.pos)
+    def t(self) -> int:
+        return self.state.step
 
-    def plan_mask(self) -> np.ndarray:
-        """Known cells the robot may plan over: explored and clear on the true map (see `world`)."""
-        return self.explored & self.maps.clear
+    @property
+    def explored(self) -> np.ndarray:
+        return self.state.explored
 
-    def unknown(self) -> np.ndarray:
-        return ~self.explored
+    @property
+    def target_seen(self) -> bool:
+        return self.seen_step is not None
 
-    def _sense(self) -> None:
-        res = self.sensor.sense(self.maps.blocking, self.explored, (float(self.pos[0]), float(self.pos[1])),
-                                self.heading, rng=self.rng)
-        if res.bbox is not None:
-            b = res.bbox if self.bbox is None else self.bbox
-            self.bbox = (min(b[0], res.bbox[0]), min(b[1], res.bbox[1]), max(b[2], res.bbox[2]), max(b[3], res.bbox[3]))
-        if not self.target_seen and res.count and self.target_cells.ravel()[res.new_cells].any():
-            self.target_seen = True
-            self.seen_step = self.t
+    def trajectory(self) -> np.ndarray:
+        """(t+1, 2) float32 positions after steps 0..t."""
+        return self.state.path
 
-    def set_plan(self, goal: tuple[int, int], cells: np.ndarray) -> None:
-        """Follow ``cells`` (a path from the robot's cell to ``goal``)."""
-        self.goal = (int(goal[0]), int(goal[1]))
-        self.goal_step = self.t
-        self.waypoints = cells
-        at_first = len(cells) > 0 and self.pos[0] == cells[0][0] and self.pos[1] == cells[0][1]
-        self.wp_idx = 1 if at_first else 0
+    # ------------------------------------------------------------------------- goal choice
+    def _choose(self, ctx: PlanningContext):
+        if self.policy.target_mode and self.target_seen:
+            hit = ctx.nearest(self.target_cells & ctx.state.explored & ctx.plan_mask)
+            if hit is not None:
+                return hit
+        return self.policy.choose(Observation(ctx, self.t, self.q, self.prob, self.maps))
 
-    def plan_to(self, goal_mask: np.ndarray, mask: np.ndarray | None = None) -> bool:
-        """Plan to the nearest cell of ``goal_mask`` over ``mask`` (default: known clear space); False if none."""
-        mask = self.plan_mask() if mask is None else mask
-        dist, hit = planning.geodesic_distance(mask, [self.cell], targets=goal_mask & mask)
-        if hit is None:
-            return False
-        self.set_plan(hit, planning.extract_path(mask, dist, hit))
-        return True
+    def _check_seen(self) -> None:
+        if self.seen_step is not None:
+            return
+        res = self.explorer.last_sense
+        if res is not None and res.count and self._target_flat[res.new_cells].any():
+            self._mark_seen()
 
-    # ------------------------------------------------------------------------------- stepping
-    def _try_target_mode(self) -> bool:
-        if self.mode == "target":
-            return True
-        if self.target_seen and self.plan_to(self.target_cells & self.explored):
-            self.mode = "target"
-            return True
-        return False
+    def _mark_seen(self) -> None:
+        self.seen_step = self.t
+        self._ratios = (inside_ratio(self.explored, self.maps.inside), float(self.explored.mean()))
+        if self.policy.target_mode:
+            self.explorer.request_replan()
 
+    # ------------------------------------------------------------------------------ stepping
     def prepare(self) -> bool:
-        """Decide whether this step needs a new goal; True when that choice needs a fresh prediction."""
-        if self.done:
+        """True when the coming step chooses a goal with the policy and its P_q is missing or stale."""
+        if self.done or not self.policy.uses_prediction or self.target_seen:
             return False
-        if self.policy.follows_fixed_plan:
-            self._need_goal = False
+        if not self.explorer.needs_replan():
             return False
-        if self.mode != "target" and self.target_seen and self._try_target_mode():
-            self._need_goal = False
-            return False
-        if self.mode == "target":
-            self._need_goal = False
-            return False
-        self._need_goal = self.goal is None or self.wp_idx >= len(self.waypoints) or self.policy.goal_invalid(self)
-        return self._need_goal and self.policy.needs_prediction(self)
+        return self.prob is None or self.t - self.pred_step >= self.policy.repredict_every
 
     def set_prediction(self, prob: np.ndarray) -> None:
-        """Store a fresh P_q map (H,W float32 in [0,1]) for the goal choice of this step."""
+        """Store a fresh P_q map (H,W float32 in [0,1]) for the coming goal choice."""
         self.prob = prob
         self.pred_step = self.t
         self.predictions += 1
 
     def advance(self) -> None:
-        """Choose the goal if needed, move one step, sense, check success and the step budget."""
+        """One explorer step (goal choice if due, move, sense), then discovery, success and budget checks."""
         if self.done:
             return
-        if self._need_goal:
-            if not self.policy.choose_goal(self):
-                self._finish("no_frontier")
-                return
-            self._need_goal = False
-        if self.wp_idx >= len(self.waypoints):
-            self._finish("stuck")
+        if not self.explorer.step():
+            self._finish("no_goal")
             return
-        new, self.wp_idx = advance_along(self.pos, self.waypoints, self.wp_idx, self.step_px)
-        if new[0] != self.pos[0] or new[1] != self.pos[1]:
-            self.heading = float(np.arctan2(new[0] - self.pos[0], new[1] - self.pos[1]))
-        self.pos = new
-        self.t += 1
-        self.path.append(self.pos.copy())
-        self._sense()
-        if self.target_cells[self.cell]:
+        self._check_seen()
+        if self.target_cells[self.state.cell]:
+            if self.seen_step is None:  # standing on it means it is seen
+                self._mark_seen()
             self.success = True
             self._finish("success")
-        elif self.t >= self.max_steps:
+        elif self.state.done:
             self._finish("max_steps")
-        elif self.mode == "target" and self.wp_idx >= len(self.waypoints):
-            self.mode = "explore"  # reached the planned target cell without standing on q (cannot happen on clean maps)
 
     def _finish(self, reason: str) -> None:
         self.done = True
@@ -190,24 +142,25 @@ class NavAgent:
         return self.result()
 
     def result(self) -> EpisodeResult:
-        """The per-episode record (Steps count max_steps on failure)."""
-        taken = path_length(np.asarray(self.path))
+        """The per-episode record (steps count max_steps on failure)."""
+        taken = path_length(self.trajectory())
         l_i = self.episode.shortest_path_px
+        ratios = self._ratios or (inside_ratio(self.explored, self.maps.inside), float(self.explored.mean()))
         return EpisodeResult(
             episode=self.episode.index,
             policy=self.policy.name,
             target=self.q,
+            steps=self.seen_step if self.seen_step is not None else self.max_steps,
+            steps_to_reach=self.t if self.success else self.max_steps,
             success=self.success,
-            steps=self.t if self.success else self.max_steps,
+            spl=spl_value(self.success, l_i, taken),
             path_length_px=taken,
             shortest_path_px=l_i if np.isfinite(l_i) else None,
-            spl=spl_value(self.success, l_i, taken),
-            exploration_ratio=exploration_ratio(self.explored, self.labels),
-            seen_step=self.seen_step,
+            exploration_ratio=ratios[0],
+            exploration_ratio_canvas=ratios[1],
+            exploration_ratio_end=exploration_ratio(self.explored, self.labels),
+            discovered=self.seen_step is not None,
             predictions=self.predictions,
             end_reason=self.end_reason,
         )
 
-    def trajectory(self) -> np.ndarray:
-        """(t+1, 2) float32 positions after steps 0..t."""
-        return np.asarray(self.path, dtype=np.float32)

@@ -1,10 +1,14 @@
 """`NavigationEvalCallback`: closed-loop navigation with the model being trained, logged beside pixel metrics.
 
 After every ``every_n``-th validation run (sanity checks skipped) it runs a small fixed episode
-list with the `semsight` policy steered by the LightningModule itself and logs ``nav/steps``,
-``nav/spl``, ``nav/success``, ``nav/exploration_ratio``; the frontier baseline on the same
-episodes is computed once, cached, and logged as ``nav/frontier_steps`` etc. (plus
-``nav/steps_vs_frontier``, the paired mean difference). Episodes come from the val split of the
+list with the `semsight` policy steered by the LightningModule itself and logs the protocol-v2
+means ``nav/steps`` (to discovery), ``nav/steps_to_reach``, ``nav/success``, ``nav/spl``,
+``nav/exploration_ratio``, ``nav/exploration_ratio_canvas``; the frontier baseline on the same
+episodes is computed once, cached, and logged as ``nav/frontier_steps`` etc., plus the paired
+mean differences ``nav/steps_vs_frontier`` and ``nav/steps_to_reach_vs_frontier``. ``nav/steps``
+and ``nav/steps_vs_frontier`` also go to the progress bar. Policy parameters come from
+``navigation`` (a `NavigationConfig` or its dict; the callback's own ``episodes``/``max_steps``
+keep the run small). Episodes come from the val split of the
 datamodule's ``data_dir`` (or ``data_dir`` given here); without one, from procedural plans of
 seeds ``procedural_seed + i`` (disjoint from the generator's default seeds 0..N).
 Every rank computes the same deterministic numbers, so logging needs no synchronisation.
@@ -18,17 +22,20 @@ from typing import Any
 import numpy as np
 from lightning.pytorch import Callback, LightningModule, Trainer
 
+from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.navigation.episodes import EpisodeList, make_episodes
 from semsight_bench.navigation.metrics import EpisodeResult, summarize
 from semsight_bench.navigation.policies import make_policy
 from semsight_bench.navigation.runner import BatchedPredictor, run_policy
 
 PROCEDURAL_SEED = 1_000_000
+LOGGED = ("steps", "steps_to_reach", "success", "spl", "exploration_ratio", "exploration_ratio_canvas")
+PROG_BAR = ("nav/steps", "nav/steps_vs_frontier")
 
 
 def _means(records: list[EpisodeResult]) -> dict[str, float]:
     s = summarize(records)
-    return {k: float(v.mean) for k, v in s.items()}
+    return {k: float(s[k].mean) for k in LOGGED}
 
 
 class NavigationEvalCallback(Callback):
@@ -41,10 +48,7 @@ class NavigationEvalCallback(Callback):
         layouts: int = 8,
         max_steps: int = 200,
         seed: int = 0,
-        lambda_px: float = 64.0,
-        repredict_every: int = 10,
-        window_px: int = 32,
-        margin_px: float = 0.0,
+        navigation: NavigationConfig | dict[str, Any] | None = None,
         batch_size: int = 16,
         data_dir: str | None = None,
         procedural: dict[str, Any] | None = None,
@@ -59,10 +63,9 @@ class NavigationEvalCallback(Callback):
         self.num_layouts = int(layouts)
         self.max_steps = int(max_steps)
         self.seed = int(seed)
-        self.lambda_px = float(lambda_px)
-        self.repredict_every = int(repredict_every)
-        self.window_px = int(window_px)
-        self.margin_px = float(margin_px)
+        nav = navigation if isinstance(navigation, NavigationConfig) else NavigationConfig.from_dict(navigation)
+        self.config = nav.with_(episodes=self.num_episodes, max_steps=self.max_steps, seed=self.seed,
+                                pq_source="target" if nav.pq_source == "truth" else nav.pq_source)
         self.batch_size = int(batch_size)
         self.data_dir = data_dir
         self.procedural = procedural
@@ -73,7 +76,7 @@ class NavigationEvalCallback(Callback):
         self._episodes: EpisodeList | None = None
         self._sim_config = None
         self._frontier: dict[str, float] | None = None
-        self._frontier_steps: list[int] | None = None
+        self._frontier_records: list[EpisodeResult] | None = None
         self.last: dict[str, float] = {}
 
     # ----------------------------------------------------------------------------- episode set
@@ -105,7 +108,7 @@ class NavigationEvalCallback(Callback):
         self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source)
 
     def _policy(self, name: str):
-        return make_policy(name, self._sim_config, self.lambda_px, self.repredict_every, self.window_px, self.margin_px)
+        return make_policy(name, self.config)
 
     # ------------------------------------------------------------------------------------ hook
     def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
@@ -119,17 +122,23 @@ class NavigationEvalCallback(Callback):
         if self._frontier is None:
             recs, _ = run_policy(self._plans, self._episodes, self._policy("frontier"), self._sim_config)
             self._frontier = _means(recs)
-            self._frontier_steps = [r.steps for r in recs]
+            self._frontier_records = recs
         was_training = pl_module.training
         pl_module.eval()
         try:
             recs, _ = run_policy(self._plans, self._episodes, self._policy("semsight"), self._sim_config,
-                                 BatchedPredictor(pl_module, self.batch_size))
+                                 BatchedPredictor(pl_module, self.batch_size, self.config.pq_source))
         finally:
             pl_module.train(was_training)
         nav = _means(recs)
         values = {f"nav/{k}": v for k, v in nav.items()}
         values.update({f"nav/frontier_{k}": v for k, v in self._frontier.items()})
-        values["nav/steps_vs_frontier"] = float(np.mean(np.subtract([r.steps for r in recs], self._frontier_steps)))
+        assert self._frontier_records is not None
+        for key in ("steps", "steps_to_reach"):
+            values[f"nav/{key}_vs_frontier"] = float(np.mean(np.subtract([getattr(r, key) for r in recs],
+                                                                         [getattr(r, key) for r in self._frontier_records])))
         self.last = values
-        pl_module.log_dict(values, on_step=False, on_epoch=True, sync_dist=False)
+        bar = {k: v for k, v in values.items() if k in PROG_BAR}
+        rest = {k: v for k, v in values.items() if k not in PROG_BAR}
+        pl_module.log_dict(bar, on_step=False, on_epoch=True, sync_dist=False, prog_bar=True)
+        pl_module.log_dict(rest, on_step=False, on_epoch=True, sync_dist=False)

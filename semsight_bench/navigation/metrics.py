@@ -1,10 +1,17 @@
-"""Navigation metrics (DESIGN.md section 9): Steps, Success rate, SPL, Exploration Ratio, with 95% CIs.
+"""Navigation metrics, protocol v2 (DESIGN.md section 9), per episode and summarised with 95% CIs.
 
-Per episode i: ``steps_i`` = steps until the robot stands on a target cell (``max_steps`` on failure),
-``S_i`` = success, ``spl_i = S_i * l_i / max(p_i, l_i)`` with ``l_i`` the geodesic shortest path (px)
-from the start to the nearest target cell on the true map and ``p_i`` the length (px) of the path
-taken, ``er_i`` = explored traversable cells / all traversable cells of the plan when the episode ends.
-Summaries average over episodes (overall and per target class) with the intervals of `stats`.
+Per episode i (failures count ``max_steps``):
+- ``steps`` (the headline): first step at which a cell of class q is in the explored mask;
+- ``steps_to_reach``: first step standing on a class-q cell (v1's Steps); discovery <= reach;
+- ``success``: discovered and reached within ``max_steps``;
+- ``spl`` = S_i * l_i / max(p_i, l_i), l_i = ``shortest_path_px`` (geodesic start -> nearest q cell,
+  true map with clearance), p_i = ``path_length_px`` (positions visited until reached or the end);
+- ``exploration_ratio``: explored pixels inside the building (labels != outside) / inside pixels,
+  at discovery (at the end when never discovered); ``exploration_ratio_canvas``: explored pixels /
+  canvas pixels at the same moment; ``exploration_ratio_end``: v1's explored traversable /
+  traversable pixels when the episode ends.
+Summaries: means with intervals of `stats` overall and per target class, and paired differences
+against the baseline policy (frontier) for every metric.
 """
 
 from __future__ import annotations
@@ -18,25 +25,39 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.navigation.stats import Interval, paired_difference, t_interval, wilson_interval
 
-METRIC_KEYS = ("steps", "success", "spl", "exploration_ratio")
+#: summarised metrics: name -> (interval kind, value bounds); "wilson" for proportions
+METRICS: dict[str, tuple[str, tuple[float, float]]] = {
+    "steps": ("t", (0.0, math.inf)),
+    "steps_to_reach": ("t", (0.0, math.inf)),
+    "success": ("wilson", (0.0, 1.0)),
+    "spl": ("t", (0.0, 1.0)),
+    "exploration_ratio": ("t", (0.0, 1.0)),
+    "exploration_ratio_canvas": ("t", (0.0, 1.0)),
+    "exploration_ratio_end": ("t", (0.0, 1.0)),
+    "path_length_px": ("t", (0.0, math.inf)),
+}
+METRIC_KEYS = tuple(METRICS)
 
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """What one policy did on one episode (one JSON record)."""
+    """What one policy did on one episode (one JSON record; keys of DESIGN.md section 9 plus diagnostics)."""
 
     episode: int
     policy: str
     target: int
-    success: bool
     steps: int
+    steps_to_reach: int
+    success: bool
+    spl: float
     path_length_px: float
     shortest_path_px: float | None
-    spl: float
     exploration_ratio: float
-    seen_step: int | None  # first step at which a target cell was in the explored mask (None: never)
-    predictions: int  # forward passes that produced this episode's P_q (semsight only)
-    end_reason: str  # "success", "max_steps", "no_frontier", "stuck"
+    exploration_ratio_canvas: float
+    exploration_ratio_end: float
+    discovered: bool
+    predictions: int  # P_q maps this episode's policy received (semsight only)
+    end_reason: str  # "success", "max_steps", "no_goal"
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -45,8 +66,7 @@ class EpisodeResult:
 
     @classmethod
     def from_json(cls, d: dict) -> EpisodeResult:
-        fields = {k: d[k] for k in cls.__dataclass_fields__}
-        return cls(**fields)
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
 
 
 def spl_value(success: bool, shortest_px: float | None, taken_px: float) -> float:
@@ -66,20 +86,26 @@ def path_length(path: np.ndarray) -> float:
 
 
 def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
-    """Explored traversable cells / all traversable cells of the true map."""
+    """v1 ratio: explored traversable cells / all traversable cells of the true map."""
     trav = sem.traversable_mask(labels)
     total = int(trav.sum())
     return float((explored & trav).sum()) / total if total else 0.0
 
 
+def inside_ratio(explored: np.ndarray, inside: np.ndarray) -> float:
+    """Explored cells inside the building / cells inside the building."""
+    total = int(inside.sum())
+    return float((explored & inside).sum()) / total if total else 0.0
+
+
+def _interval(name: str, values: Sequence[float]) -> Interval:
+    kind, bounds = METRICS[name]
+    return wilson_interval(values) if kind == "wilson" else t_interval(values, bounds=bounds)
+
+
 def summarize(results: Sequence[EpisodeResult]) -> dict[str, Interval]:
-    """Mean and 95% CI of each metric over ``results`` (t-interval clipped to the value range; Wilson for success)."""
-    return {
-        "steps": t_interval([r.steps for r in results], bounds=(0.0, math.inf)),
-        "success": wilson_interval([r.success for r in results]),
-        "spl": t_interval([r.spl for r in results], bounds=(0.0, 1.0)),
-        "exploration_ratio": t_interval([r.exploration_ratio for r in results], bounds=(0.0, 1.0)),
-    }
+    """Mean and 95% CI of each metric over ``results``."""
+    return {k: _interval(k, [float(getattr(r, k)) for r in results]) for k in METRICS}
 
 
 def group_by_policy(results: Iterable[EpisodeResult]) -> dict[str, list[EpisodeResult]]:
@@ -90,10 +116,19 @@ def group_by_policy(results: Iterable[EpisodeResult]) -> dict[str, list[EpisodeR
     return {k: sorted(v, key=lambda r: r.episode) for k, v in out.items()}
 
 
+def paired_vs(rs: Sequence[EpisodeResult], base: Sequence[EpisodeResult]) -> dict[str, dict]:
+    """``<metric>_difference``: paired mean of (policy - baseline) over the episodes both ran."""
+    base_by_ep = {r.episode: r for r in base}
+    common = [r for r in rs if r.episode in base_by_ep]
+    return {f"{k}_difference": paired_difference([float(getattr(r, k)) for r in common],
+                                                 [float(getattr(base_by_ep[r.episode], k)) for r in common]).to_json()
+            for k in METRICS}
+
+
 def summary_table(results: Iterable[EpisodeResult], baseline: str = "frontier") -> dict:
-    """JSON-ready summary: per policy overall and per target class, plus paired Steps/SPL differences vs ``baseline``."""
+    """JSON-ready summary: per policy overall and per target class, plus paired differences vs ``baseline``."""
     by_policy = group_by_policy(results)
-    summary: dict = {"policies": {}, "paired_vs_" + baseline: {}}
+    summary: dict = {"protocol": 2, "policies": {}, "paired_vs_" + baseline: {}}
     for policy, rs in by_policy.items():
         per_class = {}
         for cls in sorted({r.target for r in rs}):
@@ -105,20 +140,14 @@ def summary_table(results: Iterable[EpisodeResult], baseline: str = "frontier") 
         }
     base = by_policy.get(baseline)
     if base is not None:
-        base_by_ep = {r.episode: r for r in base}
         for policy, rs in by_policy.items():
-            if policy == baseline:
-                continue
-            common = [r for r in rs if r.episode in base_by_ep]
-            summary["paired_vs_" + baseline][policy] = {
-                "steps_difference": paired_difference([r.steps for r in common], [base_by_ep[r.episode].steps for r in common]).to_json(),
-                "spl_difference": paired_difference([r.spl for r in common], [base_by_ep[r.episode].spl for r in common]).to_json(),
-            }
+            if policy != baseline:
+                summary["paired_vs_" + baseline][policy] = paired_vs(rs, base)
     return summary
 
 
 def _fmt(iv: dict, pct: bool = False) -> str:
-    """'mean [low, high]' (percent for proportions); just the mean when no interval exists."""
+    """'mean [low,high]' (percent for proportions); just the mean when no interval exists."""
     scale = 100.0 if pct else 1.0
     mean = iv["mean"] * scale
     if iv["low"] is None:
@@ -126,24 +155,29 @@ def _fmt(iv: dict, pct: bool = False) -> str:
     return f"{mean:.1f} [{iv['low'] * scale:.1f},{iv['high'] * scale:.1f}]"
 
 
+COLUMNS = (("Steps", "steps", False), ("Reach", "steps_to_reach", False), ("Success %", "success", True),
+           ("SPL %", "spl", True), ("ER in %", "exploration_ratio", True), ("ER canvas %", "exploration_ratio_canvas", True))
+
+
 def format_table(summary: dict, per_class: bool = True, baseline: str = "frontier") -> str:
     """Plain-text table of a `summary_table` result: mean [95% CI low, high]."""
-    head = f"{'policy':<10} {'class':<12} {'n':>4} {'Steps':>19} {'Success %':>19} {'SPL %':>19} {'ExplRatio %':>19}"
+    head = f"{'policy':<10} {'class':<12} {'n':>4} " + " ".join(f"{c[0]:>18}" for c in COLUMNS)
     lines = [head, "-" * len(head)]
     for policy, entry in summary["policies"].items():
         rows = [("all", entry["overall"])]
         if per_class:
             rows += list(entry["per_class"].items())
         for name, m in rows:
-            lines.append(
-                f"{policy:<10} {name:<12} {m['steps']['n']:>4} {_fmt(m['steps']):>19} {_fmt(m['success'], True):>19} "
-                f"{_fmt(m['spl'], True):>19} {_fmt(m['exploration_ratio'], True):>19}"
-            )
-    paired = summary.get("paired_vs_" + baseline, {})
-    for policy, d in paired.items():
-        s = d["steps_difference"]
-        ci = "" if s["low"] is None else f" (95% CI {s['low']:.1f} .. {s['high']:.1f})"
-        lines.append(f"{policy} - {baseline}: mean Steps difference {s['mean']:+.1f}{ci} over {s['n']} paired episodes")
-    lines.append("[95% CI]: t-interval of the mean, clipped to the value range (Steps, SPL, ExplRatio, paired "
-                 "differences); Wilson score (Success).")
+            cells = " ".join(f"{_fmt(m[key], pct):>18}" for _, key, pct in COLUMNS)
+            lines.append(f"{policy:<10} {name:<12} {m['steps']['n']:>4} {cells}")
+    for policy, d in summary.get("paired_vs_" + baseline, {}).items():
+        parts = []
+        for label, key in (("Steps", "steps"), ("Reach", "steps_to_reach"), ("SPL", "spl")):
+            s = d[f"{key}_difference"]
+            ci = "" if s["low"] is None else f" [{s['low']:+.{3 if key == 'spl' else 1}f},{s['high']:+.{3 if key == 'spl' else 1}f}]"
+            parts.append(f"{label} {s['mean']:+.{3 if key == 'spl' else 1}f}{ci}")
+        lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): " + "; ".join(parts))
+    lines.append("Steps = steps to discover the target (headline), Reach = steps to stand on it; ER = exploration "
+                 "ratio at discovery (inside the building / whole canvas). [95% CI]: t-interval, clipped; Wilson "
+                 "for Success.")
     return "\n".join(lines)

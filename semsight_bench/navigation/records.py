@@ -1,6 +1,6 @@
 """The navigation result file: episode list, per-episode records, summary and run config, as one JSON.
 
-``{"format": "semsight-nav-results", "version": 1, "config": {...}, "episodes": <episode list>,
+``{"format": "semsight-nav-results", "version": 2 (protocol v2 metrics), "config": {...}, "episodes": <episode list>,
 "records": [EpisodeResult...], "summary": <metrics.summary_table>}``. Written atomically; read
 back with validation so that a result file can be re-summarised or compared without the code
 that produced it.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from semsight_bench.navigation.episodes import EpisodeList
 from semsight_bench.navigation.metrics import EpisodeResult, summary_table
 
 RESULTS_FORMAT = "semsight-nav-results"
-RESULTS_VERSION = 1
+RESULTS_VERSION = 2
 
 
 @dataclass
@@ -30,6 +30,8 @@ class NavResults:
     episodes: EpisodeList
     records: list[EpisodeResult]
     config: dict[str, Any]
+    traces: dict[str, dict[int, Any]] = field(default_factory=dict, repr=False, compare=False)  # not written
+    stats: Any = field(default=None, repr=False, compare=False)  # runner.RunStats, not written
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -60,7 +62,8 @@ def read_results(path: str | Path) -> NavResults:
     if not isinstance(raw, dict) or raw.get("format") != RESULTS_FORMAT:
         raise UserError(f"{path}: field 'format' is not {RESULTS_FORMAT!r}")
     if raw.get("version") != RESULTS_VERSION:
-        raise UserError(f"{path}: field 'version' is {raw.get('version')!r}, expected {RESULTS_VERSION}")
+        raise UserError(f"{path}: field 'version' is {raw.get('version')!r}, expected {RESULTS_VERSION} "
+                        "(navigation protocol v2: rerun navigate)")
     episodes = EpisodeList.from_json(raw.get("episodes"), f"{path}: episodes")
     if not isinstance(raw.get("records"), list):
         raise UserError(f"{path}: field 'records' missing or not a list")

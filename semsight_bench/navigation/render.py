@@ -34,7 +34,7 @@ def panel(labels: np.ndarray, trace: Trace, target: int, scale: int = SCALE) -> 
     cv2.circle(img, tuple(int(v) for v in pts[-1]), 3 * scale // 2 + 1, (220, 0, 0), -1)
     r = trace.record
     outcome = "found" if r.success else f"failed ({r.end_reason})"
-    return render.titled(img, f"{r.policy}: {r.steps} steps, {outcome}, SPL {r.spl:.2f}")
+    return render.titled(img, f"{r.policy}: seen {r.steps}, reached {r.steps_to_reach}, {outcome}, SPL {r.spl:.2f}")
 
 
 def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str, Trace], scale: int = SCALE) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Run an episode list under several policies; prediction-guided episodes advance in lockstep.
+"""Run an episode list under several policies on in-memory plans; prediction-guided episodes advance in lockstep.
 
 Policies without a predictor run episode by episode. For ``semsight`` up to ``lockstep`` episodes
 advance together, one step at a time: the episodes whose goal choice needs a fresh P_q this step
@@ -46,7 +46,7 @@ class Trace:
     record: EpisodeResult
 
 
-PQ_SOURCES = ("target", "global")
+MODEL_PQ_SOURCES = ("target", "global")
 
 
 class BatchedPredictor:
@@ -59,8 +59,8 @@ class BatchedPredictor:
     def __init__(self, model: Any, batch_size: int = 32, pq_source: str = "target") -> None:
         from semsight_bench.navigation.checkpoint import model_device
 
-        if pq_source not in PQ_SOURCES:
-            raise ValueError(f"pq_source: expected one of {', '.join(PQ_SOURCES)}, got {pq_source!r}")
+        if pq_source not in MODEL_PQ_SOURCES:
+            raise ValueError(f"pq_source: expected one of {', '.join(MODEL_PQ_SOURCES)}, got {pq_source!r}")
         self.model = model
         self.pq_source = pq_source
         self.batch_size = max(1, int(batch_size))
@@ -88,12 +88,26 @@ class BatchedPredictor:
 
 
 class TruthPredictor:
-    """P_q = 1[labels == q] from the true map: the scoring rule's ceiling (analysis and tests, not a model)."""
+    """``pq_source = "truth"``: P_q = the true mask of q on unknown cells (what a perfect predictor gives)."""
 
     batch_size = 1 << 30
 
     def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
-        return [(a.labels == a.q).astype(np.float32) for a in agents]
+        return [(a.target_cells & ~a.explored).astype(np.float32) for a in agents]
+
+
+AgentPredictor = Callable[[Sequence[NavAgent]], list[np.ndarray]]
+
+
+def make_predictor(pq_source: str, model: Any = None, batch_size: int = 32) -> AgentPredictor | None:
+    """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a model)."""
+    if pq_source == "truth":
+        return TruthPredictor()
+    if model is None:
+        return None
+    if not hasattr(model, "parameters") and callable(model) and hasattr(model, "batch_size"):
+        return model  # already agent-level
+    return BatchedPredictor(model, batch_size, pq_source)
 
 
 def _maps_for(plans: Sequence, sim_config, cache: dict[int, world.PlanMaps], index: int) -> world.PlanMaps:
@@ -126,8 +140,8 @@ def run_policy(
     eps = episodes.episodes
     for g in range(0, len(eps), group):
         agents = [
-            NavAgent(_maps_for(plans, sim_config, cache, e.layout_index), e, policy, sim_config, episodes.max_steps,
-                     seed=episodes.seed)
+            NavAgent(plans[e.layout_index], _maps_for(plans, sim_config, cache, e.layout_index), e, policy,
+                     sim_config, episodes.max_steps, seed=episodes.seed)
             for e in eps[g : g + group]
         ]
         active = list(agents)
@@ -152,24 +166,18 @@ def run_policy(
     return records, trajectories
 
 
-def run_navigation(
+def run_policies(
     plans: Sequence,
     episodes: EpisodeList,
     policies: Sequence[Policy],
     sim_config,
-    model: Any = None,
-    batch_size: int = 32,
+    predictor: AgentPredictor | None = None,
     lockstep: int = 64,
     keep: set[int] | None = None,
-    pq_source: str = "target",
 ) -> tuple[list[EpisodeResult], dict[str, dict[int, Trace]], RunStats]:
-    """Run all ``policies`` on the same ``episodes``; ``model`` is the predictor for prediction-guided ones."""
+    """Run all ``policies`` on the same ``episodes``; ``predictor`` (see `make_predictor`) steers semsight."""
     episodes.check_plans(plans)
     stats = RunStats()
-    if model is None or callable(model) and not hasattr(model, "parameters") and hasattr(model, "batch_size"):
-        predictor = model  # None, or an agent-level predictor such as TruthPredictor
-    else:
-        predictor = BatchedPredictor(model, batch_size, pq_source)
     cache: dict[int, world.PlanMaps] = {}
     records: list[EpisodeResult] = []
     trajectories: dict[str, dict[int, Trace]] = {}

@@ -1,4 +1,4 @@
-"""The semsight policy's frontier-cluster score from a predicted target map P_q.
+"""The semsight rules' scores from a predicted target map P_q: frontier-rank and mass-per-cost.
 
 Rule (PEANUT-style, stated once here and in the docs):
 
@@ -70,3 +70,22 @@ def cluster_scores(
         score = (s + eps) * np.exp(-d / float(lambda_px))
     score[~np.isfinite(d)] = -np.inf
     return score, s, d
+
+
+def window_mass_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
+    """(H,W) float32: sum of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell."""
+    k = (2 * int(window_px) + 1,) * 2
+    return cv2.boxFilter(prob.astype(np.float32) * unknown, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+
+
+def mass_per_cost(mass: np.ndarray, dist: np.ndarray, candidates: np.ndarray, cost_offset_px: float) -> np.ndarray:
+    """(H,W) float64 score ``mass / (dist + cost_offset_px)`` on ``candidates`` with finite ``dist`` and mass > 0; -inf elsewhere.
+
+    The expected target mass a goal reveals per unit of (optimistic) path cost: a near small chance
+    and a far large one are compared on one scale; the offset keeps cells next to the robot from
+    winning on a vanishing denominator.
+    """
+    ok = candidates & np.isfinite(dist) & (mass > 1e-6)
+    out = np.full(dist.shape, -np.inf)
+    out[ok] = mass[ok] / (dist[ok] + float(cost_offset_px) + 1e-9)
+    return out

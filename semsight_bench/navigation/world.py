@@ -43,6 +43,7 @@ class PlanMaps:
     traversable: np.ndarray  # bool (H,W)
     clear: np.ndarray  # bool (H,W) traversable with the robot's clearance (true map)
     robot_radius: int
+    inside: np.ndarray  # bool (H,W) inside the building (labels != outside)
     _target_dist: dict[int, np.ndarray] = field(default_factory=dict)
 
     @classmethod
@@ -51,7 +52,7 @@ class PlanMaps:
         clear = planning.eroded_traversable(trav, int(sim_config.robot_radius))
         if not clear.any():  # tiny hand-made plans: fall back to the plain traversable mask
             clear = trav.copy()
-        return cls(labels, blocking_u8(labels), trav, clear, int(sim_config.robot_radius))
+        return cls(labels, blocking_u8(labels), trav, clear, int(sim_config.robot_radius), labels != sem.OUTSIDE)
 
     @property
     def start_cells(self) -> np.ndarray:

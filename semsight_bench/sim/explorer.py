@@ -7,6 +7,11 @@ choice is `Explorer.choose_goal` (override it, or pass ``goal_chooser``); the de
 frontier cell of a cluster of >= ``min_frontier_size`` cells nearest by geodesic distance.
 Replanning happens on arrival, when a frontier goal stops being a frontier, and every
 ``replan_every`` steps. The episode ends at ``max_steps`` or when no reachable frontier is left.
+
+Hooks for other drivers of the same movement model (navigation): a goal chooser may return a
+`Route` (goal plus its own path from the robot cell) instead of a cell; `needs_replan` says
+whether the next `step` will consult the chooser; `request_replan` forces that; `last_sense`
+holds the cells newly seen by the latest sensing. Data generation uses none of them.
 """
 
 from __future__ import annotations
@@ -82,7 +87,15 @@ class PlanningContext:
         return pl.shortest_path(self.plan_mask, self.state.cell, goal)
 
 
-GoalChooser = Callable[[PlanningContext], "tuple[int, int] | None"]
+@dataclass(frozen=True)
+class Route:
+    """A goal with the path to follow: (K,2) cells from the robot cell to ``goal`` (K >= 2)."""
+
+    goal: tuple[int, int]
+    cells: np.ndarray
+
+
+GoalChooser = Callable[[PlanningContext], "tuple[int, int] | Route | None"]
 
 
 class Explorer:
@@ -132,6 +145,8 @@ class Explorer:
         self._arc = 0.0
         self._goal_is_frontier = False
         self._since_plan = 0
+        self._force_replan = False
+        self.last_sense = None
         self.replans = 0
         self._path = np.zeros((c.max_steps + 1, 2), np.float32)
         self._frames = np.zeros((c.num_frames, *plan.shape), bool)
@@ -145,7 +160,7 @@ class Explorer:
         st = self._require_state()
         if st.done:
             return False
-        if self._needs_replan() and not self._replan():
+        if (self._force_replan or self._needs_replan()) and not self._replan():
             self._finish()
             return False
         self._advance()
@@ -156,6 +171,15 @@ class Explorer:
         if st.step >= self.config.max_steps:
             self._finish()
         return True
+
+    def needs_replan(self) -> bool:
+        """Whether the next `step` will choose a new goal (lets a driver prepare what its chooser reads)."""
+        st = self._require_state()
+        return not st.done and (self._force_replan or self._needs_replan())
+
+    def request_replan(self) -> None:
+        """Make the next `step` choose a new goal (e.g. a driver's situation changed)."""
+        self._force_replan = True
 
     def run(self) -> Episode:
         """Step until the episode ends and return it."""
@@ -208,10 +232,12 @@ class Explorer:
             goal = self.choose_goal(ctx)
             if goal is None:
                 continue
+            route = goal if isinstance(goal, Route) else None
+            goal = route.goal if route is not None else goal
             goal = (int(goal[0]), int(goal[1]))
             if goal == st.cell:
                 continue
-            cells = ctx.path_to(goal)
+            cells = route.cells if route is not None else ctx.path_to(goal)
             if cells is None or len(cells) < 2:
                 continue
             self._follow(goal, cells)
@@ -224,6 +250,7 @@ class Explorer:
         """Adopt a new plan: the polyline from the current position through the path cells to ``goal``."""
         st = self.state
         self.replans += 1
+        self._force_replan = False
         st.goal = goal
         self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
         poly = np.concatenate([st.position[None], np.asarray(cells, np.float64)], axis=0)
@@ -267,6 +294,7 @@ class Explorer:
         st = self.state
         res = self.sensor.sense_unchecked(self._blocking, st.explored, st.position, st.heading,
                                 self._rng if self.config.sensor_drop > 0 else None)
+        self.last_sense = res
         if res.count:
             _absorb(res.new_cells, self._nontrav, self._known_trav.view(np.uint8),
                     self._near_block.view(np.uint8), *self._disk)
@@ -317,4 +345,4 @@ def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
     return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
 
 
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "cell_of", "explored_positions_valid", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "explored_positions_valid", "run_exploration"]

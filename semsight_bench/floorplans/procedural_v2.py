@@ -1,0 +1,438 @@
+"""Procedural generator v2: corridor apartments closer in structure to real (R2V / LIFULL) plans.
+
+Measured against the real plans (docs/floorplans.md, "How close to real plans"), the first
+generator's single living-room spine was the largest gap. This one builds, in a canonical frame:
+
+* a **corridor** (a living_room instance ~1.5 m wide, as real plans label hallways) running from
+  the front door on the top exterior wall down to the **living band**;
+* one or two **columns** of rooms beside the corridor, each room opening onto it: bedrooms (often
+  with a closet carved from a corner, which leaves an L-shaped bedroom), a **wet core** (toilet,
+  washroom, and a bath that opens onto the washroom, as in Japanese apartments), closets;
+* the living band at the bottom: a smaller living room with the kitchen at an end or in a corner
+  (an L-shaped living room), sometimes a bedroom opening onto it, and a balcony outside it;
+* a rectangular footprint with probability ``p_rect_footprint``; otherwise an entrance alcove, a
+  shorter column, a wider living band, a partial or side balcony give L/T/U/stepped outlines.
+
+Rooms are lists of rectangles painted in order into an instance map (closets over bedrooms);
+walls are derived from instance boundaries with NumPy shifts and doors are placed on 1-D runs of
+a shared edge where both sides are open, so painting stays vectorised. Validation (one front
+door next to outside, 4-connected reachability, minimum room areas) and redraw-on-failure work
+as in v1, so a plan is a pure function of (seed, config).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+from semsight_bench.floorplans.types import Floorplan
+
+Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, canonical frame
+Edge = tuple[str, int, int, int]  # ('h' | 'v', line, lo, hi): boundary line and its extent
+
+#: Smallest interior area (px on a 256 px canvas) per class; same values as v1's MIN_ROOM_AREA.
+_MIN_AREA = {sem.BEDROOM: 900, sem.LIVING_ROOM: 2500, sem.KITCHEN: 500, sem.BATHROOM: 280,
+             sem.BALCONY: 150, sem.STORAGE: 120}
+_CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller than the living room
+
+
+class _Draws:
+    """Uniform draws from a NumPy Generator in blocks (one call per draw costs microseconds)."""
+
+    __slots__ = ("_gen", "_buf")
+
+    def __init__(self, gen: np.random.Generator) -> None:
+        self._gen = gen
+        self._buf: list[float] = []
+
+    def random(self) -> float:
+        if not self._buf:
+            self._buf = self._gen.random(256).tolist()[::-1]
+        return self._buf.pop()
+
+    def integers(self, lo: int, hi: int) -> int:
+        """An int in [lo, hi]; inclusive, unlike NumPy (lo when the range is empty)."""
+        return lo + int(self.random() * (hi - lo + 1)) if hi > lo else lo
+
+    def choice(self, items: list):
+        return items[int(self.random() * len(items))]
+
+
+class _Plan:
+    """A candidate layout: paint operations, room classes, doors, front door, corridor id."""
+
+    def __init__(self) -> None:
+        self.paint: list[tuple[Rect, int]] = []  # painted in order; later rects overwrite earlier ones
+        self.cls: dict[int, int] = {}
+        self.doors: list[tuple[int, int, Edge]] = []
+        self.front: tuple[int, int, int] = (0, 0, 0)  # (row of the top exterior edge, col lo, col hi)
+        self.corridor = 0
+        self.wet = 1  # wet rooms of the wet core (1 unit bath, 2 washroom + bath, 3 with a toilet)
+
+    def room(self, cls: int, *rects: Rect) -> int:
+        inst = len(self.cls) + 1
+        self.cls[inst] = cls
+        self.paint += [(r, inst) for r in rects]
+        return inst
+
+    def door(self, a: int, b: int, edge: Edge) -> None:
+        self.doors.append((a, b, edge))
+
+
+def _stretch(sizes: list[int], total: int) -> list[int]:
+    """Scale integer sizes so they sum exactly to ``total``."""
+    cum = np.round(np.cumsum(sizes) * (total / sum(sizes))).astype(int)
+    return np.diff(np.concatenate([[0], cum])).tolist()
+
+
+def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: int, y0: int, y1: int,
+            inner_left: bool, closets: list[int], s: float) -> list[tuple[int, Rect]]:
+    """Stack ``slots`` (kind, nominal height) between rows y0-y1 in columns x0-x1; return (inst, rect) of bedrooms.
+
+    ``inner_left`` tells on which side the corridor is (rooms open onto it through that edge).
+    ``closets`` is a one-item counter of closets still to carve into bedrooms.
+    """
+    heights = _stretch([h for _, h in slots], y1 - y0)
+    line = x0 if inner_left else x1
+    beds = []
+    y = y0
+    for (kind, _), h in zip(slots, heights, strict=True):
+        r0, r1 = y, y + h
+        y = r1
+        cor: Edge = ("v", line, r0, r1)
+        if kind == "wet":
+            wi = int(round((x1 - x0) * (0.45 + 0.15 * rng.random())))
+            ix0, ix1 = (x0, x0 + wi) if inner_left else (x1 - wi, x1)
+            ox0, ox1 = (ix1, x1) if inner_left else (x0, ix0)
+            if p.wet == 1:
+                p.door(p.room(sem.BATHROOM, (r0, x0, r1, x1)), p.corridor, cor)
+            elif p.wet == 2:
+                wash = p.room(sem.BATHROOM, (r0, ix0, r1, ix1))
+                p.door(wash, p.corridor, cor)
+                bath = p.room(sem.BATHROOM, (r0, ox0, r1, ox1))
+                p.door(bath, wash, ("v", ix1 if inner_left else ix0, r0, r1))
+            else:  # toilet and washroom on the corridor, the bath behind the toilet opening onto the washroom
+                th = int(round(h * (0.4 + 0.1 * rng.random())))
+                top_toilet = rng.random() < 0.5
+                tr = (r0, r0 + th) if top_toilet else (r1 - th, r1)
+                wr = (r0 + th, r1) if top_toilet else (r0, r1 - th)
+                toilet = p.room(sem.BATHROOM, (tr[0], ix0, tr[1], ix1))
+                p.door(toilet, p.corridor, ("v", line, tr[0], tr[1]))
+                wash = p.room(sem.BATHROOM, (wr[0], x0, wr[1], x1))
+                p.door(wash, p.corridor, ("v", line, wr[0], wr[1]))
+                bath = p.room(sem.BATHROOM, (tr[0], ox0, tr[1], ox1))
+                p.door(bath, wash, ("h", tr[1] if top_toilet else tr[0], ox0, ox1))
+        elif kind == "storage":
+            p.door(p.room(sem.STORAGE, (r0, x0, r1, x1)), p.corridor, cor)
+        else:
+            bed = p.room(sem.BEDROOM, (r0, x0, r1, x1))
+            beds.append((bed, (r0, x0, r1, x1)))
+            if kind == "bed":
+                p.door(bed, p.corridor, cor)
+            if closets[0] > 0 and rng.random() < 0.9:
+                closets[0] -= 1
+                depth = int(round(rng.integers(16, 22) * s))
+                ox = (x1 - depth, x1) if inner_left else (x0, x0 + depth)  # against the outer wall
+                if rng.random() < 0.55:  # corner closet: the bedroom becomes an L
+                    ln = int(round(rng.integers(28, 38) * s))
+                    top = rng.random() < 0.5
+                    rr = (r0, r0 + ln) if top else (r1 - ln, r1)
+                    cl = p.room(sem.STORAGE, (rr[0], ox[0], rr[1], ox[1]))
+                    if rng.random() < 0.5:
+                        p.door(cl, bed, ("v", ox[0] if inner_left else ox[1], rr[0], rr[1]))
+                    else:
+                        p.door(cl, bed, ("h", rr[1] if top else rr[0], ox[0], ox[1]))
+                else:  # a full-height closet strip along the outer wall
+                    cl = p.room(sem.STORAGE, (r0, ox[0], r1, ox[1]))
+                    p.door(cl, bed, ("v", ox[0] if inner_left else ox[1], r0, r1))
+    return beds
+
+
+def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -> _Plan | None:
+    """Draw one candidate in the canonical frame (front door on top, living band at the bottom)."""
+    s = min(cfg.height, cfg.width) / 256.0 * scale
+    n_bed, n_wet, n_clo, n_balc = counts
+    p = _Plan()
+    p.wet = n_wet
+    rect_mode = rng.random() < cfg.p_rect_footprint
+
+    # --- which rooms go beside the corridor, which into the living band
+    band_bed = n_bed >= 2 and rng.random() < 0.45
+    slots: list[tuple[str, int]] = [("bed", int(round(rng.integers(46, 60) * s))) for _ in range(n_bed - band_bed)]
+    wet_h = {1: (28, 36), 2: (32, 40), 3: (48, 60)}[n_wet]
+    slots.append(("wet", int(round(rng.integers(*wet_h) * s))))
+    closets = [n_clo]
+    if closets[0] and rng.random() < 0.5:
+        slots.append(("storage", int(round(rng.integers(18, 24) * s))))
+        closets[0] -= 1
+    order = [slots.pop()] if slots[-1][0] == "storage" else []
+    rest = slots
+    rest = [rest[i] for i in np.argsort([rng.random() for _ in rest])]
+    two_sided = len(order) + len(rest) > 2 or rng.random() < 0.7
+    left: list[tuple[str, int]] = []
+    right: list[tuple[str, int]] = []
+    for sl in order + rest:  # the entrance closet first (top), the rest balanced by height
+        if not two_sided or sum(h for _, h in left) <= sum(h for _, h in right):
+            left.append(sl)
+        else:
+            right.append(sl)
+    wl = int(round(rng.integers(48, 62) * s))
+    wr = int(round(rng.integers(48, 62) * s)) if right else 0
+    cw = max(int(round(rng.integers(22, 26) * s)), cfg.front_door_width[0] + 6)
+    depth = max(sum(h for _, h in left), sum(h for _, h in right))
+    if not right and rng.random() < 0.5:  # single-sided: corridor on the left or the right
+        left, right, wl, wr = right, left, wr, wl
+    xc0, xc1 = wl, wl + cw
+    width = xc1 + wr
+
+    # --- outline variants (none in rect mode)
+    alcove = off_l = off_r = ext_l = ext_r = 0
+    if not rect_mode:
+        picks = [rng.random() < 0.4 for _ in range(3)]
+        if not any(picks):
+            picks[rng.integers(0, 2)] = True
+        if picks[0] and left and right:
+            alcove = int(round(rng.integers(12, 20) * s))
+        if picks[1]:
+            off = int(round(rng.integers(18, 34) * s))
+            shorter = "l" if sum(h for _, h in left) < sum(h for _, h in right) else "r"
+            if shorter == "l" and left:
+                off_l = off
+            elif right:
+                off_r = off
+        if picks[2]:
+            e = int(round(rng.integers(18, 44) * s))
+            if rng.random() < 0.5:
+                ext_l = e
+            else:
+                ext_r = e
+    depth = max(depth, alcove + int(60 * s))
+
+    p.corridor = p.room(sem.LIVING_ROOM, (alcove, xc0, depth, xc1))
+    p.front = (alcove, xc0, xc1)
+    beds: list[tuple[int, Rect]] = []
+    if left:
+        beds += _column(p, rng, left, 0, xc0, off_l, depth, False, closets, s)
+    if right:
+        beds += _column(p, rng, right, xc1, width, off_r, depth, True, closets, s)
+
+    # --- living band: living room, kitchen at an end or in a corner, maybe a bedroom
+    band_d = int(round(rng.integers(52, 68) * s))
+    b0, b1 = depth, depth + band_d
+    bx0, bx1 = -ext_l, width + ext_r
+    kw = int(round(rng.integers(44, 56) * s))
+    bedw = int(round(rng.integers(48, 58) * s)) if band_bed else 0
+    kit_left = rng.random() < 0.5
+    # keep the corridor's end over the living room
+    if kit_left and bx0 + kw > xc0 - 2:
+        kit_left = False
+    if not kit_left and bx1 - kw < xc1 + 2:
+        kit_left = True
+        if bx0 + kw > xc0 - 2:
+            return None
+    bed_side_free = (bx1 - bedw >= xc1 + 2) if kit_left else (bx0 + bedw <= xc0 - 2)
+    if band_bed and (not bed_side_free or bx1 - bx0 - kw - bedw < int(64 * s)):
+        return None
+    corner_kitchen = rng.random() < 0.45
+    lx0 = bx0 + (0 if corner_kitchen or not kit_left else kw) + (bedw if not kit_left else 0)
+    lx1 = bx1 - (0 if corner_kitchen or kit_left else kw) - (bedw if kit_left else 0)
+    living = p.room(sem.LIVING_ROOM, (b0, lx0, b1, lx1))
+    p.door(p.corridor, living, ("h", b0, xc0, xc1))
+    kx0, kx1 = (bx0, bx0 + kw) if kit_left else (bx1 - kw, bx1)
+    if corner_kitchen:
+        kd = int(round(rng.integers(34, 44) * s))
+        kitchen = p.room(sem.KITCHEN, (b0, kx0, b0 + kd, kx1))
+        p.door(kitchen, living, ("h", b0 + kd, kx0, kx1))
+    else:
+        kitchen = p.room(sem.KITCHEN, (b0, kx0, b1, kx1))
+        p.door(kitchen, living, ("v", kx1 if kit_left else kx0, b0, b1))
+    band_bed_inst = 0
+    if band_bed:
+        ex0, ex1 = (bx1 - bedw, bx1) if kit_left else (bx0, bx0 + bedw)
+        band_bed_inst = p.room(sem.BEDROOM, (b0, ex0, b1, ex1))
+        p.door(band_bed_inst, living, ("v", ex0 if kit_left else ex1, b0, b1))
+        beds.append((band_bed_inst, (b0, ex0, b1, ex1)))
+    # a column bedroom right above the living room sometimes opens onto it instead of the corridor
+    for inst, (_, c0, r1, c1) in beds:
+        if inst != band_bed_inst and r1 == b0 and min(c1, lx1) - max(c0, lx0) >= int(32 * s) and rng.random() < 0.25:
+            p.doors = [d for d in p.doors if not (d[0] == inst and d[1] == p.corridor)]
+            p.door(inst, living, ("h", b0, max(c0, lx0), min(c1, lx1)))
+
+    # --- balconies: below the living band (full width keeps a rectangle), or beside a column bedroom
+    if n_balc:
+        bd = int(round(rng.integers(16, 22) * s))
+        full = rect_mode or rng.random() < 0.4
+        if full:
+            cx0, cx1 = bx0, bx1
+        else:
+            ln = int(round((lx1 - lx0) * (0.6 + 0.4 * rng.random())))
+            cx0 = lx0 + rng.integers(0, lx1 - lx0 - ln)
+            cx1 = cx0 + ln
+        balc = p.room(sem.BALCONY, (b1, cx0, b1 + bd, cx1))
+        p.door(balc, living, ("h", b1, max(cx0, lx0), min(cx1, lx1)))
+    if n_balc >= 2 and not rect_mode:
+        side = [(i, r) for i, r in beds if (r[1] == 0 and ext_l == 0) or (r[3] == width and ext_r == 0)]
+        side = [(i, r) for i, r in side if r[2] - r[0] >= int(40 * s) and r[0] >= max(off_l, off_r)]
+        if side:
+            inst, (r0, c0, r1, c1) = rng.choice(side)
+            bd = int(round(rng.integers(14, 20) * s))
+            out = (r0, c0 - bd, r1, c0) if c0 == 0 else (r0, c1, r1, c1 + bd)
+            balc2 = p.room(sem.BALCONY, out)
+            p.door(balc2, inst, ("v", c0 if c0 == 0 else c1, r0, r1))
+    return p
+
+
+def _walls(inst: np.ndarray, t: int) -> np.ndarray:
+    """Interior walls: ``t`` px centred on every boundary between two different room instances."""
+    H, W = inst.shape
+    a0, a1 = -(t // 2), t - t // 2
+    wall = np.zeros((H, W), bool)
+    bv = np.zeros((H, W), bool)  # bv[r, c]: boundary between rows r-1 and r
+    bv[1:] = (inst[1:] != inst[:-1]) & (inst[1:] > 0) & (inst[:-1] > 0)
+    bh = np.zeros((H, W), bool)
+    bh[:, 1:] = (inst[:, 1:] != inst[:, :-1]) & (inst[:, 1:] > 0) & (inst[:, :-1] > 0)
+    for off in range(a0, a1):
+        if off < 0:
+            wall[:off] |= bv[-off:]
+            wall[:, :off] |= bh[:, -off:]
+        elif off > 0:
+            wall[off:] |= bv[:-off]
+            wall[:, off:] |= bh[:, :-off]
+        else:
+            wall |= bv | bh
+    return wall
+
+
+def _window(ok: np.ndarray, length: int, margin: int, rng: _Draws) -> int | None:
+    """Start of a random run of ``length`` cells inside ``ok`` keeping ``margin`` cells either side."""
+    span = length + 2 * margin
+    if ok.size < span:
+        return None
+    cs = np.concatenate([[0], np.cumsum(ok, dtype=np.int32)])
+    starts = np.nonzero(cs[span:] - cs[:-span] == span)[0]
+    if starts.size == 0:
+        return None
+    return int(starts[int(rng.random() * starts.size)]) + margin
+
+
+def _paint(p: _Plan, rng: _Draws, cfg, canvas: tuple[int, int], offset: tuple[int, int]):
+    """Rasterise a candidate: instances, classes, exterior and interior walls, doors; None if a door does not fit."""
+    H, W = canvas
+    dr, dc = offset
+    inst = np.zeros((H, W), np.int32)
+    for (r0, c0, r1, c1), i in p.paint:
+        inst[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = i
+    lut = np.full(len(p.cls) + 1, sem.OUTSIDE, np.uint8)
+    for i, c in p.cls.items():
+        lut[i] = c
+    labels = lut[inst]
+    k = 2 * cfg.exterior_wall + 1
+    foot = (inst > 0).astype(np.uint8)
+    wall = foot.astype(bool) & ~cv2.erode(foot, np.ones((k, k), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                                          borderValue=0).astype(bool)
+    wall |= _walls(inst, cfg.interior_wall)
+    labels[wall] = sem.WALL
+    inst[wall] = 0
+    t = cfg.interior_wall
+    a0, a1 = -(t // 2), t - t // 2
+    for a, b, (o, line, lo, hi) in p.doors:
+        line += dr if o == "h" else dc
+        lo, hi = (lo + dc, hi + dc) if o == "h" else (lo + dr, hi + dr)
+        if o == "h":
+            sa, sb, mid = inst[line + a0 - 1, lo:hi], inst[line + a1, lo:hi], labels[line + a0:line + a1, lo:hi]
+        else:
+            sa, sb, mid = inst[lo:hi, line + a0 - 1], inst[lo:hi, line + a1], labels[lo:hi, line + a0:line + a1].T
+        ok = (((sa == a) & (sb == b)) | ((sa == b) & (sb == a))) & (mid == sem.WALL).all(axis=0)
+        dw = rng.integers(cfg.door_width[0], cfg.door_width[1])
+        pos = None
+        while pos is None and dw >= cfg.door_width[0]:
+            pos = _window(ok, dw, 2, rng)
+            dw -= 0 if pos is not None else 1
+        if pos is None:
+            return None
+        if o == "h":
+            labels[line + a0:line + a1, lo + pos:lo + pos + dw] = sem.DOORWAY
+        else:
+            labels[lo + pos:lo + pos + dw, line + a0:line + a1] = sem.DOORWAY
+    # front door: through the top exterior wall of the corridor, 1 px clear of its side walls
+    row, lo, hi = p.front[0] + dr, p.front[1] + dc, p.front[2] + dc
+    e = cfg.exterior_wall
+    ok = inst[row + e, lo:hi] == p.corridor
+    fw = rng.integers(cfg.front_door_width[0], cfg.front_door_width[1])
+    pos = None
+    while pos is None and fw >= cfg.front_door_width[0]:
+        pos = _window(ok, fw, 1, rng)
+        fw -= 0 if pos is not None else 1
+    if pos is None or row < 1:
+        return None
+    labels[row:row + e, lo + pos:lo + pos + fw] = sem.ENTRANCE_DOOR
+    return labels, inst, (row, lo + pos, row + e, lo + pos + fw)
+
+
+def _is_valid(labels: np.ndarray, inst: np.ndarray, p: _Plan, front: Rect) -> bool:
+    """Front door next to outside, every traversable cell 4-connected to it, every room big enough."""
+    r0, c0, r1, c1 = front
+    if not (labels[r0 - 1, c0:c1] == sem.OUTSIDE).all():
+        return False
+    trav = ((labels <= sem.DOORWAY) | (labels == sem.ENTRANCE_DOOR)).view(np.uint8)
+    if cv2.floodFill(trav.copy(), None, (int(c0), int(r0)), 2, flags=4)[0] != int(np.count_nonzero(trav)):
+        return False
+    area = np.bincount(inst.ravel(), minlength=len(p.cls) + 1)
+    scale2 = (min(labels.shape) / 256.0) ** 2
+    for i, c in p.cls.items():
+        need = _CORRIDOR_MIN_AREA if i == p.corridor else _MIN_AREA[c]
+        if area[i] < need * scale2:
+            return False
+    return True
+
+
+def _bbox(p: _Plan) -> Rect:
+    rs = [r for r, _ in p.paint]
+    return min(r[0] for r in rs), min(r[1] for r in rs), max(r[2] for r in rs), max(r[3] for r in rs)
+
+
+def generate_v2(seed: int, cfg) -> Floorplan:
+    """The v2 plan for ``seed`` (pure function of seed and config; ``cfg`` is a validated ProceduralConfig)."""
+    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, 2])))
+    H, W = cfg.height, cfg.width
+    counts = tuple(rng.integers(lo, hi) for lo, hi in (cfg.v2_bedrooms, cfg.v2_wet_rooms, cfg.v2_closets, cfg.v2_balconies))
+    scale = 1.0
+    m = cfg.margin
+    for attempt in range(cfg.max_attempts):
+        k_rot = rng.integers(0, 3)
+        flip = rng.random() < 0.5
+        canvas = (W, H) if k_rot % 2 else (H, W)
+        p = _layout(rng, cfg, counts, scale)  # type: ignore[arg-type]
+        if p is None:
+            continue
+        r0, c0, r1, c1 = _bbox(p)
+        foot = np.zeros((r1 - r0, c1 - c0), bool)
+        for (a, b, c, d), _ in p.paint:
+            foot[a - r0:c - r0, b - c0:d - c0] = True
+        frac = int(foot.sum()) / (H * W)
+        if r1 - r0 + 2 * m > canvas[0] or c1 - c0 + 2 * m > canvas[1] or frac > cfg.footprint_fraction[1]:
+            scale = max(0.7, scale * 0.95)
+            continue
+        if frac < cfg.footprint_fraction[0]:
+            scale = min(1.5, scale * 1.05)
+            continue
+        dr = rng.integers(m - r0, canvas[0] - m - r1)
+        dc = rng.integers(m - c0, canvas[1] - m - c1)
+        painted = _paint(p, rng, cfg, canvas, (dr, dc))
+        if painted is None:
+            continue
+        labels, inst, front = painted
+        if not _is_valid(labels, inst, p, front):
+            continue
+        if k_rot:
+            labels, inst = np.rot90(labels, k_rot), np.rot90(inst, k_rot)
+        if flip:
+            labels, inst = labels[:, ::-1], inst[:, ::-1]
+        return Floorplan(labels=np.ascontiguousarray(labels), instances=np.ascontiguousarray(inst, dtype=np.int32),
+                         source="procedural", id=f"procedural-{int(seed):06d}",
+                         meta={"seed": int(seed), "attempts": attempt + 1, "footprint_fraction": round(frac, 4),
+                               "generator": "v2"})
+    raise UserError(f"ProceduralConfig: no valid v2 plan for seed {seed} in {cfg.max_attempts} attempts; relax it "
+                    "(larger canvas, wider footprint_fraction, fewer rooms, more max_attempts)")

@@ -1,0 +1,605 @@
+"""Raster-to-Vector (R2V) floorplan annotations -> `Floorplan` (DESIGN.md sections 2 and 3).
+
+An R2V file is a text file of tab-separated rows ``x_min y_min x_max y_max category [d1 [d2]]`` in
+the pixel coordinates of the original image: ``wall`` and ``door`` rows are line segments, room
+rows are boxes lying somewhere inside a room, icon rows are furniture boxes (``entrance`` marks the
+entrance area, ``stairs`` a staircase). The conversion:
+
+* **Scale rule.** The image scale of R2V varies per plan and is not published, so each plan is
+  fitted to the canvas: the wall bounding box is scaled (aspect kept, centred) to cover
+  ``TARGET_BOX_FRACTION`` (35%) of the 256x256 canvas, the upper end of RPLAN's 25-45% footprint
+  share (a footprint is never larger than its box), capped so the longer side leaves a
+  ``MARGIN`` px margin. Door openings then measure 14-31 px (median 18; RPLAN: about 15) and rooms get
+  RPLAN-like areas, which keeps the sensor range and step meaningful on both sources.
+* **Walls.** Every wall segment is drawn ``INTERIOR_WALL`` (2) px thick; the outside is what
+  4-connected free space floods from the canvas border; wall pixels within 2 px of the outside are
+  the exterior wall and get one more pixel inwards (3 px, as RPLAN and the procedural generator).
+* **Rooms.** Free space not flooded from the border splits into 4-connected regions (doors still
+  closed). Each region takes the classes of the room boxes whose centre lies in it (a centre on a
+  wall pixel counts for the region covering most of the box), mapped by ``ROOM_MAP``. A region
+  with boxes of several classes (e.g. an open kitchen inside the living-dining room) is split
+  between them by the nearest box (Euclidean), so no annotated class is lost; boxes of one class
+  make one room. A region without a box is ``living_room``; a region smaller than
+  ``SLIVER_AREA`` px without a box (the gap between two nearly coincident walls) becomes wall.
+* **Doors.** Each door segment cuts the wall pixels of a band of ``DOOR_BAND`` px half-width
+  along it (no wall under it: no opening). Openings are ``doorway``.
+* **Front door.** Among the doors whose opening touches the outside, the one nearest an
+  ``entrance`` box. Without an entrance box: the exterior door that opens onto a living room
+  (living_room / corridor), else any exterior door not onto a balcony, nearest to the largest
+  living room's centre. Without an exterior door: a ``FALLBACK_DOOR`` px opening cut through the
+  exterior wall of the largest living room, at its wall point nearest the room's centre.
+* **Multi-floor.** Plans drawing two floors (e.g. a maisonette with ``stairs``) have several
+  disjoint wall components, each spanning at least ``FLOOR_SHARE`` of the wall box. The floor
+  whose box holds the ``entrance`` box is kept (and re-fitted to the canvas); without exactly one
+  such floor the plan is refused as multi-floor.
+* **Validation.** Refused with a one-line `UserError`: malformed rows, no walls, walls that leak
+  (a non-balcony room box falls in the outside flood, or nothing is enclosed), no room, no front
+  door, rooms not reachable from the front door over 4-connected traversable pixels (closets and
+  pipe spaces (storage) that no door reaches are kept and exempt).
+
+The layout id is the file path relative to the dataset root without ``.txt``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+from semsight_bench.floorplans.types import Floorplan
+
+#: R2V room category -> channel class (DESIGN.md section 3).
+ROOM_MAP: dict[str, int] = {
+    "bedroom": sem.BEDROOM,
+    "living_room": sem.LIVING_ROOM,
+    "corridor": sem.LIVING_ROOM,
+    "kitchen": sem.KITCHEN,
+    "bathroom": sem.BATHROOM,
+    "restroom": sem.BATHROOM,
+    "washing_room": sem.BATHROOM,
+    "balcony": sem.BALCONY,
+    "closet": sem.STORAGE,
+    "PS": sem.STORAGE,
+}
+ICONS = frozenset({"bathtub", "cooking_counter", "toilet", "washing_basin", "special", "stairs", "entrance", "point"})
+SEGMENTS = frozenset({"wall", "door"})
+
+CANVAS = 256
+MARGIN = 12
+TARGET_BOX_FRACTION = 0.35
+INTERIOR_WALL = 2
+DOOR_BAND = 2.6
+SLIVER_AREA = 24
+FALLBACK_DOOR = 14
+FLOOR_SHARE = 0.05
+SNAP_DIST = 4.0
+MAX_INFERRED_DOORS = 1
+
+
+@dataclass
+class R2VRows:
+    """The rows of one file, grouped: segments (N,4) as x0,y0,x1,y1; boxes (N,4) as x0,y0,x1,y1."""
+
+    walls: np.ndarray
+    doors: np.ndarray
+    room_boxes: np.ndarray
+    room_classes: np.ndarray  # channel class per room box
+    room_names: list[str] = field(default_factory=list)
+    entrances: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    stairs: int = 0
+
+
+def parse_r2v(path: str | Path) -> R2VRows:
+    """Read one R2V file; a malformed row raises UserError naming the file and line."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: file not found" if not path.exists() else f"{path}: not a file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text file ({exc.reason})") from exc
+    walls, doors, boxes, classes, names, entrances, stairs = [], [], [], [], [], [], 0
+    for lineno, line in enumerate(text.splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) < 5 or len(parts) > 7:
+            raise UserError(f"{path}:{lineno}: expected 'x_min y_min x_max y_max category [d1 d2]', got {len(parts)} fields")
+        try:
+            coords = [float(v) for v in parts[:4]]
+        except ValueError:
+            raise UserError(f"{path}:{lineno}: coordinates must be numbers, got {' '.join(parts[:4])!r}") from None
+        if not all(math.isfinite(v) for v in coords):
+            raise UserError(f"{path}:{lineno}: coordinates must be finite numbers")
+        cat = parts[4]
+        if cat == "wall":
+            walls.append(coords)
+        elif cat == "door":
+            doors.append(coords)
+        elif cat in ROOM_MAP:
+            boxes.append(coords)
+            classes.append(ROOM_MAP[cat])
+            names.append(cat)
+        elif cat == "entrance":
+            entrances.append(coords)
+        elif cat == "stairs":
+            stairs += 1
+        elif cat not in ICONS:
+            raise UserError(f"{path}:{lineno}: unknown category {cat!r}")
+    if not walls:
+        raise UserError(f"{path}: no wall rows")
+
+    def arr(rows: list) -> np.ndarray:
+        return np.asarray(rows, np.float64).reshape(-1, 4)
+
+    return R2VRows(arr(walls), arr(doors), _sorted_boxes(arr(boxes)), np.asarray(classes, np.int64), names,
+                   _sorted_boxes(arr(entrances)), stairs)
+
+
+def _sorted_boxes(b: np.ndarray) -> np.ndarray:
+    """Boxes with (x_min, y_min) <= (x_max, y_max) whatever order the file gives."""
+    return np.concatenate([np.minimum(b[:, :2], b[:, 2:]), np.maximum(b[:, :2], b[:, 2:])], axis=1)
+
+
+# ------------------------------------------------------------------------------------------ geometry
+def fit_transform(walls: np.ndarray, size: int = CANVAS) -> tuple[float, np.ndarray]:
+    """(scale, offset): canvas = file * scale + offset, by the module's scale rule."""
+    pts = walls.reshape(-1, 2)
+    lo, hi = pts.min(0), pts.max(0)
+    w, h = np.maximum(hi - lo, 1.0)
+    scale = min(math.sqrt(TARGET_BOX_FRACTION * size * size / (w * h)), (size - 2 * MARGIN) / max(w, h))
+    offset = size / 2.0 - (lo + hi) / 2.0 * scale
+    return scale, offset
+
+
+def _segment_polys(segs: np.ndarray, half_width: float, shrink: float = 0.0) -> list[np.ndarray]:
+    """Rectangles (4 corners, fixed-point x16) around segments, optionally shortened at both ends."""
+    p0, p1 = segs[:, :2], segs[:, 2:]
+    d = p1 - p0
+    length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)[:, None]
+    u = d / length
+    n = np.stack([-u[:, 1], u[:, 0]], 1) * half_width
+    a, b = p0 + u * np.minimum(shrink, length / 2), p1 - u * np.minimum(shrink, length / 2)
+    corners = np.stack([a + n, b + n, b - n, a - n], 1) - 0.5  # pixel centres sit at integer + 0.5
+    return [np.round(c * 16).astype(np.int32) for c in corners]
+
+
+def draw_walls(walls: np.ndarray, size: int = CANVAS, thickness: int = INTERIOR_WALL) -> np.ndarray:
+    """Bool (size,size) wall mask of canvas-space segments drawn ``thickness`` px wide (square ends)."""
+    mask = np.zeros((size, size), np.uint8)
+    # cv2 fills every pixel whose centre lies on the polygon's closed outline, so a rectangle
+    # (t - 1) px wide covers t pixel rows; ends are extended by t/2 so corner joints close.
+    polys = _segment_polys(walls, (thickness - 1) / 2.0, shrink=-thickness / 2.0)
+    cv2.fillPoly(mask, polys, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool)
+
+
+def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST) -> np.ndarray:
+    """Doors moved onto the nearest parallel, overlapping wall line within ``max_dist`` (canvas px).
+
+    R2V door segments are drawn beside their wall as often as on it (up to a few px after fitting);
+    projecting them onto the wall's line makes the opening cut through the whole wall.
+    """
+    if len(doors) == 0:
+        return doors
+    w0, w1 = walls[:, :2], walls[:, 2:]
+    wd = w1 - w0
+    wlen = np.maximum(np.hypot(wd[:, 0], wd[:, 1]), 1e-6)
+    wu = wd / wlen[:, None]
+    out = doors.copy()
+    for i, (d0, d1) in enumerate(zip(doors[:, :2], doors[:, 2:], strict=True)):
+        dd = d1 - d0
+        du = dd / max(float(np.hypot(*dd)), 1e-6)
+        parallel = np.abs(wu @ du) >= math.cos(math.radians(10))
+        t0, t1 = (d0 - w0) * wu, (d1 - w0) * wu
+        t0, t1 = t0.sum(1), t1.sum(1)
+        overlap = (np.maximum(t0, t1) > 0) & (np.minimum(t0, t1) < wlen)
+        mid = (d0 + d1) / 2 - w0
+        dist = np.abs(mid[:, 0] * wu[:, 1] - mid[:, 1] * wu[:, 0])
+        ok = parallel & overlap & (dist <= max_dist)
+        if ok.any():
+            k = int(np.argmin(np.where(ok, dist, np.inf)))
+            out[i, :2] = w0[k] + t0[k] * wu[k]
+            out[i, 2:] = w0[k] + t1[k] * wu[k]
+    return out
+
+
+def _components(mask: np.ndarray, connectivity: int = 4) -> tuple[int, np.ndarray]:
+    n, lab = cv2.connectedComponents(mask.astype(np.uint8), connectivity=connectivity)
+    return n, lab
+
+
+def _border_ids(lab: np.ndarray) -> np.ndarray:
+    edge = np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]])
+    return np.unique(edge[edge > 0])
+
+
+def _box_pixels(box: np.ndarray, size: int) -> tuple[slice, slice]:
+    c0, r0 = np.clip(np.floor(box[:2]).astype(int), 0, size - 1)
+    c1, r1 = np.clip(np.ceil(box[2:]).astype(int), c0 + 1, size)
+    return slice(r0, r1), slice(c0, c1)
+
+
+def _point_box_distance(pts: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(P,B) Euclidean distances from points (x,y) to axis-aligned boxes."""
+    dx = np.maximum(np.maximum(boxes[None, :, 0] - pts[:, None, 0], pts[:, None, 0] - boxes[None, :, 2]), 0)
+    dy = np.maximum(np.maximum(boxes[None, :, 1] - pts[:, None, 1], pts[:, None, 1] - boxes[None, :, 3]), 0)
+    return np.hypot(dx, dy)
+
+
+# ------------------------------------------------------------------------------------------ pipeline
+@dataclass
+class _Canvas:
+    """The rasterised walls of one plan: wall mask, outside mask, 4-connected regions inside."""
+
+    walls: np.ndarray
+    outside: np.ndarray
+    regions: np.ndarray
+    n_regions: int
+
+
+def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
+    thin = draw_walls(walls, size)
+    _, comp = _components(~thin)
+    outside = np.isin(comp, _border_ids(comp)) & ~thin
+    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    exterior = thin & near_out
+    thick = thin | (cv2.dilate(exterior.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~outside)
+    n, regions = _components(~thick & ~outside)
+    return _Canvas(thick, outside, regions, n)
+
+
+def _box_region(canvas: _Canvas, box: np.ndarray, size: int) -> int:
+    """Region id of a room box: the one at its centre, else the one covering most of it; -1 = outside, 0 = none."""
+    cx, cy = (box[:2] + box[2:]) / 2.0
+    r, c = min(max(int(cy), 0), size - 1), min(max(int(cx), 0), size - 1)
+    if canvas.regions[r, c] > 0:
+        return int(canvas.regions[r, c])
+    if canvas.outside[r, c]:
+        return -1
+    rs, cs = _box_pixels(box, size)
+    ids = canvas.regions[rs, cs].ravel()
+    ids = ids[ids > 0]
+    if ids.size:
+        return int(np.bincount(ids).argmax())
+    return -1 if canvas.outside[rs, cs].any() else 0
+
+
+def select_floor(rows: R2VRows, path: Path) -> tuple[R2VRows, int]:
+    """Keep the floor holding the entrance when walls form several disjoint floor-sized components."""
+    scale, offset = fit_transform(rows.walls)
+    segs = rows.walls * scale + np.tile(offset, 2)
+    mask = draw_walls(segs)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    x, y, w, h = stats[1:, 0], stats[1:, 1], stats[1:, 2], stats[1:, 3]
+    total = (x + w).max() - x.min(), (y + h).max() - y.min()
+    big = np.nonzero(w * h >= FLOOR_SHARE * total[0] * total[1])[0]
+    boxes = np.stack([x[big], y[big], x[big] + w[big], y[big] + h[big]], 1).astype(np.float64)
+    disjoint = [i for i in range(len(big)) if not any(
+        j != i and boxes[i, 0] < boxes[j, 2] and boxes[j, 0] < boxes[i, 2] and boxes[i, 1] < boxes[j, 3]
+        and boxes[j, 1] < boxes[i, 3] for j in range(len(big)))]
+    if len(disjoint) < 2:
+        return rows, 1
+    floor_boxes = boxes[disjoint]
+    ent = rows.entrances * scale + np.tile(offset, 2)
+    holds = np.zeros(len(disjoint), bool)
+    if len(ent):
+        centres = (ent[:, :2] + ent[:, 2:]) / 2
+        holds = (_point_box_distance(centres, floor_boxes) <= 1.0).any(0)
+    if holds.sum() != 1:
+        raise UserError(f"{path}: multi-floor plan ({len(disjoint)} disjoint wall components) without one entrance "
+                        "to choose the floor")
+    keep = (floor_boxes[int(np.argmax(holds))] + np.array([-2.0, -2.0, 2.0, 2.0]) - np.tile(offset, 2)) / scale
+
+    def inside(b: np.ndarray) -> np.ndarray:
+        c = (b[:, :2] + b[:, 2:]) / 2
+        return (c[:, 0] >= keep[0]) & (c[:, 0] <= keep[2]) & (c[:, 1] >= keep[1]) & (c[:, 1] <= keep[3])
+
+    sel = inside(rows.room_boxes)
+    kept = R2VRows(rows.walls[inside(rows.walls)], rows.doors[inside(rows.doors)], rows.room_boxes[sel],
+                   rows.room_classes[sel], [nm for nm, s in zip(rows.room_names, sel, strict=True) if s],
+                   rows.entrances[inside(rows.entrances)], rows.stairs)
+    return kept, len(disjoint)
+
+
+def convert_r2v(rows: R2VRows, path: Path, plan_id: str, size: int = CANVAS,
+                max_inferred_doors: int = MAX_INFERRED_DOORS) -> Floorplan:
+    """Rasterise parsed rows into a validated Floorplan (the rules of the module docstring)."""
+    rows, floors = select_floor(rows, path)
+    scale, offset = fit_transform(rows.walls, size)
+    off4 = np.tile(offset, 2)
+    canvas = _rasterise(rows.walls * scale + off4, size)
+    if canvas.n_regions <= 1:
+        raise UserError(f"{path}: walls leak (no enclosed space: the outside floods everything)")
+    boxes = rows.room_boxes * scale + off4
+    region_of = np.array([_box_region(canvas, b, size) for b in boxes], np.int64)
+    leaked = [nm for nm, r, c in zip(rows.room_names, region_of, rows.room_classes, strict=True)
+              if r == -1 and c != sem.BALCONY]
+    if leaked:
+        raise UserError(f"{path}: walls leak (the outside floods room box(es): {', '.join(sorted(set(leaked)))})")
+    labels = np.full((size, size), sem.OUTSIDE, np.uint8)
+    labels[canvas.walls] = sem.WALL
+    instances = np.zeros((size, size), np.int32)
+    unlabelled = _label_rooms(canvas, boxes, rows.room_classes, region_of, labels, instances)
+    if not np.isin(labels, sem.ROOM_CLASSES).any():
+        raise UserError(f"{path}: no room (nothing enclosed by the walls)")
+    walls_px = rows.walls * scale + off4
+    door_ids = _cut_doors(snap_doors(rows.doors * scale + off4, walls_px), canvas.walls, size)
+    labels[door_ids > 0] = sem.DOORWAY
+    rule = _front_door(canvas, rows, scale, off4, labels, instances, door_ids, path)
+    voids = _fill_voids(labels, instances, unlabelled)
+    inferred = 0
+    while inferred < max_inferred_doors and _infer_door(labels, instances, canvas.outside):
+        inferred += 1
+    _check_reachable(labels, instances, path)
+    meta = {"path": str(path), "scale": float(scale), "front_door_rule": rule, "floors": floors, "voids_filled": voids, "inferred_doors": inferred,
+            "room_boxes_outside": int((region_of == -1).sum())}
+    return Floorplan(labels=labels, instances=instances, source="r2v", id=plan_id, meta=meta)
+
+
+def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region_of: np.ndarray,
+                 labels: np.ndarray, instances: np.ndarray) -> list[int]:
+    """Paint room classes and instance ids region by region (split between box classes by nearest box).
+
+    Returns the instance ids of regions without a room box (painted living_room).
+    """
+    unlabelled: list[int] = []
+    size = labels.shape[0]
+    areas = np.bincount(canvas.regions.ravel(), minlength=canvas.n_regions)
+    objs = _region_slices(canvas.regions, canvas.n_regions)
+    next_id = 1
+    for rid in range(1, canvas.n_regions):
+        sl = objs[rid]
+        if sl is None:
+            continue
+        here = canvas.regions[sl] == rid
+        mine = np.nonzero(region_of == rid)[0]
+        kinds = np.unique(classes[mine])
+        lab, inst = labels[sl], instances[sl]
+        if kinds.size == 0:
+            if areas[rid] < SLIVER_AREA:
+                lab[here] = sem.WALL
+                continue
+            lab[here], inst[here] = sem.LIVING_ROOM, next_id
+            unlabelled.append(next_id)
+            next_id += 1
+            continue
+        if kinds.size == 1:
+            lab[here], inst[here] = kinds[0], next_id
+            next_id += 1
+            continue
+        dist = np.empty((kinds.size, *here.shape), np.float32)
+        r0, c0 = sl[0].start, sl[1].start
+        for k, cls in enumerate(kinds):
+            seed = np.full(here.shape, 255, np.uint8)
+            for b in boxes[mine[classes[mine] == cls]]:
+                rs, cs = _box_pixels(b, size)
+                seed[max(rs.start - r0, 0):max(rs.stop - r0, 0), max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
+                cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
+                cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
+                seed[cy, cx] = 0
+            dist[k] = cv2.distanceTransform(seed, cv2.DIST_L2, 3)
+        owner = dist.argmin(0)
+        for k, cls in enumerate(kinds):
+            part = here & (owner == k)
+            lab[part], inst[part] = cls, next_id
+            next_id += 1
+    return unlabelled
+
+
+def _region_slices(regions: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
+    """Bounding-box slices of region ids 0..n-1 (index 0 unused)."""
+    out: list[tuple[slice, slice] | None] = [None] * n
+    rr, cc = np.nonzero(regions)
+    ids = regions[rr, cc]
+    if ids.size == 0:
+        return out
+    rmin = np.full(n, regions.shape[0]); rmax = np.full(n, -1)  # noqa: E702
+    cmin = np.full(n, regions.shape[1]); cmax = np.full(n, -1)  # noqa: E702
+    np.minimum.at(rmin, ids, rr); np.maximum.at(rmax, ids, rr)  # noqa: E702
+    np.minimum.at(cmin, ids, cc); np.maximum.at(cmax, ids, cc)  # noqa: E702
+    for i in range(1, n):
+        if rmax[i] >= 0:
+            out[i] = (slice(int(rmin[i]), int(rmax[i]) + 1), slice(int(cmin[i]), int(cmax[i]) + 1))
+    return out
+
+
+def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
+    """(size,size) uint16 map of door openings (1-based door index) = wall pixels under each door band."""
+    ids = np.zeros((size, size), np.uint16)
+    for i, poly in enumerate(_segment_polys(doors, DOOR_BAND, shrink=0.5)):
+        cv2.fillConvexPoly(ids, poly, i + 1, lineType=cv2.LINE_8, shift=4)
+    ids[~walls] = 0
+    return ids
+
+
+def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, labels: np.ndarray,
+                instances: np.ndarray, door_ids: np.ndarray, path: Path) -> str:
+    """Mark the front door (entrance_door) by the module's rule; return the rule that chose it."""
+    near_out = cv2.dilate(canvas.outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    n_doors = len(rows.doors)
+    exterior = np.nonzero(np.bincount(door_ids[near_out & (door_ids > 0)], minlength=n_doors + 1)[1:] > 0)[0]
+    mids = (rows.doors[:, :2] + rows.doors[:, 2:]) / 2 * scale + off4[:2]
+    living = _largest_room(labels, instances, sem.LIVING_ROOM)
+    if exterior.size and len(rows.entrances):
+        ent = rows.entrances * scale + off4
+        d = _point_box_distance(mids[exterior], ent).min(1)
+        labels[door_ids == exterior[int(np.argmin(d))] + 1] = sem.ENTRANCE_DOOR
+        return "entrance"
+    if exterior.size:
+        ring = np.ones((5, 5), np.uint8)
+        onto_living, onto_balcony = [], []
+        for i in exterior:
+            around = cv2.dilate((door_ids == i + 1).astype(np.uint8), ring).astype(bool)
+            onto_living.append(bool((labels[around] == sem.LIVING_ROOM).any()))
+            onto_balcony.append(bool((labels[around] == sem.BALCONY).any()))
+        living_doors = exterior[np.array(onto_living)]
+        cands = living_doors if living_doors.size else exterior[~np.array(onto_balcony)]
+        cands = cands if cands.size else exterior
+        centre = _centre(living) if living is not None else np.array([labels.shape[1] / 2, labels.shape[0] / 2])
+        pick = cands[int(np.argmin(np.hypot(*(mids[cands] - centre).T)))]
+        labels[door_ids == pick + 1] = sem.ENTRANCE_DOOR
+        return "exterior_door_onto_living" if living_doors.size else "exterior_door"
+    if living is None:
+        raise UserError(f"{path}: no front door (no exterior door and no living room to open one)")
+    big = np.ones((7, 7), np.uint8)
+    band = canvas.walls & cv2.dilate(living.astype(np.uint8), big).astype(bool) \
+        & cv2.dilate(canvas.outside.astype(np.uint8), big).astype(bool) & (labels == sem.WALL)
+    rr, cc = np.nonzero(band)
+    if rr.size == 0:
+        raise UserError(f"{path}: no front door (no exterior door and the living room has no exterior wall)")
+    cx, cy = _centre(living)
+    k = int(np.argmin(np.hypot(cc - cx, rr - cy)))
+    half = FALLBACK_DOOR // 2
+    window = np.zeros_like(band)
+    window[max(rr[k] - half, 0):rr[k] + half, max(cc[k] - half, 0):cc[k] + half] = True
+    labels[window & band] = sem.ENTRANCE_DOOR
+    return "exterior_wall_opening"
+
+
+def _largest_room(labels: np.ndarray, instances: np.ndarray, cls: int) -> np.ndarray | None:
+    ids = instances[labels == cls]
+    if ids.size == 0:
+        return None
+    return (instances == np.bincount(ids).argmax()) & (labels == cls)
+
+
+def _centre(mask: np.ndarray) -> np.ndarray:
+    rr, cc = np.nonzero(mask)
+    return np.array([cc.mean(), rr.mean()])
+
+
+def _reachable(labels: np.ndarray) -> np.ndarray:
+    """Bool mask of traversable pixels 4-connected to the front door."""
+    _, comp = _components(sem.traversable_mask(labels))
+    start = np.unique(comp[labels == sem.ENTRANCE_DOOR])
+    return np.isin(comp, start[start > 0])
+
+
+def _fill_voids(labels: np.ndarray, instances: np.ndarray, unlabelled: list[int]) -> int:
+    """Unlabelled regions that no door reaches are voids (shafts, gaps between walls): paint them wall."""
+    if not unlabelled:
+        return 0
+    reach = _reachable(labels)
+    cand = np.isin(instances, unlabelled)
+    reached = np.unique(instances[cand & reach])
+    void = cand & ~np.isin(instances, reached)
+    labels[void], instances[void] = sem.WALL, 0
+    return len(unlabelled) - len(reached)
+
+
+def _infer_door(labels: np.ndarray, instances: np.ndarray, outside: np.ndarray) -> bool:
+    """Open one doorway where unreached rooms share their longest interior wall with reached ones.
+
+    R2V omits some doors (sliding doors, doors hidden by icons); a room block that no annotated
+    door reaches gets one ``FALLBACK_DOOR`` px opening in that wall. Returns whether one was cut.
+    """
+    reach = _reachable(labels)
+    room = instances > 0
+    cls = labels
+    unreached = room & ~reach & (cls != sem.STORAGE)
+    if not unreached.any():
+        return False
+    k5 = np.ones((7, 7), np.uint8)
+    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    band = (labels == sem.WALL) & ~near_out & cv2.dilate(unreached.astype(np.uint8), k5).astype(bool) \
+        & cv2.dilate((room & reach).astype(np.uint8), k5).astype(bool)
+    n, lab, stats, cents = cv2.connectedComponentsWithStats(band.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return False
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    rr, cc = np.nonzero(lab == k)
+    j = int(np.argmin(np.hypot(cc - cents[k][0], rr - cents[k][1])))
+    half = FALLBACK_DOOR // 2
+    window = np.zeros_like(band)
+    window[max(rr[j] - half, 0):rr[j] + half, max(cc[j] - half, 0):cc[j] + half] = True
+    labels[window & band] = sem.DOORWAY
+    return True
+
+
+def _check_reachable(labels: np.ndarray, instances: np.ndarray, path: Path) -> None:
+    """Every room except doorless storage must be 4-connected to the front door over traversable pixels."""
+    reach = _reachable(labels)
+    room = instances > 0
+    ids = np.unique(instances[room])
+    reached = np.unique(instances[room & reach])
+    missing = np.setdiff1d(ids, reached)
+    if missing.size == 0:
+        return
+    cls = np.zeros(int(ids.max()) + 1, np.int64)
+    cls[instances[room]] = labels[room]
+    bad = [sem.CLASS_NAMES[c] for c in cls[missing] if c != sem.STORAGE]
+    if bad:
+        raise UserError(f"{path}: room(s) not reachable from the front door: {', '.join(sorted(set(bad)))}")
+
+
+# ------------------------------------------------------------------------------------------ public API
+def r2v_layout_id(path: Path, root: str | Path | None = None) -> str:
+    """The layout id: the path relative to ``root`` without ``.txt`` (the file name alone without a root)."""
+    path = Path(path)
+    if root is not None:
+        try:
+            rel = path.resolve().relative_to(Path(root).resolve())
+        except ValueError:
+            raise UserError(f"{path}: not inside the dataset root {root}") from None
+    else:
+        rel = Path(path.name)
+    return rel.with_suffix("").as_posix() if rel.suffix == ".txt" else rel.as_posix()
+
+
+def load_r2v(path: str | Path, root: str | Path | None = None, size: int = CANVAS,
+             max_inferred_doors: int = MAX_INFERRED_DOORS) -> Floorplan:
+    """Load and convert one R2V file; UserError with a one-line reason when it is malformed or refused.
+
+    ``max_inferred_doors`` bounds the missing-door repair (0 = refuse every plan with unreached rooms).
+    """
+    path = Path(path)
+    return convert_r2v(parse_r2v(path), path, r2v_layout_id(path, root), size, max_inferred_doors)
+
+
+def list_r2v_files(root: str | Path) -> list[Path]:
+    """All ``*.txt`` plan files under ``root`` (nested folders), sorted by relative path."""
+    root = Path(root)
+    if not root.is_dir():
+        raise UserError(f"{root}: not a directory")
+    files = sorted((p for p in root.rglob("*.txt") if p.is_file()), key=lambda p: p.relative_to(root).as_posix())
+    if not files:
+        raise UserError(f"{root}: no .txt plan files")
+    return files
+
+
+def r2v_paths(path: str | Path) -> tuple[list[Path], Path]:
+    """(files, root) for a single plan file (root = its folder) or a dataset folder."""
+    path = Path(path)
+    if path.is_dir():
+        return list_r2v_files(path), path
+    if not path.exists():
+        raise UserError(f"{path}: file not found")
+    return [path], path.parent
+
+
+def iter_r2v(root: str | Path, files: Sequence[str | Path] | None = None) -> Iterator[tuple[Path, Floorplan | str]]:
+    """Yield (path, Floorplan) or (path, reason) for every file, so callers can skip bad ones."""
+    paths = list_r2v_files(root) if files is None else [Path(f) for f in files]
+    for p in paths:
+        try:
+            yield p, load_r2v(p, root)
+        except UserError as exc:
+            yield p, str(exc)
+
+
+def iter_r2v_plans(root: str | Path, skip_bad: bool = True) -> Iterator[Floorplan]:
+    """The accepted plans of a folder (or one file); with ``skip_bad=False`` the first refusal is raised."""
+    files, base = r2v_paths(root)
+    for _, result in iter_r2v(base, files):
+        if isinstance(result, str):
+            if not skip_bad:
+                raise UserError(result)
+            continue
+        yield result

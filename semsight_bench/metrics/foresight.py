@@ -1,0 +1,253 @@
+"""``ForesightMetrics``: every protocol-v2 metric (DESIGN.md section 8) of both regions in one Metric.
+
+Regions (``keys.REGIONS``): ``inside`` = unexplored pixels whose ground truth is not ``outside``
+(the headline), ``canvas`` = every unexplored pixel (the version-1 numbers, unchanged). States carry
+a leading region axis (0 inside, 1 canvas) and are all sum-reduced, so DDP and ``merge_state`` are
+exact: confusion matrices, calibration bin sums, Brier sums, P_q logit histograms per query and
+label (for ROC-AUC / AP), SC sums, and the P_q sum over explored pixels. On CPU one compiled pass
+(``_pixel_kernels``) fills the pixel states; elsewhere torch ops on the inputs' device do.
+
+SC is a whole-map score, so each region gets its own completed map: ``canvas/sc`` is the v1 SC
+(observed labels where explored, the prediction at every other pixel); ``inside/sc`` puts the
+prediction only at the inside pixels (ground truth elsewhere, i.e. observed labels where explored and
+``outside`` where the building is not), so, like every ``inside`` score, it depends only on the
+predictions at the inside pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from semsight_bench.metrics import functional as fn
+from semsight_bench.metrics._pixel_kernels import fused_region_pass
+from semsight_bench.metrics.keys import EXPLORED_PQ_MEAN, REGIONS, metric_keys
+from semsight_bench.metrics.torch_metrics import (
+    _check_maps,
+    _check_values,
+    _FixedDtypeMetric,
+    _pred_labels,
+    _sc_sum,
+    _target_inputs,
+    _valid_mask,
+    boundary_mask_torch,
+    calibration_sums_torch,
+    confusion_matrix_torch,
+    pq_histogram_torch,
+)
+from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
+
+__all__ = ["ForesightMetrics", "region_results"]
+
+
+def region_results(
+    cm: np.ndarray,
+    cm_relaxed: np.ndarray,
+    sc_mean: float,
+    cal: tuple[np.ndarray, np.ndarray, np.ndarray],
+    brier_sum: float,
+    hist: np.ndarray,
+) -> dict[str, float]:
+    """The ``keys.REGION_METRICS`` values of one region from its summed states (NaN where empty)."""
+    count = cal[0]
+    n = int(np.sum(count))
+    auc, ap = fn.pq_ranking_scores(hist)
+    return {
+        "pa": fn.pixel_accuracy(cm),
+        "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
+        "fwiou": fn.fwiou(cm),
+        "fwiou_relaxed": fn.fwiou(cm_relaxed),
+        "miou": fn.mean_iou(cm),
+        "sc": sc_mean,
+        **fn.per_class_scores(cm),
+        "pq_auc": auc,
+        "pq_ap": ap,
+        "pq_ece": fn.calibration_from_bins(*cal),
+        "pq_brier": brier_sum / n if n else float("nan"),
+    }
+
+
+class ForesightMetrics(_FixedDtypeMetric):
+    """All protocol-v2 metrics of the ``inside`` and ``canvas`` regions (the predictors' evaluation metric).
+
+    ``update(global_logits, target_logits, labels, explored, query, mask=None)``; ``compute()``
+    returns float32 scalars under :meth:`keys`: ``inside/<metric>``, ``canvas/<metric>``,
+    ``explored_pq_mean``.
+    """
+
+    is_differentiable = False
+    higher_is_better = None
+    full_state_update = False
+
+    def __init__(
+        self,
+        tolerance: int = 2,
+        sc_min_area: int = 16,
+        sc_adjacency_px: int = 4,
+        ece_bins: int = 15,
+        pq_bins: int = fn.PQ_BINS,
+        pq_logit_range: float = fn.PQ_LOGIT_RANGE,
+        validate_args: bool = True,
+        fused_cpu: bool = True,
+        **kwargs,
+    ):
+        super().__init__(**kwargs)
+        for name, value, lo in (("tolerance", tolerance, 0), ("sc_min_area", sc_min_area, 1),
+                                ("sc_adjacency_px", sc_adjacency_px, 0), ("ece_bins", ece_bins, 1),
+                                ("pq_bins", pq_bins, 2)):
+            if int(value) < lo:
+                raise ValueError(f"{name} must be >= {lo}, got {value}")
+        if not float(pq_logit_range) > 0:
+            raise ValueError(f"pq_logit_range must be > 0, got {pq_logit_range}")
+        self.num_classes = NUM_CLASSES
+        self.tolerance = int(tolerance)
+        self.sc_min_area = int(sc_min_area)
+        self.sc_adjacency_px = int(sc_adjacency_px)
+        self.ece_bins = int(ece_bins)
+        self.pq_bins = int(pq_bins)
+        self.pq_logit_range = float(pq_logit_range)
+        self.validate_args = validate_args
+        self.fused_cpu = fused_cpu
+        r, c, i64, f64 = len(REGIONS), NUM_CLASSES, torch.int64, torch.float64
+        for name, shape, dtype in (
+            ("cm", (r, c, c), i64),
+            ("cm_relaxed", (r, c, c), i64),
+            ("bin_count", (r, self.ece_bins), i64),
+            ("bin_prob", (r, self.ece_bins), f64),
+            ("bin_target", (r, self.ece_bins), f64),
+            ("brier_sum", (r,), f64),
+            ("pq_hist", (r, NUM_ROOM_CLASSES, 2, self.pq_bins), i64),
+            ("sc_sum", (r,), f64),
+            ("sc_count", (), i64),
+            ("explored_prob_sum", (1,), f64),
+            ("explored_count", (1,), i64),
+        ):
+            self.add_state(name, default=torch.zeros(shape, dtype=dtype), dist_reduce_fx="sum")
+
+    @staticmethod
+    def keys() -> list[str]:
+        """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
+        return metric_keys()
+
+    # ------------------------------------------------------------------------------- update
+    def update(
+        self,
+        global_logits: Tensor,
+        target_logits: Tensor,
+        labels: Tensor,
+        explored: Tensor,
+        query: Tensor,
+        mask: Tensor | None = None,
+    ) -> None:
+        """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
+        explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
+        the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps)."""
+        _check_maps(labels, explored, mask)
+        if (
+            global_logits.ndim != 4
+            or global_logits.shape[1] != NUM_CLASSES
+            or global_logits.shape[0] != labels.shape[0]
+            or global_logits.shape[2:] != labels.shape[1:]
+        ):
+            raise ValueError(
+                f"global logits must be (B,{NUM_CLASSES},H,W) matching labels {tuple(labels.shape)}, "
+                f"got {tuple(global_logits.shape)}"
+            )
+        if target_logits.ndim == 4:
+            if target_logits.shape[1] != 1:
+                raise ValueError(f"target logits must be (B,1,H,W) or (B,H,W), got {tuple(target_logits.shape)}")
+            target_logits = target_logits[:, 0]
+        if target_logits.shape != labels.shape:
+            raise ValueError(
+                f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
+            )
+        query = query.reshape(-1)
+        if query.numel() != labels.shape[0]:
+            raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
+        if query.numel() and (int(query.min()) < 0 or int(query.max()) >= NUM_ROOM_CLASSES):
+            raise ValueError(f"query must hold room classes 0-{NUM_ROOM_CLASSES - 1}")
+        dev = self.cm.device
+        labels = labels.to(dev).long()
+        explored = explored.to(dev).bool()
+        mask = None if mask is None else mask.to(dev).bool()
+        query = query.to(dev).long()
+        fused = dev.type == "cpu" and self.fused_cpu
+        if self.validate_args or fused:  # the compiled pass indexes by label: always checked there
+            _check_values(labels, self.num_classes)
+        if fused:
+            pred = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
+        else:
+            pred = self._update_pixels_torch(global_logits.to(dev), target_logits.to(dev), labels, explored,
+                                             query, mask)
+        outside = labels == OUTSIDE
+        self.sc_sum[0] += _sc_sum(pred, labels, explored | outside, self.sc_min_area, self.sc_adjacency_px)
+        self.sc_sum[1] += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
+        self.sc_count += labels.shape[0]
+
+    def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
+        """Pixel states with torch ops on the metric's device; returns the argmax map."""
+        pred = _pred_labels(global_logits, labels, self.num_classes)
+        canvas = _valid_mask(explored, mask)
+        near = boundary_mask_torch(labels, self.tolerance)
+        prob, target = _target_inputs(target_logits, labels, query)
+        for r, valid in enumerate((canvas & (labels != OUTSIDE), canvas)):
+            self.cm[r] += confusion_matrix_torch(pred, labels, valid, self.num_classes)
+            self.cm_relaxed[r] += confusion_matrix_torch(pred, labels, valid & ~near, self.num_classes)
+            count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.ece_bins)
+            self.bin_count[r] += count
+            self.bin_prob[r] += sum_p
+            self.bin_target[r] += sum_y
+            self.brier_sum[r] += brier
+            self.pq_hist[r] += pq_histogram_torch(target_logits, target, query, valid, self.pq_bins,
+                                                  self.pq_logit_range)
+        seen = explored if mask is None else explored & mask
+        self.explored_prob_sum += torch.where(seen, prob, 0.0).sum(dtype=torch.float64)
+        self.explored_count += seen.sum()
+        return pred
+
+    def _update_pixels_fused(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
+        """Pixel states in one compiled CPU pass, accumulated in place (same semantics as the torch path)."""
+        lab = labels.numpy()
+        canvas = _valid_mask(explored, mask).numpy()
+        seen = (explored if mask is None else explored & mask).numpy()
+        near = fn.boundary_mask(lab, self.tolerance)
+        logits = global_logits.detach().cpu()
+        if logits.dtype not in (torch.float32, torch.float64):
+            logits = logits.float()  # bf16/fp16 have no NumPy view
+        tl = target_logits.detach().cpu().to(torch.float32)
+        pred = np.empty(lab.shape, dtype=np.uint8)
+        fused_region_pass(
+            logits.numpy(), lab, canvas, near, seen, tl.numpy(), query.numpy(), OUTSIDE, self.pq_logit_range,
+            pred, self.cm.numpy(), self.cm_relaxed.numpy(), self.bin_count.numpy(), self.bin_prob.numpy(),
+            self.bin_target.numpy(), self.brier_sum.numpy(), self.pq_hist.numpy(),
+            self.explored_prob_sum.numpy(), self.explored_count.numpy(),
+        )
+        return torch.from_numpy(pred)
+
+    # ------------------------------------------------------------------------------- compute
+    def compute(self) -> dict[str, Tensor]:
+        """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
+        st = {name: getattr(self, name).detach().cpu().numpy() for name in self._defaults}
+        n_sc = int(st["sc_count"])
+        out: dict[str, float] = {}
+        for r, region in enumerate(REGIONS):
+            sc_mean = float(st["sc_sum"][r]) / n_sc if n_sc else float("nan")
+            cal = (st["bin_count"][r], st["bin_prob"][r], st["bin_target"][r])
+            values = region_results(st["cm"][r], st["cm_relaxed"][r], sc_mean, cal, float(st["brier_sum"][r]),
+                                    st["pq_hist"][r])
+            out.update({f"{region}/{k}": v for k, v in values.items()})
+        n_ex = int(st["explored_count"][0])
+        out[EXPLORED_PQ_MEAN] = float(st["explored_prob_sum"][0]) / n_ex if n_ex else float("nan")
+        dev = self.cm.device
+        return {k: torch.tensor(out[k], dtype=torch.float32, device=dev) for k in self.keys()}
+
+    def auc_tie_bounds(self) -> dict[str, float]:
+        """Per region, the largest |binned - exact| pq_auc error the histograms allow (ties within a bin)."""
+        hist = self.pq_hist.detach().cpu().numpy()
+        out = {}
+        for r, region in enumerate(REGIONS):
+            bounds = [fn.auc_tie_bound(hist[r, q, 0], hist[r, q, 1]) for q in range(hist.shape[1])
+                      if hist[r, q, 0].sum() > 0 and hist[r, q, 1].sum() > 0]
+            out[region] = float(np.mean(bounds)) if bounds else float("nan")
+        return out

@@ -1,0 +1,119 @@
+"""The v2 (default) procedural generator: validity over 1,000 seeds, structure, determinism, v1 unchanged."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+from test_procedural import _count, _footprint_kind, plan_problems
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+from semsight_bench.floorplans.stats import door_graph, floorplan_stats, graph_depths, room_shapes
+
+#: sha256 over labels+instances of v1 seeds 0-199 (defaults) and 0-49 (3 bedrooms, 2 bathrooms), computed from
+#: the v1 code before v2 existed: selecting generator="v1" must keep giving byte-identical plans.
+V1_DEFAULT_200 = "b2f375ddb2bafa621ddf118537e896ae498681b08b467d53b01b2713349f1161"
+V1_CFG_50 = "bf20e32b0d951107125ebc1cc7719e7847b090ad155114b57cb8c7c6c44fe7e1"
+
+
+def v2_problems(fp) -> list[str]:
+    """v1's checker, except that a corridor (a living_room instance at most 30 px wide) may be under 1,500 px."""
+    shapes = room_shapes(fp)
+    corridors_ok = all(a >= 600 and w <= 30 for c, a, _, w, _ in shapes.values() if c == sem.LIVING_ROOM and a < 1500)
+    return [p for p in plan_problems(fp) if not (corridors_ok and p.startswith("living_room of "))]
+
+
+def _digest(seeds: range, cfg: ProceduralConfig) -> str:
+    h = hashlib.sha256()
+    for s in seeds:
+        fp = generate_floorplan(s, cfg)
+        h.update(fp.labels.tobytes())
+        h.update(fp.instances.tobytes())
+    return h.hexdigest()
+
+
+def test_v1_still_selectable_and_byte_identical():
+    assert _digest(range(200), ProceduralConfig(generator="v1")) == V1_DEFAULT_200
+    assert _digest(range(50), ProceduralConfig(bedrooms=(3, 3), bathrooms=(2, 2), generator="v1")) == V1_CFG_50
+
+
+def test_default_is_v2():
+    assert ProceduralConfig().generator == "v2"
+    fp = generate_floorplan(3)
+    assert fp.meta["generator"] == "v2" and fp.id == "procedural-000003" and fp.source == "procedural"
+    assert generate_floorplan(3, ProceduralConfig(generator="v1")).labels.tobytes() != fp.labels.tobytes()
+
+
+def test_1000_v2_plans_valid_and_diverse():
+    """Seeds 0-999: every bar of v1's checker, all distinct, rectangular and other footprints, counts vary."""
+    bad, digests, corners, baths, stor, beds = {}, set(), [], [], [], []
+    fracs = []
+    for seed in range(1000):
+        fp = generate_floorplan(seed)
+        problems = v2_problems(fp)
+        if problems:
+            bad[seed] = problems
+        digests.add(fp.labels.tobytes())
+        corners.append(_footprint_kind(fp.labels))
+        baths.append(_count(fp, sem.BATHROOM))
+        stor.append(_count(fp, sem.STORAGE))
+        beds.append(_count(fp, sem.BEDROOM))
+        fracs.append((fp.labels != sem.OUTSIDE).mean())
+    assert not bad, f"invalid plans: {dict(list(bad.items())[:5])}"
+    assert len(digests) == 1000
+    rect = np.mean([c == 4 for c in corners])
+    assert 0.1 < rect < 0.5, rect  # real (R2V) plans: about 25% rectangular footprints
+    assert len(set(corners)) >= 4
+    assert set(beds) == {1, 2, 3} and set(baths) == {2, 3} and np.mean(stor) > 1.2
+    assert 0.22 <= min(fracs) and max(fracs) <= 0.48
+
+
+def test_v2_structure_corridor_and_depth():
+    """A corridor (a thin living_room instance) takes the front door; door-graph depth goes beyond 2."""
+    stats = floorplan_stats(generate_floorplan(s) for s in range(60))
+    st = stats["structure"]
+    assert stats["plans_with_corridor"] > 0.9
+    assert st["depth_max"]["mean"] > 2.8 and st["living_degree"]["mean"] < 4.0
+    assert stats["area_fraction_of_footprint"]["living_room"] < 0.38
+    assert st["non_rect_room_share"]["mean"] > 0.05
+    for seed in range(10):
+        fp = generate_floorplan(seed)
+        adj, front = door_graph(fp)
+        shapes = room_shapes(fp)
+        assert len(front) == 1 and shapes[next(iter(front))][0] == sem.LIVING_ROOM
+        assert shapes[next(iter(front))][3] <= 30  # the front door opens onto the corridor
+        assert set(graph_depths(adj, front)) == set(shapes)  # every room has a door path
+
+
+def test_v2_determinism_and_conventions():
+    a, b = generate_floorplan(77), generate_floorplan(77)
+    assert a.labels.tobytes() == b.labels.tobytes() and a.instances.tobytes() == b.instances.tobytes()
+    assert a.labels.flags["C_CONTIGUOUS"] and a.instances.flags["C_CONTIGUOUS"]
+    for seed in range(20):
+        for d in generate_floorplan(seed).doors:
+            h, w = d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1]
+            if d.cls == sem.DOORWAY:
+                assert min(h, w) == 2 and 12 <= max(h, w) <= 16, (seed, d)
+            else:
+                assert min(h, w) == 3 and 14 <= max(h, w) <= 18, (seed, d)
+    orient = {tuple(np.argwhere(generate_floorplan(s).labels == sem.ENTRANCE_DOOR).mean(0) > 128) for s in range(40)}
+    assert len(orient) >= 3  # rotations/flips put the front door on different sides
+
+
+def test_v2_config_and_canvas():
+    cfg = ProceduralConfig(v2_bedrooms=(3, 3), v2_wet_rooms=(1, 1), v2_balconies=(2, 2), p_rect_footprint=0.0)
+    for seed in range(10):
+        fp = generate_floorplan(seed, cfg)
+        assert _count(fp, sem.BEDROOM) == 3 and _count(fp, sem.BATHROOM) == 1 and not v2_problems(fp)
+    assert generate_floorplan(1, ProceduralConfig(height=192, width=192)).labels.shape == (192, 192)
+    assert generate_floorplan(2, ProceduralConfig(height=256, width=320)).labels.shape == (256, 320)
+    with pytest.raises(UserError, match="ProceduralConfig.generator"):
+        ProceduralConfig(generator="v3").validate()
+    with pytest.raises(UserError, match="ProceduralConfig.v2_bedrooms"):
+        generate_floorplan(0, ProceduralConfig(v2_bedrooms=(0, 2)))
+    with pytest.raises(UserError, match="ProceduralConfig.p_rect_footprint"):
+        ProceduralConfig(p_rect_footprint=1.5).validate()
+    assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
