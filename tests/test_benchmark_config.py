@@ -49,7 +49,7 @@ def test_load_config_errors(tmp_path):
 
 
 def test_shipped_configs_are_valid():
-    for name in ("quick", "paper"):
+    for name in ("quick", "paper", "real"):
         cfg = load_config(f"configs/benchmark/{name}.yaml")
         assert cfg.runs()
 
@@ -72,3 +72,28 @@ def test_aggregate_and_tables(tmp_path):
     assert "50.0 [40.0, 60.0]" in nav
     p = write_csv(tmp_path / "r.csv", rows)
     assert list(csv.DictReader(open(p)))[2]["inside_pa"] == "0.1"
+
+
+def test_extra_datasets_train_data_and_trainer_overrides():
+    cfg = parse_config({"datasets": {"real": {"source": "r2v", "r2v_dir": "/x"}}, "cross_test": True,
+                        "models": [{"class": "PSPNet", "train_data": "real", "trainer": {"max_steps": 5}},
+                                   {"class": "UNet"}]})
+    runs = cfg.runs()
+    assert [r.train_data for r in runs] == ["real", "main"]
+    assert runs[0].trainer_config({"max_steps": 100, "devices": 1}) == {"max_steps": 5, "devices": 1}
+    assert runs[0].fingerprint({"max_steps": 100}, {}, "d") != runs[1].fingerprint({"max_steps": 100}, {}, "d")
+    assert set(cfg.all_data()) == {"main", "real"} and cfg.datasets["real"]["layouts"] is None
+
+
+@pytest.mark.parametrize("patch,match", [
+    ({"datasets": {"main": {}}}, "not a usable name"),
+    ({"datasets": {"x": {"source": "nope"}}}, "datasets.x.source must be one of"),
+    ({"datasets": []}, "datasets must be a mapping"),
+    ({"cross_test": "yes"}, "cross_test must be true or false"),
+    ({"models": [{"class": "PSPNet", "train_data": "elsewhere"}]}, "train_data 'elsewhere' is not a dataset"),
+    ({"models": [{"class": "PSPNet", "trainer": {"max_steps": 0}}]}, r"models\[0\]: trainer.max_steps"),
+    ({"data": {"procedural": "v1"}}, "data.procedural must be a mapping"),
+])
+def test_bad_dataset_sections(patch, match):
+    with pytest.raises(UserError, match=match):
+        parse_config({**BASE, **patch})

@@ -88,3 +88,33 @@ def test_figures_command_without_model(tmp_path, kinds, capsys):
     assert (tmp_path / "f/fig3_supervision_modes.png").is_file()
     assert main(["figures", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"), "--kinds", "fig5"]) == 2
     assert "need a predictor" in capsys.readouterr().err
+
+
+def test_benchmark_cross_source_rows(tmp_path):
+    """Two datasets, a model trained on each, every model tested on the other's test split."""
+    small = {"layouts": 6, "layouts_per_shard": 3, "workers": 1, "splits": [0.34, 0.33, 0.33],
+             "sim": {"max_steps": 20, "frame_every": 2, "num_frames": 10}}
+    cfg = {**{k: TINY[k] for k in ("datamodule", "trainer")},
+           "name": "cross", "data": {**small, "seed": 1},
+           "datasets": {"old": {**small, "seed": 2, "procedural": {"generator": "v1"}}},
+           "cross_test": True,
+           "models": [{"name": "PSP", "class": "PSPNet", "init_args": TINY["models"][0]["init_args"]},
+                      {"name": "PSP-old", "class": "PSPNet", "init_args": TINY["models"][0]["init_args"],
+                       "train_data": "old", "trainer": {"max_steps": 1}},
+                      {"name": "LayoutPrior", "class": "LayoutPrior", "train": False}],
+           "figures": {"enabled": False}}
+    path = tmp_path / "cross.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "out"
+    assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
+    md = (out / "results.md").read_text()
+    assert "(v1) layouts" in md and "(v2) layouts" in md
+    for row in ("PSP (trained on main, tested on old)", "PSP-old (trained on old, tested on main)",
+                "LayoutPrior (trained on main, tested on old)"):
+        assert f"| {row} |" in md
+    old = json.loads((out / "runs/PSP-old-seed0/result.json").read_text())
+    assert old["train_data"] == "old" and "data-old" in yaml.safe_load(
+        (out / "runs/PSP-old-seed0/run.yaml").read_text())["data"]["init_args"]["data_dir"]
+    assert yaml.safe_load((out / "runs/PSP-old-seed0/run.yaml").read_text())["trainer"]["max_steps"] == 1
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 + 3

@@ -286,3 +286,12 @@ def test_floorplan_stats_r2v(tmp_path, capsys):
     assert main(["floorplan-stats", "--source", "r2v", "--r2v-dir", str(src), "--json", str(tmp_path / "s.json")]) == 0
     stats = json.loads((tmp_path / "s.json").read_text())
     assert stats["sources"].get("r2v", 0) >= 1 and stats["front_doors_per_plan"]["mean"] == 1.0
+
+
+def test_explore_cli_on_synthetic_file(tmp_path):
+    plan = write_plan(tmp_path / "data" / "a" / "plan.txt")
+    out = tmp_path / "episode.png"
+    assert main(["explore", "--source", "r2v", "--path", str(plan), "--r2v-dir", str(tmp_path / "data"),
+                 "--out", str(out), "--frames", "2", "--max-steps", "20", "--frame-every", "10",
+                 "--num-frames", "2"]) == 0
+    assert out.is_file() and out.stat().st_size > 0

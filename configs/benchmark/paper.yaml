@@ -14,6 +14,7 @@ datamodule:
   num_workers: 8
   crop_size: 256
   augment: true
+  early_states: 0.2       # a fifth of the samples are replayed earlier steps (navigation asks from step 0)
 trainer:
   max_steps: 60000
   val_check_interval: 2000
@@ -37,12 +38,16 @@ models:
   - name: FrequencyPrior
     class: FrequencyPrior
     train: false
+  - name: LayoutPrior       # the non-learned floor that scores above 0 inside the building
+    class: LayoutPrior
+    train: false
 navigation:
   episodes: 1000
   split: test
   max_steps: 300
   policies: [frontier, semsight, oracle]
   predictors: ["PSPNet[unexplored]"]
+  pq_sources: [target, global, truth]   # the paper's target head, the global head's channel q, the ceiling
   render: 4
 figures:
   samples: 4

@@ -1,6 +1,11 @@
-# The quick benchmark: runs on a 2-core CPU in under 30 minutes and still shows the paper's two
-# headline contrasts: unexplored (SemSight) vs observed-only supervision, and prediction-guided vs
-# frontier navigation. Tuned on the development machine (see README "Results").
+# The quick benchmark: the whole job (data, two trained predictors, three non-learned baselines,
+# navigation, figures) in about half an hour on a 2-core CPU, measured in docs/results.md.
+# Data: 300 procedural apartments (generator v2), the default 36 px sensor, 20 recorded frames.
+# Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
+# 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), 1,000 Adam
+# iterations at batch 8, lr 1e-3 with the paper's polynomial decay; ObservedOnly is the same network
+# supervised on explored pixels only. A fifth of the training samples are earlier steps replayed from
+# the stored paths (early_states), because navigation asks for predictions from step 0.
 name: quick
 data:
   source: procedural
@@ -8,12 +13,13 @@ data:
   seed: 0
   workers: 2
   layouts_per_shard: 25
-  sim: {}                 # SimConfig defaults: 200 steps, 20 frames every 10 steps
+  sim: {}                 # SimConfig defaults: 36 px sensor, 200 steps, 20 frames every 10 steps
 datamodule:
   batch_size: 8
   num_workers: 2
-  crop_size: 128
+  crop_size: 256
   augment: true
+  early_states: 0.2
 trainer:
   max_steps: 1000
   val_check_interval: 500
@@ -26,15 +32,20 @@ seeds: [0]
 models:
   - name: PSPNet
     class: PSPNet
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
+                input_downsample: 2}
   - name: ObservedOnly
     class: ObservedOnly
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
+                input_downsample: 2}
   - name: CopyObserved
     class: CopyObserved
     train: false
   - name: FrequencyPrior
     class: FrequencyPrior
+    train: false
+  - name: LayoutPrior     # the non-learned floor that scores above 0 inside the building
+    class: LayoutPrior
     train: false
 navigation:
   episodes: 200
@@ -42,8 +53,7 @@ navigation:
   max_steps: 300
   policies: [frontier, semsight, oracle]
   predictors: [PSPNet]
-  pq_sources: [target, global]   # the paper's target head, and the global head's q channel
-  margin_px: 16
+  pq_sources: [target, global, truth]   # the paper's target head, the global head's channel q, the ceiling
   render: 2
 figures:
   samples: 3

@@ -19,13 +19,17 @@ import yaml
 from semsight_bench.errors import UserError
 
 SUPERVISION_MODES = ("unexplored", "observed", "all")
-TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures"}
-DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir", "r2v_dir"}
+TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures", "datasets",
+            "cross_test"}
+#: Name of the ``data`` section among the benchmark's datasets (``datasets`` adds others by name).
+MAIN_DATA = "main"
+DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir", "r2v_dir",
+             "procedural"}
 DATA_SOURCES = ("procedural", "rplan", "r2v")
-MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train"}
+MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train", "train_data", "trainer"}
 NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
             "seed", "batch_size", "pq_sources", "window_px", "margin_px", "rule", "mass_window_px",
-            "cost_offset_px", "lockstep"}
+            "cost_offset_px", "lockstep", "unknown_cost", "wall_cost", "wall_px", "room_cost", "decide_every"}
 NAV_PQ_SOURCES = ("target", "global", "truth")
 FIG_KEYS = {"samples", "episode_frames", "enabled"}
 
@@ -39,16 +43,23 @@ class RunSpec:
     init_args: dict[str, Any]
     seed: int
     train: bool  # False: evaluate without training (non-learned baselines)
+    train_data: str = MAIN_DATA  # the dataset (by name) it is trained and tested on
+    trainer: dict[str, Any] = field(default_factory=dict)  # per-model overrides of the trainer section
 
     @property
     def run_id(self) -> str:
         safe = self.name.replace("[", "-").replace("]", "").replace("/", "_")
         return f"{safe}-seed{self.seed}"
 
+    def trainer_config(self, base: dict[str, Any]) -> dict[str, Any]:
+        """The benchmark's trainer section with this model's overrides applied."""
+        return {**base, **self.trainer}
+
     def fingerprint(self, trainer: dict[str, Any], datamodule: dict[str, Any], data_id: str) -> str:
         """Hash of everything that determines this run's result (used to decide reuse on rerun)."""
         blob = json.dumps({"model": self.model_class, "init": self.init_args, "seed": self.seed, "train": self.train,
-                           "trainer": trainer, "dm": datamodule, "data": data_id}, sort_keys=True, default=str)
+                           "trainer": self.trainer_config(trainer), "dm": datamodule, "data": data_id},
+                          sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -63,6 +74,12 @@ class BenchmarkConfig:
     navigation: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     source_path: str | None = None
+    datasets: dict[str, dict[str, Any]] = field(default_factory=dict)  # extra datasets by name
+    cross_test: bool = False  # also test every run on the other datasets' test splits
+
+    def all_data(self) -> dict[str, dict[str, Any]]:
+        """Every dataset by name: ``main`` (the ``data`` section) first, then ``datasets``."""
+        return {MAIN_DATA: self.data, **self.datasets}
 
     def runs(self) -> list[RunSpec]:
         """Expand the model entries into runs (supervision ablations x seeds), in config order."""
@@ -79,12 +96,14 @@ class BenchmarkConfig:
                     if len(mode_list) > 1:
                         name = f"{name}[{mode}]"
                 for seed in (m.get("seeds") or self.seeds) if train else [0]:
-                    out.append(RunSpec(name, m["class"], init, int(seed), train))
+                    out.append(RunSpec(name, m["class"], init, int(seed), train, m.get("train_data", MAIN_DATA),
+                                       dict(m.get("trainer") or {})))
         return out
 
     def resolved(self) -> dict[str, Any]:
-        return {"name": self.name, "data": self.data, "datamodule": self.datamodule, "trainer": self.trainer,
-                "seeds": self.seeds, "models": self.models, "navigation": self.navigation, "figures": self.figures}
+        return {"name": self.name, "data": self.data, "datasets": self.datasets, "cross_test": self.cross_test,
+                "datamodule": self.datamodule, "trainer": self.trainer, "seeds": self.seeds, "models": self.models,
+                "navigation": self.navigation, "figures": self.figures}
 
 
 def _check_keys(section: dict[str, Any], allowed: set[str], where: str) -> None:
@@ -99,33 +118,55 @@ def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
     return value
 
 
-def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
-    """Validate a loaded YAML mapping and fill defaults."""
-    if not isinstance(raw, dict):
-        raise UserError(f"{where}: top level must be a mapping")
-    _check_keys(raw, TOP_KEYS, where)
-    data = dict(raw.get("data") or {})
-    _check_keys(data, DATA_KEYS, f"{where}: data")
+def parse_data(section: Any, where: str) -> dict[str, Any]:
+    """Validate one data section (``data`` or an entry of ``datasets``) and fill its defaults."""
+    if section is not None and not isinstance(section, dict):
+        raise UserError(f"{where}: must be a mapping")
+    data = dict(section or {})
+    _check_keys(data, DATA_KEYS, where)
     data.setdefault("source", "procedural")
     if data["source"] not in DATA_SOURCES:
-        raise UserError(f"{where}: data.source must be one of {', '.join(DATA_SOURCES)}, got {data['source']!r}")
+        raise UserError(f"{where}.source must be one of {', '.join(DATA_SOURCES)}, got {data['source']!r}")
     for src in ("rplan", "r2v"):
         if data["source"] == src and not data.get(f"{src}_dir"):
-            raise UserError(f"{where}: data.{src}_dir is required when data.source is {src}")
+            raise UserError(f"{where}.{src}_dir is required when data.source is {src}")
     if data["source"] == "r2v":
         data.setdefault("layouts", None)  # None: every accepted R2V plan (refused files are skipped)
     else:
         data.setdefault("layouts", 2000)
     if data["layouts"] is not None:
-        _positive_int(data["layouts"], f"{where}: data.layouts")
+        _positive_int(data["layouts"], f"{where}.layouts")
     data.setdefault("seed", 0)
     data.setdefault("workers", 2)
-    _positive_int(data["workers"], f"{where}: data.workers")
+    _positive_int(data["workers"], f"{where}.workers")
     data.setdefault("layouts_per_shard", 50)
     data.setdefault("splits", [0.8, 0.1, 0.1])
     data.setdefault("sim", {})
     if not isinstance(data["sim"], dict):
-        raise UserError(f"{where}: data.sim must be a mapping of SimConfig fields")
+        raise UserError(f"{where}.sim must be a mapping of SimConfig fields")
+    data.setdefault("procedural", {})
+    if not isinstance(data["procedural"], dict):
+        raise UserError(f"{where}.procedural must be a mapping of ProceduralConfig fields (e.g. generator: v1)")
+    return data
+
+
+def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
+    """Validate a loaded YAML mapping and fill defaults."""
+    if not isinstance(raw, dict):
+        raise UserError(f"{where}: top level must be a mapping")
+    _check_keys(raw, TOP_KEYS, where)
+    data = parse_data(raw.get("data"), f"{where}: data")
+    datasets_raw = raw.get("datasets", {}) if raw.get("datasets") is not None else {}
+    if not isinstance(datasets_raw, dict):
+        raise UserError(f"{where}: datasets must be a mapping of name -> data section")
+    datasets = {}
+    for dname, section in datasets_raw.items():
+        if not isinstance(dname, str) or dname == MAIN_DATA:
+            raise UserError(f"{where}: datasets: {dname!r} is not a usable name ({MAIN_DATA!r} is the data section)")
+        datasets[dname] = parse_data(section, f"{where}: datasets.{dname}")
+    cross_test = raw.get("cross_test", False)
+    if not isinstance(cross_test, bool):
+        raise UserError(f"{where}: cross_test must be true or false, got {cross_test!r}")
     dm = dict(raw.get("datamodule") or {})
     if "data_dir" in dm:
         raise UserError(f"{where}: datamodule.data_dir is set by the benchmark (use data.dir)")
@@ -154,6 +195,13 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
                 raise UserError(f"{mw}: supervision {mode!r} is not one of {', '.join(SUPERVISION_MODES)}")
         if m.get("init_args") is not None and not isinstance(m["init_args"], dict):
             raise UserError(f"{mw}: init_args must be a mapping")
+        if m.get("trainer") is not None and not isinstance(m["trainer"], dict):
+            raise UserError(f"{mw}: trainer must be a mapping of Trainer arguments (overrides of the trainer section)")
+        if "max_steps" in (m.get("trainer") or {}):
+            _positive_int(m["trainer"]["max_steps"], f"{mw}: trainer.max_steps")
+        if m.get("train_data", MAIN_DATA) not in {MAIN_DATA, *datasets}:
+            raise UserError(f"{mw}: train_data {m['train_data']!r} is not a dataset "
+                            f"({', '.join([MAIN_DATA, *datasets])})")
     nav = dict(raw.get("navigation") or {})
     _check_keys(nav, NAV_KEYS, f"{where}: navigation")
     if nav:
@@ -179,7 +227,8 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     figs.setdefault("enabled", True)
     figs.setdefault("samples", 3)
     cfg = BenchmarkConfig(name=str(raw.get("name", "benchmark")), data=data, datamodule=dm, trainer=trainer,
-                          seeds=list(seeds), models=models, navigation=nav, figures=figs)
+                          seeds=list(seeds), models=models, navigation=nav, figures=figs, datasets=datasets,
+                          cross_test=cross_test)
     runs = cfg.runs()
     known = {r.name for r in runs}
     for p in nav.get("predictors", []):

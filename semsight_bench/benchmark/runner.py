@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from semsight_bench.benchmark.config import BenchmarkConfig, RunSpec
+from semsight_bench.benchmark.config import MAIN_DATA, BenchmarkConfig, RunSpec
 from semsight_bench.dataset.format import atomic_write_bytes
 from semsight_bench.errors import UserError
 
@@ -72,22 +72,30 @@ def _write_json(path: Path, data: Any) -> None:
 
 
 # ------------------------------------------------------------------------------------------- data
-def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> Path:
-    """Generate the dataset, or verify and reuse an existing one with the same config."""
+def prepare_all_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> dict[str, Path]:
+    """Every dataset of the benchmark by name (``main`` = the ``data`` section in ``DIR/data``, others in
+    ``DIR/data-<name>``), generated or verified and reused."""
+    return {name: prepare_data(cfg, paths, name) for name in cfg.all_data()}
+
+
+def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_DATA) -> Path:
+    """Generate one dataset, or verify and reuse an existing one with the same config."""
     import dataclasses
 
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
     from semsight_bench.sim import SimConfig
 
-    d = cfg.data
-    data_dir = Path(d["dir"]) if d.get("dir") else paths.data
+    d = cfg.all_data()[name]
+    default_dir = paths.data if name == MAIN_DATA else paths.out / f"data-{name}"
+    data_dir = Path(d["dir"]) if d.get("dir") else default_dir
     sim = SimConfig.from_dict({**SimConfig().to_dict(), **d["sim"]})
     kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"], splits=tuple(d["splits"]),
                                   layouts_per_shard=d["layouts_per_shard"], sim=sim.to_dict())
     if d["source"] == "procedural":
         from semsight_bench.floorplans.procedural import ProceduralConfig
 
-        kwargs["procedural"] = dataclasses.asdict(ProceduralConfig())
+        kwargs["procedural"] = dataclasses.asdict(ProceduralConfig.from_dict(
+            {**dataclasses.asdict(ProceduralConfig()), **d.get("procedural", {})}))
     elif d["source"] == "r2v":
         from semsight_bench.floorplans.r2v import iter_r2v
 
@@ -150,6 +158,7 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     from semsight_bench.benchmark.results import flat_test_metrics
 
     run_dir = paths.run_dir(run)
+    trainer_cfg = run.trainer_config(cfg.trainer)
     fingerprint = run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
     result_path = run_dir / RESULT_NAME
     if result_path.is_file():
@@ -166,17 +175,17 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     _write_yaml(run_dir / "run.yaml", {"model": {"class_path": model_path, "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
                                                 "init_args": {"data_dir": str(data_dir), "seed": run.seed, **cfg.datamodule}},
-                                       "trainer": cfg.trainer, "seed_everything": run.seed})
+                                       "trainer": trainer_cfg, "seed_everything": run.seed})
     L.seed_everything(run.seed, workers=True, verbose=False)
     model, dm = _build(run, cfg, data_dir)
     learned = bool(getattr(model, "learned", True)) and run.train
-    trainer = _trainer(run_dir, cfg.trainer, learned)
+    trainer = _trainer(run_dir, trainer_cfg, learned)
     t0 = time.perf_counter()
     final = run_dir / "checkpoints" / "final.ckpt"
     if learned:
         last = run_dir / "checkpoints" / "last.ckpt"
         resume = str(last) if last.is_file() else None
-        _say(f"{run.run_id}: training {run.model_class} for {cfg.trainer.get('max_steps')} steps"
+        _say(f"{run.run_id}: training {run.model_class} for {trainer_cfg.get('max_steps')} steps"
              + (f" (resuming from {last})" if resume else ""))
         trainer.fit(model, datamodule=dm, ckpt_path=resume)
     else:
@@ -190,6 +199,7 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     _say(f"{run.run_id}: testing")
     metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
     result = {"name": run.name, "run_id": run.run_id, "model": run.model_class, "seed": run.seed,
+              "train_data": run.train_data, "test_data": run.train_data,
               "supervision": getattr(model, "supervision", run.init_args.get("supervision")),
               "train_seconds": train_seconds if learned else 0.0,
               "checkpoint": str(final), "fingerprint": fingerprint,
@@ -197,6 +207,39 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
               **flat_test_metrics(metrics)}
     _write_json(result_path, result)
     return result
+
+
+def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_name: str, test_dir: Path,
+               paths: BenchmarkPaths) -> dict[str, Any]:
+    """Test one finished run's checkpoint on another dataset's test split (a cross-source row); reused when
+    ``cross-<name>.json`` carries the same run fingerprint and test data."""
+    import lightning as L
+
+    from semsight_bench.benchmark.results import flat_test_metrics
+    from semsight_bench.navigation.checkpoint import load_predictor
+
+    path = paths.run_dir(run) / f"cross-{test_name}.json"
+    key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve())}
+    if path.is_file():
+        old = json.loads(path.read_text())
+        if old.get("key") == key:
+            return old
+    _say(f"{run.run_id}: testing on the {test_name} test split (trained on {run.train_data})")
+    from datamodules import ExplorationDataModule
+
+    dm = ExplorationDataModule(data_dir=str(test_dir), seed=run.seed, **cfg.datamodule)
+    model = load_predictor(result["checkpoint"], result["model"], device="cpu")
+    tcfg = {k: v for k, v in run.trainer_config(cfg.trainer).items() if k.startswith("limit_test") or k in (
+        "accelerator", "devices", "precision", "enable_progress_bar")}
+    trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_model_summary=False,
+                        default_root_dir=str(paths.run_dir(run)), **tcfg)
+    metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
+    row = {"name": f"{run.name} (trained on {run.train_data}, tested on {test_name})", "run_id": run.run_id,
+           "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
+           "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
+           "checkpoint": result["checkpoint"], "key": key, **flat_test_metrics(metrics)}
+    _write_json(path, row)
+    return row
 
 
 def _save_plain_checkpoint(model: Any, path: Path) -> None:
@@ -236,7 +279,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
             for p in (predictors if src != "truth" else [None])]
     jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
     options = {k: nav[k] for k in ("lambda_px", "repredict_every", "batch_size", "window_px", "margin_px", "rule",
-                                   "mass_window_px", "cost_offset_px", "lockstep") if k in nav}
+                                   "mass_window_px", "cost_offset_px", "lockstep", "unknown_cost", "wall_cost",
+                                   "wall_px", "room_cost", "decide_every") if k in nav}
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         steered = pred is not None or pq_source == "truth"
@@ -288,27 +332,36 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
     paths = BenchmarkPaths(Path(out))
     paths.out.mkdir(parents=True, exist_ok=True)
     _write_yaml(paths.out / "config.yaml", cfg.resolved())
-    data_dir = prepare_data(cfg, paths)
+    data_dirs = prepare_all_data(cfg, paths)
+    data_dir = data_dirs[MAIN_DATA]
     runs = cfg.runs()
-    results = []
+    results, crossed = [], []
     for k, run in enumerate(runs, 1):
         _say(f"run {k}/{len(runs)}: {run.name} (seed {run.seed})")
-        results.append(train_and_test(run, cfg, data_dir, paths))
-    nav = navigate(cfg, data_dir, paths, results)
+        result = train_and_test(run, cfg, data_dirs[run.train_data], paths)
+        results.append(result)
+        if cfg.cross_test:
+            crossed += [cross_test(result, run, cfg, name, d, paths) for name, d in data_dirs.items()
+                        if name != run.train_data]
+    main_results = [r for r in results if r.get("train_data", MAIN_DATA) == MAIN_DATA]
+    nav = navigate(cfg, data_dir, paths, main_results)
     figs: list[Path] = []
     if cfg.figures.get("enabled", True) and figures_fn is not None:
         _say("figures")
-        figs = figures_fn(cfg, data_dir, paths, results)
-    csv_rows = [{k: v for k, v in r.items() if k not in ("fingerprint",)} for r in results]
+        figs = figures_fn(cfg, data_dir, paths, main_results)
+    csv_rows = [{k: v for k, v in r.items() if k not in ("fingerprint", "key")} for r in results + crossed]
     write_csv(paths.out / "results.csv", csv_rows)
     md = [f"# Benchmark results: {cfg.name}", "",
           f"- command: `semsight-bench benchmark --config {cfg.source_path} --out {paths.out}`",
           f"- finished: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; this invocation took "
           f"{time.perf_counter() - t0:.0f} s (stages finished by an earlier invocation were reused)",
           f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, {_device_text()}",
-          f"- data: {cfg.data['layouts']} {cfg.data['source']} layouts (seed {cfg.data['seed']}); "
-          f"metrics on unexplored pixels of the test split", "",
+          *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
+          "- metrics on the first 10 recorded frames of each test split", "",
           prediction_tables(results)]
+    if crossed:
+        md += ["## Cross-source: each model tested on the other datasets' test splits", "",
+               prediction_tables(crossed)]
     if nav:
         md.append(navigation_table(nav))
     if figs:
@@ -316,6 +369,18 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
     atomic_write_bytes(paths.out / "results.md", "\n".join(md).encode())
     _say(f"done: {paths.out / 'results.md'}")
     return paths.out / "results.md"
+
+
+def _data_text(d: dict[str, Any], data_dir: Path) -> str:
+    """One line on a dataset: its size and source as the manifest records them."""
+    from semsight_bench.dataset.format import load_manifest
+
+    manifest = load_manifest(data_dir)
+    counts = {s: sum(int(x.layouts) for x in manifest.shards_of(s)) for s in ("train", "val", "test")}
+    gen = manifest.config.get("procedural", {}).get("generator", "v1") if d["source"] == "procedural" else None
+    return (f"{sum(counts.values())} {d['source']}{f' ({gen})' if gen else ''} layouts "
+            f"({counts['train']} train / {counts['val']} val / {counts['test']} test, seed {d['seed']}), "
+            f"sensor range {manifest.config.get('sim', {}).get('range_px')} px")
 
 
 def _device_text() -> str:

@@ -35,12 +35,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate one frontier-driven exploration episode and write a PNG: K frames of the explored "
                     "map over time (observed semantics in colour, unknown grey, trajectory and robot drawn), "
                     "the full plan, and the class legend.")
-    p.add_argument("--source", choices=("procedural", "rplan"), default="procedural",
+    p.add_argument("--source", choices=("procedural", "rplan", "r2v"), default="procedural",
                    help="plan source (default: procedural)")
     p.add_argument("--seed", type=int, default=0,
                    help="procedural plan seed, and the start seed unless --start-seed (default: 0)")
     p.add_argument("--start-seed", type=int, default=None, help="seed of the random start (default: --seed)")
-    p.add_argument("--path", type=Path, help="RPLAN PNG file (with --source rplan)")
+    p.add_argument("--path", type=Path, help="RPLAN PNG file (--source rplan) or R2V .txt file (--source r2v)")
+    p.add_argument("--r2v-dir", type=Path, help="R2V dataset root, for the layout id (--source r2v; default: the file's folder)")
     p.add_argument("--out", type=Path, required=True, help="output image (.png)")
     p.add_argument("--frames", type=int, default=5, metavar="K",
                    help="number of recorded frames to show, evenly spread (default: 5)")

@@ -45,6 +45,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"mass-per-cost: half-size r of the P_q mass window (default {D.mass_window_px})")
     p.add_argument("--cost-offset-px", type=float, default=D.cost_offset_px,
                    help=f"mass-per-cost: cost offset added to the optimistic distance (default {D.cost_offset_px:g})")
+    p.add_argument("--unknown-cost", type=float, default=D.unknown_cost,
+                   help=f"mass-per-cost: path cost of an unknown cell (default {D.unknown_cost:g})")
+    p.add_argument("--wall-cost", type=float, default=D.wall_cost,
+                   help=f"mass-per-cost: extra cost of an unknown cell near a seen wall (default {D.wall_cost:g})")
+    p.add_argument("--wall-px", type=int, default=D.wall_px,
+                   help=f"mass-per-cost: distance to a seen wall that counts as near (default {D.wall_px})")
+    p.add_argument("--room-cost", type=float, default=D.room_cost,
+                   help=f"mass-per-cost: cost of a known cell of another room (default {D.room_cost:g})")
+    p.add_argument("--decide-every", type=int, default=D.decide_every,
+                   help=f"mass-per-cost: choose a new goal every k steps (default {D.decide_every})")
     p.add_argument("--lambda-px", type=float, default=D.lambda_px,
                    help=f"frontier-rank: distance scale lambda in px (default {D.lambda_px:g})")
     p.add_argument("--window-px", type=int, default=D.window_px,
@@ -70,7 +80,8 @@ def config_from_args(args: argparse.Namespace) -> NavigationConfig:
         layouts=args.layouts, rule=args.semsight_rule, pq_source=args.pq_source, repredict_every=args.repredict_every,
         mass_window_px=args.mass_window_px, cost_offset_px=args.cost_offset_px, lambda_px=args.lambda_px,
         window_px=args.window_px, margin_px=args.margin_px, batch_size=args.batch_size, lockstep=args.lockstep,
-        render=args.render,
+        render=args.render, unknown_cost=args.unknown_cost, wall_cost=args.wall_cost, wall_px=args.wall_px,
+        room_cost=args.room_cost, decide_every=args.decide_every,
     ).validate()
 
 

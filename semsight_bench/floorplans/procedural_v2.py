@@ -27,6 +27,7 @@ import numpy as np
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.procedural import _Draws as _V1Draws
 from semsight_bench.floorplans.types import Floorplan
 
 Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, canonical frame
@@ -38,19 +39,10 @@ _MIN_AREA = {sem.BEDROOM: 900, sem.LIVING_ROOM: 2500, sem.KITCHEN: 500, sem.BATH
 _CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller than the living room
 
 
-class _Draws:
-    """Uniform draws from a NumPy Generator in blocks (one call per draw costs microseconds)."""
+class _Draws(_V1Draws):
+    """v1's block-buffered uniform draws, with an inclusive ``integers`` (v2's convention) and ``choice``."""
 
-    __slots__ = ("_gen", "_buf")
-
-    def __init__(self, gen: np.random.Generator) -> None:
-        self._gen = gen
-        self._buf: list[float] = []
-
-    def random(self) -> float:
-        if not self._buf:
-            self._buf = self._gen.random(256).tolist()[::-1]
-        return self._buf.pop()
+    __slots__ = ()
 
     def integers(self, lo: int, hi: int) -> int:
         """An int in [lo, hi]; inclusive, unlike NumPy (lo when the range is empty)."""

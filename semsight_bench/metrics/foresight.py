@@ -35,6 +35,7 @@ from semsight_bench.metrics.torch_metrics import (
     calibration_sums_torch,
     confusion_matrix_torch,
     pq_histogram_torch,
+    target_logits_2d,
 )
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
 
@@ -154,14 +155,7 @@ class ForesightMetrics(_FixedDtypeMetric):
                 f"global logits must be (B,{NUM_CLASSES},H,W) matching labels {tuple(labels.shape)}, "
                 f"got {tuple(global_logits.shape)}"
             )
-        if target_logits.ndim == 4:
-            if target_logits.shape[1] != 1:
-                raise ValueError(f"target logits must be (B,1,H,W) or (B,H,W), got {tuple(target_logits.shape)}")
-            target_logits = target_logits[:, 0]
-        if target_logits.shape != labels.shape:
-            raise ValueError(
-                f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
-            )
+        target_logits = target_logits_2d(target_logits, labels)
         query = query.reshape(-1)
         if query.numel() != labels.shape[0]:
             raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")

@@ -152,7 +152,8 @@ def pq_histogram_torch(
     return torch.bincount(code.reshape(-1), minlength=n + 1)[:n].reshape(len(ROOM_CLASSES), 2, bins)
 
 
-def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+def target_logits_2d(target_logits: Tensor, labels: Tensor) -> Tensor:
+    """(B,H,W) target logits from (B,1,H,W) or (B,H,W), checked against the labels' shape."""
     if target_logits.ndim == 4:
         if target_logits.shape[1] != 1:
             raise ValueError(f"target logits must be (B,1,H,W) or (B,H,W), got {tuple(target_logits.shape)}")
@@ -161,6 +162,11 @@ def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tupl
         raise ValueError(
             f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
         )
+    return target_logits
+
+
+def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+    target_logits = target_logits_2d(target_logits, labels)
     query = query.reshape(-1).to(labels.device)
     if query.numel() != labels.shape[0]:
         raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")

@@ -23,8 +23,10 @@ class NavigationConfig:
     """Navigation protocol and policy parameters (distances in px, ``*_every`` in steps).
 
     ``rule`` picks how `semsight` uses P_q: ``mass-per-cost`` (default: the unknown cell with the
-    most predicted target mass in a ``mass_window_px`` window per unit of optimistic geodesic cost
-    ``d + cost_offset_px``) or ``frontier-rank`` (PEANUT-style: frontier clusters scored by the
+    most predicted target mass in a ``mass_window_px`` window per unit of weighted optimistic cost
+    ``d + cost_offset_px``; d: known clear cells 1, unknown cells ``unknown_cost`` plus ``wall_cost``
+    within ``wall_px`` of a seen wall, known cells of rooms other than the living room and the target
+    ``room_cost``; re-decided every ``decide_every`` steps) or ``frontier-rank`` (PEANUT-style: frontier clusters scored by the
     ``window_px`` window mean of P_q times ``exp(-d / lambda_px)``, ignoring unknown cells within
     ``margin_px`` of explored ones). ``pq_source``: ``target`` head, ``global`` head channel q, or
     ``truth`` (the true mask of q on unknown cells: no predictor needed).
@@ -40,6 +42,11 @@ class NavigationConfig:
     repredict_every: int = 10
     mass_window_px: int = 16
     cost_offset_px: float = 16.0
+    unknown_cost: float = 2.0
+    wall_cost: float = 4.0
+    wall_px: int = 5
+    room_cost: float = 3.0
+    decide_every: int = 4
     lambda_px: float = 64.0
     window_px: int = 32
     margin_px: float = 0.0
@@ -52,20 +59,25 @@ class NavigationConfig:
 
     def validate(self) -> NavigationConfig:
         """Check every field; `UserError` naming the option (``--kebab-case``) of the first bad one. Returns self."""
-        positive = ("episodes", "max_steps", "repredict_every", "batch_size", "lockstep")
+        positive = ("episodes", "max_steps", "repredict_every", "batch_size", "lockstep", "decide_every")
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise UserError(f"{_opt(name)}: must be an integer >= 1, got {value!r}")
         if self.max_steps > 32767:
             raise UserError(f"--max-steps: must be <= 32767, got {self.max_steps}")
-        for name in ("seed", "mass_window_px", "window_px", "render"):
+        for name in ("seed", "mass_window_px", "window_px", "render", "wall_px"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or (name != "seed" and value < 0):
                 raise UserError(f"{_opt(name)}: must be an integer{'' if name == 'seed' else ' >= 0'}, got {value!r}")
         if self.layouts is not None and (not isinstance(self.layouts, int) or self.layouts < 1):
             raise UserError(f"--layouts: must be an integer >= 1, got {self.layouts!r}")
-        for name, low_ok in (("lambda_px", False), ("cost_offset_px", True), ("margin_px", True)):
+        for name in ("unknown_cost", "room_cost"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 1:
+                raise UserError(f"{_opt(name)}: must be a number >= 1, got {value!r}")
+        for name, low_ok in (("lambda_px", False), ("cost_offset_px", True), ("margin_px", True),
+                             ("wall_cost", True)):
             value = getattr(self, name)
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             if bad or value < 0 or (not low_ok and value == 0):
@@ -96,7 +108,7 @@ class NavigationConfig:
             raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         if isinstance(data.get("policies"), str):
             data["policies"] = parse_policies(data["policies"])
-        for key in ("lambda_px", "cost_offset_px", "margin_px"):
+        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost"):
             if isinstance(data.get(key), int) and not isinstance(data.get(key), bool):
                 data[key] = float(data[key])
         return cls(**data).validate()

@@ -6,23 +6,31 @@ the policy from the explorer's goal-chooser hook. Before any policy is asked, th
 target: once a seen target cell is reachable over known space it goes straight there.
 
 - ``frontier``: the data policy: nearest frontier cell by geodesic distance (the simulator's rule).
-- ``semsight`` rule ``mass-per-cost`` (default): plan optimistically over known clear space plus
-  all unknown space; goal = the unknown cell u maximising mass(u) / (d(u) + cost_offset_px) with
-  mass(u) the P_q mass on unknown cells of the (2r+1)^2 window at u (r = ``mass_window_px``) and
-  d(u) the optimistic geodesic distance; the robot follows that path up to where it leaves known
-  space (the exit frontier cell) and re-decides there, every ``replan_every`` steps, or when the
-  exit stops being a frontier.
+- ``semsight`` rule ``mass-per-cost`` (default): goal = the unknown cell u maximising
+  mass(u) / (d(u) + cost_offset_px), mass(u) the P_q mass on unknown cells of the (2r+1)^2 window
+  at u (r = ``mass_window_px``), d(u) a weighted optimistic geodesic cost that encodes what a floor
+  plan usually hides: known clear cells cost 1, unknown cells ``unknown_cost`` (they may hold walls)
+  plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue), known cells of rooms other
+  than the living room / corridor and the target ``room_cost`` (rooms are dead ends off the hub).
+  The robot follows the path to the last known clear cell before it enters unknown space and
+  re-decides every ``decide_every`` steps (or on arrival, or when that cell stops being a frontier).
+  ``unknown_cost = room_cost = 1, wall_cost = 0, decide_every = 10`` is the earlier unweighted rule.
 - ``semsight`` rule ``frontier-rank`` (PEANUT-style, v1): frontier clusters ranked by `scoring`.
 - ``oracle``: the shortest path on the true map to the nearest class-q cell, planned once.
 """
 
 from __future__ import annotations
 
+import heapq
+import math
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
+from numba import njit
 
+from semsight_bench import semantics as sem
 from semsight_bench.navigation import world
 from semsight_bench.navigation.config import POLICY_NAMES, NavigationConfig, parse_policies
 from semsight_bench.navigation.scoring import (
@@ -120,42 +128,175 @@ class FrontierRankPolicy(Policy):
                          " * exp(-d_geo / lambda_px)"}
 
 
+@njit(cache=True, nogil=True)
+def _weighted_geodesic(cost, src):  # pragma: no cover - compiled
+    """Dijkstra (binary heap) from flat cell ``src`` over per-cell costs (inf = blocked), 8-connected.
+
+    An edge costs its length (1 or sqrt 2) times the mean of its two cells' costs; a diagonal needs
+    both cells it passes between to be open (no corner cutting). Returns flat float64 distances.
+    """
+    h, w = cost.shape
+    cf = cost.ravel()
+    dist = np.full(h * w, np.inf)
+    dist[src] = 0.0
+    heap = [(0.0, src)]
+    sq2 = math.sqrt(2.0)
+    while len(heap) > 0:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        r = u // w
+        c = u - r * w
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= h:
+                continue
+            for dc in range(-1, 2):
+                cc = c + dc
+                if (dr == 0 and dc == 0) or cc < 0 or cc >= w:
+                    continue
+                v = rr * w + cc
+                if not cf[v] < np.inf:
+                    continue
+                step = 1.0
+                if dr != 0 and dc != 0:
+                    if not (cf[r * w + cc] < np.inf and cf[rr * w + c] < np.inf):
+                        continue
+                    step = sq2
+                nd = d + step * 0.5 * (cf[u] + cf[v])
+                if nd < dist[v]:
+                    dist[v] = nd
+                    heapq.heappush(heap, (nd, v))
+    return dist
+
+
+@njit(cache=True, nogil=True)
+def _descend_weighted(cost, dist, goal):  # pragma: no cover - compiled
+    """Flat cells from the source (dist 0) to ``goal`` by steepest descent of ``dist``; empty if stuck."""
+    h, w = cost.shape
+    out = np.empty(h * w, np.int64)
+    u = goal
+    out[0] = u
+    n = 1
+    while dist[u] > 0.0:
+        r = u // w
+        c = u - r * w
+        best = dist[u]
+        bv = -1
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= h:
+                continue
+            for dc in range(-1, 2):
+                cc = c + dc
+                if (dr == 0 and dc == 0) or cc < 0 or cc >= w:
+                    continue
+                if dr != 0 and dc != 0 and not (cost[r, cc] < np.inf and cost[rr, c] < np.inf):
+                    continue
+                v = rr * w + cc
+                if dist[v] < best:
+                    best = dist[v]
+                    bv = v
+        if bv < 0 or n >= h * w:
+            return out[:0]
+        u = bv
+        out[n] = u
+        n += 1
+    return out[:n][::-1].copy()
+
+
+def _crop(active: np.ndarray, cell: tuple[int, int], margin: int) -> tuple[slice, slice]:
+    """Bounding box of ``active`` and ``cell`` grown by ``margin`` (clipped to the grid)."""
+    rows = np.flatnonzero(active.any(axis=1))
+    cols = np.flatnonzero(active.any(axis=0))
+    h, w = active.shape
+    r0, r1 = min(int(rows[0]), cell[0]), max(int(rows[-1]), cell[0])
+    c0, c1 = min(int(cols[0]), cell[1]), max(int(cols[-1]), cell[1])
+    return slice(max(r0 - margin, 0), min(r1 + margin + 1, h)), slice(max(c0 - margin, 0), min(c1 + margin + 1, w))
+
+
 @dataclass
 class MassPerCostPolicy(Policy):
-    """Unknown cell with the most P_q mass per unit of optimistic geodesic cost; follow it to known space's edge."""
+    """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost more)."""
 
     mass_window_px: int = 16
     cost_offset_px: float = 16.0
+    unknown_cost: float = 2.0
+    wall_cost: float = 4.0
+    wall_px: int = 5
+    room_cost: float = 3.0
+    decide_every: int = 4
     repredict_every: int = 10
     name = "semsight"
     uses_prediction = True
 
+    def __post_init__(self) -> None:
+        self.replan_every = int(self.decide_every)
+        k = 2 * int(self.wall_px) + 1
+        self._wall_disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+
+    def cost_map(self, explored: np.ndarray, traversable: np.ndarray, labels: np.ndarray, plan_mask: np.ndarray,
+                 target: int) -> np.ndarray:
+        """(H,W) float64 per-cell cost: known clear 1 (``room_cost`` in side rooms), unknown ``unknown_cost``
+        (+ ``wall_cost`` near seen walls), inf for known cells outside ``plan_mask``."""
+        unknown = ~explored
+        cost = np.full(explored.shape, np.inf)
+        cu = np.full(explored.shape, float(self.unknown_cost))
+        if self.wall_cost > 0 and self.wall_px > 0:
+            walls = (explored & ~traversable).view(np.uint8)
+            cu += float(self.wall_cost) * (cv2.dilate(walls, self._wall_disk) > 0)
+        cost[unknown] = cu[unknown]
+        cost[plan_mask] = 1.0
+        if self.room_cost != 1.0:
+            side = plan_mask & (labels < sem.NUM_ROOM_CLASSES) & (labels != sem.LIVING_ROOM) & (labels != target)
+            cost[side] = float(self.room_cost)
+        return cost
+
     def choose(self, obs: Observation) -> Any:
         ctx = obs.ctx
+        st = ctx.state
         if obs.prob is None:
             return ctx.nearest_frontier()
-        st = ctx.state
-        unknown = ~st.explored
-        optimistic = ctx.plan_mask | unknown
-        dist, _ = planning.geodesic_distance(optimistic, [st.cell])
-        mass = window_mass_unknown(obs.prob, unknown, self.mass_window_px)
+        unknown_full = ~st.explored
+        mass_full = obs.prob > 1e-6
+        if not (mass_full & unknown_full).any():
+            return ctx.nearest_frontier()
+        margin = int(self.mass_window_px) + int(self.wall_px) + 8
+        rs, cs = _crop(st.explored | mass_full, st.cell, margin)
+        explored = np.ascontiguousarray(st.explored[rs, cs])
+        plan = ctx.plan_mask[rs, cs]
+        labels = st.labels[rs, cs] * explored  # only the seen part of the semantic map
+        cost = self.cost_map(explored, st.traversable[rs, cs], labels, plan, obs.target)
+        cell = (st.cell[0] - rs.start, st.cell[1] - cs.start)
+        cost[cell] = 1.0
+        h, w = cost.shape
+        dist = _weighted_geodesic(cost, cell[0] * w + cell[1]).reshape(h, w)
+        unknown = ~explored
+        mass = window_mass_unknown(obs.prob[rs, cs], unknown, self.mass_window_px)
         score = mass_per_cost(mass, dist, unknown, self.cost_offset_px)
         best = int(np.argmax(score))
         if not np.isfinite(score.flat[best]):
             return ctx.nearest_frontier()
-        path = planning.extract_path(optimistic, dist, divmod(best, dist.shape[1]))
-        known = st.explored[path[:, 0], path[:, 1]]
-        exit_at = int(np.argmin(known)) - 1  # the last known cell before the path enters unknown space
+        flat = _descend_weighted(cost, dist.ravel(), best)
+        if flat.size < 2:
+            return ctx.nearest_frontier()
+        path = np.stack(np.divmod(flat, w), axis=1)
+        known = plan[path[:, 0], path[:, 1]]
+        known[0] = True
+        exit_at = int(np.argmin(known)) - 1 if not known.all() else len(path) - 1
         if exit_at < 1:
             return ctx.nearest_frontier()
-        cells = path[: exit_at + 1]
+        cells = (path[: exit_at + 1] + np.array([rs.start, cs.start])).astype(np.int32)
         return Route((int(cells[-1, 0]), int(cells[-1, 1])), cells)
 
     def config(self) -> dict[str, Any]:
         return {"name": self.name, "rule": "mass-per-cost", "mass_window_px": self.mass_window_px,
-                "cost_offset_px": self.cost_offset_px, "repredict_every": self.repredict_every,
-                "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_opt(u) + cost_offset_px),"
-                         " d_opt over known clear + unknown space; goal = exit frontier cell of the path to the best u"}
+                "cost_offset_px": self.cost_offset_px, "unknown_cost": self.unknown_cost,
+                "wall_cost": self.wall_cost, "wall_px": self.wall_px, "room_cost": self.room_cost,
+                "decide_every": self.decide_every, "repredict_every": self.repredict_every,
+                "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px),"
+                         " d_w = weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost,"
+                         " + wall_cost within wall_px of a seen wall); goal = exit cell of the path to the best u"}
 
 
 class OraclePolicy(Policy):
@@ -183,6 +324,7 @@ def make_policy(name: str, config: NavigationConfig | None = None) -> Policy:
     if name == "semsight":
         if config.rule == "frontier-rank":
             return FrontierRankPolicy(config.lambda_px, config.repredict_every, config.window_px, config.margin_px)
-        return MassPerCostPolicy(config.mass_window_px, config.cost_offset_px, config.repredict_every)
+        return MassPerCostPolicy(config.mass_window_px, config.cost_offset_px, config.unknown_cost, config.wall_cost,
+                                 config.wall_px, config.room_cost, config.decide_every, config.repredict_every)
     parse_policies(name)
     raise AssertionError(name)  # pragma: no cover - parse_policies refused it

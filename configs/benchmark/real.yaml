@@ -1,0 +1,65 @@
+# Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
+# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v2, the
+# default, and v1, the first generator) tested on R2V, and the R2V-trained model tested on procedural
+# plans. Same recipe as quick.yaml; about half an hour on a 2-core CPU (measured in docs/results.md).
+# r2v_dir: point it at your download of the annotations (art-programmer/FloorplanTransformation,
+# data/floorplan_representation); ../shared/data/r2v is this project's development copy.
+name: real
+data:
+  source: r2v
+  r2v_dir: ../shared/data/r2v
+  seed: 0
+  workers: 2
+  layouts_per_shard: 50
+  sim: {}
+datasets:
+  procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25}
+  procedural_v1: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+                  procedural: {generator: v1}}
+cross_test: true
+datamodule:
+  batch_size: 8
+  num_workers: 2
+  crop_size: 256
+  augment: true
+  early_states: 0.2
+trainer:
+  max_steps: 1000
+  val_check_interval: 1000
+  check_val_every_n_epoch: null
+  limit_val_batches: 10
+  accelerator: auto
+  devices: 1
+  log_every_n_steps: 20
+seeds: [0]
+models:
+  - name: PSPNet
+    class: PSPNet
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
+                input_downsample: 2}
+  - name: PSPNet-procedural
+    class: PSPNet
+    train_data: procedural
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
+                input_downsample: 2}
+  - name: PSPNet-procedural-v1
+    class: PSPNet
+    train_data: procedural_v1
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
+                input_downsample: 2}
+  - name: CopyObserved
+    class: CopyObserved
+    train: false
+  - name: LayoutPrior
+    class: LayoutPrior
+    train: false
+navigation:
+  episodes: 100
+  split: test
+  max_steps: 300
+  policies: [frontier, semsight, oracle]
+  predictors: [PSPNet]
+  pq_sources: [target, truth]
+  render: 2
+figures:
+  samples: 3
