@@ -1,10 +1,11 @@
-# A CPU-sized SemSight run (a few minutes on 2 cores) that still learns: PSPNet on a ResNet-18 cut
-# at depth 3 (1/8 resolution), 128 px random crops, batch 8, 1000 iterations of Adam with the
-# paper's polynomial decay (lr raised to 1e-3 for the short schedule); evaluated on full maps.
+# A CPU-sized SemSight run (the quick benchmark's recipe, about 6-15 minutes on 2 cores): PSPNet on a
+# ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to 128 px
+# (input_downsample 2), batch 8, 1000 iterations of Adam with the paper's polynomial decay (lr raised
+# to 1e-3 for the short schedule), a fifth of the samples replayed earlier steps; evaluated on full maps.
 #   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
 #   semsight-bench fit  --config configs/cpu.yaml
 #   semsight-bench test --config configs/cpu.yaml --ckpt_path runs/cpu/lightning_logs/version_0/checkpoints/last.ckpt
-# Baselines on the same data: --model ObservedOnly (same init args), --model CopyObserved, --model FrequencyPrior.
+# Baselines on the same data: --model ObservedOnly (same init args), --model CopyObserved, --model LayoutPrior.
 seed_everything: 0
 trainer:
   accelerator: cpu
@@ -34,10 +35,12 @@ model:
     lr: 1.0e-3
     min_lr: 1.0e-5
     poly_power: 0.9
+    input_downsample: 2
 data:
   class_path: datamodules.ExplorationDataModule
   init_args:
     data_dir: data/semsight
     batch_size: 8
     num_workers: 1
-    crop_size: 128
+    crop_size: 256
+    early_states: 0.2

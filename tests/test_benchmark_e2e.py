@@ -110,7 +110,7 @@ def test_benchmark_cross_source_rows(tmp_path):
     md = (out / "results.md").read_text()
     assert "(v1) layouts" in md and "(v2) layouts" in md
     for row in ("PSP (trained on main, tested on old)", "PSP-old (trained on old, tested on main)",
-                "LayoutPrior (trained on main, tested on old)"):
+                "LayoutPrior (trained on main, tested on old)", "PSP-old (trained and tested on old)"):
         assert f"| {row} |" in md
     old = json.loads((out / "runs/PSP-old-seed0/result.json").read_text())
     assert old["train_data"] == "old" and "data-old" in yaml.safe_load(

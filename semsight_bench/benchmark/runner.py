@@ -358,7 +358,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
           f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, {_device_text()}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
           "- metrics on the first 10 recorded frames of each test split", "",
-          prediction_tables(results)]
+          prediction_tables([_in_source_row(r) for r in results])]
     if crossed:
         md += ["## Cross-source: each model tested on the other datasets' test splits", "",
                prediction_tables(crossed)]
@@ -369,6 +369,12 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
     atomic_write_bytes(paths.out / "results.md", "\n".join(md).encode())
     _say(f"done: {paths.out / 'results.md'}")
     return paths.out / "results.md"
+
+
+def _in_source_row(result: dict[str, Any]) -> dict[str, Any]:
+    """A result row for results.md, naming its dataset when it is not the main one."""
+    data = result.get("train_data", MAIN_DATA)
+    return result if data == MAIN_DATA else {**result, "name": f"{result['name']} (trained and tested on {data})"}
 
 
 def _data_text(d: dict[str, Any], data_dir: Path) -> str:
