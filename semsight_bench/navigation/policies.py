@@ -45,6 +45,8 @@ from semsight_bench.sim.explorer import PlanningContext, Route
 
 Goal = "tuple[int, int] | Route | None"
 NO_REPLAN = 32767  # a replan period beyond any step budget: the plan is fixed
+#: The one place navigation defaults live: the policies' parameters default to NavigationConfig's.
+_DEFAULTS = NavigationConfig()
 
 __all__ = ["POLICY_NAMES", "FrontierPolicy", "FrontierRankPolicy", "MassPerCostPolicy", "Observation",
            "OraclePolicy", "Policy", "make_policy", "parse_policies"]
@@ -96,10 +98,10 @@ class FrontierPolicy(Policy):
 class FrontierRankPolicy(Policy):
     """Frontier clusters scored by (max window-mean P_q over unknown cells + eps) * exp(-d_geo / lambda)."""
 
-    lambda_px: float = 64.0
-    repredict_every: int = 10
-    window_px: int = 32
-    margin_px: float = 0.0
+    lambda_px: float = _DEFAULTS.lambda_px
+    repredict_every: int = _DEFAULTS.repredict_every
+    window_px: int = _DEFAULTS.window_px
+    margin_px: float = _DEFAULTS.margin_px
     name = "semsight"
     uses_prediction = True
 
@@ -219,14 +221,14 @@ def _crop(active: np.ndarray, cell: tuple[int, int], margin: int) -> tuple[slice
 class MassPerCostPolicy(Policy):
     """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost more)."""
 
-    mass_window_px: int = 16
-    cost_offset_px: float = 16.0
-    unknown_cost: float = 2.0
-    wall_cost: float = 4.0
-    wall_px: int = 5
-    room_cost: float = 3.0
-    decide_every: int = 4
-    repredict_every: int = 10
+    mass_window_px: int = _DEFAULTS.mass_window_px
+    cost_offset_px: float = _DEFAULTS.cost_offset_px
+    unknown_cost: float = _DEFAULTS.unknown_cost
+    wall_cost: float = _DEFAULTS.wall_cost
+    wall_px: int = _DEFAULTS.wall_px
+    room_cost: float = _DEFAULTS.room_cost
+    decide_every: int = _DEFAULTS.decide_every
+    repredict_every: int = _DEFAULTS.repredict_every
     name = "semsight"
     uses_prediction = True
 
