@@ -1,7 +1,8 @@
 # Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
 # plans, split by plan), plus the cross-source rows: procedural-trained models (generator v2, the
 # default, and v1, the first generator) tested on R2V, and the R2V-trained model tested on procedural
-# plans. Same recipe as quick.yaml; about half an hour on a 2-core CPU (measured in docs/results.md).
+# plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 3,000), so that three trainings fit
+# in about half an hour on a 2-core CPU (measured in docs/results-real.md).
 # r2v_dir: point it at your download of the annotations (art-programmer/FloorplanTransformation,
 # data/floorplan_representation); ../shared/data/r2v is this project's development copy.
 name: real
