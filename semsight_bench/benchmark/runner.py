@@ -121,11 +121,9 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_D
 
 
 # ------------------------------------------------------------------------------------ train / test
-def _build(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path):
+def _build(run: RunSpec, cls: type, cfg: BenchmarkConfig, data_dir: Path):
     from datamodules import ExplorationDataModule
-    from predictors.registry import resolve_predictor_class
 
-    cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class")
     dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
     init = {"in_channels": dm.num_channels, **run.init_args}
     if getattr(cls, "learned", True) and "class_weights" not in init:
@@ -171,13 +169,14 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     run_dir.mkdir(parents=True, exist_ok=True)
     from predictors.registry import class_path, resolve_predictor_class
 
-    model_path = class_path(resolve_predictor_class(run.model_class, f"models: {run.name}: class"))
+    cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class")
+    model_path = class_path(cls)
     _write_yaml(run_dir / "run.yaml", {"model": {"class_path": model_path, "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
                                                 "init_args": {"data_dir": str(data_dir), "seed": run.seed, **cfg.datamodule}},
                                        "trainer": trainer_cfg, "seed_everything": run.seed})
     L.seed_everything(run.seed, workers=True, verbose=False)
-    model, dm = _build(run, cfg, data_dir)
+    model, dm = _build(run, cls, cfg, data_dir)
     learned = bool(getattr(model, "learned", True)) and run.train
     trainer = _trainer(run_dir, trainer_cfg, learned)
     t0 = time.perf_counter()
