@@ -343,3 +343,20 @@ def test_margin_skips_unknown_cells_next_to_explored_space():
     assert counted_unknown(unknown, 0) is unknown
     deep = counted_unknown(unknown, 3)
     assert not deep[:, :13].any() and deep[:, 13:].all()  # cols 10-12 lie within 3 px of the known cols
+
+
+def test_mass_per_cost_prices_unknown_cells_by_predicted_walls():
+    """Unknown cells cost unknown_cost + blocked_cost x P_blocked; known clear cells stay 1."""
+    policy = make_policy("semsight", NavigationConfig(wall_cost=0.0, room_cost=1.0, blocked_cost=10.0))
+    explored = np.zeros((4, 4), bool)
+    explored[:, 0] = True
+    traversable = np.ones((4, 4), bool)
+    labels = np.full((4, 4), sem.LIVING_ROOM, np.uint8)
+    blocked = np.zeros((4, 4), np.float32)
+    blocked[:, 2] = 0.5
+    cost = policy.cost_map(explored, traversable, labels, explored.copy(), sem.BEDROOM, blocked)
+    np.testing.assert_allclose(cost[:, 0], 1.0)
+    np.testing.assert_allclose(cost[:, 1], 2.0)  # unknown, predicted clear
+    np.testing.assert_allclose(cost[:, 2], 2.0 + 10.0 * 0.5)
+    without = policy.cost_map(explored, traversable, labels, explored.copy(), sem.BEDROOM, None)
+    np.testing.assert_allclose(without[:, 2], 2.0)

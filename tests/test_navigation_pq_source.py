@@ -1,4 +1,4 @@
-"""BatchedPredictor's P_q source: the target head or channel q of the global head."""
+"""BatchedPredictor's P_q source (the target head or channel q of the global head) and its P_blocked map."""
 
 from __future__ import annotations
 
@@ -37,9 +37,23 @@ class FakeAgent:
 def test_pq_source_selects_the_head(source, expected):
     pred = BatchedPredictor(FixedHeads(), batch_size=2, pq_source=source)
     maps = pred([FakeAgent(0), FakeAgent(3), FakeAgent(5)])
-    for q, m in zip((0, 3, 5), maps, strict=True):
-        assert m.shape == (16, 16)
-        np.testing.assert_allclose(m, 1 / (1 + np.exp(-expected(q))), rtol=1e-6)
+    sig = lambda v: 1 / (1 + np.exp(-v))  # noqa: E731
+    for q, (m, blocked) in zip((0, 3, 5), maps, strict=True):
+        assert m.shape == blocked.shape == (16, 16)
+        np.testing.assert_allclose(m, sig(expected(q)), rtol=1e-6)
+        # wall is channel 7 (logit 2), outside channel 9 (logit 4): their sum clipped to 1
+        np.testing.assert_allclose(blocked, min(1.0, sig(2.0) + sig(4.0)), rtol=1e-6)
+
+
+def test_blocked_is_the_sum_of_wall_and_outside_probabilities():
+    class LowWalls(FixedHeads):
+        def forward(self, x, q):
+            g, t = super().forward(x, q)
+            return g - 8.0, t  # wall logit -6, outside -4
+
+    (_, blocked), = BatchedPredictor(LowWalls(), pq_source="target")([FakeAgent(1)])
+    sig = lambda v: 1 / (1 + np.exp(-v))  # noqa: E731
+    np.testing.assert_allclose(blocked, sig(-6.0) + sig(-4.0), rtol=1e-5)
 
 
 def test_unknown_pq_source_is_refused():

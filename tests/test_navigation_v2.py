@@ -51,15 +51,22 @@ def _truth_steps(truth_runs) -> dict[str, float]:
     return {p: _mean(best.records, p, "steps") for p in ("frontier", "semsight", "oracle")}
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12's goal, not met yet: with the 36 px sensor and v2 plans the "
-                                       "default rule takes 23.3 steps here against the oracle's 18.6 (+25%)")
 def test_truth_best_rule_is_within_15_percent_of_oracle(truth_runs):
+    """Issue 12's first goal (measured 20.6 against the oracle's 18.6, +10%; 23.3 without P_blocked)."""
     steps = _truth_steps(truth_runs)
     assert steps["semsight"] <= 1.15 * steps["oracle"], steps
 
 
+def test_truth_blocked_map_is_what_brings_the_rule_near_the_oracle(dataset, truth_runs):
+    """Without the predicted wall / outside map the same rule on the same episodes is slower."""
+    _, _, path = truth_runs
+    cfg = NavigationConfig(episodes=50, seed=3, pq_source="truth", policies=("semsight",), blocked_cost=0.0)
+    plain = run_navigation(dataset, "test", cfg, episodes_file=path)
+    assert _truth_steps(truth_runs)["semsight"] < _mean(plain.records, "semsight", "steps")
+
+
 def test_truth_best_rule_beats_frontier_and_the_ranking_rule(truth_runs):
-    """What the rule achieves today (measured 23.3 vs frontier 61.5 and oracle 18.6): held as a floor."""
+    """The rule against frontier (61.5) and the ranking rule on the same episodes."""
     _, rank, _ = truth_runs
     steps = _truth_steps(truth_runs)
     assert steps["semsight"] <= 1.3 * steps["oracle"], steps

@@ -279,7 +279,7 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
     options = {k: nav[k] for k in ("lambda_px", "repredict_every", "batch_size", "window_px", "margin_px", "rule",
                                    "mass_window_px", "cost_offset_px", "lockstep", "unknown_cost", "wall_cost",
-                                   "wall_px", "room_cost", "decide_every") if k in nav}
+                                   "wall_px", "room_cost", "blocked_cost", "decide_every") if k in nav}
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         steered = pred is not None or pq_source == "truth"
@@ -290,17 +290,18 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
         label = "truth" if pq_source == "truth" else \
             ((pred or "baselines") + (f"-{pq_source}" if pred else "")).replace("[", "-").replace("]", "")
         out = paths.navigation / f"{label}.json"
-        key = {"protocol": 2, "nav": nav, "policies": policies, "pq_source": pq_source,
+        config = NavigationConfig.from_dict({
+            "episodes": nav["episodes"], "max_steps": nav["max_steps"], "seed": nav["seed"],
+            "policies": policies, "pq_source": pq_source, "render": nav["render"] if i == 0 else 0, **options,
+        }, "navigation")
+        # the resolved config (defaults included), so a changed default re-runs the job
+        key = {"protocol": 2, "split": nav["split"], "config": config.to_dict(),
                "ckpt_fingerprint": run["fingerprint"] if run else None}
         stamp = paths.navigation / f"{label}.key.json"
         if not (out.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == key):
             _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
                  + (f", predictor {pred}, P_q from its {pq_source} head" if pred else "")
                  + (", P_q = true target mask" if pq_source == "truth" else ""))
-            config = NavigationConfig.from_dict({
-                "episodes": nav["episodes"], "max_steps": nav["max_steps"], "seed": nav["seed"],
-                "policies": policies, "pq_source": pq_source, "render": nav["render"] if i == 0 else 0, **options,
-            }, "navigation")
             model = load_predictor(run["checkpoint"], run["model"], data_dir) if run and "semsight" in policies \
                 and pq_source != "truth" else None
             meta = {"ckpt": run["checkpoint"], "model": run["model"]} if run else {}

@@ -53,6 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"mass-per-cost: distance to a seen wall that counts as near (default {D.wall_px})")
     p.add_argument("--room-cost", type=float, default=D.room_cost,
                    help=f"mass-per-cost: cost of a known cell of another room (default {D.room_cost:g})")
+    p.add_argument("--blocked-cost", type=float, default=D.blocked_cost,
+                   help="mass-per-cost: extra cost of an unknown cell times the predicted probability that it is "
+                        f"wall or outside (default {D.blocked_cost:g}; 0 ignores the prediction's walls)")
     p.add_argument("--decide-every", type=int, default=D.decide_every,
                    help=f"mass-per-cost: choose a new goal every k steps (default {D.decide_every})")
     p.add_argument("--lambda-px", type=float, default=D.lambda_px,
@@ -81,7 +84,7 @@ def config_from_args(args: argparse.Namespace) -> NavigationConfig:
         mass_window_px=args.mass_window_px, cost_offset_px=args.cost_offset_px, lambda_px=args.lambda_px,
         window_px=args.window_px, margin_px=args.margin_px, batch_size=args.batch_size, lockstep=args.lockstep,
         render=args.render, unknown_cost=args.unknown_cost, wall_cost=args.wall_cost, wall_px=args.wall_px,
-        room_cost=args.room_cost, decide_every=args.decide_every,
+        room_cost=args.room_cost, blocked_cost=args.blocked_cost, decide_every=args.decide_every,
     ).validate()
 
 

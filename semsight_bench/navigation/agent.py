@@ -51,6 +51,7 @@ class NavAgent:
         self.explorer.reset(plan, sensor_seed, start=episode.start, heading=0.0)
         self.state = self.explorer.state
         self.prob: np.ndarray | None = None
+        self.blocked: np.ndarray | None = None
         self.pred_step = -(10**9)
         self.predictions = 0
         self.done = False
@@ -83,7 +84,7 @@ class NavAgent:
             hit = ctx.nearest(self.target_cells & ctx.state.explored & ctx.plan_mask)
             if hit is not None:
                 return hit
-        return self.policy.choose(Observation(ctx, self.t, self.q, self.prob, self.maps))
+        return self.policy.choose(Observation(ctx, self.t, self.q, self.prob, self.maps, self.blocked))
 
     def _check_seen(self) -> None:
         if self.seen_step is not None:
@@ -107,9 +108,10 @@ class NavAgent:
             return False
         return self.prob is None or self.t - self.pred_step >= self.policy.repredict_every
 
-    def set_prediction(self, prob: np.ndarray) -> None:
-        """Store a fresh P_q map (H,W float32 in [0,1]) for the coming goal choice."""
+    def set_prediction(self, prob: np.ndarray, blocked: np.ndarray | None = None) -> None:
+        """Store a fresh P_q map (H,W float32 in [0,1]) and optionally P(wall or outside) for the coming goal choice."""
         self.prob = prob
+        self.blocked = blocked
         self.pred_step = self.t
         self.predictions += 1
 

@@ -25,7 +25,8 @@ class NavigationConfig:
     ``rule`` picks how `semsight` uses P_q: ``mass-per-cost`` (default: the unknown cell with the
     most predicted target mass in a ``mass_window_px`` window per unit of weighted optimistic cost
     ``d + cost_offset_px``; d: known clear cells 1, unknown cells ``unknown_cost`` plus ``wall_cost``
-    within ``wall_px`` of a seen wall, known cells of rooms other than the living room and the target
+    within ``wall_px`` of a seen wall plus ``blocked_cost`` times the predicted probability that the
+    cell is wall or outside, known cells of rooms other than the living room and the target
     ``room_cost``; re-decided every ``decide_every`` steps) or ``frontier-rank`` (PEANUT-style: frontier clusters scored by the
     ``window_px`` window mean of P_q times ``exp(-d / lambda_px)``, ignoring unknown cells within
     ``margin_px`` of explored ones). ``pq_source``: ``target`` head, ``global`` head channel q, or
@@ -46,6 +47,7 @@ class NavigationConfig:
     wall_cost: float = 4.0
     wall_px: int = 5
     room_cost: float = 3.0
+    blocked_cost: float = 20.0
     decide_every: int = 4
     lambda_px: float = 64.0
     window_px: int = 32
@@ -77,7 +79,7 @@ class NavigationConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 1:
                 raise UserError(f"{_opt(name)}: must be a number >= 1, got {value!r}")
         for name, low_ok in (("lambda_px", False), ("cost_offset_px", True), ("margin_px", True),
-                             ("wall_cost", True)):
+                             ("wall_cost", True), ("blocked_cost", True)):
             value = getattr(self, name)
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             if bad or value < 0 or (not low_ok and value == 0):
@@ -108,7 +110,7 @@ class NavigationConfig:
             raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         if isinstance(data.get("policies"), str):
             data["policies"] = parse_policies(data["policies"])
-        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost"):
+        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost", "blocked_cost"):
             if isinstance(data.get(key), int) and not isinstance(data.get(key), bool):
                 data[key] = float(data[key])
         return cls(**data).validate()

@@ -10,8 +10,10 @@ target: once a seen target cell is reachable over known space it goes straight t
   mass(u) / (d(u) + cost_offset_px), mass(u) the P_q mass on unknown cells of the (2r+1)^2 window
   at u (r = ``mass_window_px``), d(u) a weighted optimistic geodesic cost that encodes what a floor
   plan usually hides: known clear cells cost 1, unknown cells ``unknown_cost`` (they may hold walls)
-  plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue), known cells of rooms other
-  than the living room / corridor and the target ``room_cost`` (rooms are dead ends off the hub).
+  plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue) plus ``blocked_cost`` times
+  the predicted probability that the cell is wall or outside (the path is planned through space the
+  model predicts traversable), known cells of rooms other than the living room / corridor and the
+  target ``room_cost`` (rooms are dead ends off the hub).
   The robot follows the path to the last known clear cell before it enters unknown space and
   re-decides every ``decide_every`` steps (or on arrival, or when that cell stops being a frontier).
   ``unknown_cost = room_cost = 1, wall_cost = 0, decide_every = 10`` is the earlier unweighted rule.
@@ -57,8 +59,9 @@ class Observation:
     """What a policy sees at a replan.
 
     ``ctx`` is the explorer's planning context (knowledge state, planning mask over known clear
-    space, frontier helpers), ``prob`` the latest P_q (None before the first one). ``truth`` is
-    the ground truth of the plan: only the oracle may read it.
+    space, frontier helpers), ``prob`` the latest P_q (None before the first one), ``blocked`` the
+    predicted probability that a cell is wall or outside, made with the same prediction (None when
+    the predictor gives none). ``truth`` is the ground truth of the plan: only the oracle may read it.
     """
 
     ctx: PlanningContext
@@ -66,6 +69,7 @@ class Observation:
     target: int
     prob: np.ndarray | None
     truth: world.PlanMaps
+    blocked: np.ndarray | None = None
 
 
 class Policy:
@@ -229,6 +233,7 @@ class MassPerCostPolicy(Policy):
     room_cost: float = _DEFAULTS.room_cost
     decide_every: int = _DEFAULTS.decide_every
     repredict_every: int = _DEFAULTS.repredict_every
+    blocked_cost: float = _DEFAULTS.blocked_cost
     name = "semsight"
     uses_prediction = True
 
@@ -238,15 +243,18 @@ class MassPerCostPolicy(Policy):
         self._wall_disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
     def cost_map(self, explored: np.ndarray, traversable: np.ndarray, labels: np.ndarray, plan_mask: np.ndarray,
-                 target: int) -> np.ndarray:
+                 target: int, blocked: np.ndarray | None = None) -> np.ndarray:
         """(H,W) float64 per-cell cost: known clear 1 (``room_cost`` in side rooms), unknown ``unknown_cost``
-        (+ ``wall_cost`` near seen walls), inf for known cells outside ``plan_mask``."""
+        (+ ``wall_cost`` near seen walls, + ``blocked_cost`` x ``blocked``), inf for known cells outside
+        ``plan_mask``."""
         unknown = ~explored
         cost = np.full(explored.shape, np.inf)
         cu = np.full(explored.shape, float(self.unknown_cost))
         if self.wall_cost > 0 and self.wall_px > 0:
             walls = (explored & ~traversable).view(np.uint8)
             cu += float(self.wall_cost) * (cv2.dilate(walls, self._wall_disk) > 0)
+        if blocked is not None and self.blocked_cost > 0:
+            cu += float(self.blocked_cost) * blocked
         cost[unknown] = cu[unknown]
         cost[plan_mask] = 1.0
         if self.room_cost != 1.0:
@@ -268,7 +276,8 @@ class MassPerCostPolicy(Policy):
         explored = np.ascontiguousarray(st.explored[rs, cs])
         plan = ctx.plan_mask[rs, cs]
         labels = st.labels[rs, cs] * explored  # only the seen part of the semantic map
-        cost = self.cost_map(explored, st.traversable[rs, cs], labels, plan, obs.target)
+        blocked = obs.blocked[rs, cs] if obs.blocked is not None else None
+        cost = self.cost_map(explored, st.traversable[rs, cs], labels, plan, obs.target, blocked)
         cell = (st.cell[0] - rs.start, st.cell[1] - cs.start)
         cost[cell] = 1.0
         h, w = cost.shape
@@ -295,10 +304,10 @@ class MassPerCostPolicy(Policy):
         return {"name": self.name, "rule": "mass-per-cost", "mass_window_px": self.mass_window_px,
                 "cost_offset_px": self.cost_offset_px, "unknown_cost": self.unknown_cost,
                 "wall_cost": self.wall_cost, "wall_px": self.wall_px, "room_cost": self.room_cost,
-                "decide_every": self.decide_every, "repredict_every": self.repredict_every,
+                "blocked_cost": self.blocked_cost, "decide_every": self.decide_every, "repredict_every": self.repredict_every,
                 "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px),"
                          " d_w = weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost,"
-                         " + wall_cost within wall_px of a seen wall); goal = exit cell of the path to the best u"}
+                         " + wall_cost within wall_px of a seen wall + blocked_cost x P(wall or outside)); goal = exit cell of the path to the best u"}
 
 
 class OraclePolicy(Policy):
@@ -327,6 +336,7 @@ def make_policy(name: str, config: NavigationConfig | None = None) -> Policy:
         if config.rule == "frontier-rank":
             return FrontierRankPolicy(config.lambda_px, config.repredict_every, config.window_px, config.margin_px)
         return MassPerCostPolicy(config.mass_window_px, config.cost_offset_px, config.unknown_cost, config.wall_cost,
-                                 config.wall_px, config.room_cost, config.decide_every, config.repredict_every)
+                                 config.wall_px, config.room_cost, config.decide_every, config.repredict_every,
+                                 config.blocked_cost)
     parse_policies(name)
     raise AssertionError(name)  # pragma: no cover - parse_policies refused it

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from semsight_bench import semantics as sem
 from semsight_bench.navigation import world
 from semsight_bench.navigation.agent import NavAgent
 from semsight_bench.navigation.episodes import EpisodeList
@@ -47,13 +48,17 @@ class Trace:
 
 
 MODEL_PQ_SOURCES = ("target", "global")
+#: One agent's prediction: P_q (H,W float32 in [0,1]), or the pair (P_q, P_blocked or None).
+Prediction = np.ndarray | tuple[np.ndarray, np.ndarray | None]
 
 
 class BatchedPredictor:
     """Turns agents into model inputs and P_q maps: one forward pass per chunk of ``batch_size``.
 
     ``pq_source`` picks the map that steers the policy: ``"target"`` = sigmoid of the query-conditioned
-    target head (the paper's P_q), ``"global"`` = sigmoid of channel q of the global head.
+    target head (the paper's P_q), ``"global"`` = sigmoid of channel q of the global head. Each item
+    is the pair (P_q, P_blocked), P_blocked = min(1, sigmoid(wall) + sigmoid(outside)) of the global
+    head: where the model expects no way through.
     """
 
     def __init__(self, model: Any, batch_size: int = 32, pq_source: str = "target") -> None:
@@ -66,12 +71,12 @@ class BatchedPredictor:
         self.batch_size = max(1, int(batch_size))
         self.device = model_device(model)
 
-    def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
+    def __call__(self, agents: Sequence[NavAgent]) -> list[Prediction]:
         import torch
 
         from semsight_bench.encoding import encode_input
 
-        out: list[np.ndarray] = []
+        out: list[Prediction] = []
         for k in range(0, len(agents), self.batch_size):
             chunk = agents[k : k + self.batch_size]
             x = np.stack([encode_input(a.labels, a.trajectory(), a.t, a.explored) for a in chunk])
@@ -83,20 +88,24 @@ class BatchedPredictor:
                 if self.pq_source == "global":
                     target_logits = global_logits[torch.arange(len(chunk), device=qt.device), qt]
                 prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
-            out.extend(prob[i] for i in range(len(chunk)))
+                walls = torch.sigmoid(global_logits[:, [sem.WALL, sem.OUTSIDE]].float()).sum(1).clamp_(max=1.0)
+                blocked = walls.cpu().numpy()
+            out.extend((prob[i], blocked[i]) for i in range(len(chunk)))
         return out
 
 
 class TruthPredictor:
-    """``pq_source = "truth"``: P_q = the true mask of q on unknown cells (what a perfect predictor gives)."""
+    """``pq_source = "truth"``: what a perfect predictor gives: P_q = the true mask of q on unknown cells,
+    P_blocked = the true wall / outside cells."""
 
     batch_size = 1 << 30
 
-    def __call__(self, agents: Sequence[NavAgent]) -> list[np.ndarray]:
-        return [(a.target_cells & ~a.explored).astype(np.float32) for a in agents]
+    def __call__(self, agents: Sequence[NavAgent]) -> list[Prediction]:
+        return [((a.target_cells & ~a.explored).astype(np.float32), (~a.maps.traversable).astype(np.float32))
+                for a in agents]
 
 
-AgentPredictor = Callable[[Sequence[NavAgent]], list[np.ndarray]]
+AgentPredictor = Callable[[Sequence[NavAgent]], list[Prediction]]
 
 
 def make_predictor(pq_source: str, model: Any = None, batch_size: int = 32) -> AgentPredictor | None:
@@ -121,7 +130,7 @@ def run_policy(
     episodes: EpisodeList,
     policy: Policy,
     sim_config,
-    predictor: Callable[[Sequence[NavAgent]], list[np.ndarray]] | None = None,
+    predictor: AgentPredictor | None = None,
     lockstep: int = 64,
     keep: set[int] | None = None,
     stats: RunStats | None = None,
@@ -149,8 +158,8 @@ def run_policy(
             want = [a for a in active if a.prepare()]
             if want:
                 t0 = time.perf_counter()
-                for a, prob in zip(want, predictor(want), strict=True):  # type: ignore[misc]
-                    a.set_prediction(prob)
+                for a, pred in zip(want, predictor(want), strict=True):  # type: ignore[misc]
+                    a.set_prediction(*pred) if isinstance(pred, tuple) else a.set_prediction(pred)
                 stats.predict_s += time.perf_counter() - t0
                 stats.forward_passes += -(-len(want) // getattr(predictor, "batch_size", len(want)))
                 stats.predicted_maps += len(want)
