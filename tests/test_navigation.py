@@ -331,6 +331,10 @@ def test_parse_policies():
         NavigationConfig(pq_source="oracle").validate()
     with pytest.raises(UserError, match="navigation: unknown key"):
         NavigationConfig.from_dict({"lamda_px": 3})
+    with pytest.raises(UserError, match="--blocked-threshold"):
+        NavigationConfig(blocked_threshold=1.0).validate()
+    with pytest.raises(UserError, match="--blocked-cost"):
+        NavigationConfig(blocked_cost=-1.0).validate()
     assert make_policy("semsight").config()["rule"] == "mass-per-cost"
     assert make_policy("semsight", NavigationConfig(rule="frontier-rank")).config()["rule"] == "frontier-rank"
 
@@ -346,17 +350,20 @@ def test_margin_skips_unknown_cells_next_to_explored_space():
 
 
 def test_mass_per_cost_prices_unknown_cells_by_predicted_walls():
-    """Unknown cells cost unknown_cost + blocked_cost x P_blocked; known clear cells stay 1."""
-    policy = make_policy("semsight", NavigationConfig(wall_cost=0.0, room_cost=1.0, blocked_cost=10.0))
+    """Unknown cells cost unknown_cost + blocked_cost x (P_blocked beyond the threshold); known clear cells 1."""
+    policy = make_policy("semsight", NavigationConfig(wall_cost=0.0, room_cost=1.0, blocked_cost=10.0,
+                                                         blocked_threshold=0.5))
     explored = np.zeros((4, 4), bool)
     explored[:, 0] = True
     traversable = np.ones((4, 4), bool)
     labels = np.full((4, 4), sem.LIVING_ROOM, np.uint8)
     blocked = np.zeros((4, 4), np.float32)
-    blocked[:, 2] = 0.5
+    blocked[:, 2] = 0.75
+    blocked[:, 3] = 0.4  # below the threshold: no extra cost
     cost = policy.cost_map(explored, traversable, labels, explored.copy(), sem.BEDROOM, blocked)
     np.testing.assert_allclose(cost[:, 0], 1.0)
     np.testing.assert_allclose(cost[:, 1], 2.0)  # unknown, predicted clear
-    np.testing.assert_allclose(cost[:, 2], 2.0 + 10.0 * 0.5)
+    np.testing.assert_allclose(cost[:, 2], 2.0 + 10.0 * 0.5)  # (0.75 - 0.5) / (1 - 0.5) = 0.5
+    np.testing.assert_allclose(cost[:, 3], 2.0)
     without = policy.cost_map(explored, traversable, labels, explored.copy(), sem.BEDROOM, None)
     np.testing.assert_allclose(without[:, 2], 2.0)

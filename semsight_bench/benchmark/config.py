@@ -30,7 +30,7 @@ MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train", "tr
 NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
             "seed", "batch_size", "pq_sources", "window_px", "margin_px", "rule", "mass_window_px",
             "cost_offset_px", "lockstep", "unknown_cost", "wall_cost", "wall_px", "room_cost", "blocked_cost",
-            "decide_every"}
+            "blocked_threshold", "decide_every"}
 NAV_PQ_SOURCES = ("target", "global", "truth")
 FIG_KEYS = {"samples", "episode_frames", "enabled"}
 

@@ -279,7 +279,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
     options = {k: nav[k] for k in ("lambda_px", "repredict_every", "batch_size", "window_px", "margin_px", "rule",
                                    "mass_window_px", "cost_offset_px", "lockstep", "unknown_cost", "wall_cost",
-                                   "wall_px", "room_cost", "blocked_cost", "decide_every") if k in nav}
+                                   "wall_px", "room_cost", "blocked_cost", "blocked_threshold",
+                                   "decide_every") if k in nav}
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         steered = pred is not None or pq_source == "truth"

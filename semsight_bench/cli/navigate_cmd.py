@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--blocked-cost", type=float, default=D.blocked_cost,
                    help="mass-per-cost: extra cost of an unknown cell times the predicted probability that it is "
                         f"wall or outside (default {D.blocked_cost:g}; 0 ignores the prediction's walls)")
+    p.add_argument("--blocked-threshold", type=float, default=D.blocked_threshold,
+                   help="mass-per-cost: P(wall or outside) below this costs nothing extra; above, the cost rises "
+                        f"linearly to --blocked-cost at 1 (default {D.blocked_threshold:g})")
     p.add_argument("--decide-every", type=int, default=D.decide_every,
                    help=f"mass-per-cost: choose a new goal every k steps (default {D.decide_every})")
     p.add_argument("--lambda-px", type=float, default=D.lambda_px,
@@ -84,7 +87,8 @@ def config_from_args(args: argparse.Namespace) -> NavigationConfig:
         mass_window_px=args.mass_window_px, cost_offset_px=args.cost_offset_px, lambda_px=args.lambda_px,
         window_px=args.window_px, margin_px=args.margin_px, batch_size=args.batch_size, lockstep=args.lockstep,
         render=args.render, unknown_cost=args.unknown_cost, wall_cost=args.wall_cost, wall_px=args.wall_px,
-        room_cost=args.room_cost, blocked_cost=args.blocked_cost, decide_every=args.decide_every,
+        room_cost=args.room_cost, blocked_cost=args.blocked_cost,
+        blocked_threshold=args.blocked_threshold, decide_every=args.decide_every,
     ).validate()
 
 

@@ -25,8 +25,8 @@ class NavigationConfig:
     ``rule`` picks how `semsight` uses P_q: ``mass-per-cost`` (default: the unknown cell with the
     most predicted target mass in a ``mass_window_px`` window per unit of weighted optimistic cost
     ``d + cost_offset_px``; d: known clear cells 1, unknown cells ``unknown_cost`` plus ``wall_cost``
-    within ``wall_px`` of a seen wall plus ``blocked_cost`` times the predicted probability that the
-    cell is wall or outside, known cells of rooms other than the living room and the target
+    within ``wall_px`` of a seen wall plus ``blocked_cost`` times how far the predicted probability
+    that the cell is wall or outside exceeds ``blocked_threshold`` (rescaled to [0, 1]), known cells of rooms other than the living room and the target
     ``room_cost``; re-decided every ``decide_every`` steps) or ``frontier-rank`` (PEANUT-style: frontier clusters scored by the
     ``window_px`` window mean of P_q times ``exp(-d / lambda_px)``, ignoring unknown cells within
     ``margin_px`` of explored ones). ``pq_source``: ``target`` head, ``global`` head channel q, or
@@ -48,6 +48,7 @@ class NavigationConfig:
     wall_px: int = 5
     room_cost: float = 3.0
     blocked_cost: float = 20.0
+    blocked_threshold: float = 0.5
     decide_every: int = 4
     lambda_px: float = 64.0
     window_px: int = 32
@@ -84,6 +85,9 @@ class NavigationConfig:
             bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             if bad or value < 0 or (not low_ok and value == 0):
                 raise UserError(f"{_opt(name)}: must be a number {'>= 0' if low_ok else '> 0'}, got {value!r}")
+        t = self.blocked_threshold
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 <= t < 1:
+            raise UserError(f"--blocked-threshold: must be a number in [0, 1), got {t!r}")
         if self.rule not in SEMSIGHT_RULES:
             raise UserError(f"--semsight-rule: expected one of {', '.join(SEMSIGHT_RULES)}, got {self.rule!r}")
         if self.pq_source not in PQ_SOURCES:
@@ -110,7 +114,8 @@ class NavigationConfig:
             raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         if isinstance(data.get("policies"), str):
             data["policies"] = parse_policies(data["policies"])
-        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost", "blocked_cost"):
+        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost", "blocked_cost",
+                    "blocked_threshold"):
             if isinstance(data.get(key), int) and not isinstance(data.get(key), bool):
                 data[key] = float(data[key])
         return cls(**data).validate()

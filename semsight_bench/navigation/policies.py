@@ -11,7 +11,8 @@ target: once a seen target cell is reachable over known space it goes straight t
   at u (r = ``mass_window_px``), d(u) a weighted optimistic geodesic cost that encodes what a floor
   plan usually hides: known clear cells cost 1, unknown cells ``unknown_cost`` (they may hold walls)
   plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue) plus ``blocked_cost`` times
-  the predicted probability that the cell is wall or outside (the path is planned through space the
+  b = clip((P_blocked - t) / (1 - t), 0, 1), P_blocked the predicted probability that the cell is wall
+  or outside and t = ``blocked_threshold`` (only confident predictions count; the path is planned through space the
   model predicts traversable), known cells of rooms other than the living room / corridor and the
   target ``room_cost`` (rooms are dead ends off the hub).
   The robot follows the path to the last known clear cell before it enters unknown space and
@@ -234,6 +235,7 @@ class MassPerCostPolicy(Policy):
     decide_every: int = _DEFAULTS.decide_every
     repredict_every: int = _DEFAULTS.repredict_every
     blocked_cost: float = _DEFAULTS.blocked_cost
+    blocked_threshold: float = _DEFAULTS.blocked_threshold
     name = "semsight"
     uses_prediction = True
 
@@ -245,7 +247,7 @@ class MassPerCostPolicy(Policy):
     def cost_map(self, explored: np.ndarray, traversable: np.ndarray, labels: np.ndarray, plan_mask: np.ndarray,
                  target: int, blocked: np.ndarray | None = None) -> np.ndarray:
         """(H,W) float64 per-cell cost: known clear 1 (``room_cost`` in side rooms), unknown ``unknown_cost``
-        (+ ``wall_cost`` near seen walls, + ``blocked_cost`` x ``blocked``), inf for known cells outside
+        (+ ``wall_cost`` near seen walls, + ``blocked_cost`` x ``blocked`` beyond ``blocked_threshold``), inf for known cells outside
         ``plan_mask``."""
         unknown = ~explored
         cost = np.full(explored.shape, np.inf)
@@ -254,7 +256,8 @@ class MassPerCostPolicy(Policy):
             walls = (explored & ~traversable).view(np.uint8)
             cu += float(self.wall_cost) * (cv2.dilate(walls, self._wall_disk) > 0)
         if blocked is not None and self.blocked_cost > 0:
-            cu += float(self.blocked_cost) * blocked
+            t = float(self.blocked_threshold)
+            cu += float(self.blocked_cost) * np.clip((blocked - t) / (1.0 - t), 0.0, 1.0)
         cost[unknown] = cu[unknown]
         cost[plan_mask] = 1.0
         if self.room_cost != 1.0:
@@ -304,10 +307,11 @@ class MassPerCostPolicy(Policy):
         return {"name": self.name, "rule": "mass-per-cost", "mass_window_px": self.mass_window_px,
                 "cost_offset_px": self.cost_offset_px, "unknown_cost": self.unknown_cost,
                 "wall_cost": self.wall_cost, "wall_px": self.wall_px, "room_cost": self.room_cost,
-                "blocked_cost": self.blocked_cost, "decide_every": self.decide_every, "repredict_every": self.repredict_every,
+                "blocked_cost": self.blocked_cost,
+                "blocked_threshold": self.blocked_threshold, "decide_every": self.decide_every, "repredict_every": self.repredict_every,
                 "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px),"
                          " d_w = weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost,"
-                         " + wall_cost within wall_px of a seen wall + blocked_cost x P(wall or outside)); goal = exit cell of the path to the best u"}
+                         " + wall_cost within wall_px of a seen wall + blocked_cost x clip((P(wall or outside) - blocked_threshold) / (1 - blocked_threshold), 0, 1)); goal = exit cell of the path to the best u"}
 
 
 class OraclePolicy(Policy):
@@ -337,6 +341,6 @@ def make_policy(name: str, config: NavigationConfig | None = None) -> Policy:
             return FrontierRankPolicy(config.lambda_px, config.repredict_every, config.window_px, config.margin_px)
         return MassPerCostPolicy(config.mass_window_px, config.cost_offset_px, config.unknown_cost, config.wall_cost,
                                  config.wall_px, config.room_cost, config.decide_every, config.repredict_every,
-                                 config.blocked_cost)
+                                 config.blocked_cost, config.blocked_threshold)
     parse_policies(name)
     raise AssertionError(name)  # pragma: no cover - parse_policies refused it
