@@ -49,9 +49,13 @@ def test_load_config_errors(tmp_path):
 
 
 def test_shipped_configs_are_valid():
-    for name in ("quick", "paper", "real"):
+    for name in ("quick", "paper", "real", "ablation"):
         cfg = load_config(f"configs/benchmark/{name}.yaml")
         assert cfg.runs()
+    ablation = load_config("configs/benchmark/ablation.yaml")
+    assert [r.name for r in ablation.runs() if r.train] == ["PSPNet[unexplored]", "PSPNet[observed]", "PSPNet[all]",
+                                                          "PSPNet-sensor64"]
+    assert ablation.all_data()["sensor64"]["sim"] == {"range_px": 64}
 
 
 def test_aggregate_and_tables(tmp_path):
