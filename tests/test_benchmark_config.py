@@ -48,6 +48,14 @@ def test_load_config_errors(tmp_path):
         load_config(tmp_path / "bad.yaml")
 
 
+def test_navigation_keys_follow_the_navigation_config():
+    from semsight_bench.benchmark.config import nav_keys
+
+    keys = nav_keys()
+    assert {"blocked_cost", "blocked_threshold", "decide_every", "split", "pq_sources"} <= keys
+    assert not {"pq_source", "layouts"} & keys  # set per job by the benchmark / not offered
+
+
 def test_shipped_configs_are_valid():
     for name in ("quick", "paper", "real", "ablation"):
         cfg = load_config(f"configs/benchmark/{name}.yaml")

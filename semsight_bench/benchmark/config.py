@@ -27,10 +27,10 @@ DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "split
              "procedural"}
 DATA_SOURCES = ("procedural", "rplan", "r2v")
 MODEL_KEYS = {"name", "class", "init_args", "seeds", "supervision", "train", "train_data", "trainer"}
-NAV_KEYS = {"episodes", "split", "max_steps", "policies", "predictors", "render", "lambda_px", "repredict_every",
-            "seed", "batch_size", "pq_sources", "window_px", "margin_px", "rule", "mass_window_px",
-            "cost_offset_px", "lockstep", "unknown_cost", "wall_cost", "wall_px", "room_cost", "blocked_cost",
-            "blocked_threshold", "decide_every"}
+#: ``navigation:`` keys of the benchmark's own; every other key is a `NavigationConfig` field (`nav_keys`).
+NAV_OWN_KEYS = ("split", "predictors", "pq_sources")
+#: `NavigationConfig` fields the YAML does not offer: the benchmark sets P_q per job from ``pq_sources``.
+NAV_HIDDEN_FIELDS = ("pq_source", "layouts")
 NAV_PQ_SOURCES = ("target", "global", "truth")
 FIG_KEYS = {"samples", "episode_frames", "enabled"}
 
@@ -111,6 +111,15 @@ def _check_keys(section: dict[str, Any], allowed: set[str], where: str) -> None:
     unknown = sorted(set(section) - allowed)
     if unknown:
         raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
+def nav_keys() -> set[str]:
+    """The keys a ``navigation:`` section accepts: `NavigationConfig`'s fields (less the hidden ones) + its own."""
+    from dataclasses import fields
+
+    from semsight_bench.navigation.config import NavigationConfig
+
+    return {f.name for f in fields(NavigationConfig)} - set(NAV_HIDDEN_FIELDS) | set(NAV_OWN_KEYS)
 
 
 def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
@@ -203,8 +212,10 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
         if m.get("train_data", MAIN_DATA) not in {MAIN_DATA, *datasets}:
             raise UserError(f"{mw}: train_data {m['train_data']!r} is not a dataset "
                             f"({', '.join([MAIN_DATA, *datasets])})")
+    from semsight_bench.navigation.config import NavigationConfig
+
     nav = dict(raw.get("navigation") or {})
-    _check_keys(nav, NAV_KEYS, f"{where}: navigation")
+    _check_keys(nav, nav_keys(), f"{where}: navigation")
     if nav:
         nav.setdefault("episodes", 200)
         _positive_int(nav["episodes"], f"{where}: navigation.episodes")
@@ -219,9 +230,7 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
                 or not nav["pq_sources"]:
             raise UserError(f"{where}: navigation.pq_sources must be a non-empty list of target/global/truth, "
                             f"got {nav['pq_sources']!r}")
-        from semsight_bench.navigation.config import NavigationConfig
-
-        NavigationConfig.from_dict({k: nav[k] for k in nav if k not in ("split", "predictors", "pq_sources")},
+        NavigationConfig.from_dict({k: nav[k] for k in nav if k not in NAV_OWN_KEYS},
                                    f"{where}: navigation")
     figs = dict(raw.get("figures") or {})
     _check_keys(figs, FIG_KEYS, f"{where}: figures")

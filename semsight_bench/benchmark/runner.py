@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from semsight_bench.benchmark.config import MAIN_DATA, BenchmarkConfig, RunSpec
+from semsight_bench.benchmark.config import MAIN_DATA, NAV_OWN_KEYS, BenchmarkConfig, RunSpec
 from semsight_bench.dataset.format import atomic_write_bytes
 from semsight_bench.errors import UserError
 
@@ -277,10 +277,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     jobs = [(None, "truth") if src == "truth" else (p, src) for src in nav["pq_sources"]
             for p in (predictors if src != "truth" else [None])]
     jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
-    options = {k: nav[k] for k in ("lambda_px", "repredict_every", "batch_size", "window_px", "margin_px", "rule",
-                                   "mass_window_px", "cost_offset_px", "lockstep", "unknown_cost", "wall_cost",
-                                   "wall_px", "room_cost", "blocked_cost", "blocked_threshold",
-                                   "decide_every") if k in nav}
+    per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
+    options = {k: v for k, v in nav.items() if k not in per_job}
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         steered = pred is not None or pq_source == "truth"

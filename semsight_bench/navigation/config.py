@@ -114,8 +114,7 @@ class NavigationConfig:
             raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         if isinstance(data.get("policies"), str):
             data["policies"] = parse_policies(data["policies"])
-        for key in ("lambda_px", "cost_offset_px", "margin_px", "unknown_cost", "wall_cost", "room_cost", "blocked_cost",
-                    "blocked_threshold"):
+        for key in (f.name for f in fields(cls) if f.type == "float"):  # YAML writes 2.0 as 2
             if isinstance(data.get(key), int) and not isinstance(data.get(key), bool):
                 data[key] = float(data[key])
         return cls(**data).validate()

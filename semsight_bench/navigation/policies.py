@@ -307,8 +307,8 @@ class MassPerCostPolicy(Policy):
         return {"name": self.name, "rule": "mass-per-cost", "mass_window_px": self.mass_window_px,
                 "cost_offset_px": self.cost_offset_px, "unknown_cost": self.unknown_cost,
                 "wall_cost": self.wall_cost, "wall_px": self.wall_px, "room_cost": self.room_cost,
-                "blocked_cost": self.blocked_cost,
-                "blocked_threshold": self.blocked_threshold, "decide_every": self.decide_every, "repredict_every": self.repredict_every,
+                "blocked_cost": self.blocked_cost, "blocked_threshold": self.blocked_threshold,
+                "decide_every": self.decide_every, "repredict_every": self.repredict_every,
                 "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px),"
                          " d_w = weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost,"
                          " + wall_cost within wall_px of a seen wall + blocked_cost x clip((P(wall or outside) - blocked_threshold) / (1 - blocked_threshold), 0, 1)); goal = exit cell of the path to the best u"}
