@@ -17,6 +17,8 @@ from semsight_bench.floorplans.stats import door_graph, floorplan_stats, graph_d
 #: the v1 code before v2 existed: selecting generator="v1" must keep giving byte-identical plans.
 V1_DEFAULT_200 = "b2f375ddb2bafa621ddf118537e896ae498681b08b467d53b01b2713349f1161"
 V1_CFG_50 = "bf20e32b0d951107125ebc1cc7719e7847b090ad155114b57cb8c7c6c44fe7e1"
+#: the same over v2 seeds 0-199 (defaults), computed before v3 shared v2's layout code.
+V2_DEFAULT_200 = "4e69846affdbd051f8a88c7eb1080cb706d59c1e644fd7b07a1440bdce11acf0"
 
 
 def v2_problems(fp) -> list[str]:
@@ -111,9 +113,30 @@ def test_v2_config_and_canvas():
     assert generate_floorplan(1, ProceduralConfig(height=192, width=192)).labels.shape == (192, 192)
     assert generate_floorplan(2, ProceduralConfig(height=256, width=320)).labels.shape == (256, 320)
     with pytest.raises(UserError, match="ProceduralConfig.generator"):
-        ProceduralConfig(generator="v3").validate()
+        ProceduralConfig(generator="v4").validate()
     with pytest.raises(UserError, match="ProceduralConfig.v2_bedrooms"):
         generate_floorplan(0, ProceduralConfig(v2_bedrooms=(0, 2)))
     with pytest.raises(UserError, match="ProceduralConfig.p_rect_footprint"):
         ProceduralConfig(p_rect_footprint=1.5).validate()
     assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_v2_byte_identical_since_v3_shares_its_code():
+    assert _digest(range(200), ProceduralConfig(generator="v2")) == V2_DEFAULT_200
+
+
+def test_v3_plans_valid_with_real_proportions():
+    """v3 (v2's layout with R2V-like room sizes): valid, deterministic, its own plans, and its room shares
+    move towards the real plans' (bedrooms 32% / living_room 18% of the footprint) from v2's (20% / 34%)."""
+    v3 = ProceduralConfig(generator="v3")
+    plans = [generate_floorplan(s, v3) for s in range(120)]
+    bad = {i: v2_problems(fp) for i, fp in enumerate(plans) if v2_problems(fp)}
+    assert not bad, f"invalid v3 plans: {dict(list(bad.items())[:5])}"
+    assert all(fp.meta["generator"] == "v3" for fp in plans)
+    assert plans[7].labels.tobytes() == generate_floorplan(7, v3).labels.tobytes()
+    assert plans[7].labels.tobytes() != generate_floorplan(7).labels.tobytes()
+    share3 = floorplan_stats(plans)["area_fraction_of_footprint"]
+    share2 = floorplan_stats(generate_floorplan(s) for s in range(120))["area_fraction_of_footprint"]
+    assert share3["bedroom"] > share2["bedroom"] + 0.05 and share3["bedroom"] > 0.25
+    assert share3["living_room"] < share2["living_room"] - 0.05
+    assert share3["kitchen"] >= share2["kitchen"] - 0.01

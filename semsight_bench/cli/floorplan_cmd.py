@@ -33,9 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
     s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
-    s.add_argument("--generator", choices=("v1", "v2"), default="v2", help="procedural generator (default: v2)")
+    s.add_argument("--generator", choices=("v1", "v2", "v3"), default="v2", help="procedural generator (default: v2)")
     s.add_argument("--compare", nargs="+", metavar="SPEC",
-                   help="print a side-by-side table instead: each SPEC is procedural-v1, procedural-v2, r2v "
+                   help="print a side-by-side table instead: each SPEC is procedural-v1/-v2/-v3, r2v "
                         "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
     s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
     s.set_defaults(func=run_stats)
@@ -155,7 +155,7 @@ def _compare(args: argparse.Namespace) -> int:
 
     named = {}
     for spec in args.compare:
-        if spec in ("procedural-v1", "procedural-v2"):
+        if spec in ("procedural-v1", "procedural-v2", "procedural-v3"):
             named[spec] = floorplan_stats(_procedural_plans(args, spec[-2:]))
         elif spec == "r2v":
             named[spec] = floorplan_stats(_r2v_plans(argparse.Namespace(**{**vars(args), "split": None})))
@@ -167,7 +167,7 @@ def _compare(args: argparse.Namespace) -> int:
         elif spec.lower().endswith(".json"):
             named[Path(spec).stem] = read_json_file(Path(spec), "file not found", UserError)
         else:
-            raise UserError(f"--compare {spec}: expected procedural-v1, procedural-v2, r2v, rplan or a .json file")
+            raise UserError(f"--compare {spec}: expected procedural-v1, procedural-v2, procedural-v3, r2v, rplan or a .json file")
     print(format_comparison(named))
     if args.json is not None:
         _check_suffix(args.json, ".json", "--json")

@@ -136,7 +136,7 @@ class ProceduralConfig:
 
 
 #: Selectable generators (ProceduralConfig.generator).
-GENERATORS = ("v1", "v2")
+GENERATORS = ("v1", "v2", "v3")
 DEFAULT_CONFIG = ProceduralConfig()
 
 
@@ -555,7 +555,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     cfg = DEFAULT_CONFIG if config is None else config
     if config is not None:
         cfg.validate()
-    if cfg.generator == "v2":
+    if cfg.generator in ("v2", "v3"):
         from semsight_bench.floorplans.procedural_v2 import generate_v2
 
         return generate_v2(seed, cfg)

@@ -1,4 +1,4 @@
-"""Procedural generator v2: corridor apartments closer in structure to real (R2V / LIFULL) plans.
+"""Procedural generators v2 and v3: corridor apartments closer in structure to real (R2V / LIFULL) plans.
 
 Measured against the real plans (docs/floorplans.md, "How close to real plans"), the first
 generator's single living-room spine was the largest gap. This one builds, in a canonical frame:
@@ -22,6 +22,8 @@ as in v1, so a plan is a pure function of (seed, config).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -37,6 +39,39 @@ Edge = tuple[str, int, int, int]  # ('h' | 'v', line, lo, hi): boundary line and
 _MIN_AREA = {sem.BEDROOM: 900, sem.LIVING_ROOM: 2500, sem.KITCHEN: 500, sem.BATHROOM: 280,
              sem.BALCONY: 150, sem.STORAGE: 120}
 _CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller than the living room
+
+
+@dataclass(frozen=True)
+class Proportions:
+    """Room-size ranges (px on a 256 px canvas, inclusive) and layout odds of one generator version.
+
+    v2 and v3 share the layout procedure and differ only here, so v3 is "v2 with real proportions".
+    """
+
+    bed_h: tuple[int, int]         # a column bedroom's extent along the corridor
+    col_w: tuple[int, int]         # a column's depth away from the corridor
+    corridor_w: tuple[int, int]
+    band_d: tuple[int, int]        # the living band's depth
+    kitchen_w: tuple[int, int]
+    kitchen_d: tuple[int, int]     # a corner kitchen's depth
+    band_bed_w: tuple[int, int]
+    p_band_bed: float              # a bedroom in the living band (with >= 2 bedrooms)
+    p_corner_kitchen: float
+    #: every this many failed candidates, drop a closet or a bedroom (never below the config's minima);
+    #: 0 = never (v2: the counts drawn for a seed are kept, so a crowded draw can exhaust max_attempts).
+    relax_every: int = 0
+
+
+#: v2 as measured in docs/floorplans.md (bedrooms 19.6% of the footprint, living_room 33.7%).
+V2_PROPORTIONS = Proportions(bed_h=(46, 60), col_w=(48, 62), corridor_w=(22, 26), band_d=(52, 68),
+                             kitchen_w=(44, 56), kitchen_d=(34, 44), band_bed_w=(48, 58), p_band_bed=0.45,
+                             p_corner_kitchen=0.45)
+#: v3: larger bedrooms and kitchens, a narrower corridor and a shallower living band, fitted to the
+#: R2V room shares (bedroom 32%, living_room incl. corridors 18%, kitchen 13% of the footprint).
+V3_PROPORTIONS = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54),
+                             kitchen_w=(54, 68), kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6,
+                             p_corner_kitchen=0.2, relax_every=12)
+PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS}
 
 
 class _Draws(_V1Draws):
@@ -142,7 +177,7 @@ def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: in
     return beds
 
 
-def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -> _Plan | None:
+def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, pr: Proportions) -> _Plan | None:
     """Draw one candidate in the canonical frame (front door on top, living band at the bottom)."""
     s = min(cfg.height, cfg.width) / 256.0 * scale
     n_bed, n_wet, n_clo, n_balc = counts
@@ -151,8 +186,8 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -
     rect_mode = rng.random() < cfg.p_rect_footprint
 
     # --- which rooms go beside the corridor, which into the living band
-    band_bed = n_bed >= 2 and rng.random() < 0.45
-    slots: list[tuple[str, int]] = [("bed", int(round(rng.integers(46, 60) * s))) for _ in range(n_bed - band_bed)]
+    band_bed = n_bed >= 2 and rng.random() < pr.p_band_bed
+    slots: list[tuple[str, int]] = [("bed", int(round(rng.integers(*pr.bed_h) * s))) for _ in range(n_bed - band_bed)]
     wet_h = {1: (28, 36), 2: (32, 40), 3: (48, 60)}[n_wet]
     slots.append(("wet", int(round(rng.integers(*wet_h) * s))))
     closets = [n_clo]
@@ -170,9 +205,9 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -
             left.append(sl)
         else:
             right.append(sl)
-    wl = int(round(rng.integers(48, 62) * s))
-    wr = int(round(rng.integers(48, 62) * s)) if right else 0
-    cw = max(int(round(rng.integers(22, 26) * s)), cfg.front_door_width[0] + 6)
+    wl = int(round(rng.integers(*pr.col_w) * s))
+    wr = int(round(rng.integers(*pr.col_w) * s)) if right else 0
+    cw = max(int(round(rng.integers(*pr.corridor_w) * s)), cfg.front_door_width[0] + 6)
     depth = max(sum(h for _, h in left), sum(h for _, h in right))
     if not right and rng.random() < 0.5:  # single-sided: corridor on the left or the right
         left, right, wl, wr = right, left, wr, wl
@@ -211,11 +246,11 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -
         beds += _column(p, rng, right, xc1, width, off_r, depth, True, closets, s)
 
     # --- living band: living room, kitchen at an end or in a corner, maybe a bedroom
-    band_d = int(round(rng.integers(52, 68) * s))
+    band_d = int(round(rng.integers(*pr.band_d) * s))
     b0, b1 = depth, depth + band_d
     bx0, bx1 = -ext_l, width + ext_r
-    kw = int(round(rng.integers(44, 56) * s))
-    bedw = int(round(rng.integers(48, 58) * s)) if band_bed else 0
+    kw = int(round(rng.integers(*pr.kitchen_w) * s))
+    bedw = int(round(rng.integers(*pr.band_bed_w) * s)) if band_bed else 0
     kit_left = rng.random() < 0.5
     # keep the corridor's end over the living room
     if kit_left and bx0 + kw > xc0 - 2:
@@ -227,14 +262,14 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float) -
     bed_side_free = (bx1 - bedw >= xc1 + 2) if kit_left else (bx0 + bedw <= xc0 - 2)
     if band_bed and (not bed_side_free or bx1 - bx0 - kw - bedw < int(64 * s)):
         return None
-    corner_kitchen = rng.random() < 0.45
+    corner_kitchen = rng.random() < pr.p_corner_kitchen
     lx0 = bx0 + (0 if corner_kitchen or not kit_left else kw) + (bedw if not kit_left else 0)
     lx1 = bx1 - (0 if corner_kitchen or kit_left else kw) - (bedw if kit_left else 0)
     living = p.room(sem.LIVING_ROOM, (b0, lx0, b1, lx1))
     p.door(p.corridor, living, ("h", b0, xc0, xc1))
     kx0, kx1 = (bx0, bx0 + kw) if kit_left else (bx1 - kw, bx1)
     if corner_kitchen:
-        kd = int(round(rng.integers(34, 44) * s))
+        kd = int(round(rng.integers(*pr.kitchen_d) * s))
         kitchen = p.room(sem.KITCHEN, (b0, kx0, b0 + kd, kx1))
         p.door(kitchen, living, ("h", b0 + kd, kx0, kx1))
     else:
@@ -385,18 +420,34 @@ def _bbox(p: _Plan) -> Rect:
     return min(r[0] for r in rs), min(r[1] for r in rs), max(r[2] for r in rs), max(r[3] for r in rs)
 
 
+def _relaxed(counts: tuple[int, int, int, int], cfg, step: int) -> tuple[int, int, int, int]:
+    """``counts`` (bedrooms, wet rooms, closets, balconies) with one closet (odd steps) or bedroom (even) fewer."""
+    n_bed, n_wet, n_clo, n_balc = counts
+    if (step % 2 == 1 or n_bed <= cfg.v2_bedrooms[0]) and n_clo > cfg.v2_closets[0]:
+        n_clo -= 1
+    elif n_bed > cfg.v2_bedrooms[0]:
+        n_bed -= 1
+    return n_bed, n_wet, n_clo, n_balc
+
+
 def generate_v2(seed: int, cfg) -> Floorplan:
-    """The v2 plan for ``seed`` (pure function of seed and config; ``cfg`` is a validated ProceduralConfig)."""
-    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, 2])))
+    """The v2 or v3 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
+    ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
+    version = cfg.generator
+    pr = PROPORTIONS[version]
+    stream = 2 if version == "v2" else 3
+    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, stream])))
     H, W = cfg.height, cfg.width
     counts = tuple(rng.integers(lo, hi) for lo, hi in (cfg.v2_bedrooms, cfg.v2_wet_rooms, cfg.v2_closets, cfg.v2_balconies))
     scale = 1.0
     m = cfg.margin
     for attempt in range(cfg.max_attempts):
+        if pr.relax_every and attempt and attempt % pr.relax_every == 0:
+            counts = _relaxed(counts, cfg, attempt // pr.relax_every)
         k_rot = rng.integers(0, 3)
         flip = rng.random() < 0.5
         canvas = (W, H) if k_rot % 2 else (H, W)
-        p = _layout(rng, cfg, counts, scale)  # type: ignore[arg-type]
+        p = _layout(rng, cfg, counts, scale, pr)  # type: ignore[arg-type]
         if p is None:
             continue
         r0, c0, r1, c1 = _bbox(p)
@@ -425,6 +476,6 @@ def generate_v2(seed: int, cfg) -> Floorplan:
         return Floorplan(labels=np.ascontiguousarray(labels), instances=np.ascontiguousarray(inst, dtype=np.int32),
                          source="procedural", id=f"procedural-{int(seed):06d}",
                          meta={"seed": int(seed), "attempts": attempt + 1, "footprint_fraction": round(frac, 4),
-                               "generator": "v2"})
-    raise UserError(f"ProceduralConfig: no valid v2 plan for seed {seed} in {cfg.max_attempts} attempts; relax it "
+                               "generator": version})
+    raise UserError(f"ProceduralConfig: no valid {version} plan for seed {seed} in {cfg.max_attempts} attempts; relax it "
                     "(larger canvas, wider footprint_fraction, fewer rooms, more max_attempts)")
