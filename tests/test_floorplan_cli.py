@@ -51,6 +51,19 @@ def test_floorplan_stats_rplan_dir(tmp_path, capsys):
     assert "plans: 2 (2 distinct)  sources: rplan=2" in capsys.readouterr().out
 
 
+def test_floorplan_stats_compare_generators(tmp_path, capsys):
+    """--compare: one column per generator, and --json keeps every column's statistics."""
+    js = tmp_path / "cmp.json"
+    assert main(["floorplan-stats", "--compare", "procedural-v1", "procedural-v2", "procedural-v3", "--count", "6",
+                 "--json", str(js)]) == 0
+    header = capsys.readouterr().out.splitlines()[0]
+    assert "procedural-v1" in header and "procedural-v3" in header
+    stats = json.loads(js.read_text())
+    assert set(stats) == {"procedural-v1", "procedural-v2", "procedural-v3"}
+    assert all(s["plans"] == 6 for s in stats.values())
+    assert stats["procedural-v3"] != stats["procedural-v2"]
+
+
 @pytest.mark.parametrize(
     "argv,message",
     [
@@ -58,6 +71,7 @@ def test_floorplan_stats_rplan_dir(tmp_path, capsys):
         (["floorplan", "--source", "rplan", "--path", "{tmp}/bad.png", "--out", "{tmp}/x.png"], "bad.png: not a PNG file"),
         (["floorplan", "--seed", "1", "--out", "{tmp}/x.jpg"], "expected a .png file name"),
         (["floorplan-stats", "--count", "0"], "--count: must be >= 1"),
+        (["floorplan-stats", "--compare", "procedural-v9"], "--compare procedural-v9: expected procedural-v1"),
         (["floorplan-stats", "--source", "rplan", "--path", "{tmp}/nodir"], "file not found"),
     ],
 )

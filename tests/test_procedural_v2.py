@@ -1,4 +1,5 @@
-"""The v2 (default) procedural generator: validity over 1,000 seeds, structure, determinism, v1 unchanged."""
+"""The v2 procedural generator and v3 (the default, v2 with real proportions): validity over 1,000 seeds,
+structure, determinism, v1 and v2 unchanged."""
 
 from __future__ import annotations
 
@@ -42,11 +43,15 @@ def test_v1_still_selectable_and_byte_identical():
     assert _digest(range(50), ProceduralConfig(bedrooms=(3, 3), bathrooms=(2, 2), generator="v1")) == V1_CFG_50
 
 
-def test_default_is_v2():
-    assert ProceduralConfig().generator == "v2"
+V2 = ProceduralConfig(generator="v2")
+
+
+def test_default_is_v3():
+    assert ProceduralConfig().generator == "v3"
     fp = generate_floorplan(3)
-    assert fp.meta["generator"] == "v2" and fp.id == "procedural-000003" and fp.source == "procedural"
-    assert generate_floorplan(3, ProceduralConfig(generator="v1")).labels.tobytes() != fp.labels.tobytes()
+    assert fp.meta["generator"] == "v3" and fp.id == "procedural-000003" and fp.source == "procedural"
+    for older in ("v1", "v2"):
+        assert generate_floorplan(3, ProceduralConfig(generator=older)).labels.tobytes() != fp.labels.tobytes()
 
 
 def test_1000_v2_plans_valid_and_diverse():
@@ -54,7 +59,7 @@ def test_1000_v2_plans_valid_and_diverse():
     bad, digests, corners, baths, stor, beds = {}, set(), [], [], [], []
     fracs = []
     for seed in range(1000):
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V2)
         problems = v2_problems(fp)
         if problems:
             bad[seed] = problems
@@ -75,14 +80,14 @@ def test_1000_v2_plans_valid_and_diverse():
 
 def test_v2_structure_corridor_and_depth():
     """A corridor (a thin living_room instance) takes the front door; door-graph depth goes beyond 2."""
-    stats = floorplan_stats(generate_floorplan(s) for s in range(60))
+    stats = floorplan_stats(generate_floorplan(s, V2) for s in range(60))
     st = stats["structure"]
     assert stats["plans_with_corridor"] > 0.9
     assert st["depth_max"]["mean"] > 2.8 and st["living_degree"]["mean"] < 4.0
     assert stats["area_fraction_of_footprint"]["living_room"] < 0.38
     assert st["non_rect_room_share"]["mean"] > 0.05
     for seed in range(10):
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V2)
         adj, front = door_graph(fp)
         shapes = room_shapes(fp)
         assert len(front) == 1 and shapes[next(iter(front))][0] == sem.LIVING_ROOM
@@ -91,22 +96,23 @@ def test_v2_structure_corridor_and_depth():
 
 
 def test_v2_determinism_and_conventions():
-    a, b = generate_floorplan(77), generate_floorplan(77)
+    a, b = generate_floorplan(77, V2), generate_floorplan(77, V2)
     assert a.labels.tobytes() == b.labels.tobytes() and a.instances.tobytes() == b.instances.tobytes()
     assert a.labels.flags["C_CONTIGUOUS"] and a.instances.flags["C_CONTIGUOUS"]
     for seed in range(20):
-        for d in generate_floorplan(seed).doors:
+        for d in generate_floorplan(seed, V2).doors:
             h, w = d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1]
             if d.cls == sem.DOORWAY:
                 assert min(h, w) == 2 and 12 <= max(h, w) <= 16, (seed, d)
             else:
                 assert min(h, w) == 3 and 14 <= max(h, w) <= 18, (seed, d)
-    orient = {tuple(np.argwhere(generate_floorplan(s).labels == sem.ENTRANCE_DOOR).mean(0) > 128) for s in range(40)}
+    orient = {tuple(np.argwhere(generate_floorplan(s, V2).labels == sem.ENTRANCE_DOOR).mean(0) > 128) for s in range(40)}
     assert len(orient) >= 3  # rotations/flips put the front door on different sides
 
 
 def test_v2_config_and_canvas():
-    cfg = ProceduralConfig(v2_bedrooms=(3, 3), v2_wet_rooms=(1, 1), v2_balconies=(2, 2), p_rect_footprint=0.0)
+    cfg = ProceduralConfig(v2_bedrooms=(3, 3), v2_wet_rooms=(1, 1), v2_balconies=(2, 2), p_rect_footprint=0.0,
+                           generator="v2")
     for seed in range(10):
         fp = generate_floorplan(seed, cfg)
         assert _count(fp, sem.BEDROOM) == 3 and _count(fp, sem.BATHROOM) == 1 and not v2_problems(fp)
@@ -128,15 +134,30 @@ def test_v2_byte_identical_since_v3_shares_its_code():
 def test_v3_plans_valid_with_real_proportions():
     """v3 (v2's layout with R2V-like room sizes): valid, deterministic, its own plans, and its room shares
     move towards the real plans' (bedrooms 32% / living_room 18% of the footprint) from v2's (20% / 34%)."""
-    v3 = ProceduralConfig(generator="v3")
+    v3 = ProceduralConfig()
     plans = [generate_floorplan(s, v3) for s in range(120)]
     bad = {i: v2_problems(fp) for i, fp in enumerate(plans) if v2_problems(fp)}
     assert not bad, f"invalid v3 plans: {dict(list(bad.items())[:5])}"
     assert all(fp.meta["generator"] == "v3" for fp in plans)
     assert plans[7].labels.tobytes() == generate_floorplan(7, v3).labels.tobytes()
-    assert plans[7].labels.tobytes() != generate_floorplan(7).labels.tobytes()
+    assert plans[7].labels.tobytes() != generate_floorplan(7, V2).labels.tobytes()
     share3 = floorplan_stats(plans)["area_fraction_of_footprint"]
-    share2 = floorplan_stats(generate_floorplan(s) for s in range(120))["area_fraction_of_footprint"]
+    share2 = floorplan_stats(generate_floorplan(s, V2) for s in range(120))["area_fraction_of_footprint"]
     assert share3["bedroom"] > share2["bedroom"] + 0.05 and share3["bedroom"] > 0.25
     assert share3["living_room"] < share2["living_room"] - 0.05
     assert share3["kitchen"] >= share2["kitchen"] - 0.01
+
+
+def test_1000_v3_plans_valid_and_diverse():
+    """Seeds 0-999 of the default: no seed exhausts max_attempts (crowded draws drop a closet or bedroom),
+    every plan passes the checker, footprints and counts vary."""
+    beds, corners, bad = [], [], {}
+    for seed in range(1000):
+        fp = generate_floorplan(seed)
+        if v2_problems(fp):
+            bad[seed] = v2_problems(fp)
+        beds.append(_count(fp, sem.BEDROOM))
+        corners.append(_footprint_kind(fp.labels))
+    assert not bad, f"invalid plans: {dict(list(bad.items())[:5])}"
+    assert set(beds) == {1, 2, 3} and 1.5 < np.mean(beds) < 2.0
+    assert 0.1 < np.mean([c == 4 for c in corners]) < 0.5

@@ -1,14 +1,14 @@
 # The quick benchmark: the whole job (data, two trained predictors, three non-learned baselines,
 # navigation, figures) in under half an hour on a 2-core CPU, measured in docs/results.md.
-# Data: 300 procedural apartments (generator v2), the default 36 px sensor, 20 recorded frames.
+# Data: 300 procedural apartments (the default generator), the default 36 px sensor, 20 recorded frames.
 # Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
-# 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), 3,000 Adam
-# iterations at batch 8, lr 1e-3 with the paper's polynomial decay (the learning curve in
-# docs/results.md: the target map needs more than 1,000); ObservedOnly is the same network supervised
-# on explored pixels only, given 1,000 iterations to stay in the budget (its failure is structural:
-# it is never shown that unexplored space beyond the walls is outside). A fifth of the training
-# samples are earlier steps replayed from the stored paths (early_states), because navigation asks
-# for predictions from step 0.
+# 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
+# pyramid head, channels-last memory (about 20% faster per iteration on a CPU), 4,000 Adam iterations
+# at batch 8, lr 2e-3 with the paper's polynomial decay (the recipe sweep and the learning curve in
+# docs/results.md). ObservedOnly is the same network supervised on explored pixels only, given 1,000
+# iterations to stay in the budget (its failure is structural: it is never shown that unexplored
+# space beyond the walls is outside). A fifth of the training samples are earlier steps replayed from
+# the stored paths (early_states), because navigation asks for predictions from step 0.
 name: quick
 data:
   source: procedural
@@ -24,7 +24,7 @@ datamodule:
   augment: true
   early_states: 0.2
 trainer:
-  max_steps: 3000
+  max_steps: 4000
   val_check_interval: 1000
   check_val_every_n_epoch: null
   limit_val_batches: 10
@@ -35,13 +35,13 @@ seeds: [0]
 models:
   - name: PSPNet
     class: PSPNet
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
-                input_downsample: 2}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true}
   - name: ObservedOnly
     class: ObservedOnly
     trainer: {max_steps: 1000, val_check_interval: 500}
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
-                input_downsample: 2}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true}
   - name: CopyObserved
     class: CopyObserved
     train: false
