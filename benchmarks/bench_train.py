@@ -9,8 +9,11 @@ modes alternate ``--repeats`` times, and the best samples/s of each is reported.
 
     python benchmarks/bench_train.py                       # PSPNet-R18 depth 3, batch 8, 128 px
     python benchmarks/bench_train.py --model UNet --encoder resnet34 --depth 5 --size 256 --steps 20
+    python benchmarks/bench_train.py --size 256 --input-downsample 2 --psp-out 128 --memory-format both
+                                                           # the quick recipe, NCHW against channels-last
 
-Bar (issue 5): Lightning >= 0.9x the bare loop's samples/s.
+Bar (issue 5): Lightning >= 0.9x the bare loop's samples/s. ``--memory-format both`` also times the
+Lightning loop with ``channels_last=True`` against the default NCHW layout, alternating in the same run.
 """
 
 from __future__ import annotations
@@ -68,7 +71,8 @@ def _model(args):
 
     torch.manual_seed(0)
     cls = getattr(predictors, args.model)
-    kwargs = {"encoder_name": args.encoder, "encoder_depth": args.depth, "max_steps": args.warmup + args.steps}
+    kwargs = {"encoder_name": args.encoder, "encoder_depth": args.depth, "max_steps": args.warmup + args.steps,
+              "channels_last": args.mode == "lightning-cl", "input_downsample": args.input_downsample}
     if args.model in ("PSPNet", "ObservedOnly"):
         kwargs["psp_out_channels"] = args.psp_out
     return cls(**kwargs)
@@ -150,7 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--precision", default="32-true", help="Lightning precision (bare loop is always fp32)")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     p.add_argument("--json", default=None, help="also write the results to this JSON file")
-    p.add_argument("--mode", choices=("bare", "lightning"), default=None, help=argparse.SUPPRESS)
+    p.add_argument("--input-downsample", type=int, default=1, help="the predictor's input_downsample")
+    p.add_argument("--memory-format", choices=("nchw", "both"), default="nchw",
+                   help="both: also time Lightning with channels_last=True (default: nchw only)")
+    p.add_argument("--mode", choices=("bare", "lightning", "lightning-cl"), default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.mode:
         print(json.dumps(_child(args)))
@@ -158,9 +165,10 @@ def main(argv: list[str] | None = None) -> int:
     passthrough = [a for a in (argv if argv is not None else sys.argv[1:]) if not a.startswith("--json")]
     if args.json:
         passthrough = [a for a in passthrough if a != args.json]
-    results: dict[str, list[dict]] = {"bare": [], "lightning": []}
+    modes = ("bare", "lightning") + (("lightning-cl",) if args.memory_format == "both" else ())
+    results: dict[str, list[dict]] = {m: [] for m in modes}
     for _ in range(args.repeats):
-        for mode in ("bare", "lightning"):
+        for mode in modes:
             out = subprocess.run([sys.executable, __file__, *passthrough, "--mode", mode], capture_output=True,
                                  text=True, check=False)
             if out.returncode != 0:
@@ -172,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"model {args.model} encoder {args.encoder} depth {args.depth} batch {args.batch} size {args.size} "
           f"steps {args.steps} (+{args.warmup} warm-up) threads {best['bare']['threads']} repeats {args.repeats}")
     print(f"{'loop':<10} {'samples/s':>10} {'s/step':>8} {'peak RSS MB':>12} {'all runs samples/s':>22}")
-    for m in ("bare", "lightning"):
+    for m in modes:
         runs = ", ".join(f"{r['samples_per_s']:.2f}" for r in results[m])
         print(f"{m:<10} {best[m]['samples_per_s']:>10.2f} {best[m]['s_per_step']:>8.3f} "
               f"{best[m]['peak_rss_mb']:>12.0f} {runs:>22}")
@@ -180,6 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     med = {m: statistics.median(r["samples_per_s"] for r in results[m]) for m in results}
     print(f"lightning / bare = {ratio:.3f} (best of each; median of each: "
           f"{med['lightning'] / med['bare']:.3f})  (bar >= {BAR}: {verdict})")
+    if "lightning-cl" in best:
+        cl_ratio = best["lightning-cl"]["samples_per_s"] / best["lightning"]["samples_per_s"]
+        print(f"channels-last / NCHW (Lightning) = {cl_ratio:.3f} (best of each; median of each: "
+              f"{med['lightning-cl'] / med['lightning']:.3f})")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"results": results, "ratio": ratio, "median_ratio": med["lightning"] / med["bare"], "bar": BAR, "pass": ratio >= BAR}, fh, indent=2)

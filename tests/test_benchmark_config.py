@@ -64,6 +64,11 @@ def test_shipped_configs_are_valid():
     assert [r.name for r in ablation.runs() if r.train] == ["PSPNet[unexplored]", "PSPNet[observed]", "PSPNet[all]",
                                                           "PSPNet-sensor64"]
     assert ablation.all_data()["sensor64"]["sim"] == {"range_px": 64}
+    # its documented run was made on generator v2: pinned, so the shipped config reproduces it
+    assert all(d["procedural"]["generator"] == "v2" for d in ablation.all_data().values())
+    real = load_config("configs/benchmark/real.yaml")
+    assert real.all_data()["procedural_v2"]["procedural"] == {"generator": "v2"}
+    assert not real.all_data()["procedural"]["procedural"]  # the default generator (v3)
 
 
 def test_aggregate_and_tables(tmp_path):

@@ -4,7 +4,8 @@
 #   unexplored pixels (the paper), on explored pixels only (observed), or on every pixel (all);
 # - the sensor: the same recipe on data recorded with the 64 px sensor of protocol v1 beside the 36 px
 #   default (a shorter range leaves more of the building to predict), with the LayoutPrior floor on both.
-# The main dataset is quick.yaml's (same seed and generator), so the rows compare with its tables.
+# The data are pinned to generator v2 and the recipe is quick.yaml's before the recipe sweep (lr 1e-3,
+# 64-channel head): the run measured in docs/results.md, which was made with that default generator.
 name: ablation
 data:
   source: procedural
@@ -13,8 +14,10 @@ data:
   workers: 2
   layouts_per_shard: 25
   sim: {}                 # SimConfig defaults: 36 px sensor
+  procedural: {generator: v2}
 datasets:
-  sensor64: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25, sim: {range_px: 64}}
+  sensor64: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25, sim: {range_px: 64},
+             procedural: {generator: v2}}
 datamodule:
   batch_size: 8
   num_workers: 2

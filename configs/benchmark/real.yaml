@@ -1,7 +1,7 @@
 # Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
-# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v2, the
-# default, and v1, the first generator) tested on R2V, and the R2V-trained model tested on procedural
-# plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 3,000), so that three trainings fit
+# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v3, the
+# default, and v2, the previous default) tested on R2V, and the R2V-trained model tested on procedural
+# plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 4,000), so that three trainings fit
 # in about half an hour on a 2-core CPU (measured in docs/results-real.md).
 # r2v_dir: point it at your download of the annotations (art-programmer/FloorplanTransformation,
 # data/floorplan_representation); ../shared/data/r2v is this project's development copy.
@@ -15,8 +15,8 @@ data:
   sim: {}
 datasets:
   procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25}
-  procedural_v1: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-                  procedural: {generator: v1}}
+  procedural_v2: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+                  procedural: {generator: v2}}
 cross_test: true
 datamodule:
   batch_size: 8
@@ -36,18 +36,18 @@ seeds: [0]
 models:
   - name: PSPNet
     class: PSPNet
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
-                input_downsample: 2}
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true}
   - name: PSPNet-procedural
     class: PSPNet
     train_data: procedural
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
-                input_downsample: 2}
-  - name: PSPNet-procedural-v1
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true}
+  - name: PSPNet-procedural-v2
     class: PSPNet
-    train_data: procedural_v1
-    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 64, psp_dropout: 0.1, lr: 1.0e-3,
-                input_downsample: 2}
+    train_data: procedural_v2
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true}
   - name: CopyObserved
     class: CopyObserved
     train: false
