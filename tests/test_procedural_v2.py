@@ -136,7 +136,8 @@ def test_v3_plans_valid_with_real_proportions():
     move towards the real plans' (bedrooms 32% / living_room 18% of the footprint) from v2's (20% / 34%)."""
     v3 = ProceduralConfig()
     plans = [generate_floorplan(s, v3) for s in range(120)]
-    bad = {i: v2_problems(fp) for i, fp in enumerate(plans) if v2_problems(fp)}
+    problems = {i: v2_problems(fp) for i, fp in enumerate(plans)}
+    bad = {i: p for i, p in problems.items() if p}
     assert not bad, f"invalid v3 plans: {dict(list(bad.items())[:5])}"
     assert all(fp.meta["generator"] == "v3" for fp in plans)
     assert plans[7].labels.tobytes() == generate_floorplan(7, v3).labels.tobytes()
@@ -154,8 +155,9 @@ def test_1000_v3_plans_valid_and_diverse():
     beds, corners, bad = [], [], {}
     for seed in range(1000):
         fp = generate_floorplan(seed)
-        if v2_problems(fp):
-            bad[seed] = v2_problems(fp)
+        problems = v2_problems(fp)
+        if problems:
+            bad[seed] = problems
         beds.append(_count(fp, sem.BEDROOM))
         corners.append(_footprint_kind(fp.labels))
     assert not bad, f"invalid plans: {dict(list(bad.items())[:5])}"

@@ -150,13 +150,15 @@ def _compare(args: argparse.Namespace) -> int:
     """`floorplan-stats --compare SPEC...`: one column per source, the statistics of DESIGN.md's comparison."""
     from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
     from semsight_bench.errors import UserError
+    from semsight_bench.floorplans.procedural import GENERATORS
     from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
     from semsight_bench.floorplans.stats import floorplan_stats, format_comparison
 
+    procedural_specs = [f"procedural-{g}" for g in GENERATORS]
     named = {}
     for spec in args.compare:
-        if spec in ("procedural-v1", "procedural-v2", "procedural-v3"):
-            named[spec] = floorplan_stats(_procedural_plans(args, spec[-2:]))
+        if spec in procedural_specs:
+            named[spec] = floorplan_stats(_procedural_plans(args, spec.removeprefix("procedural-")))
         elif spec == "r2v":
             named[spec] = floorplan_stats(_r2v_plans(argparse.Namespace(**{**vars(args), "split": None})))
         elif spec == "rplan":
@@ -167,7 +169,7 @@ def _compare(args: argparse.Namespace) -> int:
         elif spec.lower().endswith(".json"):
             named[Path(spec).stem] = read_json_file(Path(spec), "file not found", UserError)
         else:
-            raise UserError(f"--compare {spec}: expected procedural-v1, procedural-v2, procedural-v3, r2v, rplan or a .json file")
+            raise UserError(f"--compare {spec}: expected {', '.join(procedural_specs)}, r2v, rplan or a .json file")
     print(format_comparison(named))
     if args.json is not None:
         _check_suffix(args.json, ".json", "--json")

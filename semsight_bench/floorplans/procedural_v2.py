@@ -57,6 +57,7 @@ class Proportions:
     band_bed_w: tuple[int, int]
     p_band_bed: float              # a bedroom in the living band (with >= 2 bedrooms)
     p_corner_kitchen: float
+    seed_stream: int               # the last word of the version's SeedSequence: each version its own plans
     #: every this many failed candidates, drop a closet or a bedroom (never below the config's minima);
     #: 0 = never (v2: the counts drawn for a seed are kept, so a crowded draw can exhaust max_attempts).
     relax_every: int = 0
@@ -65,12 +66,12 @@ class Proportions:
 #: v2 as measured in docs/floorplans.md (bedrooms 19.6% of the footprint, living_room 33.7%).
 V2_PROPORTIONS = Proportions(bed_h=(46, 60), col_w=(48, 62), corridor_w=(22, 26), band_d=(52, 68),
                              kitchen_w=(44, 56), kitchen_d=(34, 44), band_bed_w=(48, 58), p_band_bed=0.45,
-                             p_corner_kitchen=0.45)
+                             p_corner_kitchen=0.45, seed_stream=2)
 #: v3: larger bedrooms and kitchens, a narrower corridor and a shallower living band, fitted to the
 #: R2V room shares (bedroom 32%, living_room incl. corridors 18%, kitchen 13% of the footprint).
 V3_PROPORTIONS = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54),
                              kitchen_w=(54, 68), kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6,
-                             p_corner_kitchen=0.2, relax_every=12)
+                             p_corner_kitchen=0.2, seed_stream=3, relax_every=12)
 PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS}
 
 
@@ -435,8 +436,7 @@ def generate_v2(seed: int, cfg) -> Floorplan:
     ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
     version = cfg.generator
     pr = PROPORTIONS[version]
-    stream = 2 if version == "v2" else 3
-    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, stream])))
+    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, pr.seed_stream])))
     H, W = cfg.height, cfg.width
     counts = tuple(rng.integers(lo, hi) for lo, hi in (cfg.v2_bedrooms, cfg.v2_wet_rooms, cfg.v2_closets, cfg.v2_balconies))
     scale = 1.0
