@@ -1,7 +1,7 @@
 """Procedural floorplan generation speed (plans/s on one core), with naive baselines measured in the same run.
 
 Rows:
-  generate_floorplan v3/v2/v1 the full generator (layout, painting, validation), 256x256, default v3, then v2 and the first v1;
+  generate_floorplan vN  the full generator (layout, painting, validation), 256x256, the default first, then the others;
                               "per s" is the best wall-clock throughput of --repeats runs
                               (and, next row, per CPU-second of this process), median ms over all plans
   reachability: cv2.floodFill the generator's reachability check
@@ -136,7 +136,8 @@ def main() -> None:
     cfg = P.ProceduralConfig(generator="v1")  # the naive rows replay v1's painting step
     rows = []
     bar_rate = 0.0
-    for gen in ("v3", "v2", "v1"):  # v3 is the default generator
+    default = P.DEFAULT_CONFIG.generator
+    for gen in [default] + [g for g in reversed(P.GENERATORS) if g != default]:  # the default first
         gcfg = P.ProceduralConfig(generator=gen)
         P.generate_floorplan(args.seed, gcfg)  # warm-up
         times: list[float] = []
@@ -151,7 +152,7 @@ def main() -> None:
             best_cpu_rate = max(best_cpu_rate, args.count / (time.process_time() - c_all))
         rows.append((f"generate_floorplan {gen} (256x256)", args.count, statistics.median(times) * 1e3, best_rate, None))
         rows.append(("  same, per CPU-second", args.count, 1e3 / best_cpu_rate, best_cpu_rate, None))
-        if gen == "v3":
+        if gen == default:
             bar_rate, bar_wall = best_cpu_rate, best_rate
 
     sample = [P.generate_floorplan(s, cfg) for s in range(args.seed, args.seed + args.baseline_count)]
@@ -196,7 +197,7 @@ def main() -> None:
     for name, n, ms, rate, ratio in rows:
         print(f"{name:<32}{n:>6}{ms:>12.3f}{rate:>12.1f}{(f'{ratio:.0f}x' if ratio else ''):>12}")
     verdict = "PASS" if bar_rate >= 200 else "FAIL"
-    print(f"bar: >= 200 plans/s on one core (default v3) -> {verdict} ({bar_rate:.0f} plans per CPU-second; wall clock "
+    print(f"bar: >= 200 plans/s on one core (default {default}) -> {verdict} ({bar_rate:.0f} plans per CPU-second; wall clock "
           f"{bar_wall:.0f} plans/s, lower when other processes share the core)")
 
 

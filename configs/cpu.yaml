@@ -1,8 +1,8 @@
 # A CPU-sized SemSight run (the quick benchmark's recipe, about 6-15 minutes on 2 cores): PSPNet on a
 # ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to 128 px
 # (input_downsample 2), a 128-channel pyramid head, channels-last memory, batch 8, 1000 iterations of
-# Adam with the paper's polynomial decay (lr raised to 2e-3 for the short schedule: the recipe sweep in
-# docs/results.md), a fifth of the samples replayed earlier steps; evaluated on full maps.
+# Adam with the paper's polynomial decay (lr raised to 2e-3 for the short schedule) and a soft Dice term
+# on the room classes beside the paper's BCE (the recipe sweep in docs/results.md), a fifth of the samples replayed earlier steps; evaluated on full maps.
 #   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
 #   semsight-bench fit  --config configs/cpu.yaml
 #   semsight-bench test --config configs/cpu.yaml --ckpt_path runs/cpu/lightning_logs/version_0/checkpoints/last.ckpt
@@ -33,6 +33,7 @@ model:
     psp_dropout: 0.1
     query_mode: film
     supervision: unexplored
+    lambda_dice: 1.0
     lr: 2.0e-3
     min_lr: 1.0e-5
     poly_power: 0.9

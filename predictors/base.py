@@ -101,6 +101,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         metric_tolerance: int = 2,
         target_supervision: TargetSupervision = "unobserved",
         all_queries: bool = False,
+        lambda_dice: float = 0.0,
     ) -> None:
         """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
 
@@ -108,6 +109,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         explored ones (the paper's definition); ``global_mask`` is version 1 (the global term's mask).
         ``all_queries``: in training, supervise the target map for every room class present in each
         sample (each sample passes through the net once per present class) instead of the one sampled q.
+        ``lambda_dice``: weight of the optional soft Dice term over the room classes (``predictors.loss``).
         """
         super().__init__()
         if int(in_channels) < 1:
@@ -125,7 +127,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if int(metric_tolerance) < 0:
             raise UserError(f"metric_tolerance: must be >= 0, got {metric_tolerance}")
         self.save_hyperparameters(ignore=["class_weights"])
-        self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision)
+        self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision, lambda_dice)
         self.all_queries = bool(all_queries)
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
@@ -212,7 +214,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         bs = batch["x"].shape[0]
         self.log("train/loss", losses["loss"], on_step=True, on_epoch=False, prog_bar=True, batch_size=bs,
                  sync_dist=True)
-        self.log_dict({"train/loss_global": losses["loss_global"], "train/loss_area": losses["loss_area"]},
+        self.log_dict({"train/loss_global": losses["loss_global"], "train/loss_area": losses["loss_area"],
+                       "train/loss_dice": losses["loss_dice"]},
                       on_step=True, on_epoch=False, batch_size=bs, sync_dist=True)
         return losses["loss"]
 

@@ -1,6 +1,7 @@
 """Masked, class-weighted BCE: the SemSight paper's loss equation.
 
 L = lambda_global * BCE_w(global_logits, onehot(labels)) + lambda_area * BCE(target_logits, target)
+    [+ lambda_dice * Dice(global_logits, onehot(labels))]
 
 The global term covers the pixels that ``supervision`` selects (``unexplored``: SemSight, 1 - E_t;
 ``observed``: the observed-only baseline, E_t; ``all``). The target term follows the paper's
@@ -18,6 +19,12 @@ With, for a mask m (B,H,W) in {0,1} and N = sum(m) the number of supervised pixe
 so w_c multiplies the c-th channel's summed term and the global term is a sum over the C
 channels (as in the paper), not a mean. With N = 0 both terms are an exact 0 that still has a
 (zero) gradient, never NaN.
+
+The optional Dice term (``lambda_dice`` > 0; 0 by default, the paper has none) is a soft Dice loss on
+the global head's sigmoid probabilities over the same mask, one Dice per room class computed over the
+whole batch and averaged over the six room classes. Room mIoU weights every room class equally while
+the BCE sum is dominated by the big ones (outside, bedroom, living room); the Dice term gives balcony
+and storage the same say as bedroom, which is what the inside mIoU counts.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from semsight_bench.errors import UserError
-from semsight_bench.semantics import NUM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
 
 Supervision = Literal["unexplored", "observed", "all"]
 SUPERVISION_MODES: tuple[str, ...] = ("unexplored", "observed", "all")
@@ -62,6 +69,23 @@ def masked_weighted_bce(logits: Tensor, target: Tensor, mask: Tensor, weights: T
     return per.sum() / mask.sum().clamp_min(1.0)
 
 
+def masked_soft_dice(logits: Tensor, target: Tensor, mask: Tensor, channels: Sequence[int],
+                     smooth: float = 1.0) -> Tensor:
+    """Mean over ``channels`` of 1 - (2 sum m p y + s) / (sum m p + sum m y + s), pooled over the batch.
+
+    logits/target (B,C,H,W), mask (B,H,W); p = sigmoid(logits) in float32. A channel absent from the
+    masked target only penalises its predicted mass; with an empty mask the loss is 0 (with a gradient).
+    """
+    idx = torch.as_tensor(list(channels), device=logits.device, dtype=torch.long)
+    p = torch.sigmoid(logits.float().index_select(1, idx))
+    y = target.float().index_select(1, idx)
+    m = mask.to(p.dtype).unsqueeze(1)
+    inter = (p * y * m).sum(dim=(0, 2, 3))
+    denom = (p * m).sum(dim=(0, 2, 3)) + (y * m).sum(dim=(0, 2, 3))
+    dice = 1.0 - (2.0 * inter + smooth) / (denom + smooth)
+    return dice.mean() * (mask.sum() > 0).to(p.dtype)
+
+
 def _as_weights(class_weights: Sequence[float] | Tensor | None) -> Tensor:
     if class_weights is None:
         return torch.ones(NUM_CLASSES, dtype=torch.float32)
@@ -84,6 +108,7 @@ class MaskedLossMixin:
     target_supervision: str
     lambda_global: float
     lambda_area: float
+    lambda_dice: float
     class_weights: Tensor
 
     def _init_loss(
@@ -93,6 +118,7 @@ class MaskedLossMixin:
         lambda_area: float = 1.0,
         class_weights: Sequence[float] | Tensor | None = None,
         target_supervision: str = "unobserved",
+        lambda_dice: float = 0.0,
     ) -> None:
         if supervision not in SUPERVISION_MODES:
             raise UserError(
@@ -102,7 +128,8 @@ class MaskedLossMixin:
             raise UserError(f"target_supervision: unknown mode {target_supervision!r}; expected one of "
                             f"{', '.join(TARGET_SUPERVISION_MODES)}")
         self.target_supervision = target_supervision
-        for name, value in (("lambda_global", lambda_global), ("lambda_area", lambda_area)):
+        for name, value in (("lambda_global", lambda_global), ("lambda_area", lambda_area),
+                            ("lambda_dice", lambda_dice)):
             if not (float(value) >= 0.0) or float(value) == float("inf"):
                 raise UserError(f"{name}: must be a finite number >= 0, got {value}")
         if float(lambda_global) == 0.0 and float(lambda_area) == 0.0:
@@ -110,6 +137,7 @@ class MaskedLossMixin:
         self.supervision = supervision
         self.lambda_global = float(lambda_global)
         self.lambda_area = float(lambda_area)
+        self.lambda_dice = float(lambda_dice)
         self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
 
     def set_class_weights(self, class_weights: Sequence[float] | Tensor | None) -> None:
@@ -125,7 +153,7 @@ class MaskedLossMixin:
         target: Tensor,
         global_rows: Tensor | None = None,
     ) -> dict[str, Tensor]:
-        """Loss terms for one batch: ``{"loss", "loss_global", "loss_area", "supervised_px"}``.
+        """Loss terms for one batch: ``{"loss", "loss_global", "loss_area", "loss_dice", "supervised_px"}``.
 
         global_logits (B,C,H,W), target_logits (B,1,H,W) or (B,H,W), labels (B,H,W) long,
         explored (B,H,W) bool, target (B,H,W) float (Y_q). ``global_rows`` (B,) bool, when given, limits
@@ -143,4 +171,9 @@ class MaskedLossMixin:
             t_mask, t_target = mask, target
         loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
-        return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "supervised_px": mask.sum()}
+        loss_dice = loss_global.new_zeros(())
+        if self.lambda_dice > 0.0:
+            loss_dice = masked_soft_dice(global_logits, onehot, g_mask, ROOM_CLASSES)
+            loss = loss + self.lambda_dice * loss_dice
+        return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "loss_dice": loss_dice,
+                "supervised_px": mask.sum()}

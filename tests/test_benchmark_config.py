@@ -67,8 +67,8 @@ def test_shipped_configs_are_valid():
     # its documented run was made on generator v2: pinned, so the shipped config reproduces it
     assert all(d["procedural"]["generator"] == "v2" for d in ablation.all_data().values())
     real = load_config("configs/benchmark/real.yaml")
-    assert real.all_data()["procedural_v2"]["procedural"] == {"generator": "v2"}
-    assert not real.all_data()["procedural"]["procedural"]  # the default generator (v3)
+    assert real.all_data()["procedural_v3"]["procedural"] == {"generator": "v3"}
+    assert real.all_data()["procedural"]["procedural"] == {"generator": "v4"}  # pinned, as documented
 
 
 def test_aggregate_and_tables(tmp_path):

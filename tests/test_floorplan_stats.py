@@ -79,3 +79,28 @@ def test_door_graph_depth_and_shapes():
     assert s["plans_with_corridor"] == 1.0 and s["depth_histogram"] == {"2": 2}
     table = format_comparison({"a": s, "b": s})
     assert "| door-graph depth from the front door |" in table and table.count("\n") > 20
+
+
+def test_footprint_aspect_front_distances_and_one_bedroom():
+    from semsight_bench.floorplans.stats import footprint_aspect, front_distances, structure_stats
+
+    fp = _plan(False)
+    assert footprint_aspect(fp.labels) == 1.0
+    wide = fp.labels.copy()
+    wide[10:50, 50:60] = sem.WALL  # 40 x 50 bounding box
+    assert footprint_aspect(wide) == 50 / 40
+    d = front_distances(fp)
+    # front door centre (10.5, 22.5); bedrooms centred at (39.5, 19.5) and (39.5, 38.5); diagonal of 40 x 40
+    expect = (np.hypot(29, 3) + np.hypot(29, 16)) / 2 / np.hypot(40, 40)
+    assert set(d) == {sem.BEDROOM} and abs(d[sem.BEDROOM] - expect) < 1e-9
+    st = structure_stats(fp)
+    assert st["one_bedroom"] == 0.0 and abs(st["bedroom_front_distance"] - expect) < 1e-9
+    assert "kitchen_front_distance" not in st  # only classes the plan has
+    one = _plan(False)
+    one.labels[32:48, 30:48] = sem.KITCHEN
+    st1 = structure_stats(one)
+    assert st1["one_bedroom"] == 1.0 and "kitchen_front_distance" in st1
+    s = floorplan_stats([fp, one])
+    assert s["structure"]["one_bedroom"]["mean"] == 0.5 and s["structure"]["kitchen_front_distance"]["max"] > 0
+    table = format_stats_table(s)
+    assert "kitchen distance from front door" in table and "balcony distance" not in table

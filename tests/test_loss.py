@@ -174,3 +174,33 @@ def test_global_rows_limit_the_global_term():
     gl2[1:] += 100.0  # rows excluded from the global term
     part = _Loss(lambda_area=0.0).compute_loss(gl2, tl, labels, explored, target, global_rows=rows)
     assert part["loss_global"].item() == pytest.approx(full["loss_global"].item(), rel=1e-6)
+
+
+def test_dice_term_matches_numpy_and_respects_the_mask():
+    """lambda_dice adds mean over the six room classes of 1 - (2|P.Y| + 1) / (|P| + |Y| + 1) on the masked pixels."""
+    gl, tl, labels, explored, target = _inputs(3)
+    base = _Loss().compute_loss(gl, tl, labels, explored, target)
+    out = _Loss(lambda_dice=0.5).compute_loss(gl, tl, labels, explored, target)
+    p = torch.sigmoid(gl).numpy()
+    y = F.one_hot(labels, 10).permute(0, 3, 1, 2).numpy().astype(np.float64)
+    m = (~explored).numpy()[:, None].astype(np.float64)
+    dice = [1 - (2 * (p * y * m)[:, c].sum() + 1) / ((p * m)[:, c].sum() + (y * m)[:, c].sum() + 1) for c in range(6)]
+    assert abs(out["loss_dice"].item() - np.mean(dice)) < 1e-5
+    assert abs(out["loss"].item() - (base["loss"].item() + 0.5 * np.mean(dice))) < 1e-5
+    assert base["loss_dice"].item() == 0.0  # off by default (the paper's loss)
+    # logits on explored pixels do not move the dice term under `unexplored` supervision
+    _, g1, _ = _loss_and_grads(_Loss(lambda_dice=1.0, lambda_area=0.0), gl, tl, labels, explored, target)
+    _, g0, _ = _loss_and_grads(_Loss(lambda_area=0.0), gl, tl, labels, explored, target)
+    assert torch.all((g1 - g0)[explored.unsqueeze(1).expand_as(g1)] == 0)
+    assert (g1 - g0).abs().sum() > 0
+    with pytest.raises(UserError, match="lambda_dice"):
+        _Loss(lambda_dice=-1.0)
+
+
+def test_dice_term_is_zero_without_supervised_pixels():
+    gl, tl, labels, _, target = _inputs(4)
+    everything = torch.ones_like(labels, dtype=torch.bool)
+    out = _Loss(lambda_dice=1.0).compute_loss(gl.requires_grad_(True), tl, labels, everything, target)
+    assert out["loss_dice"].item() == 0.0
+    out["loss"].backward()
+    assert torch.isfinite(gl.grad).all()

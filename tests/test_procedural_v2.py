@@ -1,5 +1,5 @@
-"""The v2 procedural generator and v3 (the default, v2 with real proportions): validity over 1,000 seeds,
-structure, determinism, v1 and v2 unchanged."""
+"""The v2 procedural generator, v3 (the default, v2 with real proportions) and v4 (v3 with the structure of
+Japanese apartments): validity over 1,000 seeds, structure, determinism, v1, v2 and v3 unchanged."""
 
 from __future__ import annotations
 
@@ -20,6 +20,8 @@ V1_DEFAULT_200 = "b2f375ddb2bafa621ddf118537e896ae498681b08b467d53b01b2713349f11
 V1_CFG_50 = "bf20e32b0d951107125ebc1cc7719e7847b090ad155114b57cb8c7c6c44fe7e1"
 #: the same over v2 seeds 0-199 (defaults), computed before v3 shared v2's layout code.
 V2_DEFAULT_200 = "4e69846affdbd051f8a88c7eb1080cb706d59c1e644fd7b07a1440bdce11acf0"
+#: the same over v3 seeds 0-99, computed before v4 shared the layout code.
+V3_DEFAULT_100 = "be4b9ca884452ee189d8114714d00283da775b20699c5ff365e0af33e8dcdecb"
 
 
 def v2_problems(fp) -> list[str]:
@@ -119,7 +121,7 @@ def test_v2_config_and_canvas():
     assert generate_floorplan(1, ProceduralConfig(height=192, width=192)).labels.shape == (192, 192)
     assert generate_floorplan(2, ProceduralConfig(height=256, width=320)).labels.shape == (256, 320)
     with pytest.raises(UserError, match="ProceduralConfig.generator"):
-        ProceduralConfig(generator="v4").validate()
+        ProceduralConfig(generator="v9").validate()
     with pytest.raises(UserError, match="ProceduralConfig.v2_bedrooms"):
         generate_floorplan(0, ProceduralConfig(v2_bedrooms=(0, 2)))
     with pytest.raises(UserError, match="ProceduralConfig.p_rect_footprint"):
@@ -163,3 +165,46 @@ def test_1000_v3_plans_valid_and_diverse():
     assert not bad, f"invalid plans: {dict(list(bad.items())[:5])}"
     assert set(beds) == {1, 2, 3} and 1.5 < np.mean(beds) < 2.0
     assert 0.1 < np.mean([c == 4 for c in corners]) < 0.5
+
+
+def test_v3_byte_identical_since_v4_shares_its_code():
+    assert _digest(range(100), ProceduralConfig(generator="v3")) == V3_DEFAULT_100
+
+
+def _aspect_and_kitchen_distance(fp) -> tuple[float, float]:
+    """Footprint bounding-box aspect (long / short) and the kitchen's distance from the front door / bbox diagonal."""
+    ys, xs = np.nonzero(fp.labels != sem.OUTSIDE)
+    h, w = np.ptp(ys) + 1, np.ptp(xs) + 1
+    door = np.argwhere(fp.labels == sem.ENTRANCE_DOOR).mean(axis=0)
+    kit = np.argwhere(fp.labels == sem.KITCHEN).mean(axis=0)
+    return max(h, w) / min(h, w), float(np.hypot(*(kit - door)) / np.hypot(h, w))
+
+
+def test_v4_plans_valid_with_japanese_structure():
+    """v4: every seed of 0-999 valid; compared with v3 (120 seeds each) it has longer footprints, the kitchen
+    nearer the front door, more one-bedroom plans, and one-room (1K) plans whose only living_room is the corridor."""
+    v4 = ProceduralConfig(generator="v4")
+    bad, plans = {}, []
+    for seed in range(1000):
+        fp = generate_floorplan(seed, v4)
+        if problems := v2_problems(fp):
+            bad[seed] = problems
+        if seed < 120:
+            plans.append(fp)
+    assert not bad, f"invalid v4 plans: {dict(list(bad.items())[:5])}"
+    assert all(fp.meta["generator"] == "v4" for fp in plans)
+    assert plans[5].labels.tobytes() == generate_floorplan(5, v4).labels.tobytes()
+    v3_plans = [generate_floorplan(s) for s in range(120)]
+    assert plans[5].labels.tobytes() != v3_plans[5].labels.tobytes()
+    a4, k4 = np.array([_aspect_and_kitchen_distance(fp) for fp in plans]).T
+    a3, k3 = np.array([_aspect_and_kitchen_distance(fp) for fp in v3_plans]).T
+    assert a4.mean() > a3.mean() + 0.1 and np.mean(a4 > 1.6) > 2 * np.mean(a3 > 1.6)
+    assert k4.mean() < k3.mean() - 0.1
+    one_bed = [_count(fp, sem.BEDROOM) == 1 for fp in plans]
+    assert np.mean(one_bed) > np.mean([_count(fp, sem.BEDROOM) == 1 for fp in v3_plans]) + 0.03
+    studios = [fp for fp in plans if _count(fp, sem.LIVING_ROOM) == 1]
+    assert len(studios) >= 10
+    for fp in studios:  # the one living_room is the corridor that takes the front door
+        adj, front = door_graph(fp)
+        shapes = room_shapes(fp)
+        assert shapes[next(iter(front))][0] == sem.LIVING_ROOM and shapes[next(iter(front))][3] <= 30

@@ -4,8 +4,9 @@
 # Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
 # 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
 # pyramid head, channels-last memory (about 20% faster per iteration on a CPU), 4,000 Adam iterations
-# at batch 8, lr 2e-3 with the paper's polynomial decay (the recipe sweep and the learning curve in
-# docs/results.md). ObservedOnly is the same network supervised on explored pixels only, given 1,000
+# at batch 8, lr 2e-3 with the paper's polynomial decay, and a soft Dice term on the room classes beside
+# the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony and storage; the
+# recipe sweep and the learning curve in docs/results.md). ObservedOnly is the same network supervised on explored pixels only, given 1,000
 # iterations to stay in the budget (its failure is structural: it is never shown that unexplored
 # space beyond the walls is outside). A fifth of the training samples are earlier steps replayed from
 # the stored paths (early_states), because navigation asks for predictions from step 0.
@@ -36,12 +37,12 @@ models:
   - name: PSPNet
     class: PSPNet
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
   - name: ObservedOnly
     class: ObservedOnly
     trainer: {max_steps: 1000, val_check_interval: 500}
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
   - name: CopyObserved
     class: CopyObserved
     train: false

@@ -1,8 +1,8 @@
 # Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
-# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v3, the
-# default, and v2, the previous default) tested on R2V, and the R2V-trained model tested on procedural
-# plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 4,000), so that three trainings fit
-# in about half an hour on a 2-core CPU (measured in docs/results-real.md).
+# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v4, the
+# default, and v3, the previous default; both pinned here) tested on R2V, and the R2V-trained model
+# tested on procedural plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 4,000), so
+# that three trainings fit in about half an hour on a 2-core CPU (measured in docs/results-real.md).
 # r2v_dir: point it at your download of the annotations (art-programmer/FloorplanTransformation,
 # data/floorplan_representation); ../shared/data/r2v is this project's development copy.
 name: real
@@ -14,9 +14,10 @@ data:
   layouts_per_shard: 50
   sim: {}
 datasets:
-  procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25}
-  procedural_v2: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-                  procedural: {generator: v2}}
+  procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+               procedural: {generator: v4}}
+  procedural_v3: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+                  procedural: {generator: v3}}
 cross_test: true
 datamodule:
   batch_size: 8
@@ -37,17 +38,17 @@ models:
   - name: PSPNet
     class: PSPNet
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
   - name: PSPNet-procedural
     class: PSPNet
     train_data: procedural
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true}
-  - name: PSPNet-procedural-v2
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
+  - name: PSPNet-procedural-v3
     class: PSPNet
-    train_data: procedural_v2
+    train_data: procedural_v3
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
   - name: CopyObserved
     class: CopyObserved
     train: false

@@ -33,9 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
     s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
-    s.add_argument("--generator", choices=("v1", "v2", "v3"), default="v3", help="procedural generator (default: v3)")
+    s.add_argument("--generator", choices=("v1", "v2", "v3", "v4"), default="v3", help="procedural generator (default: v3)")
     s.add_argument("--compare", nargs="+", metavar="SPEC",
-                   help="print a side-by-side table instead: each SPEC is procedural-v1/-v2/-v3, r2v "
+                   help="print a side-by-side table instead: each SPEC is procedural-v1/-v2/-v3/-v4, r2v "
                         "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
     s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
     s.set_defaults(func=run_stats)

@@ -137,7 +137,7 @@ class ProceduralConfig:
 
 
 #: Selectable generators (ProceduralConfig.generator).
-GENERATORS = ("v1", "v2", "v3")
+GENERATORS = ("v1", "v2", "v3", "v4")
 DEFAULT_CONFIG = ProceduralConfig()
 
 
@@ -556,7 +556,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     cfg = DEFAULT_CONFIG if config is None else config
     if config is not None:
         cfg.validate()
-    if cfg.generator in ("v2", "v3"):
+    if cfg.generator in ("v2", "v3", "v4"):
         from semsight_bench.floorplans.procedural_v2 import generate_v2
 
         return generate_v2(seed, cfg)

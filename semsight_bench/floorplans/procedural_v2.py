@@ -61,6 +61,16 @@ class Proportions:
     #: every this many failed candidates, drop a closet or a bedroom (never below the config's minima);
     #: 0 = never (v2: the counts drawn for a seed are kept, so a crowded draw can exhaust max_attempts).
     relax_every: int = 0
+    # v4's layout options; the defaults keep v2/v3 exactly as they were (a 0 probability draws nothing)
+    balcony_d: tuple[int, int] = (16, 22)  # the living band's balcony depth
+    p_full_balcony: float = 0.4            # the balcony spans the whole band (always in rect mode)
+    p_kitchen_column: float = 0.0          # the kitchen is a column room by the entrance, not in the band
+    kitchen_col_h: tuple[int, int] = (44, 56)
+    p_single_sided: float = 0.0            # one column beside the corridor: a long, narrow footprint
+    single_sided_max: int = 0              # ... when the column's rooms add up to at most this many px
+    p_studio: float = 0.0                  # one-bedroom plans: the band's main room is the bedroom (1K / 1R)
+    #: relative odds of 1, 2, 3 bedrooms (within cfg.v2_bedrooms); None: uniform (v2, v3)
+    bed_odds: tuple[float, ...] | None = None
 
 
 #: v2 as measured in docs/floorplans.md (bedrooms 19.6% of the footprint, living_room 33.7%).
@@ -72,7 +82,15 @@ V2_PROPORTIONS = Proportions(bed_h=(46, 60), col_w=(48, 62), corridor_w=(22, 26)
 V3_PROPORTIONS = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54),
                              kitchen_w=(54, 68), kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6,
                              p_corner_kitchen=0.2, seed_stream=3, relax_every=12)
-PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS}
+#: v4: v3's proportions with the structure of Japanese apartments measured in R2V (docs/floorplans.md):
+#: elongated footprints (a single column beside the corridor), the kitchen by the entrance, one-bedroom
+#: plans whose main room is the bedroom, bedroom counts weighted towards one, deeper full-width balconies.
+V4_PROPORTIONS = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54),
+                             kitchen_w=(54, 68), kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6,
+                             p_corner_kitchen=0.2, seed_stream=4, relax_every=12, balcony_d=(18, 26),
+                             p_full_balcony=0.6, p_kitchen_column=0.6, kitchen_col_h=(44, 56),
+                             p_single_sided=0.9, single_sided_max=240, p_studio=0.5, bed_odds=(0.5, 0.33, 0.17))
+PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS, "v4": V4_PROPORTIONS}
 
 
 class _Draws(_V1Draws):
@@ -154,6 +172,8 @@ def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: in
                 p.door(bath, wash, ("h", tr[1] if top_toilet else tr[0], ox0, ox1))
         elif kind == "storage":
             p.door(p.room(sem.STORAGE, (r0, x0, r1, x1)), p.corridor, cor)
+        elif kind == "kitchen":
+            p.door(p.room(sem.KITCHEN, (r0, x0, r1, x1)), p.corridor, cor)
         else:
             bed = p.room(sem.BEDROOM, (r0, x0, r1, x1))
             beds.append((bed, (r0, x0, r1, x1)))
@@ -188,7 +208,10 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
 
     # --- which rooms go beside the corridor, which into the living band
     band_bed = n_bed >= 2 and rng.random() < pr.p_band_bed
-    slots: list[tuple[str, int]] = [("bed", int(round(rng.integers(*pr.bed_h) * s))) for _ in range(n_bed - band_bed)]
+    studio = n_bed == 1 and bool(pr.p_studio) and rng.random() < pr.p_studio  # the band room is the bedroom
+    kitchen_col = bool(pr.p_kitchen_column) and rng.random() < pr.p_kitchen_column
+    slots: list[tuple[str, int]] = [("bed", int(round(rng.integers(*pr.bed_h) * s)))
+                                    for _ in range(n_bed - band_bed - studio)]
     wet_h = {1: (28, 36), 2: (32, 40), 3: (48, 60)}[n_wet]
     slots.append(("wet", int(round(rng.integers(*wet_h) * s))))
     closets = [n_clo]
@@ -196,9 +219,14 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
         slots.append(("storage", int(round(rng.integers(18, 24) * s))))
         closets[0] -= 1
     order = [slots.pop()] if slots[-1][0] == "storage" else []
+    if kitchen_col:  # by the entrance, after the entrance closet
+        order.append(("kitchen", int(round(rng.integers(*pr.kitchen_col_h) * s))))
     rest = slots
     rest = [rest[i] for i in np.argsort([rng.random() for _ in rest])]
     two_sided = len(order) + len(rest) > 2 or rng.random() < 0.7
+    if (two_sided and not band_bed and pr.p_single_sided and sum(h for _, h in order + rest) <= pr.single_sided_max * s
+            and rng.random() < pr.p_single_sided):  # (a band bedroom leaves no living room in a narrow band)
+        two_sided = False
     left: list[tuple[str, int]] = []
     right: list[tuple[str, int]] = []
     for sl in order + rest:  # the entrance closet first (top), the rest balanced by height
@@ -250,9 +278,11 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
     band_d = int(round(rng.integers(*pr.band_d) * s))
     b0, b1 = depth, depth + band_d
     bx0, bx1 = -ext_l, width + ext_r
-    kw = int(round(rng.integers(*pr.kitchen_w) * s))
+    kw = 0 if kitchen_col else int(round(rng.integers(*pr.kitchen_w) * s))
     bedw = int(round(rng.integers(*pr.band_bed_w) * s)) if band_bed else 0
     kit_left = rng.random() < 0.5
+    if kitchen_col and band_bed:  # no kitchen in the band: put the band bedroom where it fits beside the corridor
+        kit_left = bx0 + bedw > xc0 - 2
     # keep the corridor's end over the living room
     if kit_left and bx0 + kw > xc0 - 2:
         kit_left = False
@@ -266,10 +296,12 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
     corner_kitchen = rng.random() < pr.p_corner_kitchen
     lx0 = bx0 + (0 if corner_kitchen or not kit_left else kw) + (bedw if not kit_left else 0)
     lx1 = bx1 - (0 if corner_kitchen or kit_left else kw) - (bedw if kit_left else 0)
-    living = p.room(sem.LIVING_ROOM, (b0, lx0, b1, lx1))
+    living = p.room(sem.BEDROOM if studio else sem.LIVING_ROOM, (b0, lx0, b1, lx1))
     p.door(p.corridor, living, ("h", b0, xc0, xc1))
     kx0, kx1 = (bx0, bx0 + kw) if kit_left else (bx1 - kw, bx1)
-    if corner_kitchen:
+    if kitchen_col:
+        pass
+    elif corner_kitchen:
         kd = int(round(rng.integers(*pr.kitchen_d) * s))
         kitchen = p.room(sem.KITCHEN, (b0, kx0, b0 + kd, kx1))
         p.door(kitchen, living, ("h", b0 + kd, kx0, kx1))
@@ -290,8 +322,8 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
 
     # --- balconies: below the living band (full width keeps a rectangle), or beside a column bedroom
     if n_balc:
-        bd = int(round(rng.integers(16, 22) * s))
-        full = rect_mode or rng.random() < 0.4
+        bd = int(round(rng.integers(*pr.balcony_d) * s))
+        full = rect_mode or rng.random() < pr.p_full_balcony
         if full:
             cx0, cx1 = bx0, bx1
         else:
@@ -431,6 +463,13 @@ def _relaxed(counts: tuple[int, int, int, int], cfg, step: int) -> tuple[int, in
     return n_bed, n_wet, n_clo, n_balc
 
 
+def _weighted_count(rng: _Draws, bounds: tuple[int, int], odds: tuple[float, ...]) -> int:
+    """A count in ``bounds`` drawn with ``odds[n - 1]`` for n (counts beyond the odds get the last one)."""
+    values = list(range(bounds[0], bounds[1] + 1))
+    w = np.array([odds[min(v, len(odds)) - 1] for v in values], float)
+    return values[int(np.searchsorted(np.cumsum(w) / w.sum(), rng.random(), side="right"))]
+
+
 def generate_v2(seed: int, cfg) -> Floorplan:
     """The v2 or v3 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
     ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
@@ -439,6 +478,8 @@ def generate_v2(seed: int, cfg) -> Floorplan:
     rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, pr.seed_stream])))
     H, W = cfg.height, cfg.width
     counts = tuple(rng.integers(lo, hi) for lo, hi in (cfg.v2_bedrooms, cfg.v2_wet_rooms, cfg.v2_closets, cfg.v2_balconies))
+    if pr.bed_odds is not None:  # v4: bedroom counts weighted as in real plans, within the config's range
+        counts = (_weighted_count(rng, cfg.v2_bedrooms, pr.bed_odds),) + counts[1:]
     scale = 1.0
     m = cfg.margin
     for attempt in range(cfg.max_attempts):

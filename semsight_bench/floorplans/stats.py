@@ -152,8 +152,47 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
     return out
 
 
+#: Room classes whose distance from the front door is reported (where in the plan a class tends to be).
+FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
+
+
+def footprint_aspect(labels: np.ndarray) -> float:
+    """Long / short side of the footprint's bounding box (1 = square; real Japanese apartments are ~2)."""
+    rows = np.flatnonzero((labels != sem.OUTSIDE).any(axis=1))
+    cols = np.flatnonzero((labels != sem.OUTSIDE).any(axis=0))
+    if rows.size == 0:
+        return 0.0
+    h, w = rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1
+    return float(max(h, w) / min(h, w))
+
+
+def front_distances(plan: Floorplan) -> dict[int, float]:
+    """Per room class of FRONT_DISTANCE_CLASSES present: mean distance of its rooms' centroids from the front
+    door's, divided by the footprint bounding box's diagonal (0 = at the door, ~0.7 = the far end)."""
+    lab, inst = plan.labels, plan.instances
+    door = np.argwhere(lab == sem.ENTRANCE_DOOR)
+    foot = np.argwhere(lab != sem.OUTSIDE)
+    if door.size == 0 or foot.size == 0:
+        return {}
+    diag = float(np.hypot(*(foot.max(axis=0) - foot.min(axis=0) + 1)))
+    ids = inst.ravel()
+    n = int(ids.max()) + 1
+    area = np.bincount(ids, minlength=n).astype(np.float64)
+    ys, xs = np.indices(lab.shape)
+    cy = np.bincount(ids, weights=ys.ravel(), minlength=n) / np.maximum(area, 1)
+    cx = np.bincount(ids, weights=xs.ravel(), minlength=n) / np.maximum(area, 1)
+    dist = np.hypot(cy - door[:, 0].mean(), cx - door[:, 1].mean()) / diag
+    cls_of = np.full(n, -1, np.int64)
+    room = (ids > 0) & (lab.ravel() < sem.NUM_ROOM_CLASSES)
+    cls_of[ids[room]] = lab.ravel()[room]
+    return {c: float(dist[cls_of == c].mean()) for c in FRONT_DISTANCE_CLASSES if (cls_of == c).any()}
+
+
 def structure_stats(plan: Floorplan) -> dict[str, float]:
-    """Structural numbers of one plan (door graph, corridors, room shapes); see floorplan_stats."""
+    """Structural numbers of one plan (door graph, corridors, room shapes, placement); see floorplan_stats.
+
+    ``<class>_front_distance`` keys appear only for the classes the plan has (their means are over those plans).
+    """
     shapes = room_shapes(plan)
     adj, front = door_graph(plan)
     depth = graph_depths(adj, front)
@@ -175,7 +214,9 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "aspect_mean": float(np.mean([shapes[i][2] for i in rooms])) if rooms else 0.0,
         "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
         "unreached_rooms": float(len([i for i in shapes if i not in depth])),
-    }
+        "footprint_aspect": footprint_aspect(plan.labels),
+        "one_bedroom": float(sum(s[0] == sem.BEDROOM for s in shapes.values()) <= 1),
+    } | {f"{sem.CLASS_NAMES[c]}_front_distance": d for c, d in front_distances(plan).items()}
 
 
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
@@ -257,6 +298,8 @@ def format_stats_table(stats: dict) -> str:
     if "structure" in stats:
         lines.append("")
         for key, label in STRUCTURE_LABELS.items():
+            if key not in stats["structure"]:  # a class no plan has, or a JSON file from an older version
+                continue
             s = stats["structure"][key]
             lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
         lines.append(f"{'plans with a corridor':<34} {100 * stats['plans_with_corridor']:.1f}%")
@@ -277,6 +320,10 @@ STRUCTURE_LABELS = {
     "aspect_mean": "room bbox aspect (long/short)",
     "non_rect_room_share": "non-rectangular room share",
     "unreached_rooms": "rooms without a door-graph path",
+    "footprint_aspect": "footprint bbox aspect (long/short)",
+    "one_bedroom": "plans with at most one bedroom",
+    **{f"{sem.CLASS_NAMES[c]}_front_distance": f"{sem.CLASS_NAMES[c]} distance from front door / diagonal"
+       for c in FRONT_DISTANCE_CLASSES},
 }
 
 
@@ -294,7 +341,7 @@ def comparison_rows(stats: dict) -> list[tuple[str, str]]:
     st = stats.get("structure", {})
     for key, label in STRUCTURE_LABELS.items():
         if key in st:
-            pct = key.endswith("share")
+            pct = key.endswith("share") or key == "one_bedroom"
             v = st[key]["mean"]
             rows.append((label, f"{100 * v:.1f}%" if pct else f"{v:.2f}"))
     if st:
