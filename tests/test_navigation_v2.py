@@ -20,13 +20,15 @@ RECORD_KEYS = {"steps", "steps_to_reach", "success", "spl", "path_length_px", "s
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    """30 procedural layouts (seed 7), 24 of them in the test split, default simulator except a short recording."""
+    """30 procedural layouts (seed 7, generator v3: the plans issue 12's goals were measured on), 24 of them in
+    the test split, default simulator except a short recording."""
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
     from semsight_bench.sim import SimConfig
 
     out = tmp_path_factory.mktemp("navv2")
     cfg = GenerateConfig(layouts=30, seed=7, layouts_per_shard=10, splits=(0.1, 0.1, 0.8),
-                         sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict())
+                         sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict(),
+                         procedural={"generator": "v3"})
     generate_dataset(cfg, out, progress=False)
     return out
 

@@ -48,11 +48,14 @@ def test_v1_still_selectable_and_byte_identical():
 V2 = ProceduralConfig(generator="v2")
 
 
-def test_default_is_v3():
-    assert ProceduralConfig().generator == "v3"
+V3 = ProceduralConfig(generator="v3")
+
+
+def test_default_is_v4():
+    assert ProceduralConfig().generator == "v4"
     fp = generate_floorplan(3)
-    assert fp.meta["generator"] == "v3" and fp.id == "procedural-000003" and fp.source == "procedural"
-    for older in ("v1", "v2"):
+    assert fp.meta["generator"] == "v4" and fp.id == "procedural-000003" and fp.source == "procedural"
+    for older in ("v1", "v2", "v3"):
         assert generate_floorplan(3, ProceduralConfig(generator=older)).labels.tobytes() != fp.labels.tobytes()
 
 
@@ -136,7 +139,7 @@ def test_v2_byte_identical_since_v3_shares_its_code():
 def test_v3_plans_valid_with_real_proportions():
     """v3 (v2's layout with R2V-like room sizes): valid, deterministic, its own plans, and its room shares
     move towards the real plans' (bedrooms 32% / living_room 18% of the footprint) from v2's (20% / 34%)."""
-    v3 = ProceduralConfig()
+    v3 = V3
     plans = [generate_floorplan(s, v3) for s in range(120)]
     problems = {i: v2_problems(fp) for i, fp in enumerate(plans)}
     bad = {i: p for i, p in problems.items() if p}
@@ -152,11 +155,11 @@ def test_v3_plans_valid_with_real_proportions():
 
 
 def test_1000_v3_plans_valid_and_diverse():
-    """Seeds 0-999 of the default: no seed exhausts max_attempts (crowded draws drop a closet or bedroom),
+    """Seeds 0-999 of v3: no seed exhausts max_attempts (crowded draws drop a closet or bedroom),
     every plan passes the checker, footprints and counts vary."""
     beds, corners, bad = [], [], {}
     for seed in range(1000):
-        fp = generate_floorplan(seed)
+        fp = generate_floorplan(seed, V3)
         problems = v2_problems(fp)
         if problems:
             bad[seed] = problems
@@ -194,7 +197,7 @@ def test_v4_plans_valid_with_japanese_structure():
     assert not bad, f"invalid v4 plans: {dict(list(bad.items())[:5])}"
     assert all(fp.meta["generator"] == "v4" for fp in plans)
     assert plans[5].labels.tobytes() == generate_floorplan(5, v4).labels.tobytes()
-    v3_plans = [generate_floorplan(s) for s in range(120)]
+    v3_plans = [generate_floorplan(s, V3) for s in range(120)]
     assert plans[5].labels.tobytes() != v3_plans[5].labels.tobytes()
     a4, k4 = np.array([_aspect_and_kitchen_distance(fp) for fp in plans]).T
     a3, k3 = np.array([_aspect_and_kitchen_distance(fp) for fp in v3_plans]).T

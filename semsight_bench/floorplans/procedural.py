@@ -66,10 +66,11 @@ class ProceduralConfig:
     p_kitchen_in_living_band: float = 0.25
     p_stretch_band: float = 0.35
     max_attempts: int = 60
-    #: "v3" (default: v2's corridor apartments with R2V-like room proportions), "v2" (corridor apartments,
-    #: procedural_v2.py) or "v1" (the first generator, living-room spine).
-    generator: str = "v3"
-    #: v2 and v3 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
+    #: "v4" (default: v3 with the structure of Japanese apartments: elongated plans, kitchen and wet core by
+    #: the entrance, one-bedroom plans), "v3" (v2's corridor apartments with R2V-like room proportions),
+    #: "v2" (corridor apartments, procedural_v2.py) or "v1" (the first generator, living-room spine).
+    generator: str = "v4"
+    #: v2, v3 and v4 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
     v2_bedrooms: tuple[int, int] = (1, 3)
     v2_wet_rooms: tuple[int, int] = (2, 3)  # wet core: 1 unit bath, 2 washroom + bath, 3 toilet + washroom + bath
     v2_closets: tuple[int, int] = (1, 4)
