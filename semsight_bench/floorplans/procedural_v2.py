@@ -1,4 +1,4 @@
-"""Procedural generators v2 and v3: corridor apartments closer in structure to real (R2V / LIFULL) plans.
+"""Procedural generators v2, v3 and v4: corridor apartments closer in structure to real (R2V / LIFULL) plans.
 
 Measured against the real plans (docs/floorplans.md, "How close to real plans"), the first
 generator's single living-room spine was the largest gap. This one builds, in a canonical frame:
@@ -12,6 +12,11 @@ generator's single living-room spine was the largest gap. This one builds, in a 
   (an L-shaped living room), sometimes a bedroom opening onto it, and a balcony outside it;
 * a rectangular footprint with probability ``p_rect_footprint``; otherwise an entrance alcove, a
   shorter column, a wider living band, a partial or side balcony give L/T/U/stepped outlines.
+
+v3 changes only the room proportions; v4 adds the structure of Japanese apartments (options in
+``Proportions``, all off for v2 and v3): a single column beside the corridor (long, narrow plans), the
+kitchen by the entrance, one-room (1K) plans whose main room is the bedroom, weighted bedroom counts,
+deeper full-width balconies.
 
 Rooms are lists of rectangles painted in order into an instance map (closets over bedrooms);
 walls are derived from instance boundaries with NumPy shifts and doors are placed on 1-D runs of
@@ -45,7 +50,8 @@ _CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller
 class Proportions:
     """Room-size ranges (px on a 256 px canvas, inclusive) and layout odds of one generator version.
 
-    v2 and v3 share the layout procedure and differ only here, so v3 is "v2 with real proportions".
+    v2, v3 and v4 share the layout procedure and differ only here: v3 is "v2 with real proportions", v4 is
+    v3 with the structural options below switched on.
     """
 
     bed_h: tuple[int, int]         # a column bedroom's extent along the corridor
@@ -299,7 +305,7 @@ def _layout(rng: _Draws, cfg, counts: tuple[int, int, int, int], scale: float, p
     living = p.room(sem.BEDROOM if studio else sem.LIVING_ROOM, (b0, lx0, b1, lx1))
     p.door(p.corridor, living, ("h", b0, xc0, xc1))
     kx0, kx1 = (bx0, bx0 + kw) if kit_left else (bx1 - kw, bx1)
-    if kitchen_col:
+    if kitchen_col:  # the kitchen is a column room (placed above); the band holds no kitchen
         pass
     elif corner_kitchen:
         kd = int(round(rng.integers(*pr.kitchen_d) * s))
@@ -471,7 +477,7 @@ def _weighted_count(rng: _Draws, bounds: tuple[int, int], odds: tuple[float, ...
 
 
 def generate_v2(seed: int, cfg) -> Floorplan:
-    """The v2 or v3 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
+    """The v2, v3 or v4 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
     ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
     version = cfg.generator
     pr = PROPORTIONS[version]
