@@ -94,13 +94,13 @@ def test_footprint_aspect_front_distances_and_one_bedroom():
     expect = (np.hypot(29, 3) + np.hypot(29, 16)) / 2 / np.hypot(40, 40)
     assert set(d) == {sem.BEDROOM} and abs(d[sem.BEDROOM] - expect) < 1e-9
     st = structure_stats(fp)
-    assert st["one_bedroom"] == 0.0 and abs(st["bedroom_front_distance"] - expect) < 1e-9
+    assert st["one_bedroom_share"] == 0.0 and abs(st["bedroom_front_distance"] - expect) < 1e-9
     assert "kitchen_front_distance" not in st  # only classes the plan has
     one = _plan(False)
     one.labels[32:48, 30:48] = sem.KITCHEN
     st1 = structure_stats(one)
-    assert st1["one_bedroom"] == 1.0 and "kitchen_front_distance" in st1
+    assert st1["one_bedroom_share"] == 1.0 and "kitchen_front_distance" in st1
     s = floorplan_stats([fp, one])
-    assert s["structure"]["one_bedroom"]["mean"] == 0.5 and s["structure"]["kitchen_front_distance"]["max"] > 0
+    assert s["structure"]["one_bedroom_share"]["mean"] == 0.5 and s["structure"]["kitchen_front_distance"]["max"] > 0
     table = format_stats_table(s)
     assert "kitchen distance from front door" in table and "balcony distance" not in table

@@ -156,14 +156,19 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
 
 
+def _footprint_extent(labels: np.ndarray) -> tuple[int, int] | None:
+    """(height, width) of the footprint's bounding box; None for an empty footprint."""
+    foot = labels != sem.OUTSIDE
+    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
+    if rows.size == 0:
+        return None
+    return int(rows[-1] - rows[0] + 1), int(cols[-1] - cols[0] + 1)
+
+
 def footprint_aspect(labels: np.ndarray) -> float:
     """Long / short side of the footprint's bounding box (1 = square; real Japanese apartments are ~2)."""
-    rows = np.flatnonzero((labels != sem.OUTSIDE).any(axis=1))
-    cols = np.flatnonzero((labels != sem.OUTSIDE).any(axis=0))
-    if rows.size == 0:
-        return 0.0
-    h, w = rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1
-    return float(max(h, w) / min(h, w))
+    extent = _footprint_extent(labels)
+    return float(max(extent) / min(extent)) if extent else 0.0
 
 
 def front_distances(plan: Floorplan) -> dict[int, float]:
@@ -171,10 +176,10 @@ def front_distances(plan: Floorplan) -> dict[int, float]:
     door's, divided by the footprint bounding box's diagonal (0 = at the door, ~0.7 = the far end)."""
     lab, inst = plan.labels, plan.instances
     door = np.argwhere(lab == sem.ENTRANCE_DOOR)
-    foot = np.argwhere(lab != sem.OUTSIDE)
-    if door.size == 0 or foot.size == 0:
+    extent = _footprint_extent(lab)
+    if door.size == 0 or extent is None:
         return {}
-    diag = float(np.hypot(*(foot.max(axis=0) - foot.min(axis=0) + 1)))
+    diag = float(np.hypot(*extent))
     ids = inst.ravel()
     n = int(ids.max()) + 1
     area = np.bincount(ids, minlength=n).astype(np.float64)
@@ -215,7 +220,7 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
         "unreached_rooms": float(len([i for i in shapes if i not in depth])),
         "footprint_aspect": footprint_aspect(plan.labels),
-        "one_bedroom": float(sum(s[0] == sem.BEDROOM for s in shapes.values()) <= 1),
+        "one_bedroom_share": float(sum(s[0] == sem.BEDROOM for s in shapes.values()) <= 1),
     } | {f"{sem.CLASS_NAMES[c]}_front_distance": d for c, d in front_distances(plan).items()}
 
 
@@ -321,7 +326,7 @@ STRUCTURE_LABELS = {
     "non_rect_room_share": "non-rectangular room share",
     "unreached_rooms": "rooms without a door-graph path",
     "footprint_aspect": "footprint bbox aspect (long/short)",
-    "one_bedroom": "plans with at most one bedroom",
+    "one_bedroom_share": "plans with at most one bedroom",
     **{f"{sem.CLASS_NAMES[c]}_front_distance": f"{sem.CLASS_NAMES[c]} distance from front door / diagonal"
        for c in FRONT_DISTANCE_CLASSES},
 }
@@ -341,7 +346,7 @@ def comparison_rows(stats: dict) -> list[tuple[str, str]]:
     st = stats.get("structure", {})
     for key, label in STRUCTURE_LABELS.items():
         if key in st:
-            pct = key.endswith("share") or key == "one_bedroom"
+            pct = key.endswith("share")
             v = st[key]["mean"]
             rows.append((label, f"{100 * v:.1f}%" if pct else f"{v:.2f}"))
     if st:
