@@ -86,6 +86,47 @@ def masked_soft_dice(logits: Tensor, target: Tensor, mask: Tensor, channels: Seq
     return dice.mean() * (mask.sum() > 0).to(p.dtype)
 
 
+def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor, weights: Tensor | None = None) -> Tensor:
+    """`masked_weighted_bce` against ``onehot(labels)``, without building the one-hot target.
+
+    With y one-hot, sum_c w_c BCE(x_c, y_c) = sum_c w_c softplus(x_c) - w_l x_l (l the pixel's label), so the
+    per-pixel sum is one softplus pass, a weighted channel sum and a gather: the same value and gradient
+    (w_c (sigmoid(x_c) - y_c)) in a fraction of the memory traffic of the one-hot form (benchmarks/bench_loss.py).
+    logits (B,C,H,W), labels (B,H,W) integer in [0, C), mask (B,H,W).
+    """
+    x = logits.float()
+    w = torch.ones(x.shape[1], dtype=x.dtype, device=x.device) if weights is None else weights.to(x)
+    lab = labels.long().unsqueeze(1)
+    per = (F.softplus(x) * w.view(1, -1, 1, 1)).sum(dim=1) - (w[lab] * x.gather(1, lab)).squeeze(1)
+    per = per * mask
+    return per.sum() / mask.sum().clamp_min(1.0)
+
+
+def masked_soft_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, channels: Sequence[int],
+                            smooth: float = 1.0) -> Tensor:
+    """`masked_soft_dice` against ``onehot(labels)``: the intersection is the probability of each masked pixel's
+    own class, summed per class (a gather and a ``scatter_add``), and sum m y is a per-class pixel count."""
+    chans = [int(c) for c in channels]
+    k = len(chans)
+    x = logits.float()
+    if chans == list(range(chans[0], chans[0] + k)):  # a contiguous block (the room classes): a view, no copy
+        x = x.narrow(1, chans[0], k)
+    else:
+        x = x.index_select(1, torch.as_tensor(chans, device=x.device, dtype=torch.long))
+    p = torch.sigmoid(x)  # (B,k,H,W)
+    m = mask.to(p.dtype)
+    slot = torch.full((logits.shape[1],), k, dtype=torch.long, device=logits.device)
+    slot[chans] = torch.arange(k, device=logits.device)
+    pos = slot[labels.long()]  # the pixel's class's position in ``channels``; k = none of them
+    own = p.gather(1, pos.clamp_max(k - 1).unsqueeze(1)).squeeze(1)  # (B,H,W)
+    flat = pos.reshape(-1)
+    inter = p.new_zeros(k + 1).scatter_add(0, flat, (own * m).reshape(-1))[:k]
+    count = torch.bincount(flat, weights=m.reshape(-1), minlength=k + 1)[:k].to(p.dtype)
+    denom = (p * m.unsqueeze(1)).sum(dim=(0, 2, 3)) + count
+    dice = 1.0 - (2.0 * inter + smooth) / (denom + smooth)
+    return dice.mean() * (mask.sum() > 0).to(p.dtype)
+
+
 def _as_weights(class_weights: Sequence[float] | Tensor | None) -> Tensor:
     if class_weights is None:
         return torch.ones(NUM_CLASSES, dtype=torch.float32)
@@ -160,9 +201,8 @@ class MaskedLossMixin:
         the global term to those rows (several queries of one sample share one global map).
         """
         mask = supervision_mask(explored, self.supervision)
-        onehot = F.one_hot(labels.long(), global_logits.shape[1]).permute(0, 3, 1, 2)
         g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
-        loss_global = masked_weighted_bce(global_logits, onehot, g_mask, self.class_weights)
+        loss_global = masked_weighted_bce_labels(global_logits, labels, g_mask, self.class_weights)
         t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
         if self.target_supervision == "unobserved":
             t_mask = torch.ones_like(mask)
@@ -173,7 +213,7 @@ class MaskedLossMixin:
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
         loss_dice = loss_global.new_zeros(())
         if self.lambda_dice > 0.0:
-            loss_dice = masked_soft_dice(global_logits, onehot, g_mask, ROOM_CLASSES)
+            loss_dice = masked_soft_dice_labels(global_logits, labels, g_mask, ROOM_CLASSES)
             loss = loss + self.lambda_dice * loss_dice
         return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "loss_dice": loss_dice,
                 "supervised_px": mask.sum()}

@@ -1,4 +1,5 @@
-"""The masked, class-weighted BCE: which pixels it sees, weights, N counting, N = 0."""
+"""The masked, class-weighted BCE: which pixels it sees, weights, N counting, N = 0; the label-indexed forms
+of the global and Dice terms against their one-hot definitions."""
 
 from __future__ import annotations
 
@@ -8,7 +9,14 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from predictors.loss import MaskedLossMixin, masked_weighted_bce, supervision_mask
+from predictors.loss import (
+    MaskedLossMixin,
+    masked_soft_dice,
+    masked_soft_dice_labels,
+    masked_weighted_bce,
+    masked_weighted_bce_labels,
+    supervision_mask,
+)
 from semsight_bench.errors import UserError
 
 
@@ -204,3 +212,32 @@ def test_dice_term_is_zero_without_supervised_pixels():
     assert out["loss_dice"].item() == 0.0
     out["loss"].backward()
     assert torch.isfinite(gl.grad).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_label_indexed_terms_equal_the_one_hot_definitions(seed):
+    """Same value and gradient as BCE / Dice against onehot(labels), with weights, masks and extreme logits."""
+    gl, _, labels, explored, _ = _inputs(seed, b=3, h=16, w=14)
+    gl = gl * 5
+    gl[0, 0, 0, 0], gl[1, 3, 2, 2] = 80.0, -80.0
+    mask = (~explored).float()
+    onehot = F.one_hot(labels, 10).permute(0, 3, 1, 2)
+    weights = torch.rand(10, generator=torch.Generator().manual_seed(seed)) * 3
+    cases = [(masked_weighted_bce, masked_weighted_bce_labels, (mask, weights)),
+             (masked_weighted_bce, masked_weighted_bce_labels, (mask, None)),
+             (masked_soft_dice, masked_soft_dice_labels, (mask, (0, 1, 2, 3, 4, 5))),
+             (masked_soft_dice, masked_soft_dice_labels, (mask, (4, 1, 7)))]  # not a contiguous block
+    for reference, fast, (m, extra) in cases:
+        a_in, b_in = gl.clone().requires_grad_(), gl.clone().requires_grad_()
+        a = reference(a_in, onehot, m, extra)
+        b = fast(b_in, labels, m, extra)
+        (ga,), (gb,) = torch.autograd.grad(a, a_in), torch.autograd.grad(b, b_in)
+        assert torch.allclose(a, b, rtol=1e-6, atol=1e-6), (fast.__name__, a.item(), b.item())
+        assert torch.allclose(ga, gb, rtol=1e-5, atol=1e-9), fast.__name__
+        assert (gb[mask.unsqueeze(1).expand_as(gb) == 0] == 0).all()  # masked pixels: exactly no gradient
+    empty = torch.zeros_like(mask)
+    x = gl.clone().requires_grad_()
+    for fast, extra in ((masked_weighted_bce_labels, weights), (masked_soft_dice_labels, (0, 1, 2, 3, 4, 5))):
+        out = fast(x, labels, empty, extra)
+        (g,) = torch.autograd.grad(out, x)
+        assert out.item() == 0.0 and torch.isfinite(g).all() and (g == 0).all()
