@@ -67,8 +67,11 @@ def test_shipped_configs_are_valid():
     # its documented run was made on generator v2: pinned, so the shipped config reproduces it
     assert all(d["procedural"]["generator"] == "v2" for d in ablation.all_data().values())
     real = load_config("configs/benchmark/real.yaml")
-    assert real.all_data()["procedural_v3"]["procedural"] == {"generator": "v3"}
-    assert real.all_data()["procedural"]["procedural"] == {"generator": "v4"}  # pinned, as documented
+    pinned = {name: d["procedural"] for name, d in real.all_data().items() if name != "main"}
+    assert pinned == {"procedural": {"generator": "v5"}, "procedural_v4": {"generator": "v4"},
+                      "procedural_v1": {"generator": "v1"}}  # pinned, as documented
+    quick = load_config("configs/benchmark/quick.yaml")
+    assert quick.all_data()["main"]["procedural"] == {"generator": "v5"}
 
 
 def test_aggregate_and_tables(tmp_path):

@@ -108,7 +108,7 @@ def test_benchmark_cross_source_rows(tmp_path):
     out = tmp_path / "out"
     assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
     md = (out / "results.md").read_text()
-    assert "(v1) layouts" in md and "(v4) layouts" in md
+    assert "(v1) layouts" in md and "(v5) layouts" in md
     for row in ("PSP (trained on main, tested on old)", "PSP-old (trained on old, tested on main)",
                 "LayoutPrior (trained on main, tested on old)", "PSP-old (trained and tested on old)"):
         assert f"| {row} |" in md

@@ -104,3 +104,14 @@ def test_footprint_aspect_front_distances_and_one_bedroom():
     assert s["structure"]["one_bedroom_share"]["mean"] == 0.5 and s["structure"]["kitchen_front_distance"]["max"] > 0
     table = format_stats_table(s)
     assert "kitchen distance from front door" in table and "balcony distance" not in table
+
+
+def test_footprint_offset_zero_when_centred():
+    from semsight_bench.floorplans.stats import footprint_offset, structure_stats
+
+    fp = _plan(False)  # box rows/cols 10-49 on a 64 px canvas: centre (30, 30), canvas centre (32, 32)
+    assert abs(footprint_offset(fp.labels) - np.hypot(2, 2) / 64) < 1e-12
+    centred = np.roll(fp.labels, (2, 2), axis=(0, 1))
+    assert footprint_offset(centred) == 0.0
+    assert footprint_offset(np.full((8, 8), sem.OUTSIDE, np.uint8)) == 0.0
+    assert structure_stats(fp)["footprint_offset"] == footprint_offset(fp.labels)

@@ -1,5 +1,6 @@
-"""The v2 procedural generator, v3 (the default, v2 with real proportions) and v4 (v3 with the structure of
-Japanese apartments): validity over 1,000 seeds, structure, determinism, v1, v2 and v3 unchanged."""
+"""The v2 procedural generator, v3 (v2 with real proportions), v4 (v3 with the structure of Japanese
+apartments) and v5 (the default, v4 centred on the canvas): validity over 1,000 seeds, structure,
+determinism, v1-v4 unchanged."""
 
 from __future__ import annotations
 
@@ -53,11 +54,11 @@ V2 = ProceduralConfig(generator="v2")
 V3 = ProceduralConfig(generator="v3")
 
 
-def test_default_is_v4():
-    assert ProceduralConfig().generator == "v4"
+def test_default_is_v5():
+    assert ProceduralConfig().generator == "v5"
     fp = generate_floorplan(3)
-    assert fp.meta["generator"] == "v4" and fp.id == "procedural-000003" and fp.source == "procedural"
-    for older in ("v1", "v2", "v3"):
+    assert fp.meta["generator"] == "v5" and fp.id == "procedural-000003" and fp.source == "procedural"
+    for older in ("v1", "v2", "v3", "v4"):
         assert generate_floorplan(3, ProceduralConfig(generator=older)).labels.tobytes() != fp.labels.tobytes()
 
 
@@ -177,7 +178,29 @@ def test_v3_byte_identical_since_v4_shares_its_code():
 
 
 def test_v4_plans_are_those_of_the_documented_runs():
-    assert _digest(range(100), ProceduralConfig()) == V4_DEFAULT_100
+    assert _digest(range(100), ProceduralConfig(generator="v4")) == V4_DEFAULT_100
+
+
+def test_v5_plans_are_v4_plans_centred():
+    """Each v5 plan is its v4 plan translated so that the footprint's bounding box is centred (within half a
+    pixel), on every canvas shape; nothing else changes."""
+    from semsight_bench.floorplans.stats import footprint_offset
+
+    for shape in ((256, 256), (256, 320)):
+        h, w = shape
+        for seed in range(40):
+            a = generate_floorplan(seed, ProceduralConfig(generator="v4", height=h, width=w))
+            b = generate_floorplan(seed, ProceduralConfig(generator="v5", height=h, width=w))
+            assert b.meta["generator"] == "v5" and b.labels.shape == shape
+            ya, xa = np.nonzero(a.labels != sem.OUTSIDE)
+            yb, xb = np.nonzero(b.labels != sem.OUTSIDE)
+            dy, dx = yb.min() - ya.min(), xb.min() - xa.min()
+            assert np.array_equal(np.roll(a.labels, (dy, dx), axis=(0, 1)), b.labels), seed
+            assert np.array_equal(np.roll(a.instances, (dy, dx), axis=(0, 1)), b.instances), seed
+            assert abs(yb.min() + yb.max() + 1 - h) <= 1 and abs(xb.min() + xb.max() + 1 - w) <= 1
+            assert footprint_offset(b.labels) <= 1 / min(shape)
+    offsets = [footprint_offset(generate_floorplan(s, ProceduralConfig(generator="v4")).labels) for s in range(40)]
+    assert np.mean(offsets) > 0.05  # v4 places plans at random
 
 
 def _aspect_and_kitchen_distance(fp) -> tuple[float, float]:

@@ -18,6 +18,7 @@ data:
   workers: 2
   layouts_per_shard: 25
   sim: {}                 # SimConfig defaults: 36 px sensor, 200 steps, 20 frames every 10 steps
+  procedural: {generator: v5}   # the default generator, pinned so this config reproduces docs/results.md
 datamodule:
   batch_size: 8
   num_workers: 2

@@ -1,8 +1,8 @@
 # Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
-# plans, split by plan), plus the cross-source rows: procedural-trained models (generator v4, the
-# default, and v3, the previous default; both pinned here) tested on R2V, and the R2V-trained model
-# tested on procedural plans. The quick.yaml recipe at 1,000 iterations (quick.yaml trains 4,000), so
-# that three trainings fit in about half an hour on a 2-core CPU (measured in docs/results-real.md).
+# plans, split by plan), plus the cross-source rows: procedural-trained models tested on R2V (generator
+# v5, the default; v4, the same plans at random offsets; v1, the first generator; all pinned here), and
+# the R2V-trained model tested on procedural plans. The quick.yaml recipe at 1,000 iterations (quick.yaml
+# trains 4,000), so that four trainings fit in half an hour on a 2-core CPU (docs/results-real.md).
 # r2v_dir: point it at your download of the annotations (art-programmer/FloorplanTransformation,
 # data/floorplan_representation); ../shared/data/r2v is this project's development copy.
 name: real
@@ -15,9 +15,11 @@ data:
   sim: {}
 datasets:
   procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-               procedural: {generator: v4}}
-  procedural_v3: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-                  procedural: {generator: v3}}
+               procedural: {generator: v5}}
+  procedural_v4: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+                  procedural: {generator: v4}}
+  procedural_v1: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
+                  procedural: {generator: v1}}
 cross_test: true
 datamodule:
   batch_size: 8
@@ -44,9 +46,14 @@ models:
     train_data: procedural
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
                 input_downsample: 2, channels_last: true, lambda_dice: 1.0}
-  - name: PSPNet-procedural-v3
+  - name: PSPNet-procedural-v4
     class: PSPNet
-    train_data: procedural_v3
+    train_data: procedural_v4
+    init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
+  - name: PSPNet-procedural-v1
+    class: PSPNet
+    train_data: procedural_v1
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
                 input_downsample: 2, channels_last: true, lambda_dice: 1.0}
   - name: CopyObserved

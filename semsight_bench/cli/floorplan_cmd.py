@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
     s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
-    s.add_argument("--generator", choices=("v1", "v2", "v3", "v4"), default="v4", help="procedural generator (default: v4)")
+    s.add_argument("--generator", choices=("v1", "v2", "v3", "v4", "v5"), default="v5", help="procedural generator (default: v5)")
     s.add_argument("--compare", nargs="+", metavar="SPEC",
                    help="print a side-by-side table instead: each SPEC is procedural-v1/-v2/-v3/-v4, r2v "
                         "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
@@ -188,7 +188,7 @@ def run_stats(args: argparse.Namespace) -> int:
     if args.source == "procedural":
         if args.path is not None or args.split is not None or args.r2v_dir is not None:
             raise UserError("--path/--split/--r2v-dir: only used with --source rplan or r2v")
-        plans = _procedural_plans(args, getattr(args, "generator", "v4"))
+        plans = _procedural_plans(args, getattr(args, "generator", "v5"))
     elif args.source == "r2v":
         plans = _r2v_plans(args)
     else:

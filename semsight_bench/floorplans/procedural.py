@@ -66,11 +66,12 @@ class ProceduralConfig:
     p_kitchen_in_living_band: float = 0.25
     p_stretch_band: float = 0.35
     max_attempts: int = 60
-    #: "v4" (default: v3 with the structure of Japanese apartments: elongated plans, kitchen and wet core by
-    #: the entrance, one-bedroom plans), "v3" (v2's corridor apartments with R2V-like room proportions),
-    #: "v2" (corridor apartments, procedural_v2.py) or "v1" (the first generator, living-room spine).
-    generator: str = "v4"
-    #: v2, v3 and v4 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
+    #: "v5" (default: v4's plans centred on the canvas, as real plans are placed), "v4" (v3 with the structure
+    #: of Japanese apartments: elongated plans, kitchen by the entrance, one-bedroom plans; at a random offset),
+    #: "v3" (v2's corridor apartments with R2V-like room proportions), "v2" (corridor apartments,
+    #: procedural_v2.py) or "v1" (the first generator, living-room spine).
+    generator: str = "v5"
+    #: v2-v5 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
     v2_bedrooms: tuple[int, int] = (1, 3)
     v2_wet_rooms: tuple[int, int] = (2, 3)  # wet core: 1 unit bath, 2 washroom + bath, 3 toilet + washroom + bath
     v2_closets: tuple[int, int] = (1, 4)
@@ -138,7 +139,7 @@ class ProceduralConfig:
 
 
 #: Selectable generators (ProceduralConfig.generator).
-GENERATORS = ("v1", "v2", "v3", "v4")
+GENERATORS = ("v1", "v2", "v3", "v4", "v5")
 DEFAULT_CONFIG = ProceduralConfig()
 
 
@@ -557,7 +558,7 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
     cfg = DEFAULT_CONFIG if config is None else config
     if config is not None:
         cfg.validate()
-    if cfg.generator in ("v2", "v3", "v4"):
+    if cfg.generator != "v1":
         from semsight_bench.floorplans.procedural_v2 import generate_v2
 
         return generate_v2(seed, cfg)

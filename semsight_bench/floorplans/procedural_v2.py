@@ -1,4 +1,4 @@
-"""Procedural generators v2, v3 and v4: corridor apartments closer in structure to real (R2V / LIFULL) plans.
+"""Procedural generators v2-v5: corridor apartments closer in structure to real (R2V / LIFULL) plans.
 
 Measured against the real plans (docs/floorplans.md, "How close to real plans"), the first
 generator's single living-room spine was the largest gap. This one builds, in a canonical frame:
@@ -16,7 +16,9 @@ generator's single living-room spine was the largest gap. This one builds, in a 
 v3 changes only the room proportions; v4 adds the structure of Japanese apartments (options in
 ``Proportions``, all off for v2 and v3): a single column beside the corridor (long, narrow plans), the
 kitchen by the entrance, one-room (1K) plans whose main room is the bedroom, weighted bedroom counts,
-deeper full-width balconies.
+deeper full-width balconies. v5 is v4 placed as the R2V converter places real plans: the footprint's
+bounding box centred on the canvas rather than at a random offset. That is a convention of the data, not
+of the building, but a model learns it: on a centred plan the seen part tells where the rest lies.
 
 Rooms are lists of rectangles painted in order into an instance map (closets over bedrooms);
 walls are derived from instance boundaries with NumPy shifts and doors are placed on 1-D runs of
@@ -27,7 +29,7 @@ as in v1, so a plan is a pure function of (seed, config).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -50,8 +52,8 @@ _CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller
 class Proportions:
     """Room-size ranges (px on a 256 px canvas, inclusive) and layout odds of one generator version.
 
-    v2, v3 and v4 share the layout procedure and differ only here: v3 is "v2 with real proportions", v4 is
-    v3 with the structural options below switched on.
+    v2-v5 share the layout procedure and differ only here: v3 is "v2 with real proportions", v4 is
+    v3 with the structural options below switched on, v5 is v4 centred on the canvas.
     """
 
     bed_h: tuple[int, int]         # a column bedroom's extent along the corridor
@@ -77,6 +79,9 @@ class Proportions:
     p_studio: float = 0.0                  # one-bedroom plans: the band's main room is the bedroom (1K / 1R)
     #: relative odds of 1, 2, 3 bedrooms (within cfg.v2_bedrooms); None: uniform (v2, v3)
     bed_odds: tuple[float, ...] | None = None
+    #: v5: the footprint's bounding box is centred on the canvas (as the R2V converter places real plans)
+    #: instead of at a random offset
+    centred: bool = False
 
 
 #: v2 as measured in docs/floorplans.md (bedrooms 19.6% of the footprint, living_room 33.7%).
@@ -96,7 +101,10 @@ V4_PROPORTIONS = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22)
                              p_corner_kitchen=0.2, seed_stream=4, relax_every=12, balcony_d=(18, 26),
                              p_full_balcony=0.6, p_kitchen_column=0.6, kitchen_col_h=(44, 56),
                              p_single_sided=0.9, single_sided_max=240, p_studio=0.5, bed_odds=(0.5, 0.33, 0.17))
-PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS, "v4": V4_PROPORTIONS}
+#: v5: v4's plans (the same seed stream: each v5 plan is its v4 plan translated) placed as the R2V converter
+#: places real plans, the footprint's bounding box centred on the canvas.
+V5_PROPORTIONS = replace(V4_PROPORTIONS, centred=True)
+PROPORTIONS = {"v2": V2_PROPORTIONS, "v3": V3_PROPORTIONS, "v4": V4_PROPORTIONS, "v5": V5_PROPORTIONS}
 
 
 class _Draws(_V1Draws):
@@ -477,7 +485,7 @@ def _weighted_count(rng: _Draws, bounds: tuple[int, int], odds: tuple[float, ...
 
 
 def generate_v2(seed: int, cfg) -> Floorplan:
-    """The v2, v3 or v4 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
+    """The v2, v3, v4 or v5 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
     ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
     version = cfg.generator
     pr = PROPORTIONS[version]
@@ -510,6 +518,8 @@ def generate_v2(seed: int, cfg) -> Floorplan:
             continue
         dr = rng.integers(m - r0, canvas[0] - m - r1)
         dc = rng.integers(m - c0, canvas[1] - m - c1)
+        if pr.centred:  # drawn all the same, so a v5 plan is its v4 plan translated
+            dr, dc = (canvas[0] - r1 - r0) // 2, (canvas[1] - c1 - c0) // 2
         painted = _paint(p, rng, cfg, canvas, (dr, dc))
         if painted is None:
             continue

@@ -156,13 +156,32 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
 
 
-def _footprint_extent(labels: np.ndarray) -> tuple[int, int] | None:
-    """(height, width) of the footprint's bounding box; None for an empty footprint."""
+def _footprint_bbox(labels: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(row0, col0, row1, col1), end-exclusive, of the footprint's bounding box; None for an empty footprint."""
     foot = labels != sem.OUTSIDE
     rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
     if rows.size == 0:
         return None
-    return int(rows[-1] - rows[0] + 1), int(cols[-1] - cols[0] + 1)
+    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def _footprint_extent(labels: np.ndarray) -> tuple[int, int] | None:
+    """(height, width) of the footprint's bounding box; None for an empty footprint."""
+    box = _footprint_bbox(labels)
+    return None if box is None else (box[2] - box[0], box[3] - box[1])
+
+
+def footprint_offset(labels: np.ndarray) -> float:
+    """Distance of the footprint bounding box's centre from the canvas centre, over the canvas's shorter side.
+
+    0 for a centred plan (the R2V converter centres every plan); a plan placed at a random offset leaks no
+    prior about where the building ends, a centred one does (the seen part tells where the rest lies).
+    """
+    box = _footprint_bbox(labels)
+    if box is None:
+        return 0.0
+    h, w = labels.shape
+    return float(np.hypot((box[0] + box[2] - h) / 2, (box[1] + box[3] - w) / 2) / min(h, w))
 
 
 def footprint_aspect(labels: np.ndarray) -> float:
@@ -220,6 +239,7 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
         "unreached_rooms": float(len([i for i in shapes if i not in depth])),
         "footprint_aspect": footprint_aspect(plan.labels),
+        "footprint_offset": footprint_offset(plan.labels),
         "one_bedroom_share": float(sum(s[0] == sem.BEDROOM for s in shapes.values()) <= 1),
     } | {f"{sem.CLASS_NAMES[c]}_front_distance": d for c, d in front_distances(plan).items()}
 
@@ -326,6 +346,7 @@ STRUCTURE_LABELS = {
     "non_rect_room_share": "non-rectangular room share",
     "unreached_rooms": "rooms without a door-graph path",
     "footprint_aspect": "footprint bbox aspect (long/short)",
+    "footprint_offset": "footprint bbox centre offset / canvas side",
     "one_bedroom_share": "plans with at most one bedroom",
     **{f"{sem.CLASS_NAMES[c]}_front_distance": f"{sem.CLASS_NAMES[c]} distance from front door / diagonal"
        for c in FRONT_DISTANCE_CLASSES},
