@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
     s.add_argument("--generator", choices=("v1", "v2", "v3", "v4", "v5"), default="v5", help="procedural generator (default: v5)")
     s.add_argument("--compare", nargs="+", metavar="SPEC",
-                   help="print a side-by-side table instead: each SPEC is procedural-v1/-v2/-v3/-v4, r2v "
+                   help="print a side-by-side table instead: each SPEC is procedural-v1 ... procedural-v5, r2v "
                         "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
     s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
     s.set_defaults(func=run_stats)
