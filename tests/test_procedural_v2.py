@@ -23,7 +23,7 @@ V1_CFG_50 = "bf20e32b0d951107125ebc1cc7719e7847b090ad155114b57cb8c7c6c44fe7e1"
 V2_DEFAULT_200 = "4e69846affdbd051f8a88c7eb1080cb706d59c1e644fd7b07a1440bdce11acf0"
 #: the same over v3 seeds 0-99, computed before v4 shared the layout code.
 V3_DEFAULT_100 = "be4b9ca884452ee189d8114714d00283da775b20699c5ff365e0af33e8dcdecb"
-#: v4 seeds 0-99: the plans of the documented quick and real runs (docs/results*.md).
+#: v4 seeds 0-99: the plans of the documented runs (docs/results*.md; v5 plans are these translated, tested below).
 V4_DEFAULT_100 = "4c0c1fa0c1f9377280afad1c3ae9aff6493d6114dc2a66326d09649da4794606"
 
 
