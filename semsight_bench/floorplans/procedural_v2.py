@@ -486,7 +486,8 @@ def _weighted_count(rng: _Draws, bounds: tuple[int, int], odds: tuple[float, ...
 
 def generate_v2(seed: int, cfg) -> Floorplan:
     """The v2, v3, v4 or v5 plan for ``seed`` (by ``cfg.generator``; a pure function of seed and config, a validated
-    ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans."""
+    ProceduralConfig). Each version draws from its own seed stream, so v3 plans are not resized v2 plans; v5
+    shares v4's, so its plans are v4's translated."""
     version = cfg.generator
     pr = PROPORTIONS[version]
     rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, pr.seed_stream])))
