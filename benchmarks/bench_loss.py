@@ -1,7 +1,10 @@
-"""Speed of the training loss: the label-indexed global BCE and Dice terms (what `MaskedLossMixin` uses)
-against their one-hot definitions (`masked_weighted_bce` / `masked_soft_dice` on ``onehot(labels)``, the
-naive form), forward + backward on a quick-recipe batch (8 x 10 x 256 x 256 logits), and the whole
-`compute_loss` both ways. The two forms are also checked to agree (value and gradient).
+"""Speed of the training loss, forward + backward on a quick-recipe batch (8 x 10 x 256 x 256 logits): the
+label-indexed global BCE and Dice terms against their one-hot definitions (`masked_weighted_bce` /
+`masked_soft_dice` on ``onehot(labels)``, the naive form); the fused BCE + Dice node
+(`predictors.fused_loss`, what `MaskedLossMixin` uses) against the two label-indexed terms differentiated
+by autograd; and the whole `compute_loss` against the one-hot form, in float32 and with the bfloat16
+logits that ``precision: bf16-mixed`` hands it. Every fast form is first checked to agree (value and
+gradient) with its reference.
 
     python benchmarks/bench_loss.py [--batch 8] [--size 256] [--repeats 10] [--threads 2]
 """
@@ -19,6 +22,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from predictors import fused_loss as FL  # noqa: E402
 from predictors import loss as L  # noqa: E402
 from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES  # noqa: E402
 
@@ -84,24 +88,45 @@ def main(argv: list[str] | None = None) -> int:
     if not torch.allclose(full_ref, full, rtol=1e-5):
         raise SystemExit(f"compute_loss disagrees with the one-hot reference: {full.item()} vs {full_ref.item()}")
 
+    def autograd_pair(x):
+        return L.masked_weighted_bce_labels(x, labels, mask, w) + L.masked_soft_dice_labels(x, labels, mask, ROOM_CLASSES)
+
+    def fused_pair(x):
+        bce, dice = FL.masked_bce_dice_labels(x, labels, mask, w, ROOM_CLASSES[0], len(ROOM_CLASSES))
+        return bce + dice
+
+    a, ga = _value_grad(autograd_pair, g)
+    c, gc = _value_grad(fused_pair, g)
+    if not (torch.allclose(a, c, rtol=1e-5, atol=1e-6) and torch.allclose(ga, gc, rtol=1e-4, atol=1e-9)):
+        raise SystemExit(f"the fused BCE + Dice disagrees with the autograd form: {c.item()} vs {a.item()}")
+    g16 = g.detach().bfloat16().requires_grad_()
+
+    def onehot_of():
+        return F.one_hot(labels, NUM_CLASSES).permute(0, 3, 1, 2)
+
     rows = [
         ("global BCE (10 classes, weighted)",
          _ms(lambda x: L.masked_weighted_bce_labels(x, labels, mask, w), g, args.repeats),
-         _ms(lambda x: L.masked_weighted_bce(x, F.one_hot(labels, NUM_CLASSES).permute(0, 3, 1, 2), mask, w), g,
-             args.repeats)),
+         "one-hot", _ms(lambda x: L.masked_weighted_bce(x, onehot_of(), mask, w), g, args.repeats)),
         ("soft Dice (6 room classes)",
          _ms(lambda x: L.masked_soft_dice_labels(x, labels, mask, ROOM_CLASSES), g, args.repeats),
-         _ms(lambda x: L.masked_soft_dice(x, F.one_hot(labels, NUM_CLASSES).permute(0, 3, 1, 2), mask, ROOM_CLASSES),
-             g, args.repeats)),
+         "one-hot", _ms(lambda x: L.masked_soft_dice(x, onehot_of(), mask, ROOM_CLASSES), g, args.repeats)),
+        ("BCE + Dice, one fused node",
+         _ms(fused_pair, g, args.repeats), "autograd", _ms(autograd_pair, g, args.repeats)),
+        ("BCE + Dice, fused, bf16 logits",
+         _ms(fused_pair, g16, args.repeats), "autograd", _ms(autograd_pair, g16, args.repeats)),
         ("compute_loss (global + target + Dice)",
          _ms(lambda x: mixin.compute_loss(x, t, labels, explored, target)["loss"], g, args.repeats),
-         _ms(lambda x: _reference_loss(mixin, x, t, labels, explored, target), g, args.repeats)),
+         "one-hot", _ms(lambda x: _reference_loss(mixin, x, t, labels, explored, target), g, args.repeats)),
+        ("compute_loss, bf16 logits",
+         _ms(lambda x: mixin.compute_loss(x, t, labels, explored, target)["loss"], g16, args.repeats),
+         "one-hot", _ms(lambda x: _reference_loss(mixin, x, t, labels, explored, target), g16, args.repeats)),
     ]
     print(f"loss forward + backward, logits {b}x{NUM_CLASSES}x{s}x{s}, {args.threads} threads, torch "
           f"{torch.__version__}, {platform.machine()} {platform.system()}; best of 3 x {args.repeats}")
-    print(f"{'term':<40}{'label-indexed ms':>18}{'one-hot ms':>12}{'speed-up':>10}")
-    for name, fast_ms, ref_ms in rows:
-        print(f"{name:<40}{fast_ms:>18.1f}{ref_ms:>12.1f}{ref_ms / fast_ms:>9.2f}x")
+    print(f"{'term':<40}{'this ms':>10}{'baseline':>10}{'baseline ms':>13}{'speed-up':>10}")
+    for name, fast_ms, base_name, ref_ms in rows:
+        print(f"{name:<40}{fast_ms:>10.1f}{base_name:>10}{ref_ms:>13.1f}{ref_ms / fast_ms:>9.2f}x")
     return 0
 
 

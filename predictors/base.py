@@ -29,6 +29,7 @@ from torch import Tensor, nn
 
 from predictors.loss import MaskedLossMixin, Supervision, TargetSupervision
 from predictors.registry import class_path
+from predictors.tta import dihedral_average
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES
 
@@ -102,6 +103,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         target_supervision: TargetSupervision = "unobserved",
         all_queries: bool = False,
         lambda_dice: float = 0.0,
+        tta: bool = False,
     ) -> None:
         """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
 
@@ -110,6 +112,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         ``all_queries``: in training, supervise the target map for every room class present in each
         sample (each sample passes through the net once per present class) instead of the one sampled q.
         ``lambda_dice``: weight of the optional soft Dice term over the room classes (``predictors.loss``).
+        ``tta``: outside training, average the logits over the eight flips and quarter turns of the input
+        (``predictors.tta``; the four flips on a non-square input): 8x the inference cost, no retraining.
         """
         super().__init__()
         if int(in_channels) < 1:
@@ -131,6 +135,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         self.all_queries = bool(all_queries)
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
+        self.tta = bool(tta)
         from semsight_bench.metrics import ForesightMetrics
 
         self.val_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
@@ -141,6 +146,12 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     # ----------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """(B,C_in,H,W) float, (B,) long -> global logits (B,10,H,W), target logits (B,1,H,W)."""
+        if self.tta and not self.training:
+            return dihedral_average(self._net_forward, x, query)
+        return self._net_forward(x, query)
+
+    def _net_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        """One pass of ``self.net``; its outputs' shapes are checked on the first call."""
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         out = self.net(x, query)

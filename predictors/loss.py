@@ -36,8 +36,12 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from predictors.fused_loss import masked_bce_dice_labels
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
+
+# compute_loss hands the Dice term the room classes as one channel block (predictors.fused_loss)
+assert ROOM_CLASSES == tuple(range(ROOM_CLASSES[0], ROOM_CLASSES[0] + len(ROOM_CLASSES))), ROOM_CLASSES
 
 Supervision = Literal["unexplored", "observed", "all"]
 SUPERVISION_MODES: tuple[str, ...] = ("unexplored", "observed", "all")
@@ -202,7 +206,9 @@ class MaskedLossMixin:
         """
         mask = supervision_mask(explored, self.supervision)
         g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
-        loss_global = masked_weighted_bce_labels(global_logits, labels, g_mask, self.class_weights)
+        dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
+        loss_global, loss_dice = masked_bce_dice_labels(global_logits, labels, g_mask, self.class_weights,
+                                                        ROOM_CLASSES[0], dice_count)
         t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
         if self.target_supervision == "unobserved":
             t_mask = torch.ones_like(mask)
@@ -211,9 +217,7 @@ class MaskedLossMixin:
             t_mask, t_target = mask, target
         loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
-        loss_dice = loss_global.new_zeros(())
         if self.lambda_dice > 0.0:
-            loss_dice = masked_soft_dice_labels(global_logits, labels, g_mask, ROOM_CLASSES)
             loss = loss + self.lambda_dice * loss_dice
         return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "loss_dice": loss_dice,
                 "supervised_px": mask.sum()}

@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from predictors.fused_loss import masked_bce_dice_labels
 from predictors.loss import (
     MaskedLossMixin,
     masked_soft_dice,
@@ -241,3 +242,45 @@ def test_label_indexed_terms_equal_the_one_hot_definitions(seed):
         out = fast(x, labels, empty, extra)
         (g,) = torch.autograd.grad(out, x)
         assert out.item() == 0.0 and torch.isfinite(g).all() and (g == 0).all()
+
+
+@pytest.mark.parametrize("first,count", [(0, 6), (2, 3), (0, 0)])
+def test_fused_bce_dice_equals_the_one_hot_definitions(first, count):
+    """One autograd node for BCE_w + Dice: same values and gradients, exact zeros where the mask is 0."""
+    gl, _, labels, explored, _ = _inputs(3, b=3, h=16, w=14)
+    gl = gl * 5
+    gl[0, 0, 0, 0], gl[1, 3, 2, 2] = 80.0, -80.0
+    mask = (~explored).float()
+    onehot = F.one_hot(labels, 10).permute(0, 3, 1, 2)
+    weights = torch.rand(10, generator=torch.Generator().manual_seed(1)) * 3
+    a_in, b_in = gl.clone().requires_grad_(), gl.clone().requires_grad_()
+    bce, dice = masked_bce_dice_labels(a_in, labels, mask, weights, first, count)
+    ref_bce = masked_weighted_bce(b_in, onehot, mask, weights)
+    ref_dice = masked_soft_dice(b_in, onehot, mask, tuple(range(first, first + count))) if count else 0.0 * ref_bce
+    (bce + 0.7 * dice).backward()
+    (ref_bce + 0.7 * ref_dice).backward()
+    assert torch.allclose(bce, ref_bce, rtol=1e-6) and torch.allclose(dice, ref_dice, rtol=1e-6, atol=1e-7)
+    assert torch.allclose(a_in.grad, b_in.grad, rtol=1e-5, atol=1e-9)
+    assert (a_in.grad[mask.unsqueeze(1).expand_as(a_in.grad) == 0] == 0).all()
+
+
+def test_fused_bce_dice_gradcheck_empty_mask_and_low_precision():
+    g = torch.Generator().manual_seed(0)
+    x = (torch.randn(2, 10, 5, 4, dtype=torch.float64, generator=g) * 2).requires_grad_()
+    labels = torch.randint(0, 10, (2, 5, 4), generator=g)
+    mask = (torch.rand(2, 5, 4, generator=g) > 0.3).double()
+    w = torch.rand(10, dtype=torch.float64, generator=g)
+    assert torch.autograd.gradcheck(lambda t: masked_bce_dice_labels(t, labels, mask, w, 0, 6, smooth=0.5), (x,))
+    empty = torch.zeros(2, 5, 4)
+    xe = x.detach().float().requires_grad_()
+    bce, dice = masked_bce_dice_labels(xe, labels, empty, w.float(), 0, 6)
+    (bce + dice).backward()
+    assert bce.item() == 0.0 and dice.item() == 0.0 and (xe.grad == 0).all()
+    xb = x.detach().bfloat16().requires_grad_()  # autocast hands the loss bf16 logits; it computes in float32
+    bce, dice = masked_bce_dice_labels(xb, labels, mask.float(), w.float(), 0, 6)
+    (bce + dice).backward()
+    ref_bce, ref_dice = masked_bce_dice_labels(xb.detach().float(), labels, mask.float(), w.float(), 0, 6)
+    assert xb.grad.dtype == torch.bfloat16 and bce.dtype == torch.float32
+    assert torch.allclose(bce, ref_bce) and torch.allclose(dice, ref_dice)
+    with pytest.raises(ValueError, match="dice channels"):
+        masked_bce_dice_labels(x, labels, mask, w, 8, 3)
