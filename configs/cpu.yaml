@@ -2,7 +2,9 @@
 # ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to 128 px
 # (input_downsample 2), a 128-channel pyramid head, channels-last memory, batch 8, 1000 iterations of
 # Adam with the paper's polynomial decay (lr raised to 2e-3 for the short schedule) and a soft Dice term
-# on the room classes beside the paper's BCE (the recipe sweep in docs/results.md), a fifth of the samples replayed earlier steps; evaluated on full maps.
+# on the room classes beside the paper's BCE (the recipe sweep in docs/results.md), a fifth of the samples
+# replayed earlier steps, bfloat16 autocast (the loss stays float32), and test-time augmentation over the
+# 8 flips/quarter turns of the input (tta) when evaluating; evaluated on full maps.
 #   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
 #   semsight-bench fit  --config configs/cpu.yaml
 #   semsight-bench test --config configs/cpu.yaml --ckpt_path runs/cpu/lightning_logs/version_0/checkpoints/last.ckpt
@@ -10,6 +12,7 @@
 seed_everything: 0
 trainer:
   accelerator: cpu
+  precision: bf16-mixed
   max_steps: 1000
   val_check_interval: 500
   check_val_every_n_epoch: null
@@ -39,6 +42,7 @@ model:
     poly_power: 0.9
     input_downsample: 2
     channels_last: true
+    tta: true
 data:
   class_path: datamodules.ExplorationDataModule
   init_args:

@@ -59,3 +59,44 @@ def test_blocked_is_the_sum_of_wall_and_outside_probabilities():
 def test_unknown_pq_source_is_refused():
     with pytest.raises(ValueError, match="pq_source"):
         BatchedPredictor(FixedHeads(), pq_source="middle")
+
+
+class ConvHeads(nn.Module):
+    """A 1x1 convolution: its output dtype shows whether autocast was on."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        torch.manual_seed(0)
+        self.conv = nn.Conv2d(14, 11, 1)
+        self.dtypes: list[torch.dtype] = []
+
+    def forward(self, x, q):
+        out = self.conv(x)
+        self.dtypes.append(out.dtype)
+        return out[:, :10], out[:, 10:]
+
+
+def test_bf16_precision_runs_the_forward_pass_under_autocast():
+    agents = [FakeAgent(0), FakeAgent(2)]
+    for a in agents:
+        a.labels[4:9, 3:12] = 1
+        a.explored[2:10, 2:14] = True
+    net = ConvHeads()
+    full = BatchedPredictor(net, pq_source="target")(agents)
+    half = BatchedPredictor(net, pq_source="target", precision="bf16")(agents)
+    assert net.dtypes == [torch.float32, torch.bfloat16]
+    for (p32, b32), (p16, b16) in zip(full, half):
+        assert p16.dtype == np.float32 and b16.dtype == np.float32
+        np.testing.assert_allclose(p16, p32, atol=0.02)
+        np.testing.assert_allclose(b16, b32, atol=0.03)
+    with pytest.raises(ValueError, match="precision"):
+        BatchedPredictor(net, precision="16")
+
+
+def test_navigation_config_names_a_bad_precision():
+    from semsight_bench.errors import UserError
+    from semsight_bench.navigation.config import NavigationConfig
+
+    assert NavigationConfig(precision="bf16").validate().precision == "bf16"
+    with pytest.raises(UserError, match="--precision: expected one of 32, bf16"):
+        NavigationConfig(precision="fp16").validate()

@@ -3,10 +3,13 @@
 # Data: 300 procedural apartments (the default generator), the default 36 px sensor, 20 recorded frames.
 # Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
 # 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
-# pyramid head, channels-last memory (about 20% faster per iteration on a CPU), 4,000 Adam iterations
-# at batch 8, lr 2e-3 with the paper's polynomial decay, and a soft Dice term on the room classes beside
-# the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony and storage; the
-# recipe sweep and the learning curve in docs/results.md). ObservedOnly is the same network supervised on explored pixels only, given 1,000
+# pyramid head, channels-last memory, bfloat16 autocast (precision bf16-mixed: the loss stays float32;
+# with the fused loss about 1.7x less time per iteration than float32 on a CPU with AMX/AVX-512 bf16),
+# 6,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
+# room classes beside the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony
+# and storage), and test-time augmentation (tta: the logits averaged over the 8 flips and quarter turns
+# of the input, wherever the model is evaluated). The recipe sweep and the learning curve are in
+# docs/results.md. ObservedOnly is the same network supervised on explored pixels only, given 1,000
 # iterations to stay in the budget (its failure is structural: it is never shown that unexplored
 # space beyond the walls is outside). A fifth of the training samples are earlier steps replayed from
 # the stored paths (early_states), because navigation asks for predictions from step 0.
@@ -26,24 +29,25 @@ datamodule:
   augment: true
   early_states: 0.2
 trainer:
-  max_steps: 4000
-  val_check_interval: 1000
+  max_steps: 6000
+  val_check_interval: 1500
   check_val_every_n_epoch: null
   limit_val_batches: 10
   accelerator: auto
   devices: 1
+  precision: bf16-mixed   # autocast on the CPU; the non-learned baselines compute in float32 regardless
   log_every_n_steps: 20
 seeds: [0]
 models:
   - name: PSPNet
     class: PSPNet
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0, tta: true}
   - name: ObservedOnly
     class: ObservedOnly
     trainer: {max_steps: 1000, val_check_interval: 500}
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true, lambda_dice: 1.0}
+                input_downsample: 2, channels_last: true, lambda_dice: 1.0, tta: true}
   - name: CopyObserved
     class: CopyObserved
     train: false
@@ -61,5 +65,6 @@ navigation:
   predictors: [PSPNet]
   pq_sources: [target, global, truth]   # the paper's target head, the global head's channel q, the ceiling
   render: 2
+  precision: bf16         # the model's forward pass under bfloat16 autocast, as in training and test
 figures:
   samples: 3

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from semsight_bench.errors import UserError
-from semsight_bench.navigation.config import PQ_SOURCES, SEMSIGHT_RULES, NavigationConfig
+from semsight_bench.navigation.config import PQ_SOURCES, PRECISIONS, SEMSIGHT_RULES, NavigationConfig
 
 D = NavigationConfig()
 
@@ -72,6 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--render", type=int, default=D.render, metavar="K", help="write trajectory PNGs of the first K episodes")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="predictor device (default auto)")
     p.add_argument("--batch-size", type=int, default=D.batch_size, help=f"predictor batch size (default {D.batch_size})")
+    p.add_argument("--precision", default=D.precision, choices=PRECISIONS,
+                   help="the predictor's forward pass in float32 (32, default) or under bfloat16 autocast (bf16: "
+                        "what a model trained with precision bf16-mixed saw; faster on CPUs with bf16 units)")
     p.add_argument("--lockstep", type=int, default=D.lockstep, help=f"semsight episodes advanced together (default {D.lockstep})")
     p.add_argument("--no-per-class", action="store_true", help="print only the overall rows")
     p.set_defaults(func=run)
@@ -88,7 +91,7 @@ def config_from_args(args: argparse.Namespace) -> NavigationConfig:
         window_px=args.window_px, margin_px=args.margin_px, batch_size=args.batch_size, lockstep=args.lockstep,
         render=args.render, unknown_cost=args.unknown_cost, wall_cost=args.wall_cost, wall_px=args.wall_px,
         room_cost=args.room_cost, blocked_cost=args.blocked_cost,
-        blocked_threshold=args.blocked_threshold, decide_every=args.decide_every,
+        blocked_threshold=args.blocked_threshold, decide_every=args.decide_every, precision=args.precision,
     ).validate()
 
 

@@ -45,7 +45,7 @@ def run_navigation(
     else:
         source = {"data": str(data_dir), "split": split, "layouts": len(plans)}
         episodes = make_episodes(plans, config.episodes, config.seed, sim_config, config.max_steps, source)
-    agent_predictor = make_predictor(config.pq_source, predictor, config.batch_size)
+    agent_predictor = make_predictor(config.pq_source, predictor, config.batch_size, config.precision)
     if "semsight" in config.policies and agent_predictor is None:
         raise UserError(f"--pq-source {config.pq_source}: the semsight policy needs a predictor "
                         "(a checkpoint or model), or use --pq-source truth")

@@ -127,7 +127,8 @@ class NavigationEvalCallback(Callback):
         pl_module.eval()
         try:
             recs, _ = run_policy(self._plans, self._episodes, self._policy("semsight"), self._sim_config,
-                                 BatchedPredictor(pl_module, self.batch_size, self.config.pq_source))
+                                 BatchedPredictor(pl_module, self.batch_size, self.config.pq_source,
+                                                  self.config.precision))
         finally:
             pl_module.train(was_training)
         nav = _means(recs)

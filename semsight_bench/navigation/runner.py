@@ -61,15 +61,28 @@ class BatchedPredictor:
     head: where the model expects no way through.
     """
 
-    def __init__(self, model: Any, batch_size: int = 32, pq_source: str = "target") -> None:
+    def __init__(self, model: Any, batch_size: int = 32, pq_source: str = "target", precision: str = "32") -> None:
         from semsight_bench.navigation.checkpoint import model_device
 
         if pq_source not in MODEL_PQ_SOURCES:
             raise ValueError(f"pq_source: expected one of {', '.join(MODEL_PQ_SOURCES)}, got {pq_source!r}")
+        if precision not in ("32", "bf16"):
+            raise ValueError(f"precision: expected 32 or bf16, got {precision!r}")
         self.model = model
         self.pq_source = pq_source
         self.batch_size = max(1, int(batch_size))
         self.device = model_device(model)
+        self.precision = precision
+
+    def _autocast(self) -> Any:
+        """bfloat16 autocast for ``precision="bf16"`` (Lightning's bf16-mixed at inference), else nothing."""
+        import contextlib
+
+        import torch
+
+        if self.precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
 
     def __call__(self, agents: Sequence[NavAgent]) -> list[Prediction]:
         import torch
@@ -84,7 +97,8 @@ class BatchedPredictor:
             with torch.inference_mode():
                 xt = torch.from_numpy(x).to(self.device, non_blocking=True)
                 qt = torch.from_numpy(q).to(self.device)
-                global_logits, target_logits = self.model(xt, qt)
+                with self._autocast():
+                    global_logits, target_logits = self.model(xt, qt)
                 if self.pq_source == "global":
                     target_logits = global_logits[torch.arange(len(chunk), device=qt.device), qt]
                 prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
@@ -108,15 +122,17 @@ class TruthPredictor:
 AgentPredictor = Callable[[Sequence[NavAgent]], list[Prediction]]
 
 
-def make_predictor(pq_source: str, model: Any = None, batch_size: int = 32) -> AgentPredictor | None:
-    """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a model)."""
+def make_predictor(pq_source: str, model: Any = None, batch_size: int = 32,
+                   precision: str = "32") -> AgentPredictor | None:
+    """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a model);
+    ``precision="bf16"`` runs the model's forward pass under bfloat16 autocast."""
     if pq_source == "truth":
         return TruthPredictor()
     if model is None:
         return None
     if not hasattr(model, "parameters") and callable(model) and hasattr(model, "batch_size"):
         return model  # already agent-level
-    return BatchedPredictor(model, batch_size, pq_source)
+    return BatchedPredictor(model, batch_size, pq_source, precision)
 
 
 def _maps_for(plans: Sequence, sim_config, cache: dict[int, world.PlanMaps], index: int) -> world.PlanMaps:
