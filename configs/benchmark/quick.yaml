@@ -5,7 +5,7 @@
 # 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
 # pyramid head, channels-last memory, bfloat16 autocast (precision bf16-mixed: the loss stays float32;
 # with the fused loss about 1.7x less time per iteration than float32 on a CPU with AMX/AVX-512 bf16),
-# 6,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
+# 7,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
 # room classes beside the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony
 # and storage), and test-time augmentation (tta: the logits averaged over the 8 flips and quarter turns
 # of the input, wherever the model is evaluated). The recipe sweep and the learning curve are in
@@ -24,13 +24,13 @@ data:
   procedural: {generator: v5}   # the default generator, pinned so this config reproduces docs/results.md
 datamodule:
   batch_size: 8
-  num_workers: 2
+  num_workers: 1          # one loader process: on 2 cores a second one competes with training (~10 ms/iteration)
   crop_size: 256
   augment: true
   early_states: 0.2
 trainer:
-  max_steps: 6000
-  val_check_interval: 1500
+  max_steps: 7000
+  val_check_interval: 1750
   check_val_every_n_epoch: null
   limit_val_batches: 10
   accelerator: auto
