@@ -4,7 +4,7 @@
 # Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
 # 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
 # pyramid head, channels-last memory, bfloat16 autocast (precision bf16-mixed: the loss stays float32;
-# with the fused loss about 1.7x less time per iteration than float32 on a CPU with AMX/AVX-512 bf16),
+# with the fused loss 1.57x less time per iteration than float32 on this CPU with AMX/AVX-512 bf16),
 # 7,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
 # room classes beside the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony
 # and storage), and test-time augmentation (tta: the logits averaged over the 8 flips and quarter turns
