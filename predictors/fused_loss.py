@@ -48,12 +48,8 @@ class _BceDiceLabels(torch.autograd.Function):
         a_k = b_k = pos = None
         if count > 0:
             pr = p.narrow(1, first, count)  # (B,K,H,W), a view
-            # the pixel's slot in the block; K: its class is not in the block
-            if first == 0:
-                pos = lab.squeeze(1).clamp_max(count)
-            else:
-                pos = lab.squeeze(1) - first
-                pos = torch.where((pos >= 0) & (pos < count), pos, torch.full_like(pos, count))
+            pos = lab.squeeze(1) - first  # the pixel's slot in the block; K: its class is not in the block
+            pos = torch.where((pos >= 0) & (pos < count), pos, torch.full_like(pos, count))
             own = pr.gather(1, pos.clamp_max(count - 1).unsqueeze(1)).squeeze(1) * m  # masked p of own class
             flat = pos.reshape(-1)
             inter = own.new_zeros(count + 1).scatter_add_(0, flat, own.reshape(-1))[:count]

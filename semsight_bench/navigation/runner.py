@@ -19,6 +19,7 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.navigation import world
 from semsight_bench.navigation.agent import NavAgent
+from semsight_bench.navigation.config import PRECISIONS
 from semsight_bench.navigation.episodes import EpisodeList
 from semsight_bench.navigation.metrics import EpisodeResult
 from semsight_bench.navigation.policies import Policy
@@ -66,8 +67,8 @@ class BatchedPredictor:
 
         if pq_source not in MODEL_PQ_SOURCES:
             raise ValueError(f"pq_source: expected one of {', '.join(MODEL_PQ_SOURCES)}, got {pq_source!r}")
-        if precision not in ("32", "bf16"):
-            raise ValueError(f"precision: expected 32 or bf16, got {precision!r}")
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
         self.model = model
         self.pq_source = pq_source
         self.batch_size = max(1, int(batch_size))
