@@ -1,9 +1,11 @@
 """One training iteration of the quick recipe (forward, loss, backward, Adam step) in the main process:
-float32 against bfloat16 autocast (what ``precision: bf16-mixed`` does on a CPU), each with the loss
-differentiated op by op by autograd (the naive baseline) and with the fused BCE + Dice node
-(``predictors.fused_loss``, what ``compute_loss`` uses). The four variants alternate ``--repeats``
-times on the same synthetic batches (the datamodule's batch contract, blocky label maps); the table
-gives the median ms per iteration and the speed-up over float32 + autograd measured in the same run.
+float32 against bfloat16 autocast (what ``precision: bf16-mixed`` does on a CPU), the loss
+differentiated op by op by autograd against the fused BCE + Dice node (``predictors.fused_loss``, what
+``compute_loss`` uses), and the logits resized by ``F.interpolate`` against
+``predictors.upsample.resize_bilinear`` (two matrix products, what the networks use). The naive
+baseline is float32 + autograd + F.interpolate. The variants alternate ``--repeats`` times on the same
+synthetic batches (the datamodule's batch contract, blocky label maps); the table gives the median ms
+per iteration and the speed-up over the baseline measured in the same run.
 
     python benchmarks/bench_step.py [--batch 8] [--size 256] [--steps 16] [--repeats 2] [--threads 2]
 
@@ -22,11 +24,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import predictors.loss as loss_module  # noqa: E402
+import predictors.smp_net as smp_net_module  # noqa: E402
 from bench_train import _batches  # noqa: E402
 from predictors import PSPNet  # noqa: E402
 from semsight_bench.semantics import ROOM_CLASSES  # noqa: E402
@@ -41,10 +45,16 @@ def _autograd_pair(x, labels, mask, weights, first, count, smooth=1.0):
     return loss_module.masked_weighted_bce_labels(x, labels, mask, weights), dice
 
 
-def _time_variant(batches, precision: str, loss_fn: Callable, steps: int) -> float:
-    """Median ms of ``steps`` iterations (after 3 warm-up ones) with the given precision and loss."""
-    fused = loss_module.masked_bce_dice_labels
+def _interpolate(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """The resize the networks used before `resize_bilinear`: the same values, a scattering backward."""
+    return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
+
+
+def _time_variant(batches, precision: str, loss_fn: Callable, resize_fn: Callable, steps: int) -> float:
+    """Median ms of ``steps`` iterations (after 3 warm-up ones) with the given precision, loss and resize."""
+    fused, resize = loss_module.masked_bce_dice_labels, smp_net_module.resize_bilinear
     loss_module.masked_bce_dice_labels = loss_fn
+    smp_net_module.resize_bilinear = resize_fn
     try:
         torch.manual_seed(0)
         model = PSPNet(**QUICK_RECIPE)
@@ -66,6 +76,7 @@ def _time_variant(batches, precision: str, loss_fn: Callable, steps: int) -> flo
         return statistics.median(times) * 1000
     finally:
         loss_module.masked_bce_dice_labels = fused
+        smp_net_module.resize_bilinear = resize
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,22 +90,26 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     assert ROOM_CLASSES[0] == 0
     batches = _batches(4, args.batch, args.size, seed=0)
-    variants = [("float32", "fp32", "autograd", _autograd_pair), ("float32", "fp32", "fused", None),
-                ("bf16 autocast", "bf16", "autograd", _autograd_pair), ("bf16 autocast", "bf16", "fused", None)]
-    results: dict[tuple[str, str], list[float]] = {}
+    fused, matmul = loss_module.masked_bce_dice_labels, smp_net_module.resize_bilinear
+    variants = [("float32", "fp32", "autograd", _autograd_pair, "interpolate", _interpolate),
+                ("float32", "fp32", "fused", fused, "matmul", matmul),
+                ("bf16 autocast", "bf16", "autograd", _autograd_pair, "interpolate", _interpolate),
+                ("bf16 autocast", "bf16", "fused", fused, "interpolate", _interpolate),
+                ("bf16 autocast", "bf16", "fused", fused, "matmul", matmul)]
+    results: dict[tuple[str, str, str], list[float]] = {}
     for _ in range(args.repeats):
-        for label, precision, loss_name, fn in variants:
-            ms = _time_variant(batches, precision, fn or loss_module.masked_bce_dice_labels, args.steps)
-            results.setdefault((label, loss_name), []).append(ms)
+        for label, precision, loss_name, loss_fn, resize_name, resize_fn in variants:
+            ms = _time_variant(batches, precision, loss_fn, resize_fn, args.steps)
+            results.setdefault((label, loss_name, resize_name), []).append(ms)
     print(f"training iteration, quick recipe (PSPNet-R18/3, 128-channel head, input_downsample 2, channels-last, "
           f"Dice), batch {args.batch}, {args.size} px, {args.threads} threads, torch {torch.__version__}, "
           f"{platform.machine()} {platform.processor() or platform.system()}; median of {args.steps} iterations, "
           f"best of {args.repeats} alternating repeats")
-    base = min(results[("float32", "autograd")])
-    print(f"{'precision':<16}{'loss':<10}{'ms / iteration':>16}{'vs float32 + autograd':>24}")
-    for (label, loss_name), values in results.items():
+    base = min(results[("float32", "autograd", "interpolate")])
+    print(f"{'precision':<16}{'loss':<10}{'resize':<13}{'ms / iteration':>16}{'vs float32+autograd+interpolate':>34}")
+    for (label, loss_name, resize_name), values in results.items():
         ms = min(values)
-        print(f"{label:<16}{loss_name:<10}{ms:>16.1f}{base / ms:>23.2f}x")
+        print(f"{label:<16}{loss_name:<10}{resize_name:<13}{ms:>16.1f}{base / ms:>33.2f}x")
     return 0
 
 

@@ -34,7 +34,9 @@ class _BceDiceLabels(torch.autograd.Function):
     def forward(ctx: Any, logits: Tensor, labels: Tensor, mask: Tensor, weights: Tensor,  # type: ignore[override]
                 first: int, count: int, smooth: float) -> tuple[Tensor, Tensor]:
         dtype = _work_dtype(logits)
-        x = logits.to(dtype)
+        # channels-last logits (the quick recipe's) are read once into NCHW: every later pass, and above all
+        # the sums over the channel dimension, runs several times faster on the contiguous layout
+        x = logits.to(dtype=dtype, memory_format=torch.contiguous_format)
         m = mask.to(dtype)
         w = weights.to(dtype)
         lab = labels.long().unsqueeze(1)  # (B,1,H,W)
@@ -42,7 +44,8 @@ class _BceDiceLabels(torch.autograd.Function):
         n_safe = n.clamp_min(1.0)
         p = torch.sigmoid(x)
         w_own = w[lab]  # (B,1,H,W): each pixel's own-class weight
-        per = (F.softplus(x).mul_(w.view(1, -1, 1, 1))).sum(dim=1) - (w_own * x.gather(1, lab)).squeeze(1)
+        # elementwise ops and reductions only: a matrix product here would run in bf16 under autocast
+        per = F.softplus(x).mul_(w.view(1, -1, 1, 1)).sum(dim=1) - (w_own * x.gather(1, lab)).squeeze(1)
         bce = (per * m).sum() / n_safe
         dice = bce.new_zeros(())
         a_k = b_k = pos = None
@@ -76,12 +79,14 @@ class _BceDiceLabels(torch.autograd.Function):
             k, first = ctx.count, ctx.first
             md = (m * (grad_dice.to(p.dtype) * nonempty / k)).unsqueeze(1)
             pr = p.narrow(1, first, k)
-            q = pr - pr * pr  # p (1 - p)
-            gr = grad.narrow(1, first, k)
-            gr.addcmul_(q * a_k.view(1, -1, 1, 1), md)
             slot = pos.clamp_max(k - 1).unsqueeze(1)
+            p_own = pr.gather(1, slot)
+            q_own = p_own - p_own * p_own  # p (1 - p) of the pixel's own class, before q is scaled in place
+            q = torch.addcmul(pr, pr, pr, value=-1.0).mul_(md)  # m' p (1 - p)
+            gr = grad.narrow(1, first, k)
+            gr.addcmul_(q, a_k.view(1, -1, 1, 1))
             is_room = (pos < k).unsqueeze(1).to(p.dtype)
-            gr.scatter_add_(1, slot, -(b_k[slot] * q.gather(1, slot) * md * is_room))
+            gr.scatter_add_(1, slot, -(b_k[slot] * q_own * md * is_room))
         return grad.to(ctx.in_dtype), None, None, None, None, None, None
 
 

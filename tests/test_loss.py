@@ -244,16 +244,21 @@ def test_label_indexed_terms_equal_the_one_hot_definitions(seed):
         assert out.item() == 0.0 and torch.isfinite(g).all() and (g == 0).all()
 
 
+@pytest.mark.parametrize("channels_last", [False, True])
 @pytest.mark.parametrize("first,count", [(0, 6), (2, 3), (0, 0)])
-def test_fused_bce_dice_equals_the_one_hot_definitions(first, count):
-    """One autograd node for BCE_w + Dice: same values and gradients, exact zeros where the mask is 0."""
+def test_fused_bce_dice_equals_the_one_hot_definitions(first, count, channels_last):
+    """One autograd node for BCE_w + Dice: same values and gradients, exact zeros where the mask is 0,
+    for NCHW and channels-last logits (the quick recipe's network hands the loss channels-last ones)."""
     gl, _, labels, explored, _ = _inputs(3, b=3, h=16, w=14)
     gl = gl * 5
     gl[0, 0, 0, 0], gl[1, 3, 2, 2] = 80.0, -80.0
+    if channels_last:
+        gl = gl.contiguous(memory_format=torch.channels_last)
     mask = (~explored).float()
     onehot = F.one_hot(labels, 10).permute(0, 3, 1, 2)
     weights = torch.rand(10, generator=torch.Generator().manual_seed(1)) * 3
     a_in, b_in = gl.clone().requires_grad_(), gl.clone().requires_grad_()
+    assert a_in.is_contiguous(memory_format=torch.channels_last) == channels_last
     bce, dice = masked_bce_dice_labels(a_in, labels, mask, weights, first, count)
     ref_bce = masked_weighted_bce(b_in, onehot, mask, weights)
     ref_dice = masked_soft_dice(b_in, onehot, mask, tuple(range(first, first + count))) if count else 0.0 * ref_bce
@@ -284,3 +289,22 @@ def test_fused_bce_dice_gradcheck_empty_mask_and_low_precision():
     assert torch.allclose(bce, ref_bce) and torch.allclose(dice, ref_dice)
     with pytest.raises(ValueError, match="dice channels"):
         masked_bce_dice_labels(x, labels, mask, w, 8, 3)
+
+
+def test_fused_bce_dice_is_the_same_under_autocast():
+    """Training calls the loss inside bf16 autocast: no op in it may be cast down (a matrix product would be)."""
+    g = torch.Generator().manual_seed(2)
+    x = (torch.randn(2, 10, 12, 10, generator=g) * 3).contiguous(memory_format=torch.channels_last)
+    labels = torch.randint(0, 10, (2, 12, 10), generator=g)
+    mask = (torch.rand(2, 12, 10, generator=g) > 0.3).float()
+    w = torch.rand(10, generator=g) + 0.5
+    results = []
+    for autocast in (False, True):
+        xi = x.clone().requires_grad_()
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+            bce, dice = masked_bce_dice_labels(xi, labels, mask, w, 0, 6)
+        (bce + dice).backward()
+        results.append((bce, dice, xi.grad))
+    (b0, d0, g0), (b1, d1, g1) = results
+    assert b0.dtype == b1.dtype == torch.float32
+    assert torch.equal(b0, b1) and torch.equal(d0, d1) and torch.equal(g0, g1)
