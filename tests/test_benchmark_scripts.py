@@ -1,4 +1,4 @@
-"""The loss and training-step benchmarks run on tiny inputs (their agreement checks included); no timing asserted."""
+"""The loss, resize and training-step benchmarks run on tiny inputs (their agreement checks included); no timing asserted."""
 
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ def _load(name: str):
 
 @pytest.mark.parametrize("name,argv", [
     ("bench_loss", ["--batch", "1", "--size", "24", "--repeats", "1", "--threads", "1"]),
+    ("bench_upsample", ["--batch", "1", "--channels", "2", "--size-in", "4", "--size-out", "16", "--repeats", "1",
+                        "--threads", "1"]),
     ("bench_step", ["--batch", "1", "--size", "64", "--steps", "1", "--repeats", "1", "--threads", "1"]),
 ])
 def test_benchmark_prints_its_table(name, argv, capsys):
