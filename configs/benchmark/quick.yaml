@@ -4,8 +4,9 @@
 # Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
 # 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
 # pyramid head, channels-last memory, bfloat16 autocast (precision bf16-mixed: the loss stays float32;
-# with the fused loss 1.57x less time per iteration than float32 on this CPU with AMX/AVX-512 bf16),
-# 7,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
+# with the fused loss and the matrix-product resize 2.19x less time per iteration than float32 with the
+# autograd loss and F.interpolate on this CPU with AMX/AVX-512 bf16, benchmarks/bench_step.py),
+# 8,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
 # room classes beside the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony
 # and storage), and test-time augmentation (tta: the logits averaged over the 8 flips and quarter turns
 # of the input, wherever the model is evaluated). The recipe sweep and the learning curve are in
@@ -29,8 +30,8 @@ datamodule:
   augment: true
   early_states: 0.2
 trainer:
-  max_steps: 7000
-  val_check_interval: 1750
+  max_steps: 8000
+  val_check_interval: 2000
   check_val_every_n_epoch: null
   limit_val_batches: 10
   accelerator: auto
