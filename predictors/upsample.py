@@ -37,8 +37,9 @@ def interpolation_matrix(size_out: int, size_in: int, dtype: torch.dtype = torch
 
 
 def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
-    """(B,C,h,w) -> (B,C,H,W), contiguous; the same values as ``F.interpolate(..., mode="bilinear",
-    align_corners=False)`` without antialiasing, differentiable through two matrix products.
+    """(B,C,h,w) -> (B,C,H,W), contiguous (``x`` itself when it already has that size); the same values as
+    ``F.interpolate(..., mode="bilinear", align_corners=False)`` without antialiasing, differentiable
+    through two matrix products.
 
     Under autocast the products run in its lower precision, as the convolutions around them do.
     """
