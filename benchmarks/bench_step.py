@@ -24,7 +24,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -32,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import predictors.loss as loss_module  # noqa: E402
 import predictors.smp_net as smp_net_module  # noqa: E402
 from bench_train import _batches  # noqa: E402
+from bench_upsample import _interpolate  # noqa: E402
 from predictors import PSPNet  # noqa: E402
 from semsight_bench.semantics import ROOM_CLASSES  # noqa: E402
 
@@ -43,11 +43,6 @@ def _autograd_pair(x, labels, mask, weights, first, count, smooth=1.0):
     """The two label-indexed terms, each differentiated by autograd (the pre-fusion form)."""
     dice = loss_module.masked_soft_dice_labels(x, labels, mask, range(first, first + count), smooth)
     return loss_module.masked_weighted_bce_labels(x, labels, mask, weights), dice
-
-
-def _interpolate(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-    """The resize the networks used before `resize_bilinear`: the same values, a scattering backward."""
-    return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
 
 
 def _time_variant(batches, precision: str, loss_fn: Callable, resize_fn: Callable, steps: int) -> float:

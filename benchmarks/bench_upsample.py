@@ -26,6 +26,7 @@ from predictors.upsample import resize_bilinear  # noqa: E402
 
 
 def _interpolate(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """The resize the networks used before `resize_bilinear`: the same values, a scattering backward."""
     return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
 
 

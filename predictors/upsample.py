@@ -12,6 +12,8 @@ products. The matrices follow PyTorch's ``align_corners=False`` rule, so the val
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch
 from torch import Tensor
 
@@ -36,6 +38,15 @@ def interpolation_matrix(size_out: int, size_in: int, dtype: torch.dtype = torch
     return a.to(dtype=dtype, device=device)
 
 
+@lru_cache(maxsize=64)
+def _cached_matrix(size_out: int, size_in: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """`interpolation_matrix` built once per (sizes, dtype, device): a forward pass reuses it instead of
+    rebuilding it on the host and copying it to the device each time. Callers must not modify it. Built
+    outside inference mode: a matrix first made during validation must still serve training's backward."""
+    with torch.inference_mode(False):
+        return interpolation_matrix(size_out, size_in, dtype, device)
+
+
 def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
     """(B,C,h,w) -> (B,C,H,W), contiguous (``x`` itself when it already has that size); the same values as
     ``F.interpolate(..., mode="bilinear", align_corners=False)`` without antialiasing, differentiable
@@ -48,7 +59,7 @@ def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
     if (h_in, w_in) == (h_out, w_out):
         return x
     dtype = x.dtype if x.dtype in (torch.float16, torch.bfloat16, torch.float64) else torch.float32
-    a_w = interpolation_matrix(w_out, w_in, dtype, x.device)
-    a_h = interpolation_matrix(h_out, h_in, dtype, x.device)
+    a_w = _cached_matrix(w_out, w_in, dtype, x.device)
+    a_h = _cached_matrix(h_out, h_in, dtype, x.device)
     rows = torch.matmul(x.contiguous(), a_w.t())  # (B,C,h,W): the small side first
     return torch.matmul(a_h, rows)  # (B,C,H,W)

@@ -41,3 +41,14 @@ def test_channels_last_float32_and_autocast_inputs():
         low = resize_bilinear(x.bfloat16(), (64, 64))
     assert low.dtype == torch.bfloat16 and torch.allclose(low.float(), ref, atol=0.05)
     assert resize_bilinear(x, (16, 16)) is x
+
+
+def test_matrices_first_built_in_inference_mode_still_serve_backward():
+    """Lightning validates (inference mode) before it trains: the cached matrices must work for both."""
+    x = torch.randn(1, 2, 3, 5)
+    with torch.inference_mode():
+        first = resize_bilinear(x, (11, 13))
+    xg = x.clone().requires_grad_()
+    out = resize_bilinear(xg, (11, 13))
+    out.sum().backward()
+    assert torch.equal(out.detach(), first) and xg.grad is not None
