@@ -57,7 +57,7 @@ def test_navigation_keys_follow_the_navigation_config():
 
 
 def test_shipped_configs_are_valid():
-    for name in ("quick", "paper", "real", "ablation"):
+    for name in ("quick", "paper", "real", "ablation", "curve"):
         cfg = load_config(f"configs/benchmark/{name}.yaml")
         assert cfg.runs()
     ablation = load_config("configs/benchmark/ablation.yaml")
@@ -72,6 +72,19 @@ def test_shipped_configs_are_valid():
                       "procedural_v1": {"generator": "v1"}}  # pinned, as documented
     quick = load_config("configs/benchmark/quick.yaml")
     assert quick.all_data()["main"]["procedural"] == {"generator": "v5"}
+
+
+def test_curve_config_is_the_quick_recipe_five_times_longer():
+    """The documented learning curve trains quick.yaml's PSPNet on quick.yaml's data; only the schedule differs."""
+    quick, curve = load_config("configs/benchmark/quick.yaml"), load_config("configs/benchmark/curve.yaml")
+    assert curve.data == quick.data and curve.datamodule == quick.datamodule and curve.seeds == quick.seeds
+    quick_psp = next(r for r in quick.runs() if r.name == "PSPNet")
+    assert [(r.name, r.model_class, r.init_args) for r in curve.runs()] == [
+        ("PSPNet", quick_psp.model_class, quick_psp.init_args)]
+    assert curve.trainer["max_steps"] == 5 * quick.trainer["max_steps"]
+    assert curve.trainer["max_steps"] % curve.trainer["val_check_interval"] == 0  # validated at the last step
+    same = {k: v for k, v in curve.trainer.items() if k not in ("max_steps", "val_check_interval", "limit_val_batches")}
+    assert same == {k: quick.trainer[k] for k in same}
 
 
 def test_aggregate_and_tables(tmp_path):
