@@ -83,8 +83,9 @@ def test_curve_config_is_the_quick_recipe_five_times_longer():
         ("PSPNet", quick_psp.model_class, quick_psp.init_args)]
     assert curve.trainer["max_steps"] == 5 * quick.trainer["max_steps"]
     assert curve.trainer["max_steps"] % curve.trainer["val_check_interval"] == 0  # validated at the last step
-    same = {k: v for k, v in curve.trainer.items() if k not in ("max_steps", "val_check_interval", "limit_val_batches")}
-    assert same == {k: quick.trainer[k] for k in same}
+    schedule = ("max_steps", "val_check_interval", "limit_val_batches")
+    assert ({k: v for k, v in curve.trainer.items() if k not in schedule}
+            == {k: v for k, v in quick.trainer.items() if k not in schedule})  # the rest of the trainer, both ways
 
 
 def test_aggregate_and_tables(tmp_path):
