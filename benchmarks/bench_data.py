@@ -10,8 +10,9 @@ Measures samples/s of decode + encode + augment:
 * a naive per-sample Python/NumPy loader: ``np.load`` of the shard per sample, per-channel
   encoding, ``scipy.ndimage.rotate`` per channel, ``default_collate``;
 
-and the peak RSS of loading a large cached dataset (default 2,000 synthetic layouts; the bar is
-< 2 GB), measured in a fresh child process so this script's own allocations do not count.
+each the median of up to three timed rounds, with its speed-up over the naive loader; and the peak
+RSS of loading a large cached dataset (default 2,000 synthetic layouts; the bar is < 2 GB), measured
+in a fresh child process so this script's own allocations do not count.
 
     python benchmarks/bench_data.py                       # synthetic data, everything
     python benchmarks/bench_data.py --data data/semsight  # a real `semsight-bench generate` directory
@@ -23,56 +24,60 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import os
 import resource
 import subprocess
 import sys
 import tempfile
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from harness import Table, Timing, header, time_call
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+NAIVE = "naive per-sample loader (np.load + per-channel + scipy)"
 
 
-def _rate(loader, batches: int, warmup: int, expand=None) -> float:
-    """Samples/s over ``batches`` batches after ``warmup`` batches (cycling epochs)."""
+def loader_timing(loader, batches: int, warmup: int, expand: Callable | None = None) -> Timing:
+    """Seconds per sample over ``batches`` batches in up to three rounds, after ``warmup`` batches (the
+    loader's epochs cycle; ``expand`` is applied to every batch, warm-up ones included)."""
     def endless():
         while True:
             yield from loader
 
     it = endless()
-    for batch in itertools.islice(it, warmup):
-        if expand is not None:
-            expand(batch)
-    n = 0
-    t0 = time.perf_counter()
-    for batch in itertools.islice(it, batches):
-        if expand is not None:
-            batch = expand(batch)
-        n += int(batch["query"].shape[0])
-    return n / (time.perf_counter() - t0)
+
+    def take(k: int) -> int:
+        n = 0
+        for batch in itertools.islice(it, k):
+            n += int((expand(batch) if expand is not None else batch)["query"].shape[0])
+        return n
+
+    take(warmup)
+    rounds = max(1, min(3, batches))
+    return time_call(lambda: take(max(1, batches // rounds)), repeats=rounds, warmup=0, units=float)
 
 
-def bench_cached(data_dir: str, workers: int, batch_size: int, batches: int, augment: bool, expand: bool) -> float:
+def bench_cached(data_dir: str, workers: int, batch_size: int, batches: int, augment: bool,
+                 expand: bool) -> Timing:
+    """The cached datamodule's training loader."""
     from datamodules import ExplorationDataModule
 
     dm = ExplorationDataModule(data_dir, num_workers=workers, batch_size=batch_size, augment=augment,
                                persistent_workers=workers > 0)
     dm.setup("fit")
-    loader = dm.train_dataloader()
-    return _rate(loader, batches, warmup=max(2, workers * 2), expand=dm.expand if expand else None)
+    return loader_timing(dm.train_dataloader(), batches, max(2, workers * 2), dm.expand if expand else None)
 
 
-def bench_streaming(workers: int, batch_size: int, batches: int) -> float:
+def bench_streaming(workers: int, batch_size: int, batches: int) -> Timing:
+    """The streaming datamodule's training loader (layouts and episodes simulated in the workers)."""
     from datamodules import ExplorationDataModule
 
-    dm = ExplorationDataModule(mode="streaming", num_workers=workers, batch_size=batch_size, layouts_per_epoch=10_000,
-                               persistent_workers=workers > 0, val_layouts=1, test_layouts=1)
-    loader = dm.train_dataloader()
-    return _rate(loader, batches, warmup=max(1, workers))
+    dm = ExplorationDataModule(mode="streaming", num_workers=workers, batch_size=batch_size,
+                               layouts_per_epoch=10_000, persistent_workers=workers > 0, val_layouts=1,
+                               test_layouts=1)
+    return loader_timing(dm.train_dataloader(), batches, max(1, workers))
 
 
 # ----------------------------------------------------------------------------- the naive loader
@@ -118,25 +123,25 @@ def naive_sample(shard: Path, li: int, k: int, rng: np.random.Generator, crop: i
             "query": q, "target": (lab[:crop, :crop] == q).astype(np.float32)}
 
 
-def bench_naive(data_dir: str, batch_size: int, samples: int) -> float:
-    import torch
+def bench_naive(data_dir: str, batch_size: int, samples: int) -> Timing:
+    """The naive loader: batches of `naive_sample` from random shards, collated by ``default_collate``."""
     from torch.utils.data import default_collate
 
     from semsight_bench.dataset.format import load_manifest
 
-    manifest = load_manifest(data_dir)
-    shards = [s for s in manifest.shards if s.split == "train"]
+    shards = [s for s in load_manifest(data_dir).shards if s.split == "train"]
     rng = np.random.default_rng(0)
-    n, t0 = 0, time.perf_counter()
-    while n < samples:
-        batch = []
+
+    def batch() -> int:
+        samples = []
         for _ in range(batch_size):
             s = shards[rng.integers(len(shards))]
-            batch.append(naive_sample(Path(data_dir) / s.file, int(rng.integers(s.layouts)), int(rng.integers(10)), rng, 256))
-        out = default_collate(batch)
-        assert isinstance(out["x"], torch.Tensor)
-        n += batch_size
-    return n / (time.perf_counter() - t0)
+            samples.append(naive_sample(Path(data_dir) / s.file, int(rng.integers(s.layouts)),
+                                        int(rng.integers(10)), rng, 256))
+        default_collate(samples)
+        return batch_size
+
+    return time_call(batch, repeats=math.ceil(samples / batch_size), warmup=0, units=float)
 
 
 # ----------------------------------------------------------------------------- memory
@@ -152,11 +157,8 @@ def memory_child(data_dir: str, workers: int, batch_size: int) -> None:
     """Load every split of ``data_dir`` and iterate a few training batches; print peak RSS as JSON."""
     from datamodules import ExplorationDataModule
 
-    t0 = time.perf_counter()
     dm = ExplorationDataModule(data_dir, num_workers=workers, batch_size=batch_size)
-    dm.setup("fit")
-    dm.setup("test")
-    load_s = time.perf_counter() - t0
+    load_s = time_call(lambda: (dm.setup("fit"), dm.setup("test")), repeats=1, warmup=0).median
     store_bytes = sum(dm.store(s).nbytes() for s in ("train", "val", "test"))
     samples = sum(len(dm.store(s)) for s in ("train", "val", "test"))
     for _ in itertools.islice(dm.train_dataloader(), 20):
@@ -173,8 +175,11 @@ def memory_child(data_dir: str, workers: int, batch_size: int) -> None:
 
 
 def bench_memory(data_dir: str, workers: int, batch_size: int) -> dict:
+    """`memory_child` in a fresh process; its JSON line as a dict."""
     out = subprocess.run([sys.executable, __file__, "--memory-child", data_dir, "--workers", str(workers),
-                          "--batch-size", str(batch_size)], capture_output=True, text=True, check=True)
+                          "--batch-size", str(batch_size)], capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise SystemExit(f"the memory run failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -205,42 +210,40 @@ def main(argv: list[str] | None = None) -> int:
     if data is None:
         data = os.path.join(tmp.name, "throughput")
         write_synthetic_dataset(data, args.layouts, seed=0)
-    w, bs = args.workers, args.batch_size
-    rows: list[tuple[str, float]] = []
+    w, bs, n = args.workers, args.batch_size, args.batches
+    print(header(f"loader throughput, data {data}, batch {bs}; median of up to 3 rounds each"), flush=True)
+    table = Table("loader")
 
-    def run(name, fn, *a):
-        rate = fn(*a)
-        rows.append((name, rate))
-        print(f"{name:<58} {rate:9.1f} samples/s", flush=True)
+    def run(name: str, timing: Timing) -> None:
+        row = table.add_timing(name, timing, rate="samples/s", baseline=None if name == NAIVE else NAIVE)
+        print(f"  {name:<58} {row.value:9.1f} samples/s", flush=True)
 
-    print(f"data: {data}  batch {bs}  cpus {os.cpu_count()}", flush=True)
-    run(f"cached + augment, {w} workers, loader (compact batches)", bench_cached, data, w, bs, args.batches, True, False)
-    run(f"cached + augment, {w} workers, + full expansion on CPU", bench_cached, data, w, bs, args.batches, True, True)
-    run(f"cached, no augment, {w} workers, loader", bench_cached, data, w, bs, args.batches, False, False)
-    run("cached + augment, per worker (num_workers=0)", bench_cached, data, 0, bs, args.batches // 2, True, False)
-    run("cached + augment, per worker, + full expansion", bench_cached, data, 0, bs, args.batches // 2, True, True)
-    run("naive per-sample loader (np.load + per-channel + scipy)", bench_naive, data, 8, args.naive_samples)
+    run(f"cached + augment, {w} workers, loader (compact batches)", bench_cached(data, w, bs, n, True, False))
+    run(f"cached + augment, {w} workers, + full expansion on CPU", bench_cached(data, w, bs, n, True, True))
+    run(f"cached, no augment, {w} workers, loader", bench_cached(data, w, bs, n, False, False))
+    per_worker = "cached + augment, per worker (num_workers=0)"
+    run(per_worker, bench_cached(data, 0, bs, n // 2, True, False))
+    run("cached + augment, per worker, + full expansion", bench_cached(data, 0, bs, n // 2, True, True))
+    run(NAIVE, bench_naive(data, 8, args.naive_samples))
     if not args.skip_streaming:
-        run(f"streaming + augment, {w} workers (simulated episodes)", bench_streaming, w, bs, args.stream_batches)
-    rates = dict(rows)
-    naive = rates["naive per-sample loader (np.load + per-channel + scipy)"]
-    per_worker = rates["cached + augment, per worker (num_workers=0)"]
-    print(f"speed-up per worker over naive: {per_worker / naive:.1f}x; "
-          f"{w}-worker loader over naive: {rows[0][1] / naive:.1f}x")
-    result = {"throughput": rates, "speedup_per_worker": per_worker / naive}
+        run(f"streaming + augment, {w} workers (simulated episodes)",
+            bench_streaming(w, bs, args.stream_batches))
+    table.print()
+    result = {"throughput": {r.name: r.value for r in table.rows},
+              "speedup_per_worker": table.ratio(per_worker), "table": table.to_dict()}
     if not args.skip_memory:
         mem_data = args.memory_data
         if mem_data is None:
             mem_data = os.path.join(tmp.name, "memory")
-            t0 = time.perf_counter()
-            write_synthetic_dataset(mem_data, args.memory_layouts, seed=1)
-            print(f"wrote {args.memory_layouts} synthetic layouts in {time.perf_counter() - t0:.0f} s", flush=True)
+            wrote = time_call(lambda: write_synthetic_dataset(mem_data, args.memory_layouts, seed=1),
+                              repeats=1, warmup=0)
+            print(f"wrote {args.memory_layouts} synthetic layouts in {wrote.median:.0f} s", flush=True)
         mem = bench_memory(mem_data, w, bs)
         result["memory"] = mem
         print(f"memory: {mem['layouts']} layouts, {mem['samples']} samples loaded in {mem['load_s']:.1f} s; "
               f"compact store {mem['store_mb']:.0f} MB; peak RSS main {mem['peak_rss_mb']:.0f} MB, "
-              f"largest worker {mem['peak_rss_children_mb']:.0f} MB incl. pages shared with main (decoded 14-ch tensors would be "
-              f"{mem['decoded_14ch_gb_if_held']:.0f} GB)")
+              f"largest worker {mem['peak_rss_children_mb']:.0f} MB incl. pages shared with main (decoded "
+              f"14-ch tensors would be {mem['decoded_14ch_gb_if_held']:.0f} GB)")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
     return 0

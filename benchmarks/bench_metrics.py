@@ -3,7 +3,8 @@ per-pixel Python loop computing the same quantity, and the speed-up ratio.
 
 Inputs are procedural floorplans (ground truth), "predictions" made from them by relabelling a
 few rooms and adding blob noise, random explored masks and random target probabilities. The
-naive references are also checked to agree with the fast results.
+naive references are also checked to agree with the fast results. Each row is the median ms per sample
+(``--samples`` for the fast forms, ``--naive-samples`` for the loops) with the speed-up over the loop.
 
     python benchmarks/bench_metrics.py [--samples 16] [--naive-samples 1] [--seed 0]
 """
@@ -11,13 +12,13 @@ naive references are also checked to agree with the fast results.
 from __future__ import annotations
 
 import argparse
-import platform
-import time
 from collections import deque
+from collections.abc import Callable
 
 import cv2
 import numpy as np
 import torch
+from harness import Table, header, time_call, time_items
 
 from semsight_bench.floorplans.procedural import generate_floorplan
 from semsight_bench.lightning.foresight_metrics import ForesightMetrics
@@ -55,8 +56,8 @@ def naive_confusion(pred, labels, explored, inside_only=False):
 
 def naive_auc_ap(prob, y, valid):
     """Exact ROC-AUC and AP by sorting the region's pixels in Python (ties: AUC 1/2, AP one threshold)."""
-    pairs = sorted((float(prob[r, c]), bool(y[r, c])) for r in range(prob.shape[0]) for c in range(prob.shape[1])
-                   if valid[r, c])
+    pairs = sorted((float(prob[r, c]), bool(y[r, c])) for r in range(prob.shape[0])
+                   for c in range(prob.shape[1]) if valid[r, c])
     n_pos = sum(t for _, t in pairs)
     n_neg = len(pairs) - n_pos
     auc_num, neg_below, i = 0.0, 0, 0
@@ -159,74 +160,66 @@ def naive_ece_brier(prob, y, explored, bins=15):
     return sum(abs(sy[b] - sp[b]) for b in range(bins)) / n, brier / n
 
 
-# ----------------------------------------------------------------------------- timing
-def per_sample_ms(func, samples, repeat=3) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for s in samples:
-            func(*s)
-        best = min(best, (time.perf_counter() - t0) / len(samples))
-    return best * 1e3
+# ----------------------------------------------------------------------------- the table
+def fast_forms() -> dict[str, tuple[Callable, Callable]]:
+    """metric -> (fast form, naive per-pixel form), each a function of one sample."""
+    def cm(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored))
+
+    def inside_cm(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.region_masks(labels, explored)["inside"])
+
+    def rank(pred, labels, explored, prob, q):
+        logit = np.log(prob) - np.log1p(-prob)
+        inside = fn.region_masks(labels, explored)["inside"]
+        hist = fn.pq_histogram(logit[None], labels[None], np.array([q]), inside[None])
+        neg, pos = hist[q, 0], hist[q, 1]
+        return fn.roc_auc_from_histogram(neg, pos), fn.average_precision_from_histogram(neg, pos)
+
+    def relaxed(pred, labels, explored, prob, q):
+        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored) & ~fn.boundary_mask(labels, 2))
+
+    def sc(pred, labels, explored, prob, q):
+        return fn.structural_consistency(pred, labels, explored)
+
+    def cal(pred, labels, explored, prob, q):
+        valid = fn.evaluation_mask(explored)
+        y = labels == q
+        return fn.expected_calibration_error(prob, y, valid), fn.brier_score(prob, y, valid)
+
+    return {
+        "confusion matrix (PA/FWIoU/F1)": (cm, lambda p, g, e, pr, q: naive_confusion(p, g, e)),
+        "inside confusion (mIoU/F1)": (inside_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e, True)),
+        "P_q AUC + AP (4096-bin histogram)":
+            (rank, lambda p, g, e, pr, q: naive_auc_ap(pr, g == q, ~e & (g != OUTSIDE))),
+        "relaxed confusion (tol 2)":
+            (relaxed, lambda p, g, e, pr, q: naive_confusion(p, g, e | naive_boundary(g))),
+        "SC (completed map)": (sc, lambda p, g, e, pr, q: naive_sc(p, g, e)),
+        "ECE + Brier": (cal, lambda p, g, e, pr, q: naive_ece_brier(pr, g == q, e)),
+    }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=16, help="samples for the fast implementations")
     ap.add_argument("--naive-samples", type=int, default=1, help="samples for the naive loops (slow)")
     ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     samples = make_samples(max(args.samples, args.naive_samples), args.seed)
     naive = samples[: args.naive_samples]
-
-    def fast_cm(pred, labels, explored, prob, q):
-        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored))
-
-    def fast_relaxed(pred, labels, explored, prob, q):
-        return fn.confusion_matrix(pred, labels, fn.evaluation_mask(explored) & ~fn.boundary_mask(labels, 2))
-
-    def fast_sc(pred, labels, explored, prob, q):
-        return fn.structural_consistency(pred, labels, explored)
-
-    def fast_cal(pred, labels, explored, prob, q):
-        valid = fn.evaluation_mask(explored)
-        return fn.expected_calibration_error(prob, labels == q, valid), fn.brier_score(
-            prob, labels == q, valid
-        )
-
-    def fast_inside_cm(pred, labels, explored, prob, q):
-        return fn.confusion_matrix(pred, labels, fn.region_masks(labels, explored)["inside"])
-
-    def fast_rank(pred, labels, explored, prob, q):
-        logit = np.log(prob) - np.log1p(-prob)
-        hist = fn.pq_histogram(logit[None], labels[None], np.array([q]), fn.region_masks(labels, explored)["inside"][None])
-        return fn.roc_auc_from_histogram(hist[q, 0], hist[q, 1]), fn.average_precision_from_histogram(hist[q, 0], hist[q, 1])
-
-    rows = [
-        ("confusion matrix (PA/FWIoU/F1)", fast_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e)),
-        ("inside confusion (mIoU/F1)", fast_inside_cm, lambda p, g, e, pr, q: naive_confusion(p, g, e, True)),
-        ("P_q AUC + AP (4096-bin histogram)", fast_rank,
-         lambda p, g, e, pr, q: naive_auc_ap(pr, g == q, ~e & (g != OUTSIDE))),
-        (
-            "relaxed confusion (tol 2)",
-            fast_relaxed,
-            lambda p, g, e, pr, q: naive_confusion(p, g, e | naive_boundary(g)),
-        ),
-        ("SC (completed map)", fast_sc, lambda p, g, e, pr, q: naive_sc(p, g, e)),
-        ("ECE + Brier", fast_cal, lambda p, g, e, pr, q: naive_ece_brier(pr, g == q, e)),
-    ]
     fn.structural_consistency(samples[0][0], samples[0][1], samples[0][2])  # numba warm-up / cache load
-    print(f"machine: {platform.processor() or platform.machine()}, torch threads {torch.get_num_threads()}")
-    print(f"{'metric':34s} {'fast ms':>9s} {'naive ms':>10s} {'ratio':>8s}  agree")
-    for name, fast, slow in rows:
+    print(header(f"protocol-v2 metrics, ms per 256x256 sample: median over {len(samples)} samples (naive: "
+                 f"{len(naive)})"), flush=True)
+    table = Table("metric", ("agrees",))
+    for name, (fast, slow) in fast_forms().items():
         atol = 1e-3 if name.startswith("P_q") else 1e-8  # histogram ranking scores: within 1e-3 of exact
         agree = all(  # the naive reference must give the same answer
             np.allclose(np.asarray(fast(*s), dtype=float), np.asarray(slow(*s), dtype=float), atol=atol)
             for s in naive
         )
-        t_fast = per_sample_ms(fast, samples)
-        t_slow = per_sample_ms(slow, naive, repeat=1)
-        print(f"{name:34s} {t_fast:9.3f} {t_slow:10.1f} {t_slow / t_fast:8.0f}x  {agree}")
+        table.add_timing(name, time_items(lambda s, f=fast: f(*s), samples), baseline=f"{name}, naive loop",
+                         cells=(agree,))
+        table.add_timing(f"{name}, naive loop", time_items(lambda s, f=slow: f(*s), naive), cells=("",))
 
     # The torchmetrics umbrella on a batch of 8 (CPU): every metric of both regions at once.
     b = min(8, len(samples))
@@ -237,15 +230,11 @@ def main() -> None:
     target = torch.logit(torch.from_numpy(np.stack([s[3] for s in samples[:b]])).float(), eps=1e-6)[:, None]
     query = torch.tensor([s[4] for s in samples[:b]])
     metric = ForesightMetrics()
-    metric.update(logits, target, labels, explored, query)
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        metric.update(logits, target, labels, explored, query)
-        best = min(best, time.perf_counter() - t0)
-    label = f"ForesightMetrics.update (B={b}, v2)"
-    print(f"{label:34s} {best / b * 1e3:9.3f} {'-':>10s} {'-':>8s}  per sample")
+    timing = time_call(lambda: metric.update(logits, target, labels, explored, query), repeats=3, warmup=1)
+    table.add_timing(f"ForesightMetrics.update (B={b}, v2), per sample", timing, units=b, cells=("",))
+    table.print()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -16,10 +16,9 @@ import argparse
 import heapq
 import io
 import math
-import platform
-import time
 
 import numpy as np
+from harness import Table, Timing, fmt, header, time_call, time_items
 
 from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import pack_explored
@@ -31,7 +30,8 @@ from semsight_bench.sim.sensor import num_rays
 # ----------------------------------------------------------------------------- naive references
 
 
-def python_cast(blocking: np.ndarray, explored: np.ndarray, pos, range_px: float, resolution_deg: float) -> None:
+def python_cast(blocking: np.ndarray, explored: np.ndarray, pos, range_px: float,
+                resolution_deg: float) -> None:
     """Reference 1: per-ray pure-Python grid traversal (same rays, same stopping rule)."""
     h, w = blocking.shape
     r0, c0 = math.floor(pos[0] + 0.5), math.floor(pos[1] + 0.5)
@@ -55,7 +55,8 @@ def python_cast(blocking: np.ndarray, explored: np.ndarray, pos, range_px: float
                 break
 
 
-def numpy_dense_cast(blocking: np.ndarray, explored: np.ndarray, pos, range_px: float, resolution_deg: float) -> None:
+def numpy_dense_cast(blocking: np.ndarray, explored: np.ndarray, pos, range_px: float,
+                     resolution_deg: float) -> None:
     """Reference 2: dense NumPy cast: sample every ray to full range, cut each at its first wall."""
     h, w = blocking.shape
     n = num_rays(resolution_deg)
@@ -110,11 +111,13 @@ class NaiveExplorer(Explorer):
     def _sense(self) -> None:
         st = self.state
         before = st.explored.copy()
-        numpy_dense_cast(self._blocking, st.explored, st.position, self.config.range_px, self.config.resolution_deg)
+        c = self.config
+        numpy_dense_cast(self._blocking, st.explored, st.position, c.range_px, c.resolution_deg)
         new = np.flatnonzero(st.explored & ~before).astype(np.int32)
         from semsight_bench.sim.explorer import _absorb
 
-        _absorb(new, self._nontrav, self._known_trav.view(np.uint8), self._near_block.view(np.uint8), *self._disk)
+        _absorb(new, self._nontrav, self._known_trav.view(np.uint8), self._near_block.view(np.uint8),
+                *self._disk)
 
     def _replan(self) -> bool:
         st = self.state
@@ -131,138 +134,116 @@ class NaiveExplorer(Explorer):
 
 
 # ----------------------------------------------------------------------------- measurements
-
-
-_CPU: dict[str, float] = {}  # CPU-time (thread_time) medians of "ours", by row name
-
-
-def _median_ms(fn, items, cpu_key: str | None = None) -> float:
-    """Median wall ms of fn over items (and, under ``cpu_key``, the median thread CPU ms)."""
-    times, cpu = [], []
-    for it in items:
-        t0, c0 = time.perf_counter(), time.thread_time()
-        fn(it)
-        cpu.append(time.thread_time() - c0)
-        times.append(time.perf_counter() - t0)
-    if cpu_key:
-        _CPU[cpu_key] = 1e3 * float(np.median(cpu))
-    return 1e3 * float(np.median(times))
-
-
-def bench_sensor(plans, range_px, res, n_pos, n_naive, rng):
+def bench_sensor(table: Table, name: str, plans, range_px: float, res: float, n_pos: int, n_naive: int,
+                 rng: np.random.Generator) -> None:
+    """Rows of one sensor config: ms per update (median over positions, the output's allocation taken off)."""
     sensor = RaySensor(range_px, 360.0, res)
     cases = []
     for plan in plans:
         cand = np.argwhere(plan.traversable)
         for p in cand[rng.integers(len(cand), size=max(1, n_pos // len(plans)))]:
             cases.append((blocking_u8(plan.labels), (float(p[0]), float(p[1]))))
-    sensor.sense(cases[0][0], np.zeros(cases[0][0].shape, bool), cases[0][1])  # compile / load cache
-
-    def ours(case):
-        sensor.sense(case[0], np.zeros(case[0].shape, bool), case[1])
-
-    def dense(case):
-        numpy_dense_cast(case[0], np.zeros(case[0].shape, bool), case[1], range_px, res)
-
-    def pyloop(case):
-        python_cast(case[0], np.zeros(case[0].shape, bool), case[1], range_px, res)
-
-    t = _median_ms(ours, cases, cpu_key=f"sensor{range_px}")
-    alloc = _median_ms(lambda case: np.zeros(case[0].shape, bool), cases, cpu_key="alloc")
-    _CPU[f"sensor{range_px}"] -= _CPU["alloc"]
-    return t - alloc, _median_ms(dense, cases) - alloc, _median_ms(pyloop, cases[:n_naive]) - alloc
-
-
-def bench_step(plans, cfg, n_naive):
-    ex = Explorer(cfg)
-    ex.reset(plans[0], 0)
-    ex.run()  # warm-up (numba cache load)
-    per_step, cpu_step, steps_ours = [], [], 0
-    for i, plan in enumerate(plans):
-        ex.reset(plan, i)
-        t0, c0 = time.perf_counter(), time.thread_time()
-        ep = ex.run()
-        cpu_step.append((time.thread_time() - c0) / max(1, ep.steps_taken))
-        per_step.append((time.perf_counter() - t0) / max(1, ep.steps_taken))
-        steps_ours += ep.steps_taken
-    _CPU["step"] = 1e3 * float(np.median(cpu_step))
-    naive = []
-    nx = NaiveExplorer(cfg)
-    for i, plan in enumerate(plans[:n_naive]):
-        nx.reset(plan, i)
-        t0 = time.perf_counter()
-        ep = nx.run()
-        naive.append((time.perf_counter() - t0) / max(1, ep.steps_taken))
-    return 1e3 * float(np.median(per_step)), 1e3 * float(np.median(naive)), steps_ours / len(plans)
+    tag = f"{range_px:g} px sensor"
+    forms = {  # row -> (fn(blocking, explored, pos), cases); the first is ours
+        name: (lambda b, e, p: sensor.sense(b, e, p), cases),
+        f"{tag}, NumPy dense cast": (lambda b, e, p: numpy_dense_cast(b, e, p, range_px, res), cases),
+        f"{tag}, pure-Python per-ray loop":
+            (lambda b, e, p: python_cast(b, e, p, range_px, res), cases[:n_naive]),
+    }
+    for row, (fn, items) in forms.items():
+        t = time_items(lambda case, fn=fn: fn(case[0], np.zeros(case[0].shape, bool), case[1]), items,
+                       warmup=1)
+        ours = row == name
+        cpu = fmt(1e3 * t.cpu_median) if ours else ""  # every form allocates the same explored mask
+        table.add(row, 1e3 * t.median, "ms/update", cells=(cpu,),
+                  baseline=list(forms)[1:] if ours else None)
 
 
-def bench_layouts(n, cfg, n_naive):
+def episodes(explorer: Explorer, plans, warmup: int) -> Timing:
+    """Seconds per exploration step of one episode per plan (the median over episodes is the figure)."""
+    def episode(item: tuple) -> object:
+        explorer.reset(item[1], item[0])
+        return explorer.run()
+
+    return time_items(episode, list(enumerate(plans)), warmup=warmup, units=lambda ep: max(1, ep.steps_taken))
+
+
+def bench_step(table: Table, plans, cfg: SimConfig, n_naive: int) -> float:
+    """Rows of the full exploration step (ms per step, median over episodes); returns the mean steps."""
+    naive = "step: dense cast + NumPy frontiers + Python Dijkstra"
+    ours, ref = episodes(Explorer(cfg), plans, 1), episodes(NaiveExplorer(cfg), plans[:n_naive], 0)
+    table.add("exploration step (sensor+frontier+planning)", 1e3 * ours.median, "ms/step", baseline=naive,
+              cells=(fmt(1e3 * ours.cpu_median),))
+    table.add(naive, 1e3 * ref.median, "ms/step", cells=("",))
+    return float(np.mean(ours.units))
+
+
+def bench_layouts(table: Table, n: int, cfg: SimConfig, n_naive: int) -> None:
+    """Rows of layouts/s end to end: generate a plan and explore it, with the fast and the naive explorer."""
     generate_floorplan(10_000)
-    t0, c0 = time.perf_counter(), time.thread_time()
-    for s in range(n):
-        run_exploration(generate_floorplan(10_000 + s), cfg, s)
-    ours = n / (time.perf_counter() - t0)
-    _CPU["layouts"] = n / (time.thread_time() - c0)
     nx = NaiveExplorer(cfg)
-    t0 = time.perf_counter()
-    for s in range(n_naive):
+
+    def naive(s: int) -> None:
         nx.reset(generate_floorplan(10_000 + s), s)
         nx.run()
-    return ours, n_naive / (time.perf_counter() - t0)
+
+    fast = time_call(lambda: [run_exploration(generate_floorplan(10_000 + s), cfg, s) for s in range(n)],
+                     repeats=1, warmup=0)
+    slow = time_call(lambda: [naive(s) for s in range(n_naive)], repeats=1, warmup=0)
+    naive_name = "the same with the naive explorer"
+    table.add_timing("generate plan + run_exploration", fast, rate="layouts/s", units=n, baseline=naive_name,
+                     cells=(fmt(n / fast.cpu_median),))
+    table.add_timing(naive_name, slow, rate="layouts/s", units=max(1, n_naive), cells=("",))
 
 
-def bench_bytes(plans, cfg):
+def bench_bytes(table: Table, plans, cfg: SimConfig) -> float:
+    """Rows of bytes per stored explored frame; returns the mean bytes of one stored layout."""
     ours, raw, layout = [], [], []
     for i, plan in enumerate(plans):
         ep = run_exploration(plan, cfg, i)
-        bio = io.BytesIO()
-        np.savez_compressed(bio, explored=pack_explored(ep.explored))
-        ours.append(len(bio.getvalue()) / ep.num_frames)
-        bio = io.BytesIO()
-        np.savez(bio, explored=ep.explored)
-        raw.append(len(bio.getvalue()) / ep.num_frames)
+        for out, save, frames in ((ours, np.savez_compressed, pack_explored(ep.explored)),
+                                  (raw, np.savez, ep.explored)):
+            bio = io.BytesIO()
+            save(bio, explored=frames)
+            out.append(len(bio.getvalue()) / ep.num_frames)
         bio = io.BytesIO()
         np.savez_compressed(bio, labels=plan.labels, path=ep.path, frame_steps=ep.frame_steps,
                             explored=pack_explored(ep.explored))
         layout.append(len(bio.getvalue()))
-    return float(np.mean(ours)), float(np.mean(raw)), float(np.mean(layout))
+    table.add("stored explored frame (packbits + savez_compressed)", float(np.mean(ours)), "bytes/frame",
+              baseline="frame as bool savez", cells=("",))
+    table.add("frame as bool savez", float(np.mean(raw)), "bytes/frame", cells=("",))
+    return float(np.mean(layout))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--layouts", type=int, default=20, help="procedural layouts for the step and layouts/s rows")
+    ap.add_argument("--layouts", type=int, default=20,
+                    help="procedural layouts for the step and layouts/s rows")
     ap.add_argument("--positions", type=int, default=200, help="sensor positions per config")
     ap.add_argument("--naive-positions", type=int, default=5, help="positions for the pure-Python caster")
     ap.add_argument("--naive-layouts", type=int, default=2, help="layouts for the naive explorer")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     plans = [generate_floorplan(s) for s in range(args.layouts)]
     cfg = SimConfig()
-    rows = []
+    print(header(f"exploration simulator, {args.layouts} procedural layouts, numpy {np.__version__}"),
+          flush=True)
+    table = Table("measure", ("ours cpu",))
     for name, rp, res in (("sensor update, 360deg/0.7deg/125px (bar)", 125.0, 0.7),
                           ("sensor update, 360deg/1deg/64px (protocol v1)", 64.0, 1.0)):
-        ours, dense, pyl = bench_sensor(plans, rp, res, args.positions, args.naive_positions, rng)
-        rows.append((name, "ms/update", ours, _CPU[f"sensor{rp}"], "NumPy dense cast", dense))
-        rows.append((name, "ms/update", ours, _CPU[f"sensor{rp}"], "pure-Python per-ray loop", pyl))
-    step, naive_step, mean_steps = bench_step(plans, cfg, args.naive_layouts)
-    rows.append(("exploration step (sensor+frontier+planning)", "ms/step", step, _CPU["step"],
-                 "dense cast + NumPy frontiers + Python Dijkstra", naive_step))
-    lps, naive_lps = bench_layouts(args.layouts, cfg, args.naive_layouts)
-    rows.append(("generate plan + run_exploration", "layouts/s", lps, _CPU["layouts"], "same with the naive explorer",
-                 naive_lps))
-    b, braw, blay = bench_bytes(plans[:5], cfg)
-    rows.append(("stored explored frame (packbits + savez_compressed)", "bytes/frame", b, b, "bool savez", braw))
-    print(f"# bench_sim on {platform.processor() or platform.machine()}, numpy {np.__version__}; "
-          f"{args.layouts} procedural layouts, mean {mean_steps:.0f} steps/episode (early stop when fully explored)")
-    print(f"{'measure':<52} {'unit':<12} {'ours':>9} {'ours cpu':>9}  {'reference':<48} {'ref':>9} {'ratio':>8}")
-    for name, unit, ours, cpu, ref_name, ref in rows:
-        better = ref / ours if unit != "layouts/s" else ours / ref
-        print(f"{name:<52} {unit:<12} {ours:>9.4g} {cpu:>9.4g}  {ref_name:<48} {ref:>9.4g} {better:>7.1f}x")
-    print("# ours = median wall time on one core; ours cpu = median thread CPU time (less sensitive to a loaded "
-          "machine); ratio = reference / ours (wall)")
+        bench_sensor(table, name, plans, rp, res, args.positions, args.naive_positions, rng)
+    mean_steps = bench_step(table, plans, cfg, args.naive_layouts)
+    bench_layouts(table, args.layouts, cfg, args.naive_layouts)
+    layout_bytes = bench_bytes(table, plans[:5], cfg)
+    table.print()
+    print(f"# mean {mean_steps:.0f} steps/episode (early stop when fully explored); value = median wall time "
+          "on one core, ours cpu = median process CPU time (less sensitive to a loaded machine); the ratio "
+          "is from wall time")
     print(f"# one stored layout (labels + path + frame_steps + {cfg.num_frames} packed frames, compressed): "
-          f"{blay / 1024:.1f} KiB; {sem.NUM_CLASSES} classes")
+          f"{layout_bytes / 1024:.1f} KiB; {sem.NUM_CLASSES} classes")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -4,8 +4,8 @@ pair of kernels (`predictors.kernels`): the loss differentiated op by op by auto
 Dice node, the logits resized by ``F.interpolate`` or by two matrix products. The kernels are chosen
 through the model's ``loss_kernel`` / ``resize_kernel`` arguments. The naive baseline of each precision
 is autograd + F.interpolate. The variants alternate ``--repeats`` times on the same synthetic batches
-(the datamodule's batch contract, blocky label maps); the table gives the median ms per iteration and
-the speed-up over the baseline of the same precision, measured in the same run, and names the machine.
+(`harness.synthetic_batches`); the table gives the median ms per iteration (the best repeat) and the
+speed-up over the baseline of the same precision, measured in the same run, and names the machine.
 
     python benchmarks/bench_step.py [--batch 8] [--size 256] [--steps 16] [--repeats 2] [--threads 2]
                                     [--precisions fp32,bf16]
@@ -16,46 +16,35 @@ bfloat16 pays off where the CPU has bf16 instructions (AVX-512 BF16 / AMX); else
 from __future__ import annotations
 
 import argparse
-import contextlib
-import statistics
-import sys
-import time
-from pathlib import Path
+import itertools
 
 import torch
+from harness import Table, Timing, autocast, header, set_threads, synthetic_batches, time_call
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_train import _batches  # noqa: E402
-
-from predictors import PSPNet  # noqa: E402
-from semsight_bench.precision import detect_machine  # noqa: E402
+from predictors import PSPNet
 
 QUICK_RECIPE = dict(encoder_name="resnet18", encoder_depth=3, psp_out_channels=128, psp_dropout=0.1, lr=2e-3,
                     input_downsample=2, channels_last=True, lambda_dice=1.0, max_steps=1000)
+KERNELS = (("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "matmul"), ("fused", "matmul"))
+PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 
 
-def _time_variant(batches, precision: str, loss_kernel: str, resize_kernel: str, steps: int) -> float:
-    """Median ms of ``steps`` iterations (after 3 warm-up ones) with the given precision and kernels."""
+def time_variant(batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str, steps: int) -> Timing:
+    """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) with these kernels."""
     torch.manual_seed(0)
     model = PSPNet(loss_kernel=loss_kernel, resize_kernel=resize_kernel, **QUICK_RECIPE)
     model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), 2e-3)
-    autocast = (lambda: torch.autocast("cpu", dtype=torch.bfloat16)) if precision == "bf16" \
-        else contextlib.nullcontext
-    times = []
-    for i in range(steps + 3):
-        b = batches[i % len(batches)]
-        t0 = time.perf_counter()
-        with autocast():
-            _, _, losses = model._step(b)
+    cycle = itertools.cycle(batches)
+
+    def iteration() -> None:
+        with autocast(bf16):
+            _, _, losses = model._step(next(cycle))
         losses["loss"].backward()
         opt.step()
         opt.zero_grad()
-        if i >= 3:
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1000
+
+    return time_call(iteration, repeats=steps, warmup=3)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,28 +55,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--precisions", default="fp32,bf16",
-                    help="comma-separated subset of fp32,bf16 (bf16 is emulated, ~12x slower, without bf16 units)")
+                    help="comma-separated subset of fp32,bf16 (bf16 is emulated, ~12x slower, without bf16 "
+                         "units)")
     args = ap.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    wanted = {p.strip() for p in args.precisions.split(",")}
-    batches = _batches(4, args.batch, args.size, seed=0)
-    kernels = [("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "matmul"), ("fused", "matmul")]
-    variants = [(label, precision, loss, resize) for label, precision in (("float32", "fp32"), ("bf16 autocast", "bf16"))
-                if precision in wanted for loss, resize in kernels]
-    results: dict[tuple[str, str, str], list[float]] = {}
+    set_threads(args.threads)
+    wanted = [p for p in PRECISIONS if p in {w.strip() for w in args.precisions.split(",")}]
+    print(header(f"training iteration, quick recipe (PSPNet-R18/3, 128-channel head, input_downsample 2, "
+                 f"channels-last, Dice), batch {args.batch}, {args.size} px; median of {args.steps} "
+                 f"iterations, best of {args.repeats} alternating repeats"), flush=True)
+    batches = synthetic_batches(4, args.batch, args.size, seed=0)
+    variants = [(PRECISIONS[p], loss, resize) for p in wanted for loss, resize in KERNELS]
+    runs: dict[tuple[str, str, str], list[Timing]] = {v: [] for v in variants}
     for _ in range(args.repeats):
-        for label, precision, loss_name, resize_name in variants:
-            ms = _time_variant(batches, precision, loss_name, resize_name, args.steps)
-            results.setdefault((label, loss_name, resize_name), []).append(ms)
-    print(f"training iteration, quick recipe (PSPNet-R18/3, 128-channel head, input_downsample 2, channels-last, "
-          f"Dice), batch {args.batch}, {args.size} px, {args.threads} threads, torch {torch.__version__}; "
-          f"{detect_machine().describe()}; median of {args.steps} iterations, best of {args.repeats} "
-          "alternating repeats")
-    print(f"{'precision':<16}{'loss':<10}{'resize':<13}{'ms / iteration':>16}{'vs autograd+interpolate':>26}")
-    for (label, loss_name, resize_name), values in results.items():
-        base = min(results[(label, "autograd", "interpolate")])
-        ms = min(values)
-        print(f"{label:<16}{loss_name:<10}{resize_name:<13}{ms:>16.1f}{base / ms:>25.2f}x")
+        for v in variants:
+            runs[v].append(time_variant(batches, v[0] != "float32", v[1], v[2], args.steps))
+    table = Table("precision, loss + resize kernels")
+    for (label, loss, resize), timings in runs.items():
+        base = f"{label}, autograd + interpolate"
+        name = f"{label}, {loss} + {resize}"
+        table.add_timing(name, min(timings, key=lambda t: t.median), baseline=None if name == base else base)
+    table.print()
     return 0
 
 
