@@ -30,6 +30,8 @@ from datamodules.augment import AugmentConfig
 from datamodules.samples import SampleWriter, alloc_compact_batch, expand_batch, numpy_views
 from datamodules.store import EpisodeStore, shard_from_episode
 from semsight_bench.dataset.format import ShardData
+from semsight_bench.dataset.generate import explore_in_frame
+from semsight_bench.floorplans.frame import FrameConfig
 from semsight_bench.seeding import derive_seed, rng_for
 
 SEED_MODULUS = 2**31
@@ -95,15 +97,15 @@ class StreamSpec:
     seed: int
     sim: Any  # semsight_bench.sim.SimConfig
     procedural: Any  # semsight_bench.floorplans.procedural.ProceduralConfig | None
+    frame: FrameConfig = FrameConfig()
 
 
 def simulate_shard(spec: StreamSpec, layout_seed: int) -> ShardData:
     """Generate one procedural layout and its exploration episode (the `generate` rule) as a one-layout shard."""
     from semsight_bench.floorplans.procedural import generate_floorplan
-    from semsight_bench.sim import run_exploration
 
-    plan = generate_floorplan(int(layout_seed), spec.procedural)
-    episode = run_exploration(plan, spec.sim, seed=derive_seed(spec.seed, "episode", int(layout_seed)))
+    plan, episode = explore_in_frame(generate_floorplan(int(layout_seed), spec.procedural), spec.sim, spec.frame,
+                                     derive_seed(spec.seed, "episode", int(layout_seed)))
     return shard_from_episode(plan.labels, episode.path, episode.frame_steps, episode.explored, plan.id, int(layout_seed))
 
 

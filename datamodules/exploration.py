@@ -43,6 +43,7 @@ from datamodules.store import EpisodeStore
 from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import DatasetFormatError, Manifest, load_manifest
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import FrameConfig
 from semsight_bench.seeding import derive_seed
 
 DEFAULT_TRAIN_FRAMES = tuple(range(10))
@@ -236,14 +237,13 @@ class ExplorationDataModule(pl.LightningDataModule):
             cfg = self.manifest.config if self.manifest is not None else {}
             sim_d = self._sim_arg if self._sim_arg is not None else cfg.get("sim")
             proc_d = self._procedural_arg if self._procedural_arg is not None else cfg.get("procedural")
-            if self._procedural_arg is None and isinstance(proc_d, dict) and "generator" not in proc_d:
-                proc_d = {**proc_d, "generator": "v1"}  # manifests written before v2 existed were made with v1
             if self.manifest is not None and cfg.get("source", "procedural") != "procedural" and self._procedural_arg is None:
                 raise UserError(f"{self.data_dir}/manifest.json: config.source is {cfg.get('source')!r}; "
                                 "streaming mode simulates procedural layouts only (pass data.procedural to force it)")
             sim = SimConfig.from_dict(dict(sim_d)) if sim_d else SimConfig().validate()
             proc = ProceduralConfig.from_dict(dict(proc_d)) if proc_d else ProceduralConfig().validate()
-            self._spec = StreamSpec(self.seed, sim, proc)
+            frame = FrameConfig.from_dict(cfg.get("frame"))  # the manifest's frame; no manifest: the default
+            self._spec = StreamSpec(self.seed, sim, proc, frame)
         return self._spec
 
     def _replay_sim(self) -> Any:

@@ -246,7 +246,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                  batch_size=batch["x"].shape[0], sync_dist=True)
         metrics = self.val_metrics if stage == "val" else self.test_metrics
         metrics.update(global_logits.float(), target_logits.float(), batch["labels"], batch["explored"],
-                       batch["query"])
+                       batch["query"], layout=batch.get("layout_index"))  # layouts: for the bootstrap CIs
 
     def _log_metrics(self, stage: str) -> None:
         metrics = self.val_metrics if stage == "val" else self.test_metrics

@@ -7,7 +7,13 @@ import csv
 import pytest
 
 from semsight_bench.benchmark.config import load_config, parse_config
-from semsight_bench.benchmark.results import aggregate, navigation_table, prediction_tables, write_csv
+from semsight_bench.benchmark.results import (
+    aggregate,
+    flat_val_metrics,
+    navigation_table,
+    prediction_tables,
+    write_csv,
+)
 from semsight_bench.errors import UserError
 
 BASE = {"models": [{"class_path": "PSPNet", "supervision": ["unexplored", "observed"],
@@ -58,23 +64,27 @@ def test_navigation_keys_follow_the_navigation_config():
 
 
 def test_shipped_configs_are_valid():
-    for name in ("quick", "paper", "real", "ablation", "curve"):
+    for name in ("quick", "paper", "real", "ablation", "curve", "centred"):
         cfg = load_config(f"configs/benchmark/{name}.yaml")
         assert cfg.runs()
     ablation = load_config("configs/benchmark/ablation.yaml")
     assert [r.name for r in ablation.runs() if r.train] == ["PSPNet[unexplored]", "PSPNet[observed]", "PSPNet[all]",
                                                           "PSPNet-sensor64"]
     assert ablation.all_data()["sensor64"]["sim"] == {"range_px": 64}
-    # quick.yaml's data and recipe (its documented numbers predate them: generator v2, the older recipe)
-    assert all(d["procedural"]["generator"] == "v5" for d in ablation.all_data().values())
+    # quick.yaml's data and recipe
+    assert all(d["procedural"].get("preset", "lifull") == "lifull" for d in ablation.all_data().values())
     quick_psp = next(m for m in load_config("configs/benchmark/quick.yaml").models if m["name"] == "PSPNet")
     assert {r.name: r.init_args for r in ablation.runs()}["PSPNet-sensor64"] == quick_psp["init_args"]
     real = load_config("configs/benchmark/real.yaml")
-    pinned = {name: d["procedural"] for name, d in real.all_data().items() if name != "main"}
-    assert pinned == {"procedural": {"generator": "v5"}, "procedural_v4": {"generator": "v4"},
-                      "procedural_v1": {"generator": "v1"}}  # pinned, as documented
+    presets = {name: d["procedural"].get("preset", "lifull") for name, d in real.all_data().items() if name != "main"}
+    assert presets == {"procedural": "lifull", "procedural_corridor": "corridor"}  # the two presets compared
     quick = load_config("configs/benchmark/quick.yaml")
-    assert quick.all_data()["main"]["procedural"] == {"generator": "v5"}
+    main_data = quick.all_data()["main"]
+    assert main_data["procedural"] == {"preset": "lifull"} and main_data["frame"] == {"kind": "robot", "canvas": 512}
+    counts = main_data["splits"]
+    assert counts[1] >= 100 and counts[2] >= 200 and sum(counts) == main_data["layouts"]
+    centred = load_config("configs/benchmark/centred.yaml").all_data()["main"]
+    assert centred["frame"] == {"kind": "centred", "canvas": 256}
 
 
 def _flat(node, prefix=""):
@@ -103,22 +113,39 @@ def test_curve_config_resolves_to_quick_with_only_the_schedule_changed():
 
 def test_aggregate_and_tables(tmp_path):
     rows = [{"name": "A", "seed": 0, "inside_pa": 0.5, "inside_pa_relaxed": 0.6, "canvas_fwiou": 0.9,
-             "train_seconds": 10},
+             "canvas_miou": 0.30, "canvas_miou_ci_low": 0.20, "canvas_miou_ci_high": 0.40,
+             "val_canvas_miou": 0.5,
+             "inside_relaxed_dropped": 0.25, "train_seconds": 10},
             {"name": "A", "seed": 1, "inside_pa": 0.7, "inside_pa_relaxed": 0.8, "canvas_fwiou": 0.7,
-             "train_seconds": 12},
-            {"name": "B", "seed": 0, "inside_pa": 0.1, "inside_pa_relaxed": 0.2, "canvas_fwiou": 0.3}]
+             "canvas_miou": 0.40, "canvas_miou_ci_low": 0.30, "canvas_miou_ci_high": 0.50,
+             "val_canvas_miou": 0.6,
+             "inside_relaxed_dropped": 0.35, "train_seconds": 12},
+            {"name": "B", "seed": 0, "inside_pa": 0.1, "inside_pa_relaxed": 0.2, "canvas_fwiou": 0.3,
+             "canvas_miou": 0.1, "canvas_f1_bedroom": 0.2, "canvas_f1_bedroom_ci_low": 0.1,
+             "canvas_f1_bedroom_ci_high": 0.3},
+            {"name": "LayoutPrior", "seed": 0, "canvas_miou": 0.05}]
     agg = aggregate(rows, ["inside_pa", "inside_pa_relaxed"])
     assert agg["A"]["inside_pa"][0] == pytest.approx(0.6)
     assert agg["A"]["inside_pa"][1] == pytest.approx(0.1414, abs=1e-3)
     assert agg["B"]["inside_pa_relaxed"] == (0.2, 0.0, 1)
     md = prediction_tables(rows)
-    inside, canvas = md.split("### Whole canvas")
-    assert "| A | 2 | 60.0 ± 14.1 | 70.0 ± 14.1 |" in inside and "| B | 1 | 10.0 | 20.0 |" in inside
-    assert "| A | 2 | 80.0 ± 14.1 |" in canvas and "| B | 1 | 30.0 |" in canvas
+    head, inside, inside_f1, canvas = md.split("\n### ")
+    assert head.startswith("### Headline: every unexplored pixel (canvas)")
+    # canvas mIoU [mean CI bounds over seeds], the six F1 columns, val mIoU, train time
+    assert "| A | 2 | 35.0 ± 7.1 [25.0, 45.0] | – | – | – | – | – | – | 55.0 ± 7.1 | 11 ± 1 |" in head
+    assert "| B | 1 | 10.0 | 20.0 [10.0, 30.0] |" in head and "| LayoutPrior | 1 | 5.0 |" in head
+    assert "The non-learned floors LayoutPrior are rows of every table." in head
+    assert "Not in this config: CopyObserved, FrequencyPrior." in head
+    assert "| A | 2 | 60.0 ± 14.1 | 70.0 ± 14.1 | 30.0 ± 7.1 |" in inside  # relaxed PA beside relaxed dropped
+    assert "| B | 1 | 10.0 | 20.0 | – |" in inside and "relaxed dropped %" in inside
+    assert all("| LayoutPrior |" in t for t in (head, inside, inside_f1, canvas))  # the floor: every table
+    assert "| A | 2 | – | – | – | 80.0 ± 14.1 |" in canvas and "| B | 1 | – | – | – | 30.0 |" in canvas
     nav = navigation_table({"frontier": {"steps": {"mean": 50, "low": 40, "high": 60, "n": 3}}})
-    assert "50.0 [40.0, 60.0]" in nav
+    assert "50.0 [40.0, 60.0]" in nav and "bootstrap over layouts" in nav
     p = write_csv(tmp_path / "r.csv", rows)
     assert list(csv.DictReader(open(p)))[2]["inside_pa"] == "0.1"
+    val = flat_val_metrics({"val/canvas/miou": 0.5, "val/loss": 1.0})
+    assert val == {"val_canvas_miou": 0.5, "val_loss": 1.0}
 
 
 def test_extra_datasets_train_data_and_trainer_overrides():

@@ -57,7 +57,8 @@ def benchmark_run(user_module, tmp_path_factory) -> Path:
     cfg = {
         "name": "own-predictor",
         "data": {"layouts": 6, "layouts_per_shard": 2, "splits": [0.34, 0.33, 0.33], "seed": 2, "workers": 1,
-                 "sim": {"max_steps": 30, "frame_every": 3, "num_frames": 10}},
+                 "sim": {"max_steps": 30, "frame_every": 3, "num_frames": 10},
+                 "frame": {"kind": "centred", "canvas": 256}},
         "datamodule": {"batch_size": 2, "num_workers": 0, "crop_size": 64, "persistent_workers": False},
         "trainer": {"max_steps": 2, "val_check_interval": 2, "check_val_every_n_epoch": None, "limit_val_batches": 1,
                     "limit_test_batches": 2, "accelerator": "cpu", "enable_progress_bar": False,

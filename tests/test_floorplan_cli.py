@@ -51,17 +51,27 @@ def test_floorplan_stats_rplan_dir(tmp_path, capsys):
     assert "plans: 2 (2 distinct)  sources: rplan=2" in capsys.readouterr().out
 
 
-def test_floorplan_stats_compare_generators(tmp_path, capsys):
-    """--compare: one column per generator, and --json keeps every column's statistics."""
+def test_floorplan_stats_compare_presets(tmp_path, capsys):
+    """--compare: one column per preset, and --json keeps every column's statistics."""
     js = tmp_path / "cmp.json"
-    assert main(["floorplan-stats", "--compare", "procedural-v1", "procedural-v2", "procedural-v3", "--count", "6",
+    assert main(["floorplan-stats", "--compare", "procedural-lifull", "procedural-corridor", "--count", "6",
                  "--json", str(js)]) == 0
     header = capsys.readouterr().out.splitlines()[0]
-    assert "procedural-v1" in header and "procedural-v3" in header
+    assert "procedural-lifull" in header and "procedural-corridor" in header
     stats = json.loads(js.read_text())
-    assert set(stats) == {"procedural-v1", "procedural-v2", "procedural-v3"}
+    assert set(stats) == {"procedural-lifull", "procedural-corridor"}
     assert all(s["plans"] == 6 for s in stats.values())
-    assert stats["procedural-v3"] != stats["procedural-v2"]
+    assert stats["procedural-lifull"] != stats["procedural-corridor"]
+
+
+def test_floorplan_stats_preset(tmp_path):
+    """--preset picks the plans: the default is lifull, corridor gives other plans."""
+    js = {name: tmp_path / f"{name}.json" for name in ("default", "lifull", "corridor")}
+    assert main(["floorplan-stats", "--count", "4", "--json", str(js["default"])]) == 0
+    for name in ("lifull", "corridor"):
+        assert main(["floorplan-stats", "--count", "4", "--preset", name, "--json", str(js[name])]) == 0
+    stats = {name: json.loads(path.read_text()) for name, path in js.items()}
+    assert stats["default"] == stats["lifull"] != stats["corridor"]
 
 
 @pytest.mark.parametrize(
@@ -71,7 +81,9 @@ def test_floorplan_stats_compare_generators(tmp_path, capsys):
         (["floorplan", "--source", "rplan", "--path", "{tmp}/bad.png", "--out", "{tmp}/x.png"], "bad.png: not a PNG file"),
         (["floorplan", "--seed", "1", "--out", "{tmp}/x.jpg"], "expected a .png file name"),
         (["floorplan-stats", "--count", "0"], "--count: must be >= 1"),
-        (["floorplan-stats", "--compare", "procedural-v9"], "--compare procedural-v9: expected procedural-v1"),
+        (["floorplan-stats", "--compare", "procedural-x"],
+         "--compare procedural-x: expected procedural-lifull, procedural-corridor, r2v, rplan or a .json file"),
+        (["floorplan-stats", "--preset", "x"], "--preset x: expected one of lifull, corridor"),
         (["floorplan-stats", "--source", "rplan", "--path", "{tmp}/nodir"], "file not found"),
     ],
 )

@@ -12,6 +12,7 @@ from semsight_bench.cli import main
 from semsight_bench.dataset import format as fmt
 from semsight_bench.dataset.generate import GenerateConfig, generate_dataset, plan_shards, split_assignment
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import FrameConfig
 from semsight_bench.floorplans.procedural import ProceduralConfig
 from semsight_bench.sim import SimConfig
 
@@ -40,12 +41,15 @@ def test_dataset_follows_the_format(tmp_path):
         assert shard.num_layouts == s.layouts
         assert shard.path.shape[1:] == (13, 2)
         assert shard.frame_steps.tolist() == [[4, 8, 12]] * s.layouts
-        assert shard.explored.shape[1:] == (3, 256, 32)
+        canvas = FrameConfig().canvas
+        assert shard.labels.shape[1:] == (canvas, canvas)
+        assert shard.explored.shape[1:] == (3, canvas, canvas // 8)
+        assert np.all(shard.path[:, 0] == canvas // 2)  # the robot frame: every episode starts at the centre
         for lid in shard.layout_ids:
             assert lid not in ids, f"layout {lid} in two splits"
             ids[lid] = s.split
         # explored never shrinks from frame to frame
-        ex = fmt.unpack_explored(shard.explored, 256)
+        ex = fmt.unpack_explored(shard.explored, canvas)
         assert np.all(ex[:, 1:] >= ex[:, :-1])
     assert set(ids.values()) == {"train", "val", "test"}
     assert not (tmp_path / ".progress.json").exists()

@@ -281,6 +281,30 @@ def test_summary_per_class_and_paired():
     assert s["paired_vs_frontier"]["semsight"]["steps_difference"]["mean"] == pytest.approx(-7 / 3)
 
 
+def test_summary_intervals_resample_layouts_together():
+    """20 layouts x 3 episodes, steps decided by the layout (10 or 30): the layout bootstrap treats 20
+    units, so its interval is wider than the episode bootstrap's (60 units); paired differences too."""
+    layout_of = {ep: ep // 3 for ep in range(60)}
+    recs = [_record(ep, "frontier", 10 if (ep // 3) % 2 else 30) for ep in range(60)]
+    recs += [_record(ep, "semsight", (10 if (ep // 3) % 2 else 30) - (ep // 3) % 2 * 4) for ep in range(60)]
+    by_layout = summary_table(recs, layout_of=layout_of)
+    by_episode = summary_table(recs)
+    lay = by_layout["policies"]["frontier"]["overall"]["steps"]
+    epi = by_episode["policies"]["frontier"]["overall"]["steps"]
+    assert lay["mean"] == epi["mean"] == pytest.approx(20.0) and lay["n"] == 60
+    assert lay["method"] == "layout-bootstrap" and epi["method"] == "episode-bootstrap"
+    # a resample's mean is 10 + K, K ~ Binomial(20, 1/2) layouts at 30 steps: quantiles 6 and 14 (within one)
+    assert lay["low"] == pytest.approx(16.0, abs=1.1) and lay["high"] == pytest.approx(24.0, abs=1.1)
+    assert (lay["high"] - lay["low"]) > 1.3 * (epi["high"] - epi["low"])
+    diff = by_layout["paired_vs_frontier"]["semsight"]["steps_difference"]
+    assert diff["mean"] == pytest.approx(-2.0) and diff["method"] == "paired-layout-bootstrap"
+    assert -4.0 <= diff["low"] < -2.0 < diff["high"] <= 0.0
+    assert by_layout["interval"]["layouts"] == 20 and by_layout["interval"]["draws"] == 1000
+    assert summary_table(recs, layout_of=layout_of) == by_layout  # seeded: the same bounds every time
+    with pytest.raises(UserError, match="no layout index"):
+        summary_table(recs, layout_of={0: 0})
+
+
 def test_json_round_trip(tmp_path):
     plan = _plan(opening=True)
     eps = make_episodes([plan], 5, 2, SIM, source={"note": "test"})
@@ -293,6 +317,7 @@ def test_json_round_trip(tmp_path):
     out = write_results(tmp_path / "nav.json", res)
     again = read_results(out)
     assert again.records == records and again.to_json() == res.to_json()
+    assert res.summary["interval"]["method"] == "layout-bootstrap"  # from the episode list's layout_index
     assert load_episodes(out).to_json() == eps.to_json()  # a result file carries its episode list
 
 

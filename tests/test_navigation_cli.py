@@ -13,7 +13,7 @@ from semsight_bench.errors import UserError
 from semsight_bench.lightning.checkpoint import load_predictor, resolve_class
 from semsight_bench.navigation.records import read_results
 
-PROCEDURAL = {"height": 192, "width": 192, "generator": "v1"}  # v2 needs room for its corridor
+PROCEDURAL: dict = {}  # the default preset on its smallest drawing board (256 px)
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +23,8 @@ def dataset(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("navdata")
     cfg = GenerateConfig(layouts=6, layouts_per_shard=2, splits=(0.34, 0.33, 0.33),
-                         sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict(), procedural=PROCEDURAL)
+                         sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict(), procedural=PROCEDURAL,
+                         frame={"kind": "centred", "canvas": 256})
     generate_dataset(cfg, out, progress=False)
     return out
 

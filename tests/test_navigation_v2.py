@@ -20,15 +20,15 @@ RECORD_KEYS = {"steps", "steps_to_reach", "success", "spl", "path_length_px", "s
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    """30 procedural layouts (seed 7, generator v3: the plans the navigation bars below were measured on), 24 of
-    them in the test split, default simulator except a short recording."""
+    """30 procedural layouts (seed 7, the default preset: the plans the navigation bars below were measured
+    on), 24 of them in the test split, default simulator except a short recording."""
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
     from semsight_bench.sim import SimConfig
 
     out = tmp_path_factory.mktemp("navv2")
     cfg = GenerateConfig(layouts=30, seed=7, layouts_per_shard=10, splits=(0.1, 0.1, 0.8),
                          sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict(),
-                         procedural={"generator": "v3"})
+                         procedural={}, frame={"kind": "centred", "canvas": 256})  # placement-invariant: 256 px is faster
     generate_dataset(cfg, out, progress=False)
     return out
 
@@ -54,29 +54,31 @@ def _truth_steps(truth_runs) -> dict[str, float]:
 
 
 def test_truth_best_rule_is_within_15_percent_of_oracle(truth_runs):
-    """With a perfect P_q the default rule is within 15% of the oracle (measured 20.6 against 18.6, +10%; 23.3
-    without P_blocked)."""
+    """With a perfect P_q the default rule is within 15% of the oracle (measured 17.8 against 16.4, +8.5%;
+    21.5 without P_blocked)."""
     steps = _truth_steps(truth_runs)
     assert steps["semsight"] <= 1.15 * steps["oracle"], steps
 
 
 def test_truth_blocked_map_is_what_brings_the_rule_near_the_oracle(dataset, truth_runs):
-    """Without the predicted wall / outside map the same rule on the same episodes is slower."""
+    """Without the predicted wall / outside map the same rule on the same episodes is slower (measured 21.5
+    against 17.8 steps)."""
     _, _, path = truth_runs
     cfg = NavigationConfig(episodes=50, seed=3, pq_source="truth", policies=("semsight",),
                            rule=MassPerCostRule(blocked_cost=0.0))
     plain = run_navigation(dataset, "test", cfg, episodes_file=path)
-    assert _truth_steps(truth_runs)["semsight"] < _mean(plain.records, "semsight", "steps")
+    assert _truth_steps(truth_runs)["semsight"] < 0.95 * _mean(plain.records, "semsight", "steps")
 
 
 def test_truth_best_rule_beats_frontier_and_the_ranking_rule(truth_runs):
-    """The rule against frontier (61.5) and the ranking rule on the same episodes."""
+    """The rule against frontier (measured 17.8 against 51.3 steps) and the ranking rule (33.7) on the same
+    episodes."""
     _, rank, _ = truth_runs
     steps = _truth_steps(truth_runs)
     assert steps["semsight"] <= 1.3 * steps["oracle"], steps
-    assert steps["semsight"] <= 0.5 * steps["frontier"], steps
+    assert steps["semsight"] <= 0.45 * steps["frontier"], steps
     # the default rule is the better of the two semsight rules on the same episodes
-    assert steps["semsight"] <= _mean(rank.records, "semsight", "steps"), steps
+    assert steps["semsight"] <= 0.8 * _mean(rank.records, "semsight", "steps"), steps
 
 
 def test_metrics_are_self_consistent(truth_runs):

@@ -14,6 +14,10 @@ from semsight_bench import semantics as sem
 from semsight_bench.cli import main
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.r2v import (
+    CANVAS_STEP,
+    DOOR_PX,
+    MAX_EXTENT,
+    footprint_extent,
     iter_r2v,
     list_r2v_files,
     load_r2v,
@@ -22,7 +26,8 @@ from semsight_bench.floorplans.r2v import (
 )
 
 R2V_ROOT = real_r2v_dir()  # $SEMSIGHT_R2V_DIR, else the development copy (conftest.py)
-needs_r2v = pytest.mark.skipif(R2V_ROOT is None, reason="R2V annotations not available (set SEMSIGHT_R2V_DIR)")
+needs_r2v = pytest.mark.skipif(R2V_ROOT is None,
+                               reason="R2V annotations not available (set SEMSIGHT_R2V_DIR)")
 
 # A 400x300 apartment: living room on the left, bedroom (top right) and kitchen (bottom right).
 WALLS = [
@@ -30,6 +35,7 @@ WALLS = [
     (200, 0, 200, 300), (200, 150, 400, 150),  # interior
 ]
 DOORS = [(200, 40, 200, 100), (200, 200, 200, 260), (60, 300, 120, 300)]  # bedroom, kitchen, front door
+SCALE = DOOR_PX / 60  # every door row is 60 file px: the plan's scale in px per file px
 ROOMS = [(50, 100, 150, 150, "living_room"), (250, 50, 350, 100, "bedroom"), (250, 200, 350, 250, "kitchen")]
 ENTRANCE = [(60, 260, 120, 295, "entrance")]
 
@@ -48,37 +54,96 @@ def classes_of(plan) -> set[str]:
     return {sem.CLASS_NAMES[c] for c in plan.room_classes_present()}
 
 
+def px(plan, x: float, y: float) -> tuple[int, int]:
+    """(row, col) of file point (x, y) of the 400x300 test plan, whose wall box is centred on its canvas."""
+    half = plan.shape[0] / 2
+    return int(half + (y - 150) * plan.meta["scale"]), int(half + (x - 200) * plan.meta["scale"])
+
+
 def test_simple_plan(tmp_path):
     path = write_plan(tmp_path / "sub" / "plan.txt")
     plan = load_r2v(path, root=tmp_path)
-    assert plan.id == "sub/plan" and plan.source == "r2v" and plan.labels.shape == (256, 256)
+    assert plan.id == "sub/plan" and plan.source == "r2v"
+    assert plan.shape[0] == plan.shape[1] and plan.shape[0] % CANVAS_STEP == 0
     assert classes_of(plan) == {"living_room", "bedroom", "kitchen"}
     assert len(plan.rooms) == 3
     fronts = [d for d in plan.doors if d.cls == sem.ENTRANCE_DOOR]
     assert len(fronts) == 1 and plan.meta["front_door_rule"] == "entrance"
     assert sum(d.cls == sem.DOORWAY for d in plan.doors) == 2
-    assert all(8 <= max(d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1]) <= 32 for d in plan.doors)
+    assert all(DOOR_PX - 2 <= max(d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1]) <= DOOR_PX
+               for d in plan.doors)
     # the front door touches the outside; the border is outside; exterior walls are 3 px, interior 2 px
     r0, c0, r1, c1 = fronts[0].bbox
     assert (plan.labels[r1: r1 + 1, c0:c1] == sem.OUTSIDE).all()
     assert (plan.labels[0] == sem.OUTSIDE).all() and (plan.labels[:, -1] == sem.OUTSIDE).all()
-    col = plan.labels[:, 60]
+    col = plan.labels[:, px(plan, 150, 0)[1]]
     assert np.diff(np.nonzero(col == sem.WALL)[0][:4]).tolist()[:2] == [1, 1]  # top exterior wall: 3 rows
-    mid = plan.labels[115, :]  # through the living room and the bedroom, below the bedroom door
+    mid = plan.labels[px(plan, 0, 120)[0], :]  # through the living room and the bedroom, below its door
     inner = np.nonzero(mid == sem.WALL)[0]
     runs = np.split(inner, np.nonzero(np.diff(inner) > 1)[0] + 1)
     assert [len(r) for r in runs] == [3, 2, 3]
     assert load_r2v(path, root=tmp_path).labels.tobytes() == plan.labels.tobytes()  # deterministic
 
 
-def test_scale_rule_keeps_aspect_and_margin(tmp_path):
+def _scaled(rows, k: float):
+    """Rows with every coordinate times ``k`` (the plan drawn at another image resolution)."""
+    return [tuple(v * k for v in r[:4]) + tuple(r[4:]) for r in rows]
+
+
+def _shortened(segments, k: float):
+    """Segments shortened to ``k`` times their length about their midpoints (same place, narrower doors)."""
+    out = []
+    for x0, y0, x1, y1 in segments:
+        cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, k * (x1 - x0) / 2, k * (y1 - y0) / 2
+        out.append((cx - hx, cy - hy, cx + hx, cy + hy))
+    return out
+
+
+def test_scale_rule_doors_set_the_scale(tmp_path):
     plan = load_r2v(write_plan(tmp_path / "p.txt"))
+    assert plan.meta["scale"] == pytest.approx(SCALE)
     inside = np.nonzero(plan.labels != sem.OUTSIDE)
     h = inside[0].max() - inside[0].min() + 1
     w = inside[1].max() - inside[1].min() + 1
     assert abs(w / h - 4 / 3) < 0.05
-    assert 0.25 <= w * h / 256**2 <= 0.40
-    assert inside[0].min() >= 8 and inside[1].min() >= 8
+    assert abs(w - 400 * SCALE) <= 3
+    assert plan.meta["footprint_extent"] == max(h, w) == footprint_extent(plan.labels)
+    assert inside[0].min() >= 5 and inside[1].min() >= 5  # outside all round, so the border floods
+    assert plan.shape[0] == CANVAS_STEP * -(-(400 * SCALE + 16) // CANVAS_STEP)  # extent + 2 x 8, rounded up
+    # the image's own resolution does not matter: the same plan drawn twice as large converts the same
+    big = load_r2v(write_plan(tmp_path / "big.txt", _scaled(WALLS, 2), _scaled(DOORS, 2), _scaled(ROOMS, 2),
+                              _scaled(ENTRANCE, 2)))
+    assert np.array_equal(big.labels, plan.labels) and big.meta["scale"] == pytest.approx(SCALE / 2)
+    # the median door sets it, degenerate door rows are ignored
+    doors = DOORS + [(300, 150, 340, 150), (200, 180, 200, 300), (60, 0, 61, 0)]  # 40, 120 and 1 file px
+    assert load_r2v(write_plan(tmp_path / "d.txt", doors=doors)).meta["scale"] == pytest.approx(SCALE)
+
+
+def test_plan_without_usable_door_rows_is_refused(tmp_path):
+    with pytest.raises(UserError, match=r"p\.txt: no door rows to set the physical scale from"):
+        load_r2v(write_plan(tmp_path / "p.txt", doors=[]))
+    with pytest.raises(UserError, match=r"q\.txt: no usable door rows \(all 2 shorter than 4 px\)"):
+        load_r2v(write_plan(tmp_path / "q.txt", doors=[(200, 40, 200, 42), (60, 300, 60, 300)]))
+
+
+def test_extent_over_max_extent_is_refused(tmp_path):
+    path = write_plan(tmp_path / "p.txt")
+    extent = load_r2v(path).meta["footprint_extent"]
+    assert extent <= MAX_EXTENT and load_r2v(path, max_extent=extent).meta["footprint_extent"] == extent
+    refusal = rf"p\.txt: extent {extent} px at physical scale exceeds max_extent 50$"
+    with pytest.raises(UserError, match=refusal):
+        load_r2v(path, max_extent=50)
+    # a plan whose doors are small for its size is large at physical scale: it takes no max_extent
+    small_doors = write_plan(tmp_path / "s.txt", doors=_shortened(DOORS, 0.25))
+    with pytest.raises(UserError, match=rf"extent \d+ px at physical scale exceeds max_extent {MAX_EXTENT}"):
+        load_r2v(small_doors)
+    assert load_r2v(small_doors, max_extent=None).meta["footprint_extent"] > MAX_EXTENT
+    out = dict(iter_r2v(tmp_path, max_extent=50))
+    assert all(isinstance(r, str) and "exceeds max_extent 50" in r for r in out.values()) and len(out) == 2
+    assert all(not isinstance(r, str) for r in dict(iter_r2v(tmp_path, max_extent=None)).values())
+    for bad in (0, -3, 1.5, True, "192"):
+        with pytest.raises(UserError, match="max_extent must be a positive whole number of px"):
+            load_r2v(path, max_extent=bad)
 
 
 def test_leaking_walls_are_refused(tmp_path):
@@ -93,14 +158,14 @@ def test_region_without_label_is_living_room(tmp_path):
     rooms = [r for r in ROOMS if r[4] != "kitchen"]
     plan = load_r2v(write_plan(tmp_path / "p.txt", rooms=rooms))
     assert classes_of(plan) == {"living_room", "bedroom"}
-    assert plan.labels[160, 170] == sem.LIVING_ROOM  # the former kitchen (bottom right)
+    assert plan.labels[px(plan, 300, 225)] == sem.LIVING_ROOM  # the former kitchen (bottom right)
 
 
 def test_two_labels_in_one_region_split_by_nearest_box(tmp_path):
     rooms = ROOMS + [(20, 230, 80, 280, "kitchen")]
     plan = load_r2v(write_plan(tmp_path / "p.txt", rooms=rooms))
     assert classes_of(plan) == {"living_room", "bedroom", "kitchen"}
-    left = plan.labels[:, :120]
+    left = plan.labels[:, :px(plan, 200, 0)[1]]
     assert (left == sem.KITCHEN).any() and (left == sem.LIVING_ROOM).any()
     assert len([r for r in plan.rooms if r.cls == sem.KITCHEN]) == 2
 
@@ -139,7 +204,7 @@ def test_doorless_closet_is_exempt_and_doorless_void_is_wall(tmp_path):
     assert "storage" in classes_of(plan)
     void = load_r2v(write_plan(tmp_path / "b.txt", walls=walls))
     assert "storage" not in classes_of(void) and void.meta["voids_filled"] == 1
-    assert void.labels[15, 15] in (sem.WALL, sem.OUTSIDE) or void.labels[40, 40] == sem.WALL
+    assert void.labels[px(void, 20, 30)] == sem.WALL  # the closet's place
 
 
 @pytest.mark.parametrize("row, match", [
@@ -172,10 +237,11 @@ def test_multi_floor_keeps_the_entrance_floor_or_refuses(tmp_path):
     upstairs = [(250, 200, 350, 250, "bathroom")]
     rooms = ROOMS + _shift(upstairs, 700)
     stairs = [(720, 20, 780, 80, "stairs")]
-    plan = load_r2v(write_plan(tmp_path / "a.txt", walls=walls, doors=doors, rooms=rooms, icons=ENTRANCE + stairs))
+    plan = load_r2v(write_plan(tmp_path / "a.txt", walls=walls, doors=doors, rooms=rooms,
+                               icons=ENTRANCE + stairs))
     assert plan.meta["floors"] == 2 and classes_of(plan) == {"living_room", "bedroom", "kitchen"}
     single = load_r2v(write_plan(tmp_path / "b.txt"))
-    assert np.array_equal(plan.labels, single.labels)  # the kept floor is re-fitted to the canvas
+    assert np.array_equal(plan.labels, single.labels)  # the kept floor is drawn on its own canvas
     with pytest.raises(UserError, match="multi-floor"):
         load_r2v(write_plan(tmp_path / "c.txt", walls=walls, doors=doors, rooms=rooms, icons=stairs))
     rows, n = select_floor(parse_r2v(tmp_path / "a.txt"), tmp_path / "a.txt")
@@ -204,8 +270,9 @@ def _empty(tmp_path: Path) -> Path:
 def test_floorplan_cli_on_synthetic_file(tmp_path, capsys):
     path = write_plan(tmp_path / "p.txt")
     out, npz = tmp_path / "v.png", tmp_path / "v.npz"
-    assert main(["floorplan", "--source", "r2v", "--path", str(path), "--out", str(out), "--npz", str(npz)]) == 0
-    assert out.is_file() and np.load(npz)["labels"].shape == (256, 256)
+    assert main(["floorplan", "--source", "r2v", "--path", str(path), "--out", str(out),
+                 "--npz", str(npz)]) == 0
+    assert out.is_file() and np.load(npz)["labels"].shape == load_r2v(path).shape
     assert main(["floorplan", "--source", "r2v", "--out", str(out)]) == 2
     assert "--path: required with --source r2v" in capsys.readouterr().err
 
@@ -236,13 +303,35 @@ def test_real_sample_classes_match_the_annotation():
 
 
 @needs_r2v
+def test_real_sample_at_physical_scale():
+    """Openings are door-sized (median DOOR_PX); without a limit only the extent refusals differ."""
+    limited = dict(iter_r2v(R2V_ROOT, _sample()))
+    unlimited = dict(iter_r2v(R2V_ROOT, _sample(), max_extent=None))
+    widths = []
+    for path, result in unlimited.items():
+        if isinstance(result, str):
+            assert limited[path] == result
+            continue
+        extent = result.meta["footprint_extent"]
+        assert extent == footprint_extent(result.labels) and result.shape[0] >= extent + 8
+        if extent > MAX_EXTENT:
+            assert limited[path] == (f"{path}: extent {extent} px at physical scale exceeds "
+                                     f"max_extent {MAX_EXTENT}")
+        else:
+            assert np.array_equal(limited[path].labels, result.labels)
+        widths += [max(d.bbox[2] - d.bbox[0], d.bbox[3] - d.bbox[1])
+                   for d in result.doors if d.cls == sem.DOORWAY]
+    assert DOOR_PX - 2 <= np.median(widths) <= DOOR_PX + 2
+
+
+@needs_r2v
 def test_real_floorplan_cli_end_to_end(tmp_path):
     path = _sample()[0]
     npz = tmp_path / "v.npz"
     assert main(["floorplan", "--source", "r2v", "--path", str(path), "--r2v-dir", str(R2V_ROOT),
                  "--out", str(tmp_path / "v.png"), "--npz", str(npz)]) == 0
     data = np.load(npz)
-    assert data["labels"].dtype == np.uint8 and data["labels"].shape == (256, 256)
+    assert data["labels"].dtype == np.uint8 and data["labels"].shape[0] == data["labels"].shape[1]
     assert np.array_equal(data["labels"], load_r2v(path, R2V_ROOT).labels)
 
 
@@ -257,9 +346,9 @@ def test_real_generate_skip_bad_end_to_end(tmp_path, capsys):
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(p, dst)
     write_plan(src / "zz" / "leaky.txt", walls=[(0, 0, 400, 0), (0, 0, 0, 300)])
-    args = ["generate", "--source", "r2v", "--r2v-dir", str(src), "--out", str(tmp_path / "o"), "--workers", "2",
-            "--seed", "0", "--layouts-per-shard", "4", "--max-steps", "12", "--frame-every", "4", "--num-frames", "3",
-            "--no-progress"]
+    args = ["generate", "--source", "r2v", "--r2v-dir", str(src), "--out", str(tmp_path / "o"),
+            "--workers", "2", "--seed", "0", "--layouts-per-shard", "4", "--max-steps", "12",
+            "--frame-every", "4", "--num-frames", "3", "--no-progress"]
     assert main(args) == 2
     assert "leaky.txt" in capsys.readouterr().err and not (tmp_path / "o" / "manifest.json").exists()
     assert main(args + ["--skip-bad"]) == 0
@@ -282,7 +371,8 @@ def test_floorplan_stats_r2v(tmp_path, capsys):
         dst = src / p.relative_to(R2V_ROOT)
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(p, dst)
-    assert main(["floorplan-stats", "--source", "r2v", "--r2v-dir", str(src), "--json", str(tmp_path / "s.json")]) == 0
+    assert main(["floorplan-stats", "--source", "r2v", "--r2v-dir", str(src),
+                 "--json", str(tmp_path / "s.json")]) == 0
     stats = json.loads((tmp_path / "s.json").read_text())
     assert stats["sources"].get("r2v", 0) >= 1 and stats["front_doors_per_plan"]["mean"] == 1.0
 

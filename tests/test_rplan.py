@@ -18,6 +18,7 @@ from semsight_bench.floorplans.rplan import (
     load_rplan,
     write_rplan_png,
 )
+from semsight_bench.floorplans.types import Floorplan
 
 
 def handmade_rplan() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -28,7 +29,8 @@ def handmade_rplan() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     cat[43:197, 43:217] = 16  # interior walls between rooms
     rooms = [(0, 45, 45, 120, 120), (1, 45, 122, 120, 170), (5, 45, 172, 120, 215), (2, 122, 45, 160, 90),
              (3, 122, 92, 160, 120), (4, 122, 122, 160, 170), (6, 122, 172, 160, 215), (7, 162, 45, 195, 90),
-             (8, 162, 92, 195, 120), (9, 162, 122, 195, 150), (10, 162, 152, 195, 180), (11, 162, 182, 180, 215),
+             (8, 162, 92, 195, 120), (9, 162, 122, 195, 150), (10, 162, 152, 195, 180),
+             (11, 162, 182, 180, 215),
              (12, 182, 182, 195, 215)]
     for k, (code, r0, c0, r1, c1) in enumerate(rooms, start=1):
         cat[r0:r1, c0:c1] = code
@@ -77,6 +79,27 @@ def test_procedural_plan_round_trips(tmp_path):
     np.testing.assert_array_equal(back.instances, fp.instances)
 
 
+def test_plan_is_kept_where_it_lies_and_converts_the_same_trimmed(tmp_path):
+    """No refitting or re-centring: an off-centre plan loads in place, and a plan cut to its footprint
+    (walls on the array border, no outside left) keeps its exterior wall when written back."""
+    b, c, i, m = handmade_rplan()
+    moved = [np.roll(a, (-40, 36), axis=(0, 1)) for a in (b, c, i, m)]  # footprint at rows 0-159, cols 76-255
+    fp = load_rplan(write_raw_png(tmp_path / "corner.png", *moved))
+    np.testing.assert_array_equal(fp.labels, sem.RPLAN_TO_CHANNEL[moved[1]])
+    foot = np.nonzero(fp.labels != sem.OUTSIDE)
+    assert (foot[0].min(), foot[0].max(), foot[1].min(), foot[1].max()) == (0, 159, 76, 255)
+    full = load_rplan(write_raw_png(tmp_path / "full.png", b, c, i, m))
+    box = np.s_[40:200, 40:220]  # the footprint's bounding box
+    trimmed = Floorplan(full.labels[box].copy(), full.instances[box].copy(), "rplan", "t")
+    assert not (trimmed.labels == sem.OUTSIDE).any()
+    codes, inst = floorplan_to_rplan(trimmed)
+    np.testing.assert_array_equal(codes, floorplan_to_rplan(full)[0][box])
+    assert codes[0, 0] == codes[-1, -1] == 14 and codes[81, 60] == 16  # border: exterior; inside: interior
+    back = load_rplan(write_rplan_png(tmp_path / "t.png", codes, inst), size=None)
+    np.testing.assert_array_equal(back.labels, trimmed.labels)
+    np.testing.assert_array_equal(back.instances, trimmed.instances)
+
+
 def test_directory_and_split_file(tmp_path):
     b, c, i, m = handmade_rplan()
     for name in ("b", "a", "c"):
@@ -101,7 +124,8 @@ def _bad(tmp_path: Path, name: str, **changes) -> Path:
     b, c, i, m = handmade_rplan()
     arrays = {"boundary": b, "category": c, "instance": i, "inside": m}
     arrays.update(changes)
-    return write_raw_png(tmp_path / name, arrays["boundary"], arrays["category"], arrays["instance"], arrays["inside"])
+    return write_raw_png(tmp_path / name, arrays["boundary"], arrays["category"], arrays["instance"],
+                         arrays["inside"])
 
 
 def test_wrong_size(tmp_path):

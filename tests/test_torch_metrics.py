@@ -1,4 +1,4 @@
-"""torchmetrics classes: agreement with independent NumPy (both regions), accumulation, sum-reduction."""
+"""torchmetrics classes: agreement with independent NumPy (both regions), accumulation, reduction, layouts."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import pytest
 import torch
 from scipy import ndimage
 from test_metrics_functional import exact_ap, exact_auc
-from torchmetrics.utilities.data import dim_zero_sum
+from torchmetrics.utilities.data import dim_zero_cat, dim_zero_sum
 
+from semsight_bench.errors import UserError
 from semsight_bench.lightning.foresight_metrics import ForesightMetrics
 from semsight_bench.lightning.torch_metrics import (
     ConfusionMatrixMetric,
@@ -20,16 +21,21 @@ from semsight_bench.lightning.torch_metrics import (
     pq_histogram_torch,
 )
 from semsight_bench.metrics import (
+    ci_keys,
     flat_metric_name,
     functional,
     metric_keys,
 )
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
-REGION_KEYS = ["pa", "pa_relaxed", "fwiou", "fwiou_relaxed", "miou", "sc"] + [
+REGION_KEYS = ["pa", "pa_relaxed", "relaxed_dropped", "fwiou", "fwiou_relaxed", "miou", "sc"] + [
     f"{k}_{CLASS_NAMES[c]}" for c in ROOM_CLASSES for k in ("precision", "recall", "f1")
 ] + ["pq_auc", "pq_ap", "pq_ece", "pq_brier"]
+CI_KEYS = [f"{r}/{m}_{s}" for r in ("inside", "canvas")
+           for m in ["pa", "pa_relaxed", "miou"] + [f"f1_{CLASS_NAMES[c]}" for c in ROOM_CLASSES]
+           for s in ("ci_low", "ci_high")]
 EXPECTED_KEYS = [f"{r}/{k}" for r in ("inside", "canvas") for k in REGION_KEYS] + ["explored_pq_mean"]
+EXPECTED_KEYS += CI_KEYS
 #: v1 key -> v2 canvas key (the canvas numbers are the version-1 numbers)
 V1_KEYS = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"] + [
     f"{k}_{CLASS_NAMES[c]}" for c in ROOM_CLASSES for k in ("precision", "recall", "f1")
@@ -73,7 +79,7 @@ def np_region_reference(global_logits, target_logits, labels, explored, query, r
         hi = ndimage.maximum_filter(lab[i], size=2 * tol + 1, mode="nearest")
         lo = ndimage.minimum_filter(lab[i], size=2 * tol + 1, mode="nearest")
         near[i] = hi != lo
-    out = {}
+    out = {"relaxed_dropped": np.mean(near[valid])}
     for suffix, v in (("", valid), ("_relaxed", valid & ~near)):
         gt, pr = lab[v], pred[v]
         out["pa" + suffix] = np.mean(gt == pr)
@@ -139,14 +145,22 @@ def assert_close_dict(got: dict, ref: dict, atol=1e-5, ranking_atol=1e-3):
 
 def test_keys_and_dtype():
     m = ForesightMetrics()
-    m.update(*make_batch(0))
+    m.update(*make_batch(0), layout=torch.tensor([0, 1, 2]))
     out = m.compute()
     assert list(out) == EXPECTED_KEYS == ForesightMetrics.keys() == metric_keys()
+    assert ci_keys() == CI_KEYS
     assert all(v.dtype == torch.float32 and v.ndim == 0 for v in out.values())
     assert all(0.0 <= float(v) <= 1.0 for v in out.values())
     flat = [flat_metric_name(k) for k in out]
-    assert flat[:2] == ["inside_pa", "inside_pa_relaxed"] and "canvas_f1_bedroom" in flat
-    assert "inside_pq_auc" in flat and flat[-1] == "explored_pq_mean" and len(set(flat)) == len(flat)
+    assert flat[:3] == ["inside_pa", "inside_pa_relaxed", "inside_relaxed_dropped"]
+    assert "canvas_f1_bedroom" in flat
+    assert "inside_pq_auc" in flat and "explored_pq_mean" in flat and len(set(flat)) == len(flat)
+    assert {"canvas_miou_ci_low", "canvas_miou_ci_high", "inside_pa_relaxed_ci_low"} <= set(flat)
+    for key in ("canvas/miou", "inside/pa_relaxed", "canvas/f1_bedroom"):
+        assert float(out[f"{key}_ci_low"]) <= float(out[f"{key}_ci_high"]), key
+    no_layout = ForesightMetrics()
+    no_layout.update(*make_batch(0))  # no layout index: no interval
+    assert all(no_layout.compute()[k].isnan() for k in CI_KEYS)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -197,10 +211,13 @@ def test_fused_cpu_pass_equals_torch_path(seed):
     fused, plain = ForesightMetrics(fused_cpu=True), ForesightMetrics(fused_cpu=False)
     mask = torch.rand(batch[2].shape, generator=torch.Generator().manual_seed(seed)) < 0.8
     for m in (fused, plain):
-        m.update(*batch, mask=mask)
-        m.update(batch[0].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2), *batch[1:])  # strided logits
+        m.update(*batch, mask=mask, layout=torch.tensor([4, 1, 4]))
+        m.update(batch[0].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2), *batch[1:],  # strided logits
+                 layout=torch.tensor([2, 1, 0]))
     for name in ("cm", "cm_relaxed", "bin_count", "pq_hist", "explored_count", "sc_sum"):
         assert torch.equal(getattr(fused, name), getattr(plain, name)), name
+    for a, b in zip(fused.layout_confusions(), plain.layout_confusions(), strict=True):
+        np.testing.assert_array_equal(a, b)
     for name in ("bin_prob", "bin_target", "brier_sum", "explored_prob_sum"):
         torch.testing.assert_close(getattr(fused, name), getattr(plain, name), rtol=1e-9, atol=1e-6)
 
@@ -322,11 +339,12 @@ def test_cpu_argmax_matches_torch_argmax_with_ties():
 
 def test_accumulation_equals_concatenated_batch():
     batches = [make_batch(s, b=2) for s in (10, 11, 12)]
+    layouts = [torch.tensor([0, 1]), torch.tensor([1, 2]), torch.tensor([3, 0])]  # layouts span batches
     acc = ForesightMetrics()
-    for b in batches:
-        acc.update(*b)
+    for b, lay in zip(batches, layouts, strict=True):
+        acc.update(*b, layout=lay)
     one = ForesightMetrics()
-    one.update(*[torch.cat([b[i] for b in batches]) for i in range(5)])
+    one.update(*[torch.cat([b[i] for b in batches]) for i in range(5)], layout=torch.cat(layouts))
     a, o = acc.compute(), one.compute()
     for k in EXPECTED_KEYS:
         assert float(a[k]) == pytest.approx(float(o[k]), abs=1e-6), k
@@ -335,20 +353,21 @@ def test_accumulation_equals_concatenated_batch():
 
 def test_sum_reduction_two_ranks():
     b1, b2 = make_batch(20), make_batch(21)
+    l1, l2 = torch.tensor([0, 1, 2]), torch.tensor([2, 3, 4])  # layout 2 seen by both ranks
     single = ForesightMetrics()
-    single.update(*b1)
-    single.update(*b2)
+    single.update(*b1, layout=l1)
+    single.update(*b2, layout=l2)
     ref = single.compute()
     # rank states merged with torchmetrics' merge_state ...
     r0, r1 = ForesightMetrics(), ForesightMetrics()
-    r0.update(*b1)
-    r1.update(*b2)
+    r0.update(*b1, layout=l1)
+    r1.update(*b2, layout=l2)
     r0.merge_state(r1)
     merged = r0.compute()
-    # ... and by summing raw states as the DDP all-gather + sum would
+    # ... and by summing raw states (concatenating the list state) as the DDP all-gather would
     s0, s1 = ForesightMetrics(), ForesightMetrics()
-    s0.update(*b1)
-    s1.update(*b2)
+    s0.update(*b1, layout=l1)
+    s1.update(*b2, layout=l2)
     summed = ForesightMetrics()
     for name in summed._defaults:
         setattr(summed, name, getattr(s0, name) + getattr(s1, name))
@@ -363,14 +382,18 @@ def test_sum_reduction_two_ranks():
         StructuralConsistencyMetric(),
         TargetCalibrationMetric(),
     ):
-        assert metric._reductions and all(fx is dim_zero_sum for fx in metric._reductions.values())
+        reductions = dict(metric._reductions)
+        if isinstance(metric, ForesightMetrics):  # the per-layout rows are concatenated, the rest summed
+            assert reductions.pop("layout_rows") is dim_zero_cat
+        assert reductions and all(fx is dim_zero_sum for fx in reductions.values())
 
 
 def test_reset_and_empty():
     m = ForesightMetrics()
-    m.update(*make_batch(30))
+    m.update(*make_batch(30), layout=torch.tensor([0, 1, 2]))
     m.reset()
     assert int(m.cm.sum()) == 0 and int(m.sc_count) == 0 and int(m.pq_hist.sum()) == 0
+    assert m.layout_rows == [] and m.layout_confusions()[0].size == 0
     gl, tl, labels, explored, query = make_batch(31)
     m.update(gl, tl, labels, torch.ones_like(explored), query)  # fully explored: no evaluated pixel
     out = m.compute()
@@ -415,6 +438,14 @@ def test_bad_inputs_raise():
         m.update(gl, tl.expand(-1, 2, -1, -1), labels, explored, query)
     with pytest.raises(ValueError, match="class codes"):
         m.update(gl, tl, labels + 20, explored, query)
+    with pytest.raises(UserError, match="layout: must have one entry per sample"):
+        m.update(gl, tl, labels, explored, query, layout=torch.tensor([0, 1]))
+    with pytest.raises(UserError, match="layout: indices must be >= 0"):
+        m.update(gl, tl, labels, explored, query, layout=torch.tensor([0, -1, 2]))
+    with pytest.raises(UserError, match="layout: must hold integer"):
+        m.update(gl, tl, labels, explored, query, layout=torch.tensor([0.0, 1.0, 2.0]))
+    with pytest.raises(ValueError, match="bootstrap_draws"):
+        ForesightMetrics(bootstrap_draws=-1)
     with pytest.raises(ValueError, match="tolerance"):
         ForesightMetrics(tolerance=-1)
     with pytest.raises(ValueError, match="ece_bins"):
@@ -429,8 +460,8 @@ def _ddp_worker(rank: int, world: int, port: int, queue) -> None:
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
     try:
         m = ForesightMetrics()
-        m.update(*make_batch(50 + rank))
-        out = m.compute()  # all-gathers and sums the states of both ranks
+        m.update(*make_batch(50 + rank), layout=torch.tensor([0, 1, 2]) + 2 * rank)
+        out = m.compute()  # all-gathers the states of both ranks (sums, concatenated layout rows)
         queue.put((rank, {k: float(v) for k, v in out.items()}))
     finally:
         dist.destroy_process_group()
@@ -454,8 +485,8 @@ def test_real_ddp_gloo_two_ranks_equals_single_process():
     for p in procs:
         p.join(timeout=60)
     single = ForesightMetrics()
-    single.update(*make_batch(50))
-    single.update(*make_batch(51))
+    single.update(*make_batch(50), layout=torch.tensor([0, 1, 2]))
+    single.update(*make_batch(51), layout=torch.tensor([2, 3, 4]))
     ref = single.compute()
     for rank in (0, 1):
         for k in EXPECTED_KEYS:

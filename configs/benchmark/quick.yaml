@@ -1,27 +1,30 @@
 # The quick benchmark: the whole job (data, two trained predictors, three non-learned baselines,
-# navigation, figures) on a 2-core CPU: 25 min with AMX (bf16), 54 min AVX2-only (float32); docs/results.md.
-# Data: 300 procedural apartments (the default generator), the default 36 px sensor, 20 recorded frames.
-# Models: PSPNet on a ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to
-# 128 px (input_downsample 2: the paper's full-map crops at the cost of 128 px ones), a 128-channel
+# navigation, figures) on a 2-core CPU; its measured time and results are in docs/results.md.
+# Data: 540 procedural apartments (preset lifull), 240 train / 100 validation / 200 test layouts, the
+# default robot frame (each episode's start at the centre of a 512 px canvas, docs/generate.md), the
+# default 36 px sensor, 20 recorded frames.
+# Models: PSPNet on a ResNet-18 cut at depth 3, trained on random 256 px crops of the canvas
+# (augment: rotation, flip, crop) average-pooled to 128 px (input_downsample 2), a 128-channel
 # pyramid head, channels-last memory, precision auto (bfloat16 autocast where the hardware computes bf16
 # natively, float32 elsewhere; the loss stays float32; docs/performance.md#precision-per-machine),
 # 8,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
-# room classes beside the paper's BCE (lambda_dice 1: +7 room mIoU at 1,000 iterations, mostly balcony
-# and storage), and test-time augmentation (tta: the logits averaged over the 8 flips and quarter turns
-# of the input, wherever the model is evaluated). The recipe sweep and the learning curve are in
-# docs/results.md. ObservedOnly is the same network supervised on explored pixels only, given 1,000
-# iterations to stay in the budget (its failure is structural: it is never shown that unexplored
-# space beyond the walls is outside). A fifth of the training samples are earlier steps replayed from
-# the stored paths (early_states), because navigation asks for predictions from step 0.
+# room classes beside the paper's BCE, and test-time augmentation (tta: the logits averaged over the 8
+# flips and quarter turns of the input, wherever the model is evaluated); tested on the whole canvas.
+# ObservedOnly is the same network supervised on explored pixels only, given 1,000 iterations (its
+# failure is structural: it is never shown that unexplored space beyond the walls is outside). A fifth
+# of the training samples are earlier steps replayed from the stored paths (early_states), because
+# navigation asks for predictions from step 0.
 name: quick
 data:
   source: procedural
-  layouts: 300
+  layouts: 540
+  splits: [240, 100, 200]   # layout counts: train, validation (every choice), test (read once, at the end)
   seed: 0
   workers: 2
   layouts_per_shard: 25
   sim: {}                 # SimConfig defaults: 36 px sensor, 200 steps, 20 frames every 10 steps
-  procedural: {generator: v5}   # the default generator, pinned so this config reproduces docs/results.md
+  frame: {}               # FrameConfig defaults: the robot frame on a 512 px canvas
+  procedural: {preset: lifull}
 datamodule:
   batch_size: 8
   num_workers: 1          # one loader process: on 2 cores a second one competes with training (~10 ms/iteration)

@@ -1,11 +1,9 @@
 # Real apartments: trained and tested on R2V floorplans (Raster-to-Vector annotations of LIFULL HOME'S
-# plans, split by plan), plus the cross-source rows: procedural-trained models tested on R2V (generator
-# v5, the default; v4, the same plans at random offsets; v1, the first generator; all pinned here), and
-# the R2V-trained model tested on procedural plans. The quick.yaml recipe at 1,000 iterations (quick.yaml
-# trains 8,000), so that four trainings fit in half an hour on a 2-core CPU (docs/results-real.md), and
-# without test-time augmentation (tta: 8x the cost of every test, cross-source test and navigation
-# forward pass). docs/results-real.md was measured with two loader workers; this config now takes
-# quick.yaml's one.
+# plans, split by plan, at physical scale: docs/real-plans.md), plus the cross-source rows: models trained
+# on the two procedural presets (lifull, the default, and corridor) tested on R2V, and the R2V-trained model
+# tested on procedural plans; the preset is chosen on R2V validation (docs/results-real.md). The quick.yaml
+# recipe at 1,000 iterations, so that the trainings fit in about half an hour on a 2-core CPU, and without
+# test-time augmentation (tta: 8x the cost of every test, cross-source test and navigation forward pass).
 # r2v_dir: the folder that `semsight-bench download r2v --out data/r2v` makes (the verified annotations of
 # art-programmer/FloorplanTransformation, docs/real-plans.md); relative to the working directory, like --out.
 # Elsewhere: --set data.r2v_dir=DIR.
@@ -17,13 +15,9 @@ data:
   r2v_dir: data/r2v
   layouts: null           # every accepted R2V plan
   layouts_per_shard: 50
-datasets:
-  procedural: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-               procedural: {generator: v5}}
-  procedural_v4: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-                  procedural: {generator: v4}}
-  procedural_v1: {source: procedural, layouts: 300, seed: 0, workers: 2, layouts_per_shard: 25,
-                  procedural: {generator: v1}}
+datasets:                 # quick.yaml's procedural data, one dataset per preset
+  procedural: &procedural {source: procedural, layouts: 540, splits: [240, 100, 200], layouts_per_shard: 25}
+  procedural_corridor: {<<: *procedural, procedural: {preset: corridor}}
 cross_test: true
 trainer:
   max_steps: 1000
@@ -35,12 +29,9 @@ models:
   - name: PSPNet-procedural
     like: PSPNet
     train_data: procedural
-  - name: PSPNet-procedural-v4
+  - name: PSPNet-procedural-corridor
     like: PSPNet
-    train_data: procedural_v4
-  - name: PSPNet-procedural-v1
-    like: PSPNet
-    train_data: procedural_v1
+    train_data: procedural_corridor
 navigation:
   episodes: 100
   pq_sources: [target, truth]

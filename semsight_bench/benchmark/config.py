@@ -29,13 +29,20 @@ from semsight_bench.errors import UserError
 
 SUPERVISION_MODES = ("unexplored", "observed", "all")
 TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures", "datasets",
-            "cross_test", "overrides"}
+            "cross_test", "test", "overrides"}
 #: Keys a config file may use beside TOP_KEYS; `load_raw` consumes them, so a parsed mapping never has them.
 INHERIT_KEYS = ("extends", "drop_models")
 #: Name of the ``data`` section among the benchmark's datasets (``datasets`` adds others by name).
 MAIN_DATA = "main"
+
+class PlainDumper(yaml.SafeDumper):
+    """Safe YAML without anchors/aliases: a resolved config (YAML merge keys share objects) prints in full."""
+
+    def ignore_aliases(self, data) -> bool:  # noqa: ANN001 - PyYAML's signature
+        return True
+
 DATA_KEYS = {"source", "layouts", "seed", "workers", "layouts_per_shard", "splits", "sim", "dir", "rplan_dir",
-             "r2v_dir", "procedural"}
+             "r2v_dir", "procedural", "frame"}
 #: ``data`` keys whose default is `GenerateConfig`'s (the class that receives them).
 DATA_GENERATE_KEYS = ("layouts", "seed", "splits", "layouts_per_shard")
 DATA_SOURCES = ("procedural", "rplan", "r2v")
@@ -101,6 +108,7 @@ class BenchmarkConfig:
     source_path: str | None = None
     datasets: dict[str, dict[str, Any]] = field(default_factory=dict)  # extra datasets by name
     cross_test: bool = False  # also test every run on the other datasets' test splits
+    test: bool = True  # false: a selection run, scored on the validation split only (the test split unread)
     overrides: list[str] = field(default_factory=list)  # the --set KEY=VALUE items applied, in order
 
     def all_data(self) -> dict[str, dict[str, Any]]:
@@ -130,6 +138,7 @@ class BenchmarkConfig:
     def resolved(self) -> dict[str, Any]:
         """The whole config as one plain mapping (inheritance resolved, defaults filled): OUT/config.yaml."""
         out = {"name": self.name, "data": self.data, "datasets": self.datasets, "cross_test": self.cross_test,
+               "test": self.test,
                "datamodule": self.datamodule, "trainer": self.trainer, "seeds": self.seeds,
                "models": self.models, "navigation": self.navigation, "figures": self.figures}
         if self.overrides:  # a record only: their values are already in the sections above
@@ -480,10 +489,18 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
         SimConfig.from_dict({**SimConfig().to_dict(), **data["sim"]})
     except (UserError, TypeError) as exc:
         raise UserError(f"{where}.sim: {exc}") from None
+    from semsight_bench.floorplans.frame import FrameConfig
+
+    if not isinstance(data.setdefault("frame", {}), dict):
+        raise UserError(f"{where}.frame must be a mapping (kind: robot | centred, canvas: px)")
+    try:
+        data["frame"] = FrameConfig.from_dict(data["frame"]).to_dict()
+    except (UserError, TypeError) as exc:
+        raise UserError(f"{where}.frame: {exc}") from None
     data.setdefault("procedural", {})
     if not isinstance(data["procedural"], dict):
         raise UserError(f"{where}.procedural must be a mapping of ProceduralConfig fields "
-                        "(e.g. generator: v1)")
+                        "(e.g. preset: corridor)")
     _check_keys(data["procedural"], {f.name for f in fields(ProceduralConfig)}, f"{where}.procedural")
     if data["source"] == "procedural":
         try:
@@ -580,6 +597,12 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     cross_test = raw.get("cross_test", False)
     if not isinstance(cross_test, bool):
         raise UserError(f"{where}: cross_test must be true or false, got {cross_test!r}")
+    test = raw.get("test", True)
+    if not isinstance(test, bool):
+        raise UserError(f"{where}: test must be true or false, got {test!r}")
+    if not test and (cross_test or raw.get("navigation", {}) not in (None, {})):
+        raise UserError(f"{where}: test: false (a selection run) reads no test split: set navigation: null "
+                        "and cross_test: false")
     dm = raw.get("datamodule") or {}
     if not isinstance(dm, dict):
         raise UserError(f"{where}: datamodule must be a mapping of ExplorationDataModule arguments")
@@ -622,7 +645,7 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     _positive_int(figs["samples"], f"{where}: figures.samples")
     cfg = BenchmarkConfig(name=str(raw.get("name", "benchmark")), data=data, datamodule=dm, trainer=trainer,
                           seeds=seeds, models=copy.deepcopy(models), navigation=nav, figures=figs,
-                          datasets=datasets, cross_test=cross_test, overrides=list(overrides))
+                          datasets=datasets, cross_test=cross_test, test=test, overrides=list(overrides))
     runs = cfg.runs()
     known = {r.name for r in runs}
     for p in nav.get("predictors", []):

@@ -1,9 +1,13 @@
 """Aggregate benchmark runs into `results.csv` and the tables of `results.md` (mean ± std over seeds).
 
-Run rows carry the flat protocol-v2 keys (``inside_pa``, ``canvas_pa``, ..., ``explored_pq_mean``;
-see :func:`flat_test_metrics`). results.md leads with the ``inside`` region (unexplored pixels of the
-building, the headline), then its per-room-class F1, then the ``canvas`` (version-1) numbers;
-results.csv holds every key of every run.
+Run rows carry the flat protocol-v3 keys (``canvas_miou``, ``inside_pa_relaxed``, ..., ``explored_pq_mean``,
+the layout-bootstrap bounds ``<key>_ci_low`` / ``<key>_ci_high`` and the whole-validation-split scores
+``val_<key>``; see :func:`flat_test_metrics`, :func:`flat_val_metrics`). results.md leads with the
+headline: room mIoU and per-room-class F1 over every unexplored pixel (``canvas``), each with its 95% CI;
+then the ``inside`` diagnostics (the relaxed PA that is compared with the paper beside the share of pixels
+the relaxation drops), inside F1, and the other canvas scores. Every table lists every run, the
+non-learned floors (CopyObserved, FrequencyPrior, LayoutPrior) included. results.csv holds every key of
+every run.
 """
 
 from __future__ import annotations
@@ -19,33 +23,50 @@ import numpy as np
 
 from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import atomic_write_bytes
-from semsight_bench.metrics.keys import flat_metric_name
+from semsight_bench.metrics.keys import CI_SUFFIXES, flat_metric_name
 
-#: Headline table (protocol v2, ``inside`` region): (flat key, column, as percent?, digits).
-INSIDE_COLUMNS: tuple[tuple[str, str, bool, int], ...] = (
-    ("inside_pa", "PA %", True, 1),
-    ("inside_pa_relaxed", "PA relaxed %", True, 1),
-    ("inside_miou", "mIoU %", True, 1),
-    ("inside_fwiou_relaxed", "FWIoU relaxed %", True, 1),
-    ("inside_sc", "SC %", True, 1),
-    ("inside_pq_auc", "P_q AUC %", True, 1),
-    ("inside_pq_ap", "P_q AP %", True, 1),
-    ("inside_pq_ece", "P_q ECE", False, 3),
-    ("explored_pq_mean", "explored P_q", False, 3),
-)
-#: Second table: the ``canvas`` region (every unexplored pixel, the version-1 numbers).
-CANVAS_COLUMNS: tuple[tuple[str, str, bool, int], ...] = (
-    ("canvas_fwiou", "FWIoU %", True, 1),
-    ("canvas_pa", "PA %", True, 1),
-    ("canvas_sc", "SC %", True, 1),
-    ("canvas_fwiou_relaxed", "FWIoU relaxed %", True, 1),
-    ("canvas_pa_relaxed", "PA relaxed %", True, 1),
-    ("canvas_miou", "mIoU %", True, 1),
-    ("canvas_pq_auc", "P_q AUC %", True, 1),
-    ("canvas_pq_ece", "ECE", False, 3),
-    ("canvas_pq_brier", "Brier", False, 3),
-)
 ROOM_NAMES = tuple(sem.CLASS_NAMES[c] for c in sem.ROOM_CLASSES)
+
+#: A table column: (flat key, header, as percent?, digits, with its 95% CI?).
+Column = tuple[str, str, bool, int, bool]
+
+#: Headline table: the canvas region (every unexplored pixel; a room predicted on outside is a false
+#: positive).
+HEADLINE_COLUMNS: tuple[Column, ...] = (
+    ("canvas_miou", "mIoU % [95% CI]", True, 1, True),
+    *((f"canvas_f1_{c}", f"F1 {c} % [95% CI]", True, 1, True) for c in ROOM_NAMES),
+    ("val_canvas_miou", "val mIoU %", True, 1, False),
+)
+#: Diagnostics inside the building (unexplored pixels with ground truth != outside).
+INSIDE_COLUMNS: tuple[Column, ...] = (
+    ("inside_pa", "PA %", True, 1, False),
+    ("inside_pa_relaxed", "PA relaxed % [95% CI]", True, 1, True),
+    ("inside_relaxed_dropped", "relaxed dropped %", True, 1, False),
+    ("inside_miou", "mIoU % [95% CI]", True, 1, True),
+    ("inside_fwiou_relaxed", "FWIoU relaxed %", True, 1, False),
+    ("inside_sc", "SC %", True, 1, False),
+    ("inside_pq_auc", "P_q AUC %", True, 1, False),
+    ("inside_pq_ap", "P_q AP %", True, 1, False),
+    ("inside_pq_ece", "P_q ECE", False, 3, False),
+    ("explored_pq_mean", "explored P_q", False, 3, False),
+)
+#: Inside F1 per room class.
+INSIDE_F1_COLUMNS: tuple[Column, ...] = tuple(
+    (f"inside_f1_{c}", f"{c} % [95% CI]", True, 1, True) for c in ROOM_NAMES)
+#: The other canvas scores (the version-1 numbers and more).
+CANVAS_COLUMNS: tuple[Column, ...] = (
+    ("canvas_pa", "PA %", True, 1, True),
+    ("canvas_pa_relaxed", "PA relaxed %", True, 1, False),
+    ("canvas_relaxed_dropped", "relaxed dropped %", True, 1, False),
+    ("canvas_fwiou", "FWIoU %", True, 1, False),
+    ("canvas_fwiou_relaxed", "FWIoU relaxed %", True, 1, False),
+    ("canvas_sc", "SC %", True, 1, False),
+    ("canvas_pq_auc", "P_q AUC %", True, 1, False),
+    ("canvas_pq_ece", "ECE", False, 3, False),
+    ("canvas_pq_brier", "Brier", False, 3, False),
+)
+#: The non-learned floors every table keeps, so a learned row is always read against them.
+FLOORS = ("CopyObserved", "FrequencyPrior", "LayoutPrior")
 
 
 def flat_test_metrics(logged: Mapping[str, Any]) -> dict[str, float]:
@@ -54,6 +75,12 @@ def flat_test_metrics(logged: Mapping[str, Any]) -> dict[str, float]:
     Keys without the ``test/`` prefix are flattened the same way (``inside/pa`` -> ``inside_pa``).
     """
     return {flat_metric_name(str(k).removeprefix("test/")): float(v) for k, v in logged.items()}
+
+
+def flat_val_metrics(logged: Mapping[str, Any]) -> dict[str, float]:
+    """Lightning's ``trainer.validate`` dict -> ``val_``-prefixed flat keys (``val/canvas/miou`` ->
+    ``val_canvas_miou``): the whole-validation-split scores beside the test ones."""
+    return {"val_" + flat_metric_name(str(k).removeprefix("val/")): float(v) for k, v in logged.items()}
 
 
 def aggregate(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> dict[str, dict[str, tuple[float, float, int]]]:
@@ -87,19 +114,48 @@ def _cell(stat: tuple[float, float, int] | None, pct: bool = True, digits: int =
     return text + (f" ± {std * scale:.{digits}f}" if n > 1 else "")
 
 
+def _ci_cell(stats: Mapping[str, tuple[float, float, int]], key: str, pct: bool, digits: int) -> str:
+    """``mean [± std over seeds] [low, high]``: the bounds are the seeds' mean layout-bootstrap bounds."""
+    text = _cell(stats.get(key), pct, digits)
+    low, high = (stats.get(f"{key}_{s}") for s in CI_SUFFIXES)
+    if text == "–" or low is None or high is None:
+        return text
+    scale = 100.0 if pct else 1.0
+    return f"{text} [{low[0] * scale:.{digits}f}, {high[0] * scale:.{digits}f}]"
+
+
 def markdown_table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in body]
     return "\n".join(lines)
 
 
+def _keys_of(columns: Sequence[Column]) -> list[str]:
+    """The flat keys a table reads: each column's key, and its CI bounds where it shows them."""
+    out: list[str] = []
+    for key, _, _, _, ci in columns:
+        out += [key, *(f"{key}_{s}" for s in CI_SUFFIXES)] if ci else [key]
+    return out
+
+
+def _floors_note(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Which non-learned floors the tables carry (a learned row is read against them), by class or name."""
+    classes = {str(r.get("model", "")).rsplit(".", 1)[-1] for r in rows} | {str(r["name"]) for r in rows}
+    present = [f for f in FLOORS if f in classes]
+    missing = [f for f in FLOORS if f not in classes]
+    parts = [f"The non-learned floors {', '.join(present)} are rows of every table."] if present else []
+    return " ".join(parts + ([f"Not in this config: {', '.join(missing)}."] if missing else []))
+
+
 def _region_table(agg: Mapping[str, Mapping[str, tuple[float, float, int]]], names: Sequence[str],
-                  columns: Sequence[tuple[str, str, bool, int]], extra_time: bool) -> str:
+                  columns: Sequence[Column], extra_time: bool) -> str:
     seeds = {n: max((s[2] for s in agg[n].values()), default=0) for n in names}
     head = ["predictor", "seeds", *(c[1] for c in columns)] + (["train time s"] if extra_time else [])
     body = []
     for n in names:
-        row = [n, str(seeds[n]), *(_cell(agg[n].get(k), pct=pct, digits=d) for k, _, pct, d in columns)]
+        row = [n, str(seeds[n])]
+        row += [_ci_cell(agg[n], k, pct, d) if ci else _cell(agg[n].get(k), pct=pct, digits=d)
+                for k, _, pct, d, ci in columns]
         if extra_time:
             row.append(_cell(agg[n].get("train_seconds"), pct=False, digits=0))
         body.append(row)
@@ -107,18 +163,26 @@ def _region_table(agg: Mapping[str, Mapping[str, tuple[float, float, int]]], nam
 
 
 def prediction_tables(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown: the inside-region headline, inside F1 per room class, then the canvas (v1) table."""
-    f1_keys = [f"inside_f1_{c}" for c in ROOM_NAMES]
-    keys = [c[0] for c in INSIDE_COLUMNS + CANVAS_COLUMNS] + f1_keys + ["train_seconds"]
-    agg = aggregate(rows, keys)
+    """Markdown: the canvas headline (mIoU and F1 per room class, 95% CIs), the inside diagnostics, inside F1
+    per room class, then the other canvas scores; every table has a row per predictor, floors included."""
+    tables = (HEADLINE_COLUMNS, INSIDE_COLUMNS, INSIDE_F1_COLUMNS, CANVAS_COLUMNS)
+    agg = aggregate(rows, [k for cols in tables for k in _keys_of(cols)] + ["train_seconds"])
     names = list(dict.fromkeys(str(r["name"]) for r in rows))
-    f1_cols = tuple((k, f"{c} %", True, 1) for k, c in zip(f1_keys, ROOM_NAMES, strict=True))
     return "\n".join([
-        "### Inside the building: unexplored pixels with ground truth != outside (test split, headline)", "",
-        _region_table(agg, names, INSIDE_COLUMNS, extra_time=True), "",
+        "### Headline: every unexplored pixel (canvas), room mIoU and F1 per room class (test split)", "",
+        "A room predicted where the ground truth is outside counts as a false positive. [95% CI]: "
+        "bootstrap over test layouts (a layout's frames resampled together); with several seeds, ± is "
+        "the std over seeds and the bounds are the seeds' mean bounds. val mIoU: the whole validation "
+        "split. " + _floors_note(rows), "",
+        _region_table(agg, names, HEADLINE_COLUMNS, extra_time=True), "",
+        "### Inside the building: unexplored pixels with ground truth != outside (diagnostics, test split)",
+        "",
+        "PA relaxed is the figure compared with the paper; relaxed dropped is the share of inside pixels the "
+        "2 px boundary relaxation leaves out of it.", "",
+        _region_table(agg, names, INSIDE_COLUMNS, extra_time=False), "",
         "### Inside the building: F1 per room class (test split)", "",
-        _region_table(agg, names, f1_cols, extra_time=False), "",
-        "### Whole canvas: every unexplored pixel, most of them outside (the protocol-v1 numbers, test split)", "",
+        _region_table(agg, names, INSIDE_F1_COLUMNS, extra_time=False), "",
+        "### Whole canvas: the other scores (most unexplored pixels are outside; test split)", "",
         _region_table(agg, names, CANVAS_COLUMNS, extra_time=False), "",
     ])
 
@@ -136,13 +200,15 @@ def navigation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
 
     head = ["policy", "episodes", "Steps to discovery (95% CI)", "Steps to reach (95% CI)", "Success % (95% CI)",
             "SPL % (95% CI)", "Exploration ratio inside % (95% CI)", "Exploration ratio canvas % (95% CI)",
-            "Steps vs frontier, paired (95% CI)"]
+            "Steps vs frontier, paired (95% CI)", "SPL vs frontier, paired (95% CI)"]
     body = [[label, str((s.get("steps") or {}).get("n", "")), iv(s.get("steps")), iv(s.get("steps_to_reach")),
              iv(s.get("success"), pct=True), iv(s.get("spl"), pct=True), iv(s.get("exploration_ratio"), pct=True),
-             iv(s.get("exploration_ratio_canvas"), pct=True), iv(s.get("paired_steps"))]
+             iv(s.get("exploration_ratio_canvas"), pct=True), iv(s.get("paired_steps")),
+             iv(s.get("paired_spl"), pct=True)]
             for label, s in summaries.items()]
     note = ("Steps = the first step at which a target cell is seen (the paper's headline; failures count the "
-            "budget); exploration ratios at discovery.")
+            "budget); exploration ratios at discovery. 95% CIs of the means and of the paired differences: "
+            "bootstrap over layouts (the episodes of a layout resampled together).")
     return "\n".join(["### Closed-loop navigation (protocol v2)", "", markdown_table(head, body), "", note, ""])
 
 

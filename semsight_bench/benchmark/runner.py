@@ -1,4 +1,4 @@
-"""`semsight-bench benchmark`: dataset -> train every predictor -> test metrics -> navigation -> report.
+"""`semsight-bench benchmark`: dataset -> train -> whole-val, then test metrics -> navigation -> report.
 
 Output layout (``--out DIR``)::
 
@@ -8,14 +8,15 @@ Output layout (``--out DIR``)::
     DIR/runs/<run_id>/logs/         CSVLogger metrics.csv and hparams.yaml
     DIR/runs/<run_id>/tb/           TensorBoard events
     DIR/runs/<run_id>/checkpoints/  last.ckpt (periodic, for resuming) and final.ckpt
-    DIR/runs/<run_id>/result.json   test metrics, training time, fingerprint (written last)
+    DIR/runs/<run_id>/result.json   val_ and test metrics (CIs), training time, fingerprint (written last)
     DIR/navigation/<predictor>.json navigation records + summary (and trajectory PNGs)
     DIR/figures/*.png               Fig. 3/4/5/6-style figures and training curves
     DIR/results.md, DIR/results.csv
 
 Every stage reuses what a previous run finished: the dataset is verified by checksum, a run whose
-``result.json`` carries the same fingerprint is not retrained, and an interrupted training resumes
-from its ``last.ckpt``.
+``result.json`` carries the same fingerprint is not retrained (a result scored under older metrics, or
+without the ``val_`` columns, is scored again from its ``final.ckpt``), and an interrupted training
+resumes from its ``last.ckpt``.
 """
 
 from __future__ import annotations
@@ -39,11 +40,13 @@ from semsight_bench.benchmark.config import (
     MAIN_DATA,
     NAV_OWN_KEYS,
     BenchmarkConfig,
+    PlainDumper,
     RunSpec,
     check_data_paths,
 )
 from semsight_bench.dataset.format import atomic_write_bytes
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import frame_of
 from semsight_bench.precision import AUTO, PrecisionChoice, resolve_precision
 
 RESULT_NAME = "result.json"
@@ -74,7 +77,7 @@ def _say(msg: str) -> None:
 
 
 def _write_yaml(path: Path, data: Any) -> None:
-    atomic_write_bytes(path, yaml.safe_dump(data, sort_keys=False).encode())
+    atomic_write_bytes(path, yaml.dump(data, Dumper=PlainDumper, sort_keys=False).encode())
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -100,17 +103,18 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_D
     data_dir = Path(d["dir"]) if d.get("dir") else default_dir
     sim = SimConfig.from_dict({**SimConfig().to_dict(), **d["sim"]})
     kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"], splits=tuple(d["splits"]),
-                                  layouts_per_shard=d["layouts_per_shard"], sim=sim.to_dict())
+                                  layouts_per_shard=d["layouts_per_shard"], sim=sim.to_dict(), frame=d["frame"])
     if d["source"] == "procedural":
         from semsight_bench.floorplans.procedural import ProceduralConfig
 
         kwargs["procedural"] = dataclasses.asdict(ProceduralConfig.from_dict(
             {**dataclasses.asdict(ProceduralConfig()), **d.get("procedural", {})}))
     elif d["source"] == "r2v":
+        from semsight_bench.floorplans.frame import FrameConfig
         from semsight_bench.floorplans.r2v import iter_r2v
 
         good, bad, reasons = [], [], []
-        for p, result in iter_r2v(d["r2v_dir"]):
+        for p, result in iter_r2v(d["r2v_dir"], max_extent=FrameConfig.from_dict(d["frame"]).max_extent):
             (bad if isinstance(result, str) else good).append(str(p.resolve()))
             if isinstance(result, str):
                 reasons.append(result)
@@ -174,12 +178,70 @@ def _with_precision(run: RunSpec, value: str) -> RunSpec:
     return dataclasses.replace(run, trainer={**run.trainer, "precision": value})
 
 
-def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths) -> dict[str, Any]:
-    """Train (or fit) one run and test it; reuse a finished result with the same fingerprint (which holds
-    the resolved precision: a result trained at another precision is not reused)."""
+#: result.json keys that describe a run rather than score it (kept when a run is scored again).
+RESULT_META_KEYS = ("name", "run_id", "model", "seed", "train_data", "test_data", "supervision",
+                    "train_seconds", "precision", "precision_requested", "precision_reason", "machine",
+                    "checkpoint", "fingerprint", "metrics_csv")
+
+
+def evaluation_complete(result: dict[str, Any], test: bool = True) -> bool:
+    """Whether a finished result was scored under the current metrics protocol, whole validation split
+    included (and the test split unless ``test`` is false); one that was not is scored again from its
+    checkpoint instead of being reused."""
+    from semsight_bench.metrics.keys import HEADLINE, PROTOCOL_VERSION, flat_metric_name
+
+    head = flat_metric_name(HEADLINE)
+    tested = head in result and f"{head}_ci_low" in result
+    return result.get("metrics_version") == PROTOCOL_VERSION and f"val_{head}" in result and (tested or not test)
+
+
+def _eval_trainer(run: RunSpec, cfg: BenchmarkConfig, root: Path):
+    """A logger-free Trainer for scoring a saved checkpoint: the run's device, precision and test limits."""
     import lightning as L
 
-    from semsight_bench.benchmark.results import flat_test_metrics
+    resolved, _ = resolve_trainer(run.trainer_config(cfg.trainer))
+    tcfg = {k: v for k, v in resolved.items() if k.startswith("limit_test") or k in (
+        "accelerator", "devices", "precision", "enable_progress_bar")}
+    return L.Trainer(logger=False, enable_checkpointing=False, enable_model_summary=False,
+                     default_root_dir=str(root), **tcfg)
+
+
+def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True) -> dict[str, float]:
+    """Score a finished model: the WHOLE validation split first (``val_<metric>`` keys, for selection;
+    ``limit_val_batches`` only thins the monitoring during training), then the test split, last
+    (``<metric>`` keys, with the layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is
+    false: a selection run leaves the test split unread)."""
+    from semsight_bench.benchmark.results import flat_test_metrics, flat_val_metrics
+    from semsight_bench.metrics.keys import PROTOCOL_VERSION
+
+    loggers, limit = trainer.loggers, trainer.limit_val_batches
+    trainer.loggers, trainer.limit_val_batches = [], 1.0  # the training curves keep only monitoring points
+    try:
+        val = (trainer.validate(model, datamodule=dm, verbose=False) or [{}])[0]  # [] without val batches
+    finally:
+        trainer.loggers, trainer.limit_val_batches = loggers, limit
+    scores = flat_test_metrics(trainer.test(model, datamodule=dm, verbose=False)[0]) if test else {}
+    return {"metrics_version": PROTOCOL_VERSION, **flat_val_metrics(val), **scores}
+
+
+def _rescore(old: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, run_dir: Path,
+             choice: PrecisionChoice) -> dict[str, Any]:
+    """A finished run's result scored again from its ``final.ckpt`` (no retraining)."""
+    from datamodules import ExplorationDataModule
+    from semsight_bench.lightning.checkpoint import load_predictor
+
+    dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
+    model = load_predictor(old["checkpoint"], old.get("model", run.model_class), device="cpu")
+    meta = {k: old[k] for k in RESULT_META_KEYS if k in old}
+    return {**meta, **choice.to_dict(), **evaluate(_eval_trainer(run, cfg, run_dir), model, dm, cfg.test)}
+
+
+def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
+                   paths: BenchmarkPaths) -> dict[str, Any]:
+    """Train (or fit) one run, then score it (whole validation split, then the test split); reuse a finished
+    result with the same fingerprint (which holds the resolved precision: a result trained at another
+    precision is not reused) when it was scored under the current metrics, else score its checkpoint again."""
+    import lightning as L
 
     run_dir = paths.run_dir(run)
     trainer_cfg, choice = resolve_trainer(run.trainer_config(cfg.trainer))
@@ -189,8 +251,14 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     if result_path.is_file():
         old = json.loads(result_path.read_text())
         if old.get("fingerprint") == fingerprint:
-            _say(f"{run.run_id}: finished earlier, reusing {result_path}")
-            return old
+            if evaluation_complete(old, cfg.test):
+                _say(f"{run.run_id}: finished earlier, reusing {result_path}")
+                return old
+            if Path(str(old.get("checkpoint", ""))).is_file():
+                _say(f"{run.run_id}: trained earlier, scoring it again (its result predates the metrics)")
+                result = _rescore(old, run, cfg, data_dir, run_dir, choice)
+                _write_json(result_path, result)
+                return result
         _say(f"{run.run_id}: config changed since the last run, starting it again")
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -222,16 +290,15 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
     trainer.strategy.connect(model)
     final.parent.mkdir(parents=True, exist_ok=True)
     trainer.save_checkpoint(str(final)) if learned else _save_plain_checkpoint(model, final)
-    _say(f"{run.run_id}: testing")
-    metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
+    _say(f"{run.run_id}: scoring on the whole validation split" + (", then on the test split" if cfg.test else ""))
+    scores = evaluate(trainer, model, dm, cfg.test)
     result = {"name": run.name, "run_id": run.run_id, "model": run.model_class, "seed": run.seed,
               "train_data": run.train_data, "test_data": run.train_data,
               "supervision": getattr(model, "supervision", run.init_args.get("supervision")),
               "train_seconds": train_seconds if learned else 0.0,
               **choice.to_dict(), "machine": machine_precision.detect_machine().describe(),
               "checkpoint": str(final), "fingerprint": fingerprint,
-              "metrics_csv": str(run_dir / "logs" / "metrics.csv"),
-              **flat_test_metrics(metrics)}
+              "metrics_csv": str(run_dir / "logs" / "metrics.csv"), **scores}
     _write_json(result_path, result)
     return result
 
@@ -239,14 +306,14 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, paths: Be
 def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_name: str, test_dir: Path,
                paths: BenchmarkPaths) -> dict[str, Any]:
     """Test one finished run's checkpoint on another dataset's test split (a cross-source row); reused when
-    ``cross-<name>.json`` carries the same run fingerprint and test data."""
-    import lightning as L
-
+    ``cross-<name>.json`` carries the same run fingerprint, test data and metrics version."""
     from semsight_bench.benchmark.results import flat_test_metrics
     from semsight_bench.lightning.checkpoint import load_predictor
+    from semsight_bench.metrics.keys import PROTOCOL_VERSION
 
     path = paths.run_dir(run) / f"cross-{test_name}.json"
-    key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve())}
+    key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve()),
+           "metrics_version": PROTOCOL_VERSION}
     if path.is_file():
         old = json.loads(path.read_text())
         if old.get("key") == key:
@@ -256,16 +323,13 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
 
     dm = ExplorationDataModule(data_dir=str(test_dir), seed=run.seed, **cfg.datamodule)
     model = load_predictor(result["checkpoint"], result["model"], device="cpu")
-    resolved, _ = resolve_trainer(run.trainer_config(cfg.trainer))
-    tcfg = {k: v for k, v in resolved.items() if k.startswith("limit_test") or k in (
-        "accelerator", "devices", "precision", "enable_progress_bar")}
-    trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_model_summary=False,
-                        default_root_dir=str(paths.run_dir(run)), **tcfg)
+    trainer = _eval_trainer(run, cfg, paths.run_dir(run))
     metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
     row = {"name": f"{run.name} (trained on {run.train_data}, tested on {test_name})", "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
-           "checkpoint": result["checkpoint"], "key": key, **flat_test_metrics(metrics)}
+           "checkpoint": result["checkpoint"], "key": key, "metrics_version": PROTOCOL_VERSION,
+           **flat_test_metrics(metrics)}
     _write_json(path, row)
     return row
 
@@ -362,6 +426,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
     folders, the precision) run here before anything is written.
     """
     from semsight_bench.benchmark.results import navigation_table, prediction_tables, write_csv
+    from semsight_bench.metrics import bootstrap
+    from semsight_bench.metrics.keys import PROTOCOL_VERSION
 
     t0 = time.perf_counter()
     check_data_paths(cfg)
@@ -398,7 +464,10 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
           f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, {_device_text()}",
           f"- precision: {precision_line}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
-          "- metrics on the first 10 recorded frames of each test split", "",
+          f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: the test "
+          "split in the tables, the whole validation split in the val_ columns of results.csv; 95% CIs by "
+          f"bootstrap over test layouts ({bootstrap.DRAWS} draws, seed {bootstrap.SEED}); ± = std over seeds",
+          "",
           prediction_tables([_in_source_row(r) for r in results])]
     if crossed:
         md += ["## Cross-source: each model tested on the other datasets' test splits", "",
@@ -424,10 +493,15 @@ def _data_text(d: dict[str, Any], data_dir: Path) -> str:
 
     manifest = load_manifest(data_dir)
     counts = {s: sum(int(x.layouts) for x in manifest.shards_of(s)) for s in ("train", "val", "test")}
-    gen = manifest.config.get("procedural", {}).get("generator", "v1") if d["source"] == "procedural" else None
+    gen = manifest.config.get("procedural", {}).get("preset") if d["source"] == "procedural" else None
     return (f"{sum(counts.values())} {d['source']}{f' ({gen})' if gen else ''} layouts "
             f"({counts['train']} train / {counts['val']} val / {counts['test']} test, seed {d['seed']}), "
-            f"sensor range {manifest.config.get('sim', {}).get('range_px')} px")
+            f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, {_frame_text(manifest.config)}")
+
+
+def _frame_text(config: dict) -> str:
+    frame = frame_of(config)
+    return "frame not recorded" if frame is None else f"{frame.kind} frame on a {frame.canvas} px canvas"
 
 
 def _device_text() -> str:

@@ -34,7 +34,9 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         import yaml
 
-        print(yaml.safe_dump(cfg.resolved(), sort_keys=False), end="")
+        from semsight_bench.benchmark.config import PlainDumper
+
+        print(yaml.dump(cfg.resolved(), Dumper=PlainDumper, sort_keys=False), end="")
         return 0
     from semsight_bench.benchmark.figures_stage import benchmark_figures
     from semsight_bench.benchmark.runner import run_benchmark

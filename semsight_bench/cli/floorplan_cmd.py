@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import io
 import json
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from semsight_bench.floorplans.types import Floorplan
 
 _SOURCES = ("procedural", "rplan", "r2v")
 
@@ -33,10 +38,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
     s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
     s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
-    s.add_argument("--generator", choices=("v1", "v2", "v3", "v4", "v5"), default="v5", help="procedural generator (default: v5)")
+    # the names are checked against PRESETS when the command runs: importing the generator here would slow
+    # down every command's start
+    s.add_argument("--preset", help="procedural preset, a name in floorplans.procedural.PRESETS "
+                                    "(default: lifull; also corridor)")
     s.add_argument("--compare", nargs="+", metavar="SPEC",
-                   help="print a side-by-side table instead: each SPEC is procedural-v1 ... procedural-v5, r2v "
-                        "(needs --r2v-dir), rplan (needs --path) or a .json file written by --json")
+                   help="print a side-by-side table instead: each SPEC is procedural-PRESET (e.g. "
+                        "procedural-lifull), r2v (needs --r2v-dir), rplan (needs --path) or a .json file "
+                        "written by --json")
     s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
     s.set_defaults(func=run_stats)
 
@@ -136,25 +145,29 @@ def _r2v_plans(args: argparse.Namespace):
               + "; ".join(f"{n} x {r}" for r, n in refused.most_common(5)), file=sys.stderr)
 
 
-def _procedural_plans(args: argparse.Namespace, generator: str):
+def _procedural_plans(args: argparse.Namespace, preset: str | None) -> Iterator[Floorplan]:
+    """Plans of ``preset`` (None: the default) for seeds --seed .. --seed + --count - 1."""
     from semsight_bench.errors import UserError
-    from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+    from semsight_bench.floorplans import procedural
 
+    preset = procedural.DEFAULT_PRESET if preset is None else preset
+    if preset not in procedural.PRESETS:
+        raise UserError(f"--preset {preset}: expected one of {', '.join(procedural.PRESETS)}")
     if args.count < 1:
         raise UserError(f"--count: must be >= 1, got {args.count}")
-    cfg = ProceduralConfig(generator=generator)
-    return (generate_floorplan(s, cfg) for s in range(args.seed, args.seed + args.count))
+    cfg = procedural.ProceduralConfig(preset=preset)
+    return (procedural.generate_floorplan(s, cfg) for s in range(args.seed, args.seed + args.count))
 
 
 def _compare(args: argparse.Namespace) -> int:
     """`floorplan-stats --compare SPEC...`: one column per source, the statistics of docs/floorplans.md's comparison table."""
     from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
     from semsight_bench.errors import UserError
-    from semsight_bench.floorplans.procedural import GENERATORS
+    from semsight_bench.floorplans.procedural import PRESETS
     from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
     from semsight_bench.floorplans.stats import floorplan_stats, format_comparison
 
-    procedural_specs = [f"procedural-{g}" for g in GENERATORS]
+    procedural_specs = [f"procedural-{p}" for p in PRESETS]
     named = {}
     for spec in args.compare:
         if spec in procedural_specs:
@@ -188,7 +201,7 @@ def run_stats(args: argparse.Namespace) -> int:
     if args.source == "procedural":
         if args.path is not None or args.split is not None or args.r2v_dir is not None:
             raise UserError("--path/--split/--r2v-dir: only used with --source rplan or r2v")
-        plans = _procedural_plans(args, getattr(args, "generator", "v5"))
+        plans = _procedural_plans(args, getattr(args, "preset", None))
     elif args.source == "r2v":
         plans = _r2v_plans(args)
     else:

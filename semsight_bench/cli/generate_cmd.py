@@ -39,7 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--skip-bad", action="store_true",
                    help="rplan, r2v: skip unreadable/invalid files (each reported by name, listed in the manifest) "
                         "instead of failing")
-    p.add_argument("--splits", default="0.8,0.1,0.1", help="train,val,test fractions (default 0.8,0.1,0.1)")
+    p.add_argument("--splits", default="0.8,0.1,0.1",
+                   help="train,val,test fractions, or layout counts summing to --layouts (default 0.8,0.1,0.1)")
+    p.add_argument("--frame", choices=("robot", "centred"), default="robot",
+                   help="placement on the canvas: robot = each episode's start at the centre (default); centred = "
+                        "the footprint's box centred, as RPLAN and the paper place plans")
+    p.add_argument("--canvas", type=int, default=None, help="episode canvas side in px (default: FrameConfig's)")
     p.add_argument("--layouts-per-shard", type=int, default=50)
     p.add_argument("--freq-frames", type=int, default=10,
                    help="class frequencies use the unexplored pixels of this many first frames of train layouts")
@@ -82,8 +87,9 @@ def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     return good, bad
 
 
-def _r2v_files(args: argparse.Namespace) -> tuple[list[str], list[str], list[str]]:
-    """(accepted files, refused files, reasons) of --r2v-dir; a refusal is fatal without --skip-bad."""
+def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], list[str], list[str]]:
+    """(accepted files, refused files, reasons) of --r2v-dir, footprints up to ``max_extent`` px; a refusal
+    is fatal without --skip-bad."""
     from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files
 
     if args.r2v_dir is None:
@@ -91,7 +97,7 @@ def _r2v_files(args: argparse.Namespace) -> tuple[list[str], list[str], list[str
     if args.split_file is not None:
         raise UserError("generate: --split-file is only used with --source rplan")
     good, bad, reasons = [], [], []
-    for f, result in iter_r2v(args.r2v_dir, list_r2v_files(args.r2v_dir)):
+    for f, result in iter_r2v(args.r2v_dir, list_r2v_files(args.r2v_dir), max_extent=max_extent):
         if isinstance(result, str):
             if not args.skip_bad:
                 raise UserError(f"{result} (use --skip-bad to skip invalid files)")
@@ -109,6 +115,7 @@ def _r2v_files(args: argparse.Namespace) -> tuple[list[str], list[str], list[str
 
 def run(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.floorplans.frame import FrameConfig
     from semsight_bench.sim import SimConfig
 
     sim_overrides = {name: getattr(args, f"sim_{name}") for name in SIM_FLAGS.values()
@@ -118,15 +125,18 @@ def run(args: argparse.Namespace) -> int:
     except TypeError as exc:
         raise UserError(f"generate: bad simulator option ({exc})") from exc
     sim.validate()
+    frame = FrameConfig.from_dict({"kind": args.frame, **({"canvas": args.canvas} if args.canvas else {})})
     kwargs = dict(source=args.source, seed=args.seed, splits=_parse_splits(args.splits),
-                  layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict())
+                  layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
+                  frame=frame.to_dict())
     if args.source == "procedural":
         from semsight_bench.floorplans.procedural import ProceduralConfig
 
         kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
                       procedural=dataclasses.asdict(ProceduralConfig()))
     elif args.source == "r2v":
-        good, bad, reasons = _r2v_files(args)
+
+        good, bad, reasons = _r2v_files(args, frame.max_extent)
         kwargs.update(layouts=len(good) if args.layouts is None else args.layouts, r2v_dir=str(Path(args.r2v_dir).resolve()),
                       r2v_files=tuple(good), skipped_files=tuple(bad), skip_reasons=tuple(reasons))
     else:

@@ -29,6 +29,8 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import FrameConfig, check_fits, place_for_episode, trim
+from semsight_bench.floorplans.types import Floorplan
 from semsight_bench.seeding import derive_seed, rng_for
 
 PROGRESS_NAME = ".progress.json"
@@ -48,6 +50,7 @@ class GenerateConfig:
     layouts_per_shard: int = 50
     freq_frames: int = 10
     sim: dict[str, Any] = field(default_factory=dict)
+    frame: dict[str, Any] = field(default_factory=dict)  # FrameConfig fields; empty: the default robot frame
     procedural: dict[str, Any] | None = None
     rplan_files: tuple[str, ...] = ()  # absolute paths, rplan source only
     skipped_files: tuple[str, ...] = ()
@@ -62,10 +65,13 @@ class GenerateConfig:
             raise UserError(f"generate: layouts must be >= 1, got {self.layouts}")
         if self.layouts_per_shard < 1:
             raise UserError(f"generate: layouts_per_shard must be >= 1, got {self.layouts_per_shard}")
-        if len(self.splits) != 3 or any(s < 0 for s in self.splits) or not np.isclose(sum(self.splits), 1.0):
-            raise UserError(f"generate: splits must be three non-negative fractions summing to 1, got {self.splits}")
+        if len(self.splits) != 3 or any(s < 0 for s in self.splits) or not (
+                np.isclose(sum(self.splits), 1.0) or _split_counts(self.splits, self.layouts) is not None):
+            raise UserError(f"generate: splits must be three non-negative fractions summing to 1 or three layout "
+                            f"counts summing to layouts ({self.layouts}), got {list(self.splits)}")
         if self.freq_frames < 1:
             raise UserError(f"generate: freq_frames must be >= 1, got {self.freq_frames}")
+        FrameConfig.from_dict(self.frame)
         if self.source == "rplan" and len(self.rplan_files) < self.layouts:
             raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.rplan_files)} RPLAN files")
         if self.source == "r2v":
@@ -78,6 +84,7 @@ class GenerateConfig:
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["splits"] = list(self.splits)
+        d["frame"] = FrameConfig.from_dict(self.frame).to_dict()  # defaults spelt out: the manifest says the frame
         d["rplan_files"] = list(self.rplan_files)
         d["skipped_files"] = list(self.skipped_files)
         if self.source != "r2v":  # keep configs of the other sources (and their stored manifests) unchanged
@@ -95,14 +102,23 @@ class ShardTask:
     indices: tuple[int, ...]
 
 
+def _split_counts(splits: Sequence[float], num_layouts: int) -> list[int] | None:
+    """``splits`` as layout counts when they are whole numbers summing to ``num_layouts`` (> 1), else None."""
+    if num_layouts > 1 and all(float(s).is_integer() for s in splits) and sum(splits) == num_layouts:
+        return [int(s) for s in splits]
+    return None
+
+
 def split_assignment(num_layouts: int, fractions: Sequence[float], seed: int) -> list[str]:
-    """Split name per layout index: a seeded permutation cut at the given fractions."""
+    """Split name per layout index: a seeded permutation cut at the given fractions (or layout counts)."""
     order = rng_for(seed, "split").permutation(num_layouts)
-    exact = np.asarray(fractions, dtype=np.float64) * num_layouts
-    counts = np.floor(exact + 1e-9).astype(int)
-    # largest-remainder rounding (ties: train, val, test order), so small datasets still get val/test layouts
-    for k in np.argsort(-(exact - counts), kind="stable")[: num_layouts - counts.sum()]:
-        counts[k] += 1
+    counts = _split_counts(fractions, num_layouts)
+    if counts is None:
+        exact = np.asarray(fractions, dtype=np.float64) * num_layouts
+        counts = np.floor(exact + 1e-9).astype(int)
+        # largest-remainder rounding (ties: train, val, test order), so small datasets still get val/test layouts
+        for k in np.argsort(-(exact - counts), kind="stable")[: num_layouts - counts.sum()]:
+            counts[k] += 1
     names = np.empty(num_layouts, dtype=object)
     start = 0
     for name, n in zip(fmt.SPLITS, counts, strict=True):
@@ -143,7 +159,7 @@ def load_layout(config: GenerateConfig, index: int):
     if config.source == "r2v":
         from semsight_bench.floorplans.r2v import load_r2v
 
-        return load_r2v(config.r2v_files[index], root=config.r2v_dir)
+        return load_r2v(config.r2v_files[index], root=config.r2v_dir, max_extent=None)  # accepted by the scan
     from semsight_bench.floorplans.rplan import load_rplan
 
     return load_rplan(config.rplan_files[index])
@@ -151,13 +167,13 @@ def load_layout(config: GenerateConfig, index: int):
 
 def build_shard(config: GenerateConfig, task: ShardTask) -> fmt.ShardData:
     """Simulate every layout of ``task`` and assemble its arrays (pure function of config and task)."""
-    from semsight_bench.sim import SimConfig, run_exploration
+    from semsight_bench.sim import SimConfig
 
     sim_cfg = SimConfig.from_dict(config.sim)
+    frame = FrameConfig.from_dict(config.frame)
     labels, paths, steps, explored, ids, seeds, counts = [], [], [], [], [], [], []
     for index in task.indices:
-        plan = load_layout(config, index)
-        ep = run_exploration(plan, sim_cfg, seed=episode_seed(config, index))
+        plan, ep = explore_in_frame(load_layout(config, index), sim_cfg, frame, episode_seed(config, index))
         cls_counts = unexplored_class_counts(plan.labels, ep.explored)
         labels.append(plan.labels)
         paths.append(ep.path.astype(np.float32))
@@ -175,6 +191,27 @@ def build_shard(config: GenerateConfig, task: ShardTask) -> fmt.ShardData:
         seeds=np.array(seeds, dtype=np.int64),
         extra={COUNTS_ARRAY: np.stack(counts)},
     )
+
+
+def explore_in_frame(plan: Floorplan, sim_cfg, frame: FrameConfig, seed: int):
+    """(placed plan, Episode): ``plan`` trimmed, placed by ``frame`` and explored from the episode's start.
+
+    The start is drawn on the trimmed plan with ``seed`` (the explorer's rule and stream: start, then
+    heading), so the robot frame can put it at the canvas centre before the episode runs.
+    """
+    from semsight_bench.sim import run_exploration
+    from semsight_bench.sim.explorer import draw_start
+
+    trimmed = trim(plan)
+    check_fits(trimmed, frame)
+    if frame.kind == "centred":
+        placed = place_for_episode(trimmed, frame, None)
+        return placed, run_exploration(placed, sim_cfg, seed=seed)
+    rng = np.random.default_rng(int(seed))
+    start = draw_start(trimmed, sim_cfg.robot_radius, rng)
+    heading = float(rng.uniform(-np.pi, np.pi))
+    placed = place_for_episode(trimmed, frame, start)
+    return placed, run_exploration(placed, sim_cfg, seed=seed, start=frame.centre, heading=heading)
 
 
 def unexplored_class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:

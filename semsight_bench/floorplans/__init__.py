@@ -1,6 +1,6 @@
-"""Floorplans: the `Floorplan` type, the procedural generator, the RPLAN and R2V loaders and plan statistics."""
+"""Floorplans: the `Floorplan` type, the procedural generator, the RPLAN and R2V loaders, plan statistics."""
 
-from semsight_bench.floorplans.procedural import MIN_ROOM_AREA, ProceduralConfig, generate_floorplan
+from semsight_bench.floorplans.procedural import MIN_ROOM_AREA, PRESETS, ProceduralConfig, generate_floorplan
 from semsight_bench.floorplans.r2v import iter_r2v, iter_r2v_plans, list_r2v_files, load_r2v, parse_r2v
 from semsight_bench.floorplans.rplan import (
     floorplan_to_rplan,
@@ -17,6 +17,7 @@ __all__ = [
     "Door",
     "Floorplan",
     "MIN_ROOM_AREA",
+    "PRESETS",
     "ProceduralConfig",
     "Room",
     "floorplan_stats",

@@ -1,83 +1,139 @@
-"""Seeded procedural generator of RPLAN-like apartments (docs/floorplans.md).
+"""Seeded procedural generator of corridor apartments, with named presets of proportions (docs/floorplans.md).
 
-The layout is built as a handful of axis-aligned rectangles in a canonical frame and only then
-painted with NumPy slicing, so a 256x256 plan takes well under a millisecond:
+Each plan is built in a canonical frame:
 
-* three bands stacked top to bottom: a *private wing* (bedrooms and bathrooms side by side), the
-  *living band* (the living room hub, optionally with the kitchen at one end) and a *service band*
-  (kitchen, storage, a dining/entrance extension of the living room, sometimes an extra bedroom).
-  Every room of the outer bands touches the living band, so most rooms open onto the living room.
-* each room of an outer band gets its own depth and each band its own extent and alignment, which
-  gives stepped, L-, T- and U-shaped footprints (a U when the service band leaves a gap);
-* balconies are thin strips added outside an exposed side of the living room or a bedroom;
-* the front door is cut in an exposed exterior side of the living room, nearest the kitchen;
-* a random rotation/flip of the whole plan removes the canonical orientation.
+* a **corridor** (a living_room instance ~1.5 m wide, as real plans label hallways) running from
+  the front door on the top exterior wall down to the **living band**;
+* one or two **columns** of rooms beside the corridor, each room opening onto it: bedrooms (often
+  with a closet carved from a corner, which leaves an L-shaped bedroom), a **wet core** (toilet,
+  washroom, and a bath that opens onto the washroom, as in Japanese apartments), closets, and with
+  some presets the kitchen by the entrance;
+* the living band at the bottom: a living room with the kitchen at an end or in a corner (an
+  L-shaped living room), sometimes a bedroom opening onto it, and a balcony outside it;
+* a rectangular footprint with probability ``p_rect_footprint``; otherwise an entrance alcove, a
+  shorter column, a wider living band, a partial or side balcony give L/T/U/stepped outlines.
 
-Walls follow the RPLAN conventions: the exterior wall is the footprint boundary eroded by
-``exterior_wall`` px (cv2), interior walls are ``interior_wall`` px centred on the boundary between
-two room instances. Each candidate is validated (one front door next to outside, all traversable
-cells one 4-connected component); a failed candidate is redrawn from the same random stream, so
-the result stays a pure function of (seed, config).
+A preset (``PRESETS``) is data: the room-size ranges and layout odds of one kind of apartment. Room
+sizes are px at RPLAN's scale (a 256 px canvas, ~0.07 m/px) whatever the drawing board, so a plan's
+pixel size stays physical; the board (``height`` x ``width``, at least 256 px a side) only holds it,
+with the footprint's bounding box centred on it. Trimmed to that box, a seed gives the same plan on
+every board.
+
+Rooms are lists of rectangles painted in order into an instance map (closets over bedrooms); walls
+are derived from instance boundaries with NumPy shifts and doors are placed on 1-D runs of a shared
+edge where both sides are open, so painting stays vectorised. A candidate is validated (one front
+door next to outside, 4-connected reachability, minimum room areas) and redrawn from the same random
+stream on failure, so a plan is a pure function of (seed, config).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
+from typing import TypeVar
 
 import cv2
 import numpy as np
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.draws import BlockDraws as _Draws
 from semsight_bench.floorplans.types import Floorplan
 
-Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, in boundary coordinates
+Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, canonical frame
+Edge = tuple[str, int, int, int]  # ('h' | 'v', line, lo, hi): boundary line and its extent
+Counts = tuple[int, int, int, int]  # bedrooms, wet rooms, closets, balconies
+_T = TypeVar("_T")
 
-#: Smallest interior area (px, 256 px canvas; scaled by (min(H, W) / 256)^2) a generated room may have.
-MIN_ROOM_AREA: dict[int, int] = {
-    sem.BEDROOM: 900,
-    sem.LIVING_ROOM: 2500,
-    sem.KITCHEN: 500,
-    sem.BATHROOM: 280,
-    sem.BALCONY: 150,
-    sem.STORAGE: 120,
-}
+#: RPLAN's canvas side (px): room sizes are px at this scale, and every plan fits a square of this side.
+REFERENCE_SIDE = 256
+#: Smallest interior area (px) per room class a plan may have.
+MIN_ROOM_AREA: dict[int, int] = {sem.BEDROOM: 900, sem.LIVING_ROOM: 2500, sem.KITCHEN: 500, sem.BATHROOM: 280,
+                                 sem.BALCONY: 150, sem.STORAGE: 120}
+_CORRIDOR_MIN_AREA = 700  # the corridor is a living_room instance, much smaller than the living room
+
+
+@dataclass(frozen=True)
+class Proportions:
+    """Room-size ranges (px at RPLAN's scale, both ends included) and layout odds of one preset.
+
+    The presets share the layout procedure and differ only here; a probability of 0 switches an
+    option off without drawing anything.
+    """
+
+    bed_h: tuple[int, int]         # a column bedroom's extent along the corridor
+    col_w: tuple[int, int]         # a column's depth away from the corridor
+    corridor_w: tuple[int, int]
+    band_d: tuple[int, int]        # the living band's depth
+    kitchen_w: tuple[int, int]
+    kitchen_d: tuple[int, int]     # a corner kitchen's depth
+    band_bed_w: tuple[int, int]
+    p_band_bed: float              # a bedroom in the living band (with >= 2 bedrooms)
+    p_corner_kitchen: float
+    seed_stream: int               # the last word of the preset's SeedSequence: each preset its own plans
+    #: every this many failed candidates, drop a closet or a bedroom (never below the config's minima);
+    #: 0 = never
+    relax_every: int = 0
+    balcony_d: tuple[int, int] = (16, 22)  # the living band's balcony depth
+    p_full_balcony: float = 0.4            # the balcony spans the whole band (always in rect mode)
+    p_kitchen_column: float = 0.0          # the kitchen is a column room by the entrance, not in the band
+    kitchen_col_h: tuple[int, int] = (44, 56)
+    p_single_sided: float = 0.0            # one column beside the corridor: a long, narrow footprint
+    single_sided_max: int = 0              # ... when the column's rooms add up to at most this many px
+    p_studio: float = 0.0                  # one-bedroom plans: the band's main room is the bedroom (1K / 1R)
+    #: relative odds of 1, 2, 3 bedrooms (within ProceduralConfig.bedrooms); None: uniform
+    bed_odds: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        # a preset is data: an empty range would make `_Draws.between` fail in the middle of a plan
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, tuple) and len(value) == 2 and f.name != "bed_odds" and value[0] > value[1]:
+                raise ValueError(f"Proportions.{f.name}: need min <= max, got {value}")
+
+
+#: Fitted to the R2V room shares (bedroom 32%, living_room incl. corridors 18%, kitchen 13% of the footprint):
+#: larger bedrooms and kitchens, a narrow corridor, a shallow living band; two columns where the rooms need
+#: them.
+CORRIDOR = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54),
+                       kitchen_w=(54, 68), kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6,
+                       p_corner_kitchen=0.2, seed_stream=3, relax_every=12)
+#: The corridor proportions with the structure of the Japanese (LIFULL) apartments that R2V holds: elongated
+#: footprints (a single column beside the corridor), the kitchen by the entrance, one-room plans whose main
+#: room is the bedroom, bedroom counts weighted towards one, deeper full-width balconies.
+LIFULL = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54), kitchen_w=(54, 68),
+                     kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6, p_corner_kitchen=0.2,
+                     seed_stream=4, relax_every=12, balcony_d=(18, 26), p_full_balcony=0.6,
+                     p_kitchen_column=0.6, kitchen_col_h=(44, 56), p_single_sided=0.9, single_sided_max=240,
+                     p_studio=0.5, bed_odds=(0.5, 0.33, 0.17))
+#: Selectable presets (ProceduralConfig.preset), the default first.
+PRESETS: dict[str, Proportions] = {"lifull": LIFULL, "corridor": CORRIDOR}
+DEFAULT_PRESET = "lifull"
 
 
 @dataclass(frozen=True)
 class ProceduralConfig:
-    """Parameters of the procedural generator; room dimensions are for a 256 px canvas and scale with it."""
+    """Parameters of the generator: the drawing board, the preset, room counts, walls, doors, retries.
 
-    height: int = 256
+    Room counts are inclusive ranges; walls, doors and ``margin`` are px at RPLAN's scale, like the rooms.
+    """
+
+    height: int = 256  # the drawing board (>= 256 px a side); the plan's size does not depend on it
     width: int = 256
-    bedrooms: tuple[int, int] = (2, 4)
-    bathrooms: tuple[int, int] = (1, 2)
+    preset: str = DEFAULT_PRESET
+    bedrooms: tuple[int, int] = (1, 3)
+    #: rooms of the wet core: 1 unit bath, 2 washroom + bath, 3 toilet + washroom + bath
+    wet_rooms: tuple[int, int] = (2, 3)
+    closets: tuple[int, int] = (1, 4)
     balconies: tuple[int, int] = (0, 2)
-    storage: tuple[int, int] = (0, 1)
+    p_rect_footprint: float = 0.2
     exterior_wall: int = 3
     interior_wall: int = 2
     door_width: tuple[int, int] = (12, 16)
     front_door_width: tuple[int, int] = (14, 18)
+    #: accepted footprint area / the 256x256 RPLAN canvas; room sizes are rescaled (0.7-1.5x) until it fits
     footprint_fraction: tuple[float, float] = (0.25, 0.45)
-    margin: int = 6
-    p_ensuite: float = 0.3
-    p_dining: float = 0.4
-    p_courtyard_gap: float = 0.2
-    p_kitchen_in_living_band: float = 0.25
-    p_stretch_band: float = 0.35
+    margin: int = 6  # smallest border between the footprint's bounding box and a 256x256 square
     max_attempts: int = 60
-    #: "v5" (default: v4's plans centred on the canvas, as real plans are placed), "v4" (v3 with the structure
-    #: of Japanese apartments: elongated plans, kitchen by the entrance, one-bedroom plans; at a random offset),
-    #: "v3" (v2's corridor apartments with R2V-like room proportions), "v2" (corridor apartments,
-    #: procedural_v2.py) or "v1" (the first generator, living-room spine).
-    generator: str = "v5"
-    #: v2-v5 only (v1 reads bedrooms/bathrooms/balconies/storage and the p_* fields above):
-    v2_bedrooms: tuple[int, int] = (1, 3)
-    v2_wet_rooms: tuple[int, int] = (2, 3)  # wet core: 1 unit bath, 2 washroom + bath, 3 toilet + washroom + bath
-    v2_closets: tuple[int, int] = (1, 4)
-    v2_balconies: tuple[int, int] = (0, 2)
-    p_rect_footprint: float = 0.2
 
     def __post_init__(self) -> None:
         # configs often come back from JSON (manifests, YAML) with lists where ranges are tuples
@@ -88,41 +144,39 @@ class ProceduralConfig:
 
     def validate(self) -> ProceduralConfig:
         """Raise UserError naming the first invalid field; return self."""
-        if min(self.height, self.width) < 192 or max(self.height, self.width) > 2048:
-            raise UserError(f"ProceduralConfig.height/width: canvas must be 192-2048 px per side (doors and walls "
-                            f"do not shrink with the canvas), got {self.height}x{self.width}")
-        for name in ("bedrooms", "bathrooms", "balconies", "storage", "door_width", "front_door_width", "footprint_fraction"):
+        if min(self.height, self.width) < REFERENCE_SIDE or max(self.height, self.width) > 2048:
+            raise UserError(f"ProceduralConfig.height/width: the drawing board must be {REFERENCE_SIDE}-2048 "
+                            f"px per side (plans are drawn at RPLAN's scale and fit {REFERENCE_SIDE} px), "
+                            f"got {self.height}x{self.width}")
+        if self.preset not in PRESETS:
+            raise UserError(f"ProceduralConfig.preset: must be one of {', '.join(PRESETS)}, "
+                            f"got {self.preset!r}")
+        for name, lo_min, hi_max in (("bedrooms", 1, 3), ("wet_rooms", 1, 3), ("closets", 0, 6),
+                                     ("balconies", 0, 2)):
             lo, hi = getattr(self, name)
-            if lo > hi or lo < 0:
-                raise UserError(f"ProceduralConfig.{name}: need 0 <= min <= max, got ({lo}, {hi})")
-        if self.bedrooms[0] < 1 or self.bathrooms[0] < 1:
-            raise UserError("ProceduralConfig.bedrooms/bathrooms: at least one of each is required")
-        if self.bedrooms[1] > 5 or self.bathrooms[1] > 3 or self.balconies[1] > 3 or self.storage[1] > 1:
-            raise UserError("ProceduralConfig: supported maxima are 5 bedrooms, 3 bathrooms, 3 balconies, 1 storage")
+            if not lo_min <= lo <= hi <= hi_max:
+                raise UserError(f"ProceduralConfig.{name}: need {lo_min} <= min <= max <= {hi_max}, "
+                                f"got ({lo}, {hi})")
+        if not 0.0 <= self.p_rect_footprint <= 1.0:
+            raise UserError(f"ProceduralConfig.p_rect_footprint: must be a probability in [0, 1], "
+                            f"got {self.p_rect_footprint}")
         if not 1 <= self.exterior_wall <= 6:
             raise UserError(f"ProceduralConfig.exterior_wall: must be 1-6 px, got {self.exterior_wall}")
         if not 1 <= self.interior_wall <= 4:
             raise UserError(f"ProceduralConfig.interior_wall: must be 1-4 px, got {self.interior_wall}")
-        if self.door_width[0] < 4 or self.door_width[1] > 24 or self.front_door_width[0] < 4 or self.front_door_width[1] > 28:
-            raise UserError("ProceduralConfig.door_width/front_door_width: must lie in 4-24 / 4-28 px")
-        if not (0.05 <= self.footprint_fraction[0] and self.footprint_fraction[1] <= 0.9):
-            raise UserError(f"ProceduralConfig.footprint_fraction: must lie in [0.05, 0.9], got {self.footprint_fraction}")
-        if self.margin < 2:
-            raise UserError(f"ProceduralConfig.margin: must be >= 2 px, got {self.margin}")
-        for name in ("p_ensuite", "p_dining", "p_courtyard_gap", "p_kitchen_in_living_band", "p_stretch_band"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise UserError(f"ProceduralConfig.{name}: must be a probability in [0, 1], got {getattr(self, name)}")
-        if self.max_attempts < 1:
-            raise UserError(f"ProceduralConfig.max_attempts: must be >= 1, got {self.max_attempts}")
-        if self.generator not in GENERATORS:
-            raise UserError(f"ProceduralConfig.generator: must be one of {', '.join(GENERATORS)}, got {self.generator!r}")
-        for name, lo_min, hi_max in (("v2_bedrooms", 1, 3), ("v2_wet_rooms", 1, 3), ("v2_closets", 0, 6),
-                                     ("v2_balconies", 0, 2)):
+        for name, lo_min, hi_max in (("door_width", 4, 24), ("front_door_width", 4, 28)):
             lo, hi = getattr(self, name)
             if not lo_min <= lo <= hi <= hi_max:
-                raise UserError(f"ProceduralConfig.{name}: need {lo_min} <= min <= max <= {hi_max}, got ({lo}, {hi})")
-        if not 0.0 <= self.p_rect_footprint <= 1.0:
-            raise UserError(f"ProceduralConfig.p_rect_footprint: must be a probability in [0, 1], got {self.p_rect_footprint}")
+                raise UserError(f"ProceduralConfig.{name}: need {lo_min} <= min <= max <= {hi_max} px, "
+                                f"got ({lo}, {hi})")
+        lo, hi = self.footprint_fraction
+        if not 0.05 <= lo <= hi <= 0.9:
+            raise UserError(f"ProceduralConfig.footprint_fraction: need 0.05 <= min <= max <= 0.9, "
+                            f"got {self.footprint_fraction}")
+        if not 2 <= self.margin <= 64:
+            raise UserError(f"ProceduralConfig.margin: must be 2-64 px, got {self.margin}")
+        if self.max_attempts < 1:
+            raise UserError(f"ProceduralConfig.max_attempts: must be >= 1, got {self.max_attempts}")
         return self
 
     def to_dict(self) -> dict:
@@ -139,443 +193,465 @@ class ProceduralConfig:
         return cls(**kwargs).validate()
 
 
-#: Selectable generators (ProceduralConfig.generator).
-GENERATORS = ("v1", "v2", "v3", "v4", "v5")
 DEFAULT_CONFIG = ProceduralConfig()
 
 
-class _Room:
-    """One rectangle of the layout: class, rect, instance id and the room it opens onto."""
+class _Draws:
+    """Uniform draws taken from a NumPy Generator in blocks of 256.
 
-    __slots__ = ("cls", "rect", "inst", "door_to", "band")
-
-    def __init__(self, cls: int, rect: Rect, inst: int, band: str) -> None:
-        self.cls = cls
-        self.rect = rect
-        self.inst = inst
-        self.door_to: _Room | None = None
-        self.band = band
-
-
-def _shared_edge(a: Rect, b: Rect) -> tuple[str, int, int, int] | None:
-    """The edge two touching rects share: (orientation 'h'/'v', line, lo, hi), or None."""
-    if a[2] == b[0] or b[2] == a[0]:
-        lo, hi = max(a[1], b[1]), min(a[3], b[3])
-        if hi > lo:
-            return ("h", a[2] if a[2] == b[0] else a[0], lo, hi)
-    if a[3] == b[1] or b[3] == a[1]:
-        lo, hi = max(a[0], b[0]), min(a[2], b[2])
-        if hi > lo:
-            return ("v", a[3] if a[3] == b[1] else a[1], lo, hi)
-    return None
-
-
-def _overlaps(a: Rect, b: Rect) -> bool:
-    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
-
-
-def _exposed_sides(rect: Rect, others: list[Rect]) -> list[tuple[str, int, int, int]]:
-    """Exterior segments of ``rect``'s four sides not covered by a touching rect: (side, line, lo, hi)."""
-    r0, c0, r1, c1 = rect
-    out = []
-    for side, line, lo, hi in (("top", r0, c0, c1), ("bottom", r1, c0, c1), ("left", c0, r0, r1), ("right", c1, r0, r1)):
-        covered = []
-        for o in others:
-            if side == "top" and o[2] == line:
-                a, b = o[1], o[3]
-            elif side == "bottom" and o[0] == line:
-                a, b = o[1], o[3]
-            elif side == "left" and o[3] == line:
-                a, b = o[0], o[2]
-            elif side == "right" and o[1] == line:
-                a, b = o[0], o[2]
-            else:
-                continue
-            if b > lo and a < hi:
-                covered.append((max(a, lo), min(b, hi)))
-        covered.sort()
-        cur = lo
-        for a, b in covered:
-            if a > cur:
-                out.append((side, line, cur, a))
-            cur = max(cur, b)
-        if cur < hi:
-            out.append((side, line, cur, hi))
-    return out
-
-
-def _split_widths(rng: _Draws, kinds: list[int], s: float) -> list[int]:
-    """Nominal widths of side-by-side slots by class (px, scaled by ``s``)."""
-    ranges = {
-        sem.BEDROOM: (44, 62),
-        sem.BATHROOM: (26, 36),
-        sem.KITCHEN: (38, 54),
-        sem.STORAGE: (24, 30),
-        sem.LIVING_ROOM: (30, 52),  # dining / entrance extension
-        sem.OUTSIDE: (22, 40),  # courtyard gap
-    }
-    return [int(round(rng.integers(ranges[k][0], ranges[k][1] + 1) * s)) for k in kinds]
-
-
-_MIN_W = {sem.BEDROOM: 40, sem.BATHROOM: 24, sem.KITCHEN: 34, sem.STORAGE: 24, sem.LIVING_ROOM: 28, sem.OUTSIDE: 18}
-
-
-def _slot_depth(rng: _Draws, kind: int, s: float) -> int:
-    ranges = {
-        sem.BEDROOM: (44, 58),
-        sem.BATHROOM: (32, 48),
-        sem.KITCHEN: (38, 56),
-        sem.STORAGE: (20, 30),
-        sem.LIVING_ROOM: (30, 50),
-    }
-    lo, hi = ranges[kind]
-    return int(round(rng.integers(lo, hi + 1) * s))
-
-
-def _snap_depths(depths: list[int], jog: int) -> list[int]:
-    """Raise each depth to any larger depth less than ``jog`` px away (no tiny facade steps); 0 = gap, kept."""
-    out = list(depths)
-    for d in sorted({d for d in depths if d > 0}, reverse=True):
-        for i, v in enumerate(out):
-            if 0 < d - v < jog:
-                out[i] = d
-    return out
-
-
-def _stretch(widths: list[int], total: int) -> list[int]:
-    """Scale integer widths so they sum exactly to ``total``."""
-    cum = np.round(np.cumsum(widths) * (total / sum(widths))).astype(int)
-    return np.diff(np.concatenate([[0], cum])).tolist()
-
-
-def rooms_bbox(rooms: list[_Room]) -> Rect:
-    """Bounding box (r0, c0, r1, c1), end-exclusive, of a candidate layout's rectangles."""
-    return (min(r.rect[0] for r in rooms), min(r.rect[1] for r in rooms),
-            max(r.rect[2] for r in rooms), max(r.rect[3] for r in rooms))
-
-
-def _layout(rng: _Draws, cfg: ProceduralConfig, canvas: tuple[int, int], counts: tuple[int, int, int, int],
-            size_scale: float = 1.0):
-    """Draw one candidate layout in the canonical frame; returns (rooms, front door rect) or None.
-
-    ``counts`` = (bedrooms, bathrooms, balconies, storage) wanted; fewer balconies when none fit.
-    ``size_scale`` multiplies all room dimensions (the caller adapts it after too big/small candidates).
+    A plan makes ~100 small random choices; one ``Generator.integers`` call costs microseconds, a
+    list pop well under one, which keeps layout drawing cheap. Deterministic in the wrapped
+    generator's seed.
     """
-    s = min(canvas) / 256.0 * size_scale
-    n_bed, n_bath, n_balc, n_stor = counts
 
-    # --- private wing (top band): bedrooms with bathroom(s) between or at the ends
-    wing_beds = n_bed
-    service_bed = 0
-    if n_bed >= 5:  # a second private group in the service band
-        wing_beds, service_bed = 3, n_bed - 3
-    elif n_bed >= 3 and (rng.random() < 0.35 or n_bed + n_bath >= 6):
-        wing_beds, service_bed = n_bed - 1, 1
-    wing: list[int] = [sem.BEDROOM] * wing_beds
-    baths_in_wing = n_bath if service_bed == 0 else max(1, n_bath - 1)
-    for _ in range(baths_in_wing):  # each bathroom next to a bedroom, not to another bathroom, where possible
-        slots = [i for i in range(len(wing) + 1)
-                 if (i == 0 or wing[i - 1] != sem.BATHROOM) and (i == len(wing) or wing[i] != sem.BATHROOM)]
-        slots = slots or list(range(len(wing) + 1))
-        wing.insert(slots[rng.integers(0, len(slots))], sem.BATHROOM)
-    service_baths = n_bath - baths_in_wing
+    __slots__ = ("_gen", "_buf")
 
-    # --- service band (bottom): kitchen near the entrance end (left), then the rest
-    kitchen_in_living = rng.random() < cfg.p_kitchen_in_living_band
-    service: list[int] = [] if kitchen_in_living else [sem.KITCHEN]
-    if n_stor:
-        service.insert(int(rng.integers(0, len(service) + 1)), sem.STORAGE)
-    if rng.random() < cfg.p_dining:
-        service.append(sem.LIVING_ROOM)
-    if service_bed:
-        service += [sem.BATHROOM] * service_baths + [sem.BEDROOM] * service_bed
-    if len(service) >= 2 and rng.random() < cfg.p_courtyard_gap:  # a U: never between a bathroom and its bedroom
-        private = [i for i, k in enumerate(service) if k in (sem.BATHROOM, sem.BEDROOM)]
-        last = private[0] if private else len(service) - 1
-        if last >= 1:
-            service.insert(int(rng.integers(1, last + 1)), sem.OUTSIDE)
-    if service and service[-1] == sem.OUTSIDE:
-        service.pop()
+    def __init__(self, gen: np.random.Generator) -> None:
+        self._gen = gen
+        self._buf: list[float] = []
 
-    wing_w = _split_widths(rng, wing, s)
-    serv_w = _split_widths(rng, service, s)
-    kitchen_w = _split_widths(rng, [sem.KITCHEN], s)[0] if kitchen_in_living else 0
-    budget = canvas[1] - 2 * cfg.margin - kitchen_w - int(40 * s)  # leave room for a side balcony
-    for widths, kinds in ((wing_w, wing), (serv_w, service)):
-        if sum(widths) > budget:  # squeeze towards the minimum widths rather than overflow the canvas
-            mins = [int(_MIN_W[k] * s) for k in kinds]
-            excess, slack = sum(widths) - budget, sum(w - m for w, m in zip(widths, mins, strict=True))
-            if slack > 0:
-                f = min(1.0, excess / slack)
-                widths[:] = [int(w - np.ceil((w - m) * f)) for w, m in zip(widths, mins, strict=True)]
-    living_min = int(round(rng.integers(70, 110) * s))
-    span = max(sum(wing_w), sum(serv_w), living_min) + int(rng.integers(0, int(24 * s) + 1))
-    total_w = kitchen_w + span
-    # stretching a band to the full span gives straighter facades, but never rooms 35% wider than drawn
-    # (a band within `jog` px of the span is always stretched: real facades have no tiny steps)
-    jog = int(round(8 * s))
-    if span - sum(wing_w) < jog or (rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(wing_w)):
-        wing_w = _stretch(wing_w, span)
-    if serv_w and (span - sum(serv_w) < jog or (rng.random() < cfg.p_stretch_band and span <= 1.35 * sum(serv_w))):
-        serv_w = _stretch(serv_w, span)
+    def random(self) -> float:
+        """A float in [0, 1)."""
+        if not self._buf:
+            self._buf = self._gen.random(256).tolist()[::-1]
+        return self._buf.pop()
 
-    # long apartments get a deeper living band, so the hub does not degenerate into a corridor
-    depth_b = max(int(round(rng.integers(44, 70) * s)), min(int(84 * s), int(span * (0.26 + 0.12 * rng.random()))))
-    wing_d = [_slot_depth(rng, k, s) for k in wing]
-    if rng.random() < 0.6:  # an even exterior edge is common in real plans
-        wing_d = [max(wing_d)] * len(wing_d)
-    serv_d = [_slot_depth(rng, k, s) if k != sem.OUTSIDE else 0 for k in service]
-    if rng.random() < 0.4:
-        deepest = max(serv_d, default=0)
-        serv_d = [deepest if k not in (sem.OUTSIDE, sem.STORAGE) else d for k, d in zip(service, serv_d, strict=True)]
-    wing_d, serv_d = _snap_depths(wing_d, jog), _snap_depths(serv_d, jog)
-    top = max(wing_d)
-    b0, b1 = top, top + depth_b
+    def between(self, lo: int, hi: int) -> int:
+        """An int in [lo, hi], both ends included (unlike NumPy's ``integers``); ``lo``, drawing nothing, when
+        ``hi == lo``. Every range of this module (presets, config counts, door widths) is inclusive."""
+        if hi < lo:
+            raise ValueError(f"between({lo}, {hi}): empty range")
+        return lo + int(self.random() * (hi - lo + 1)) if hi > lo else lo
 
-    def align(extent: int) -> int:
-        free = span - extent
-        if free <= 0:
-            return kitchen_w
-        mode = rng.integers(0, 3)
-        off = 0 if mode == 0 else free if mode == 1 else int(rng.integers(0, free + 1))
-        off = 0 if off < jog else free if free - off < jog else off
-        return kitchen_w + off
+    def choice(self, items: Sequence[_T]) -> _T:
+        """One of ``items``, uniformly."""
+        return items[int(self.random() * len(items))]
 
-    rooms: list[_Room] = []
-    inst = 0
-    living = _Room(sem.LIVING_ROOM, (b0, kitchen_w, b1, total_w), 1, "living")
-    rooms.append(living)
-    inst = 1
-    if kitchen_in_living:
-        inst += 1
-        rooms.append(_Room(sem.KITCHEN, (b0, 0, b1, kitchen_w), inst, "living"))
-    x = align(sum(wing_w))
-    for k, w, d in zip(wing, wing_w, wing_d, strict=True):
-        inst += 1
-        rooms.append(_Room(k, (b0 - d, x, b0, x + w), inst, "wing"))
-        x += w
-    x = align(sum(serv_w))
-    for k, w, d in zip(service, serv_w, serv_d, strict=True):
-        if k == sem.LIVING_ROOM:
-            rooms.append(_Room(k, (b1, x, b1 + d, x + w), 1, "service"))  # same instance: open dining area
-        elif k != sem.OUTSIDE:
-            inst += 1
-            rooms.append(_Room(k, (b1, x, b1 + d, x + w), inst, "service"))
-        x += w
 
-    rects = [r.rect for r in rooms]
-    t_ext = cfg.exterior_wall
-    m_door = t_ext + cfg.interior_wall + 1
+class _Plan:
+    """A candidate layout: paint operations, room classes, doors, front door, corridor id."""
 
-    # --- front door: on an exposed side of a living-room rect, preferably nearest the kitchen
-    kitchen = next(r for r in rooms if r.cls == sem.KITCHEN)
-    kc = ((kitchen.rect[0] + kitchen.rect[2]) / 2, (kitchen.rect[1] + kitchen.rect[3]) / 2)
-    fd_w = int(rng.integers(cfg.front_door_width[0], cfg.front_door_width[1] + 1))
-    cands = []
-    for r in rooms:
-        if r.inst != 1:
-            continue
-        for side, line, lo, hi in _exposed_sides(r.rect, [o for o in rects if o != r.rect]):
-            if hi - lo >= fd_w + 2 * m_door + 2:
-                mid = (lo + hi) / 2
-                p = (line, mid) if side in ("top", "bottom") else (mid, line)
-                cands.append((abs(p[0] - kc[0]) + abs(p[1] - kc[1]), side, line, lo, hi))
-    if not cands:
-        return None
-    cands.sort()
-    pick = cands[0] if rng.random() < 0.75 or len(cands) == 1 else cands[int(rng.integers(1, len(cands)))]
-    _, fside, fline, flo, fhi = pick
-    fpos = int(rng.integers(flo + m_door, fhi - m_door - fd_w + 1))
-    clear = 10
-    if fside == "top":
-        front, keepout = (fline, fpos, fline + t_ext, fpos + fd_w), (fline - clear, fpos - 6, fline, fpos + fd_w + 6)
-    elif fside == "bottom":
-        front, keepout = (fline - t_ext, fpos, fline, fpos + fd_w), (fline, fpos - 6, fline + clear, fpos + fd_w + 6)
-    elif fside == "left":
-        front, keepout = (fpos, fline, fpos + fd_w, fline + t_ext), (fpos - 6, fline - clear, fpos + fd_w + 6, fline)
-    else:
-        front, keepout = (fpos, fline - t_ext, fpos + fd_w, fline), (fpos - 6, fline, fpos + fd_w + 6, fline + clear)
+    def __init__(self) -> None:
+        self.paint: list[tuple[Rect, int]] = []  # painted in order; later rects overwrite earlier ones
+        self.cls: dict[int, int] = {}
+        self.doors: list[tuple[int, int, Edge]] = []
+        self.front: tuple[int, int, int] = (0, 0, 0)  # (row of the top exterior edge, col lo, col hi)
+        self.corridor = 0
+        self.wet = 1  # wet rooms of the wet core (1 unit bath, 2 washroom + bath, 3 with a toilet)
 
-    # --- balconies: thin strips outside exposed sides of the living room or bedrooms
-    hosts = [r for r in rooms if r.cls in (sem.LIVING_ROOM, sem.BEDROOM)]
-    for _ in range(n_balc):
-        rects = [r.rect for r in rooms]
-        options = []
-        for h in hosts:
-            for seg in _exposed_sides(h.rect, [o for o in rects if o != h.rect]):
-                if seg[3] - seg[2] >= int(34 * s):
-                    options.append((h, seg))
-        if not options:
-            break
-        host, (side, line, lo, hi) = options[int(rng.integers(0, len(options)))]
-        depth = int(round(rng.integers(15, 23) * s))
-        length = min(hi - lo, int(round(rng.integers(36, 76) * s)))
-        p = int(rng.integers(lo, hi - length + 1))
-        p = lo if p - lo < int(8 * s) else hi - length if hi - length - p < int(8 * s) else p
-        if side == "top":
-            rect = (line - depth, p, line, p + length)
-        elif side == "bottom":
-            rect = (line, p, line + depth, p + length)
-        elif side == "left":
-            rect = (p, line - depth, p + length, line)
+    def room(self, cls: int, *rects: Rect) -> int:
+        inst = len(self.cls) + 1
+        self.cls[inst] = cls
+        self.paint += [(r, inst) for r in rects]
+        return inst
+
+    def door(self, a: int, b: int, edge: Edge) -> None:
+        self.doors.append((a, b, edge))
+
+
+def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: int, y0: int, y1: int,
+            inner_left: bool, closets: list[int], s: float) -> list[tuple[int, Rect]]:
+    """Stack ``slots`` (kind, nominal height) between rows y0-y1 in columns x0-x1; return the bedrooms'
+    (inst, rect).
+
+    ``inner_left`` tells on which side the corridor is (rooms open onto it through that edge).
+    ``closets`` is a one-item counter of closets still to carve into bedrooms.
+    """
+    sizes = [h for _, h in slots]
+    cum = np.round(np.cumsum(sizes) * ((y1 - y0) / sum(sizes))).astype(int)  # heights summing to y1 - y0
+    heights = np.diff(np.concatenate([[0], cum])).tolist()
+    line = x0 if inner_left else x1
+    beds = []
+    y = y0
+    for (kind, _), h in zip(slots, heights, strict=True):
+        r0, r1 = y, y + h
+        y = r1
+        cor: Edge = ("v", line, r0, r1)
+        if kind == "wet":
+            wi = int(round((x1 - x0) * (0.45 + 0.15 * rng.random())))
+            ix0, ix1 = (x0, x0 + wi) if inner_left else (x1 - wi, x1)
+            ox0, ox1 = (ix1, x1) if inner_left else (x0, ix0)
+            if p.wet == 1:
+                p.door(p.room(sem.BATHROOM, (r0, x0, r1, x1)), p.corridor, cor)
+            elif p.wet == 2:
+                wash = p.room(sem.BATHROOM, (r0, ix0, r1, ix1))
+                p.door(wash, p.corridor, cor)
+                bath = p.room(sem.BATHROOM, (r0, ox0, r1, ox1))
+                p.door(bath, wash, ("v", ix1 if inner_left else ix0, r0, r1))
+            else:  # toilet and washroom on the corridor, the bath behind the toilet opening onto the washroom
+                th = int(round(h * (0.4 + 0.1 * rng.random())))
+                top_toilet = rng.random() < 0.5
+                tr = (r0, r0 + th) if top_toilet else (r1 - th, r1)
+                wr = (r0 + th, r1) if top_toilet else (r0, r1 - th)
+                toilet = p.room(sem.BATHROOM, (tr[0], ix0, tr[1], ix1))
+                p.door(toilet, p.corridor, ("v", line, tr[0], tr[1]))
+                wash = p.room(sem.BATHROOM, (wr[0], x0, wr[1], x1))
+                p.door(wash, p.corridor, ("v", line, wr[0], wr[1]))
+                bath = p.room(sem.BATHROOM, (tr[0], ox0, tr[1], ox1))
+                p.door(bath, wash, ("h", tr[1] if top_toilet else tr[0], ox0, ox1))
+        elif kind == "storage":
+            p.door(p.room(sem.STORAGE, (r0, x0, r1, x1)), p.corridor, cor)
+        elif kind == "kitchen":
+            p.door(p.room(sem.KITCHEN, (r0, x0, r1, x1)), p.corridor, cor)
         else:
-            rect = (p, line, p + length, line + depth)
-        if any(_overlaps(rect, o) for o in rects) or _overlaps(rect, keepout):
-            continue
-        inst += 1
-        balcony = _Room(sem.BALCONY, rect, inst, "balcony")
-        balcony.door_to = host
-        rooms.append(balcony)
+            bed = p.room(sem.BEDROOM, (r0, x0, r1, x1))
+            beds.append((bed, (r0, x0, r1, x1)))
+            if kind == "bed":
+                p.door(bed, p.corridor, cor)
+            if closets[0] > 0 and rng.random() < 0.9:
+                closets[0] -= 1
+                depth = int(round(rng.between(16, 22) * s))
+                ox = (x1 - depth, x1) if inner_left else (x0, x0 + depth)  # against the outer wall
+                if rng.random() < 0.55:  # corner closet: the bedroom becomes an L
+                    ln = int(round(rng.between(28, 38) * s))
+                    top = rng.random() < 0.5
+                    rr = (r0, r0 + ln) if top else (r1 - ln, r1)
+                    cl = p.room(sem.STORAGE, (rr[0], ox[0], rr[1], ox[1]))
+                    if rng.random() < 0.5:
+                        p.door(cl, bed, ("v", ox[0] if inner_left else ox[1], rr[0], rr[1]))
+                    else:
+                        p.door(cl, bed, ("h", rr[1] if top else rr[0], ox[0], ox[1]))
+                else:  # a full-height closet strip along the outer wall
+                    cl = p.room(sem.STORAGE, (r0, ox[0], r1, ox[1]))
+                    p.door(cl, bed, ("v", ox[0] if inner_left else ox[1], r0, r1))
+    return beds
 
-    # --- which room each room opens onto
-    living_rects = [r for r in rooms if r.inst == 1]
-    by_cls = {c: [r for r in rooms if r.cls == c] for c in sem.ROOM_CLASSES}
-    for r in rooms:
-        if r.inst == 1 or r.door_to is not None:
-            continue
-        prefs: list[_Room] = []
-        if r.cls == sem.BATHROOM and rng.random() < cfg.p_ensuite:
-            prefs += by_cls[sem.BEDROOM]
-        prefs += living_rects
-        if r.cls == sem.STORAGE:
-            prefs += by_cls[sem.KITCHEN]
-        if r.cls == sem.BATHROOM:
-            prefs += by_cls[sem.BEDROOM]
-        for p in prefs:
-            e = _shared_edge(r.rect, p.rect)
-            if e is not None and e[3] - e[2] >= cfg.door_width[0] + 2 * m_door:
-                r.door_to = p
-                break
-        if r.door_to is None:
+
+def _layout(rng: _Draws, cfg: ProceduralConfig, counts: Counts, s: float,
+            pr: Proportions) -> _Plan | None:
+    """Draw one candidate in the canonical frame (front door on top, living band at the bottom).
+
+    ``s`` multiplies every room size (the caller adapts it to ``footprint_fraction``).
+    """
+    n_bed, n_wet, n_clo, n_balc = counts
+    p = _Plan()
+    p.wet = n_wet
+    rect_mode = rng.random() < cfg.p_rect_footprint
+
+    # --- which rooms go beside the corridor, which into the living band
+    band_bed = n_bed >= 2 and rng.random() < pr.p_band_bed
+    studio = n_bed == 1 and bool(pr.p_studio) and rng.random() < pr.p_studio  # the band room is the bedroom
+    kitchen_col = bool(pr.p_kitchen_column) and rng.random() < pr.p_kitchen_column
+    slots: list[tuple[str, int]] = [("bed", int(round(rng.between(*pr.bed_h) * s)))
+                                    for _ in range(n_bed - band_bed - studio)]
+    wet_h = {1: (28, 36), 2: (32, 40), 3: (48, 60)}[n_wet]
+    slots.append(("wet", int(round(rng.between(*wet_h) * s))))
+    closets = [n_clo]
+    if closets[0] and rng.random() < 0.5:
+        slots.append(("storage", int(round(rng.between(18, 24) * s))))
+        closets[0] -= 1
+    order = [slots.pop()] if slots[-1][0] == "storage" else []
+    if kitchen_col:  # by the entrance, after the entrance closet
+        order.append(("kitchen", int(round(rng.between(*pr.kitchen_col_h) * s))))
+    rest = [slots[i] for i in np.argsort([rng.random() for _ in slots])]
+    two_sided = len(order) + len(rest) > 2 or rng.random() < 0.7
+    if (two_sided and not band_bed and pr.p_single_sided
+            and sum(h for _, h in order + rest) <= pr.single_sided_max * s
+            and rng.random() < pr.p_single_sided):  # (a band bedroom leaves no living room in a narrow band)
+        two_sided = False
+    left: list[tuple[str, int]] = []
+    right: list[tuple[str, int]] = []
+    for sl in order + rest:  # the entrance closet first (top), the rest balanced by height
+        if not two_sided or sum(h for _, h in left) <= sum(h for _, h in right):
+            left.append(sl)
+        else:
+            right.append(sl)
+    wl = int(round(rng.between(*pr.col_w) * s))
+    wr = int(round(rng.between(*pr.col_w) * s)) if right else 0
+    cw = max(int(round(rng.between(*pr.corridor_w) * s)), cfg.front_door_width[0] + 6)
+    depth = max(sum(h for _, h in left), sum(h for _, h in right))
+    if not right and rng.random() < 0.5:  # single-sided: corridor on the left or the right
+        left, right, wl, wr = right, left, wr, wl
+    xc0, xc1 = wl, wl + cw
+    width = xc1 + wr
+
+    # --- outline variants (none in rect mode)
+    alcove = off_l = off_r = ext_l = ext_r = 0
+    if not rect_mode:
+        picks = [rng.random() < 0.4 for _ in range(3)]
+        if not any(picks):
+            picks[rng.between(0, 2)] = True
+        if picks[0] and left and right:
+            alcove = int(round(rng.between(12, 20) * s))
+        if picks[1]:
+            off = int(round(rng.between(18, 34) * s))
+            shorter = "l" if sum(h for _, h in left) < sum(h for _, h in right) else "r"
+            if shorter == "l" and left:
+                off_l = off
+            elif right:
+                off_r = off
+        if picks[2]:
+            e = int(round(rng.between(18, 44) * s))
+            if rng.random() < 0.5:
+                ext_l = e
+            else:
+                ext_r = e
+    depth = max(depth, alcove + int(60 * s))
+
+    p.corridor = p.room(sem.LIVING_ROOM, (alcove, xc0, depth, xc1))
+    p.front = (alcove, xc0, xc1)
+    beds: list[tuple[int, Rect]] = []
+    if left:
+        beds += _column(p, rng, left, 0, xc0, off_l, depth, False, closets, s)
+    if right:
+        beds += _column(p, rng, right, xc1, width, off_r, depth, True, closets, s)
+
+    # --- living band: living room, kitchen at an end or in a corner, maybe a bedroom
+    band_d = int(round(rng.between(*pr.band_d) * s))
+    b0, b1 = depth, depth + band_d
+    bx0, bx1 = -ext_l, width + ext_r
+    kw = 0 if kitchen_col else int(round(rng.between(*pr.kitchen_w) * s))
+    bedw = int(round(rng.between(*pr.band_bed_w) * s)) if band_bed else 0
+    kit_left = rng.random() < 0.5
+    if kitchen_col and band_bed:  # no kitchen in the band: the band bedroom goes where it fits
+        kit_left = bx0 + bedw > xc0 - 2
+    # keep the corridor's end over the living room
+    if kit_left and bx0 + kw > xc0 - 2:
+        kit_left = False
+    if not kit_left and bx1 - kw < xc1 + 2:
+        kit_left = True
+        if bx0 + kw > xc0 - 2:
             return None
-    return rooms, front
+    bed_side_free = (bx1 - bedw >= xc1 + 2) if kit_left else (bx0 + bedw <= xc0 - 2)
+    if band_bed and (not bed_side_free or bx1 - bx0 - kw - bedw < int(64 * s)):
+        return None
+    corner_kitchen = rng.random() < pr.p_corner_kitchen
+    lx0 = bx0 + (0 if corner_kitchen or not kit_left else kw) + (bedw if not kit_left else 0)
+    lx1 = bx1 - (0 if corner_kitchen or kit_left else kw) - (bedw if kit_left else 0)
+    living = p.room(sem.BEDROOM if studio else sem.LIVING_ROOM, (b0, lx0, b1, lx1))
+    p.door(p.corridor, living, ("h", b0, xc0, xc1))
+    kx0, kx1 = (bx0, bx0 + kw) if kit_left else (bx1 - kw, bx1)
+    if kitchen_col:  # the kitchen is a column room (placed above); the band holds no kitchen
+        pass
+    elif corner_kitchen:
+        kd = int(round(rng.between(*pr.kitchen_d) * s))
+        kitchen = p.room(sem.KITCHEN, (b0, kx0, b0 + kd, kx1))
+        p.door(kitchen, living, ("h", b0 + kd, kx0, kx1))
+    else:
+        kitchen = p.room(sem.KITCHEN, (b0, kx0, b1, kx1))
+        p.door(kitchen, living, ("v", kx1 if kit_left else kx0, b0, b1))
+    band_bed_inst = 0
+    if band_bed:
+        ex0, ex1 = (bx1 - bedw, bx1) if kit_left else (bx0, bx0 + bedw)
+        band_bed_inst = p.room(sem.BEDROOM, (b0, ex0, b1, ex1))
+        p.door(band_bed_inst, living, ("v", ex0 if kit_left else ex1, b0, b1))
+        beds.append((band_bed_inst, (b0, ex0, b1, ex1)))
+    # a column bedroom right above the living room sometimes opens onto it instead of the corridor
+    for inst, (_, c0, r1, c1) in beds:
+        if (inst != band_bed_inst and r1 == b0 and min(c1, lx1) - max(c0, lx0) >= int(32 * s)
+                and rng.random() < 0.25):
+            p.doors = [d for d in p.doors if not (d[0] == inst and d[1] == p.corridor)]
+            p.door(inst, living, ("h", b0, max(c0, lx0), min(c1, lx1)))
+
+    # --- balconies: below the living band (full width keeps a rectangle), or beside a column bedroom
+    if n_balc:
+        bd = int(round(rng.between(*pr.balcony_d) * s))
+        full = rect_mode or rng.random() < pr.p_full_balcony
+        if full:
+            cx0, cx1 = bx0, bx1
+        else:
+            ln = int(round((lx1 - lx0) * (0.6 + 0.4 * rng.random())))
+            cx0 = lx0 + rng.between(0, lx1 - lx0 - ln)
+            cx1 = cx0 + ln
+        balc = p.room(sem.BALCONY, (b1, cx0, b1 + bd, cx1))
+        p.door(balc, living, ("h", b1, max(cx0, lx0), min(cx1, lx1)))
+    if n_balc >= 2 and not rect_mode:
+        side = [(i, r) for i, r in beds if (r[1] == 0 and ext_l == 0) or (r[3] == width and ext_r == 0)]
+        side = [(i, r) for i, r in side if r[2] - r[0] >= int(40 * s) and r[0] >= max(off_l, off_r)]
+        if side:
+            inst, (r0, c0, r1, c1) = rng.choice(side)
+            bd = int(round(rng.between(14, 20) * s))
+            out = (r0, c0 - bd, r1, c0) if c0 == 0 else (r0, c1, r1, c1 + bd)
+            balc2 = p.room(sem.BALCONY, out)
+            p.door(balc2, inst, ("v", c0 if c0 == 0 else c1, r0, r1))
+    return p
 
 
-def _paint(rooms: list[_Room], front: Rect, rng: _Draws, cfg: ProceduralConfig, shape: tuple[int, int],
-           offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Rasterise the rectangles: rooms, exterior wall (cv2 erosion), interior walls, doors."""
-    H, W = shape
+def _walls(inst: np.ndarray, t: int) -> np.ndarray:
+    """Interior walls: ``t`` px centred on every boundary between two different room instances."""
+    H, W = inst.shape
+    a0, a1 = -(t // 2), t - t // 2
+    wall = np.zeros((H, W), bool)
+    bv = np.zeros((H, W), bool)  # bv[r, c]: boundary between rows r-1 and r
+    bv[1:] = (inst[1:] != inst[:-1]) & (inst[1:] > 0) & (inst[:-1] > 0)
+    bh = np.zeros((H, W), bool)
+    bh[:, 1:] = (inst[:, 1:] != inst[:, :-1]) & (inst[:, 1:] > 0) & (inst[:, :-1] > 0)
+    for off in range(a0, a1):
+        if off < 0:
+            wall[:off] |= bv[-off:]
+            wall[:, :off] |= bh[:, -off:]
+        elif off > 0:
+            wall[off:] |= bv[:-off]
+            wall[:, off:] |= bh[:, :-off]
+        else:
+            wall |= bv | bh
+    return wall
+
+
+def _window(ok: np.ndarray, length: int, margin: int, rng: _Draws) -> int | None:
+    """Start of a random run of ``length`` cells inside ``ok`` keeping ``margin`` cells either side."""
+    span = length + 2 * margin
+    if ok.size < span:
+        return None
+    cs = np.concatenate([[0], np.cumsum(ok, dtype=np.int32)])
+    starts = np.nonzero(cs[span:] - cs[:-span] == span)[0]
+    if starts.size == 0:
+        return None
+    return int(starts[int(rng.random() * starts.size)]) + margin
+
+
+def _paint(p: _Plan, rng: _Draws, cfg: ProceduralConfig, board: tuple[int, int],
+           offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, Rect] | None:
+    """Rasterise a candidate: instances, classes, walls, doors, front door; None if a door does not fit."""
+    H, W = board
     dr, dc = offset
-    labels = np.full((H, W), sem.OUTSIDE, np.uint8)
-    inst = np.zeros((H, W), np.uint8)
-    for r in rooms:
-        r0, c0, r1, c1 = r.rect
-        labels[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = r.cls
-        inst[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = r.inst
+    inst = np.zeros((H, W), np.int32)
+    for (r0, c0, r1, c1), i in p.paint:
+        inst[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = i
+    lut = np.full(len(p.cls) + 1, sem.OUTSIDE, np.uint8)
+    for i, c in p.cls.items():
+        lut[i] = c
+    labels = lut[inst]
     k = 2 * cfg.exterior_wall + 1
-    foot = (inst > 0).view(np.uint8)
-    wall = foot > cv2.erode(foot, np.ones((k, k), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    foot = (inst > 0).astype(np.uint8)
+    wall = foot.astype(bool) & ~cv2.erode(foot, np.ones((k, k), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                                          borderValue=0).astype(bool)
+    wall |= _walls(inst, cfg.interior_wall)
     labels[wall] = sem.WALL
     inst[wall] = 0
-    # interior walls: t px centred on the shared edge of every two touching rects of different rooms
     t = cfg.interior_wall
     a0, a1 = -(t // 2), t - t // 2
-    for i, ra in enumerate(rooms):
-        for rb in rooms[i + 1:]:
-            if ra.inst == rb.inst:
-                continue
-            e = _shared_edge(ra.rect, rb.rect)
-            if e is None:
-                continue
-            o, line, lo, hi = e
-            if o == "h":
-                sl = (slice(line + a0 + dr, line + a1 + dr), slice(lo + dc, hi + dc))
-            else:
-                sl = (slice(lo + dr, hi + dr), slice(line + a0 + dc, line + a1 + dc))
-            labels[sl] = sem.WALL
-            inst[sl] = 0
-    # interior doors
-    for r in rooms:
-        if r.door_to is None:
-            continue
-        o, line, lo, hi = _shared_edge(r.rect, r.door_to.rect)  # type: ignore[misc]
-        m = cfg.exterior_wall + cfg.interior_wall + 1
-        dw = min(int(rng.integers(cfg.door_width[0], cfg.door_width[1] + 1)), hi - lo - 2 * m)
-        p = int(rng.integers(lo + m, hi - m - dw + 1))
-        a0, a1 = line - t // 2, line - t // 2 + t
+    for a, b, (o, line, lo, hi) in p.doors:
+        line += dr if o == "h" else dc
+        lo, hi = (lo + dc, hi + dc) if o == "h" else (lo + dr, hi + dr)
         if o == "h":
-            labels[a0 + dr:a1 + dr, p + dc:p + dw + dc] = sem.DOORWAY
+            sa, sb = inst[line + a0 - 1, lo:hi], inst[line + a1, lo:hi]
+            mid = labels[line + a0:line + a1, lo:hi]
         else:
-            labels[p + dr:p + dw + dr, a0 + dc:a1 + dc] = sem.DOORWAY
+            sa, sb = inst[lo:hi, line + a0 - 1], inst[lo:hi, line + a1]
+            mid = labels[lo:hi, line + a0:line + a1].T
+        ok = (((sa == a) & (sb == b)) | ((sa == b) & (sb == a))) & (mid == sem.WALL).all(axis=0)
+        dw = rng.between(cfg.door_width[0], cfg.door_width[1])
+        pos = None
+        while pos is None and dw >= cfg.door_width[0]:
+            pos = _window(ok, dw, 2, rng)
+            dw -= 0 if pos is not None else 1
+        if pos is None:
+            return None
+        if o == "h":
+            labels[line + a0:line + a1, lo + pos:lo + pos + dw] = sem.DOORWAY
+        else:
+            labels[lo + pos:lo + pos + dw, line + a0:line + a1] = sem.DOORWAY
+    # front door: through the top exterior wall of the corridor, 1 px clear of its side walls
+    row, lo, hi = p.front[0] + dr, p.front[1] + dc, p.front[2] + dc
+    e = cfg.exterior_wall
+    ok = inst[row + e, lo:hi] == p.corridor
+    fw = rng.between(cfg.front_door_width[0], cfg.front_door_width[1])
+    pos = None
+    while pos is None and fw >= cfg.front_door_width[0]:
+        pos = _window(ok, fw, 1, rng)
+        fw -= 0 if pos is not None else 1
+    if pos is None or row < 1:
+        return None
+    labels[row:row + e, lo + pos:lo + pos + fw] = sem.ENTRANCE_DOOR
+    return labels, inst, (row, lo + pos, row + e, lo + pos + fw)
+
+
+def _is_valid(labels: np.ndarray, inst: np.ndarray, p: _Plan, front: Rect) -> bool:
+    """Front door next to outside, every traversable cell 4-connected to it, every room big enough."""
     r0, c0, r1, c1 = front
-    labels[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = sem.ENTRANCE_DOOR
-    return labels, inst
-
-
-def _is_valid(labels: np.ndarray, inst: np.ndarray, rooms: list[_Room], offset: tuple[int, int], front: Rect) -> bool:
-    """Cheap full check of a painted candidate.
-
-    The front door is a single painted rect; it must border outside. Reachability: a 4-connected
-    flood fill from the front door over traversable cells must cover every traversable cell
-    (cv2.floodFill is ~5x cheaper than a full connected-components labelling). Every room's
-    interior (counted inside its rects) must reach MIN_ROOM_AREA.
-    """
-    dr, dc = offset
-    r0, c0, r1, c1 = front[0] + dr, front[1] + dc, front[2] + dr, front[3] + dc
-    H, W = labels.shape
-    ring = labels[max(r0 - 1, 0):min(r1 + 1, H), max(c0 - 1, 0):min(c1 + 1, W)]
-    if not (ring == sem.OUTSIDE).any():
+    if not (labels[r0 - 1, c0:c1] == sem.OUTSIDE).all():
         return False
     trav = ((labels <= sem.DOORWAY) | (labels == sem.ENTRANCE_DOOR)).view(np.uint8)
-    total = int(np.count_nonzero(trav))
-    filled = cv2.floodFill(trav, None, (int(c0), int(r0)), 2, flags=4)[0]
-    if filled != total:
+    if cv2.floodFill(trav.copy(), None, (int(c0), int(r0)), 2, flags=4)[0] != int(np.count_nonzero(trav)):
         return False
-    area: dict[int, int] = {}
-    for r in rooms:
-        a, b, c, d = r.rect
-        area[r.inst] = area.get(r.inst, 0) + int(np.count_nonzero(inst[a + dr:c + dr, b + dc:d + dc]))
-    scale2 = (min(H, W) / 256.0) ** 2
-    return all(area[r.inst] >= MIN_ROOM_AREA[r.cls] * scale2 for r in rooms)
+    area = np.bincount(inst.ravel(), minlength=len(p.cls) + 1)
+    for i, c in p.cls.items():
+        if area[i] < (_CORRIDOR_MIN_AREA if i == p.corridor else MIN_ROOM_AREA[c]):
+            return False
+    return True
+
+
+def _bbox(p: _Plan) -> Rect:
+    rs = [r for r, _ in p.paint]
+    return min(r[0] for r in rs), min(r[1] for r in rs), max(r[2] for r in rs), max(r[3] for r in rs)
+
+
+def _relaxed(counts: Counts, cfg: ProceduralConfig, step: int) -> Counts:
+    """``counts`` (bedrooms, wet rooms, closets, balconies) with one closet (odd steps) or bedroom (even)
+    fewer."""
+    n_bed, n_wet, n_clo, n_balc = counts
+    if (step % 2 == 1 or n_bed <= cfg.bedrooms[0]) and n_clo > cfg.closets[0]:
+        n_clo -= 1
+    elif n_bed > cfg.bedrooms[0]:
+        n_bed -= 1
+    return n_bed, n_wet, n_clo, n_balc
+
+
+def _weighted_count(rng: _Draws, bounds: tuple[int, int], odds: tuple[float, ...]) -> int:
+    """A count in ``bounds`` drawn with ``odds[n - 1]`` for n (counts beyond the odds get the last one)."""
+    values = list(range(bounds[0], bounds[1] + 1))
+    w = np.array([odds[min(v, len(odds)) - 1] for v in values], float)
+    return values[int(np.searchsorted(np.cumsum(w) / w.sum(), rng.random(), side="right"))]
 
 
 def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Floorplan:
-    """Generate the procedural plan for ``seed`` (pure function of seed and config)."""
-    cfg = DEFAULT_CONFIG if config is None else config
-    if config is not None:
-        cfg.validate()
-    if cfg.generator != "v1":
-        from semsight_bench.floorplans.procedural_v2 import generate_v2
+    """The plan of ``config.preset`` for ``seed``, centred on the ``height`` x ``width`` board.
 
-        return generate_v2(seed, cfg)
-    rng = _Draws(np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516])))
-    H, W = cfg.height, cfg.width
-    area = H * W
+    A pure function of (seed, config); each preset draws from its own seed stream, and the board
+    changes where the plan lies, never the plan.
+    """
+    cfg = DEFAULT_CONFIG if config is None else config.validate()
+    pr = PRESETS[cfg.preset]
+    seq = np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, 0x5E5516, pr.seed_stream])
+    rng = _Draws(np.random.default_rng(seq))
+    ref, m = REFERENCE_SIDE, cfg.margin
     # room counts are drawn once per seed, so rejected candidates do not bias them towards small plans
-    counts = tuple(int(rng.integers(lo, hi + 1)) for lo, hi in (cfg.bedrooms, cfg.bathrooms, cfg.balconies, cfg.storage))
-    size_scale = 1.0  # shrinks after too-big candidates, grows after too-small ones (many-room configs fit)
+    ranges = (cfg.bedrooms, cfg.wet_rooms, cfg.closets, cfg.balconies)
+    n_bed, n_wet, n_clo, n_balc = (rng.between(lo, hi) for lo, hi in ranges)
+    counts: Counts = (n_bed, n_wet, n_clo, n_balc)
+    if pr.bed_odds is not None:  # bedroom counts weighted as in real plans, within the config's range
+        counts = (_weighted_count(rng, cfg.bedrooms, pr.bed_odds),) + counts[1:]
+    scale = 1.0  # shrinks after too-big candidates, grows after too-small ones
     for attempt in range(cfg.max_attempts):
-        k_rot = int(rng.integers(0, 4))
-        flip = bool(rng.integers(0, 2))
-        canvas = (W, H) if k_rot % 2 else (H, W)
-        drawn = _layout(rng, cfg, canvas, counts, size_scale)  # type: ignore[arg-type]
-        if drawn is None:
+        if pr.relax_every and attempt and attempt % pr.relax_every == 0:
+            counts = _relaxed(counts, cfg, attempt // pr.relax_every)
+        k_rot = rng.between(0, 3)
+        flip = rng.random() < 0.5
+        p = _layout(rng, cfg, counts, scale, pr)
+        if p is None:
             continue
-        rooms, front = drawn
-        r0, c0, r1, c1 = rooms_bbox(rooms)
-        m = cfg.margin
-        frac = sum((r.rect[2] - r.rect[0]) * (r.rect[3] - r.rect[1]) for r in rooms) / area
-        if r1 - r0 + 2 * m > canvas[0] or c1 - c0 + 2 * m > canvas[1] or frac > cfg.footprint_fraction[1]:
-            size_scale = max(0.7, size_scale * 0.96)
+        r0, c0, r1, c1 = _bbox(p)
+        foot = np.zeros((r1 - r0, c1 - c0), bool)
+        for (a, b, c, d), _ in p.paint:
+            foot[a - r0:c - r0, b - c0:d - c0] = True
+        frac = int(foot.sum()) / (ref * ref)
+        if r1 - r0 + 2 * m > ref or c1 - c0 + 2 * m > ref or frac > cfg.footprint_fraction[1]:
+            scale = max(0.7, scale * 0.95)
             continue
         if frac < cfg.footprint_fraction[0]:
-            size_scale = min(1.4, size_scale * 1.04)
+            scale = min(1.5, scale * 1.05)
             continue
-        dr = int(rng.integers(m - r0, canvas[0] - m - r1 + 1))
-        dc = int(rng.integers(m - c0, canvas[1] - m - c1 + 1))
-        labels, inst = _paint(rooms, front, rng, cfg, canvas, (dr, dc))
-        if not _is_valid(labels, inst, rooms, (dr, dc), front):
+        # two draws that place nothing: removing them would change every later draw, hence every plan
+        rng.between(m - r0, ref - m - r1)
+        rng.between(m - c0, ref - m - c1)
+        board = (cfg.width, cfg.height) if k_rot % 2 else (cfg.height, cfg.width)  # rotated back below
+        offset = ((board[0] - r1 - r0) // 2, (board[1] - c1 - c0) // 2)  # the bounding box centred
+        painted = _paint(p, rng, cfg, board, offset)
+        if painted is None:
+            continue
+        labels, inst, front = painted
+        if not _is_valid(labels, inst, p, front):
             continue
         if k_rot:
             labels, inst = np.rot90(labels, k_rot), np.rot90(inst, k_rot)
         if flip:
             labels, inst = labels[:, ::-1], inst[:, ::-1]
-        return Floorplan(
-            labels=np.ascontiguousarray(labels),
-            instances=np.ascontiguousarray(inst, dtype=np.int32),
-            source="procedural",
-            id=f"procedural-{int(seed):06d}",
-            meta={"seed": int(seed), "attempts": attempt + 1, "footprint_fraction": round(frac, 4)},
-        )
-    raise UserError(f"ProceduralConfig: no valid plan for seed {seed} in {cfg.max_attempts} attempts; relax it "
-                    "(larger canvas, wider footprint_fraction, fewer rooms, more max_attempts)")
+        return Floorplan(labels=np.ascontiguousarray(labels),
+                         instances=np.ascontiguousarray(inst, dtype=np.int32),
+                         source="procedural", id=f"procedural-{int(seed):06d}",
+                         meta={"seed": int(seed), "attempts": attempt + 1,
+                               "footprint_fraction": round(frac, 4), "preset": cfg.preset})
+    raise UserError(f"ProceduralConfig: no valid {cfg.preset} plan for seed {seed} in {cfg.max_attempts} "
+                    "attempts; relax it (wider footprint_fraction, smaller margin, fewer rooms, "
+                    "more max_attempts)")

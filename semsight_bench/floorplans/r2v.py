@@ -5,12 +5,20 @@ the pixel coordinates of the original image: ``wall`` and ``door`` rows are line
 rows are boxes lying somewhere inside a room, icon rows are furniture boxes (``entrance`` marks the
 entrance area, ``stairs`` a staircase). The conversion:
 
-* **Scale rule.** The image scale of R2V varies per plan and is not published, so each plan is
-  fitted to the canvas: the wall bounding box is scaled (aspect kept, centred) to cover
-  ``TARGET_BOX_FRACTION`` (35%) of the 256x256 canvas, the upper end of RPLAN's 25-45% footprint
-  share (a footprint is never larger than its box), capped so the longer side leaves a
-  ``MARGIN`` px margin. Door openings then measure 14-31 px (median 18; RPLAN: about 15) and rooms get
-  RPLAN-like areas, which keeps the sensor range and step meaningful on both sources.
+* **Scale rule (physical).** A robot knows how wide a door is, so the doors set the scale: canvas
+  px per file px is chosen so that the median length of the plan's usable ``door`` rows (at least
+  ``MIN_DOOR_ROW`` file px long) is ``DOOR_PX`` (14 px, the median of the 12-16 px interior doors
+  the procedural generator draws at RPLAN's scale). Nothing else of the plan (its extent, its wall
+  box) enters the scale, so a plan's size in px is what its doors say. All floors of a file share
+  the scale (one image). A file without a usable door row is refused. Wide balcony sliding doors
+  count as doors too, so openings measure 12-24 px (quartiles, median 14).
+* **Canvas.** The plan is drawn on its own square canvas: the scaled wall box's longer side plus
+  ``MARGIN`` px on each side, rounded up to a multiple of ``CANVAS_STEP``. Where the plan lies on
+  an episode canvas is not the converter's business (a frame trims each plan to its footprint and
+  places it).
+* **Extent.** A plan whose footprint (the pixels not outside) spans more than ``max_extent`` px
+  (max of height and width; default ``MAX_EXTENT``; the caller passes what its episode canvas
+  takes) is refused, as the last check, so these refusals count exactly the plans the limit costs.
 * **Walls.** Every wall segment is drawn ``INTERIOR_WALL`` (2) px thick; the outside is what
   4-connected free space floods from the canvas border; wall pixels within 2 px of the outside are
   the exterior wall and get one more pixel inwards (3 px, as RPLAN and the procedural generator).
@@ -30,12 +38,13 @@ entrance area, ``stairs`` a staircase). The conversion:
   exterior wall of the largest living room, at its wall point nearest the room's centre.
 * **Multi-floor.** Plans drawing two floors (e.g. a maisonette with ``stairs``) have several
   disjoint wall components, each spanning at least ``FLOOR_SHARE`` of the wall box. The floor
-  whose box holds the ``entrance`` box is kept (and re-fitted to the canvas); without exactly one
+  whose box holds the ``entrance`` box is kept (and drawn on its own canvas); without exactly one
   such floor the plan is refused as multi-floor.
-* **Validation.** Refused with a one-line `UserError`: malformed rows, no walls, walls that leak
-  (a non-balcony room box falls in the outside flood, or nothing is enclosed), no room, no front
-  door, rooms not reachable from the front door over 4-connected traversable pixels (closets and
-  pipe spaces (storage) that no door reaches are kept and exempt).
+* **Validation.** Refused with a one-line `UserError`: malformed rows, no walls, no usable door
+  row, walls that leak (a non-balcony room box falls in the outside flood, or nothing is
+  enclosed), no room, no front door, rooms not reachable from the front door over 4-connected
+  traversable pixels (closets and pipe spaces (storage) that no door reaches are kept and exempt),
+  a footprint extent over ``max_extent``.
 
 The layout id is the file path relative to the dataset root without ``.txt``.
 """
@@ -52,6 +61,7 @@ import numpy as np
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import FrameConfig
 from semsight_bench.floorplans.types import Floorplan
 
 #: R2V room category -> channel class (the labelling rules of docs/floorplans.md).
@@ -67,12 +77,19 @@ ROOM_MAP: dict[str, int] = {
     "closet": sem.STORAGE,
     "PS": sem.STORAGE,
 }
-ICONS = frozenset({"bathtub", "cooking_counter", "toilet", "washing_basin", "special", "stairs", "entrance", "point"})
+ICONS = frozenset({"bathtub", "cooking_counter", "toilet", "washing_basin", "special", "stairs", "entrance",
+                   "point"})
 SEGMENTS = frozenset({"wall", "door"})
 
-CANVAS = 256
-MARGIN = 12
-TARGET_BOX_FRACTION = 0.35
+#: Median door width (px) a plan is scaled to: RPLAN's interior doors (the generator draws 12-16 px).
+DOOR_PX = 14.0
+#: Door rows shorter than this (file px) are dots or slips of the pen, not doors.
+MIN_DOOR_ROW = 4.0
+#: Free px around the wall box on the plan's own canvas; the canvas side is a multiple of CANVAS_STEP.
+MARGIN = 8
+CANVAS_STEP = 8
+#: Largest footprint extent (px) accepted by default: the default frame's (half its canvas).
+MAX_EXTENT = FrameConfig().max_extent
 INTERIOR_WALL = 2
 DOOR_BAND = 2.6
 SLIVER_AREA = 24
@@ -110,11 +127,13 @@ def parse_r2v(path: str | Path) -> R2VRows:
         if not parts:
             continue
         if len(parts) < 5 or len(parts) > 7:
-            raise UserError(f"{path}:{lineno}: expected 'x_min y_min x_max y_max category [d1 d2]', got {len(parts)} fields")
+            raise UserError(f"{path}:{lineno}: expected 'x_min y_min x_max y_max category [d1 d2]', "
+                            f"got {len(parts)} fields")
         try:
             coords = [float(v) for v in parts[:4]]
         except ValueError:
-            raise UserError(f"{path}:{lineno}: coordinates must be numbers, got {' '.join(parts[:4])!r}") from None
+            raise UserError(f"{path}:{lineno}: coordinates must be numbers, "
+                            f"got {' '.join(parts[:4])!r}") from None
         if not all(math.isfinite(v) for v in coords):
             raise UserError(f"{path}:{lineno}: coordinates must be finite numbers")
         cat = parts[4]
@@ -148,14 +167,42 @@ def _sorted_boxes(b: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------ geometry
-def fit_transform(walls: np.ndarray, size: int = CANVAS) -> tuple[float, np.ndarray]:
-    """(scale, offset): canvas = file * scale + offset, by the module's scale rule."""
-    pts = walls.reshape(-1, 2)
+def door_scale(rows: R2VRows, path: Path) -> float:
+    """Canvas px per file px that gives the plan's median usable door row ``DOOR_PX`` px (the scale rule)."""
+    d = rows.doors
+    lengths = np.hypot(d[:, 2] - d[:, 0], d[:, 3] - d[:, 1])
+    usable = lengths[lengths >= MIN_DOOR_ROW]
+    if usable.size == 0:
+        why = ("no door rows" if len(d) == 0
+               else f"no usable door rows (all {len(d)} shorter than {MIN_DOOR_ROW:g} px)")
+        raise UserError(f"{path}: {why} to set the physical scale from")
+    return DOOR_PX / float(np.median(usable))
+
+
+def plan_transform(walls: np.ndarray, scale: float) -> tuple[np.ndarray, int]:
+    """(offset, size): canvas = file * scale + offset, on the square size x size canvas fitting the walls."""
+    pts = walls.reshape(-1, 2) * scale
     lo, hi = pts.min(0), pts.max(0)
-    w, h = np.maximum(hi - lo, 1.0)
-    scale = min(math.sqrt(TARGET_BOX_FRACTION * size * size / (w * h)), (size - 2 * MARGIN) / max(w, h))
-    offset = size / 2.0 - (lo + hi) / 2.0 * scale
-    return scale, offset
+    size = CANVAS_STEP * math.ceil((float((hi - lo).max()) + 2 * MARGIN) / CANVAS_STEP)
+    return size / 2.0 - (lo + hi) / 2.0, size
+
+
+def check_max_extent(max_extent: int | None) -> None:
+    """UserError unless ``max_extent`` is a positive whole number of px or None (no limit)."""
+    if max_extent is None:
+        return
+    if isinstance(max_extent, bool) or not isinstance(max_extent, (int, np.integer)) or max_extent < 1:
+        raise UserError("max_extent must be a positive whole number of px (or None for no limit), "
+                        f"got {max_extent!r}")
+
+
+def footprint_extent(labels: np.ndarray) -> int:
+    """Max of height and width (px) of the bounding box of the pixels not outside; 0 when there are none."""
+    foot = labels != sem.OUTSIDE
+    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
+    if rows.size == 0:
+        return 0
+    return int(max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1)
 
 
 def _segment_polys(segs: np.ndarray, half_width: float, shrink: float = 0.0) -> list[np.ndarray]:
@@ -170,7 +217,7 @@ def _segment_polys(segs: np.ndarray, half_width: float, shrink: float = 0.0) -> 
     return [np.round(c * 16).astype(np.int32) for c in corners]
 
 
-def draw_walls(walls: np.ndarray, size: int = CANVAS, thickness: int = INTERIOR_WALL) -> np.ndarray:
+def draw_walls(walls: np.ndarray, size: int, thickness: int = INTERIOR_WALL) -> np.ndarray:
     """Bool (size,size) wall mask of canvas-space segments drawn ``thickness`` px wide (square ends)."""
     mask = np.zeros((size, size), np.uint8)
     # cv2 fills every pixel whose centre lies on the polygon's closed outline, so a rectangle
@@ -183,7 +230,7 @@ def draw_walls(walls: np.ndarray, size: int = CANVAS, thickness: int = INTERIOR_
 def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST) -> np.ndarray:
     """Doors moved onto the nearest parallel, overlapping wall line within ``max_dist`` (canvas px).
 
-    R2V door segments are drawn beside their wall as often as on it (up to a few px after fitting);
+    R2V door segments are drawn beside their wall as often as on it (up to a few px after scaling);
     projecting them onto the wall's line makes the opening cut through the whole wall.
     """
     if len(doors) == 0:
@@ -256,7 +303,10 @@ def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
 
 
 def _box_region(canvas: _Canvas, box: np.ndarray, size: int) -> int:
-    """Region id of a room box: the one at its centre, else the one covering most of it; -1 = outside, 0 = none."""
+    """Region id of a room box: the one at its centre, else the one covering most of it.
+
+    -1 = outside, 0 = none.
+    """
     cx, cy = (box[:2] + box[2:]) / 2.0
     r, c = min(max(int(cy), 0), size - 1), min(max(int(cx), 0), size - 1)
     if canvas.regions[r, c] > 0:
@@ -271,11 +321,15 @@ def _box_region(canvas: _Canvas, box: np.ndarray, size: int) -> int:
     return -1 if canvas.outside[rs, cs].any() else 0
 
 
-def select_floor(rows: R2VRows, path: Path) -> tuple[R2VRows, int]:
-    """Keep the floor holding the entrance when walls form several disjoint floor-sized components."""
-    scale, offset = fit_transform(rows.walls)
+def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple[R2VRows, int]:
+    """Keep the floor holding the entrance when walls form several disjoint floor-sized components.
+
+    ``scale`` (canvas px per file px) defaults to the plan's door scale (`door_scale`).
+    """
+    scale = door_scale(rows, path) if scale is None else scale
+    offset, size = plan_transform(rows.walls, scale)
     segs = rows.walls * scale + np.tile(offset, 2)
-    mask = draw_walls(segs)
+    mask = draw_walls(segs, size)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     x, y, w, h = stats[1:, 0], stats[1:, 1], stats[1:, 2], stats[1:, 3]
     total = (x + w).max() - x.min(), (y + h).max() - y.min()
@@ -293,9 +347,10 @@ def select_floor(rows: R2VRows, path: Path) -> tuple[R2VRows, int]:
         centres = (ent[:, :2] + ent[:, 2:]) / 2
         holds = (_point_box_distance(centres, floor_boxes) <= 1.0).any(0)
     if holds.sum() != 1:
-        raise UserError(f"{path}: multi-floor plan ({len(disjoint)} disjoint wall components) without one entrance "
-                        "to choose the floor")
-    keep = (floor_boxes[int(np.argmax(holds))] + np.array([-2.0, -2.0, 2.0, 2.0]) - np.tile(offset, 2)) / scale
+        raise UserError(f"{path}: multi-floor plan ({len(disjoint)} disjoint wall components) without one "
+                        "entrance to choose the floor")
+    grown = floor_boxes[int(np.argmax(holds))] + np.array([-2.0, -2.0, 2.0, 2.0])
+    keep = (grown - np.tile(offset, 2)) / scale
 
     def inside(b: np.ndarray) -> np.ndarray:
         c = (b[:, :2] + b[:, 2:]) / 2
@@ -308,11 +363,13 @@ def select_floor(rows: R2VRows, path: Path) -> tuple[R2VRows, int]:
     return kept, len(disjoint)
 
 
-def convert_r2v(rows: R2VRows, path: Path, plan_id: str, size: int = CANVAS,
-                max_inferred_doors: int = MAX_INFERRED_DOORS) -> Floorplan:
-    """Rasterise parsed rows into a validated Floorplan (the rules of the module docstring)."""
-    rows, floors = select_floor(rows, path)
-    scale, offset = fit_transform(rows.walls, size)
+def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int = MAX_INFERRED_DOORS,
+                max_extent: int | None = MAX_EXTENT) -> Floorplan:
+    """Rasterise parsed rows into a validated Floorplan at physical scale (the module docstring's rules)."""
+    check_max_extent(max_extent)
+    scale = door_scale(rows, path)
+    rows, floors = select_floor(rows, path, scale)
+    offset, size = plan_transform(rows.walls, scale)
     off4 = np.tile(offset, 2)
     canvas = _rasterise(rows.walls * scale + off4, size)
     if canvas.n_regions <= 1:
@@ -322,7 +379,8 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, size: int = CANVAS,
     leaked = [nm for nm, r, c in zip(rows.room_names, region_of, rows.room_classes, strict=True)
               if r == -1 and c != sem.BALCONY]
     if leaked:
-        raise UserError(f"{path}: walls leak (the outside floods room box(es): {', '.join(sorted(set(leaked)))})")
+        names = ", ".join(sorted(set(leaked)))
+        raise UserError(f"{path}: walls leak (the outside floods room box(es): {names})")
     labels = np.full((size, size), sem.OUTSIDE, np.uint8)
     labels[canvas.walls] = sem.WALL
     instances = np.zeros((size, size), np.int32)
@@ -338,7 +396,11 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, size: int = CANVAS,
     while inferred < max_inferred_doors and _infer_door(labels, instances, canvas.outside):
         inferred += 1
     _check_reachable(labels, instances, path)
-    meta = {"path": str(path), "scale": float(scale), "front_door_rule": rule, "floors": floors, "voids_filled": voids, "inferred_doors": inferred,
+    extent = footprint_extent(labels)
+    if max_extent is not None and extent > max_extent:
+        raise UserError(f"{path}: extent {extent} px at physical scale exceeds max_extent {max_extent}")
+    meta = {"path": str(path), "scale": float(scale), "footprint_extent": extent, "front_door_rule": rule,
+            "floors": floors, "voids_filled": voids, "inferred_doors": inferred,
             "room_boxes_outside": int((region_of == -1).sum())}
     return Floorplan(labels=labels, instances=instances, source="r2v", id=plan_id, meta=meta)
 
@@ -380,7 +442,8 @@ def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region
             seed = np.full(here.shape, 255, np.uint8)
             for b in boxes[mine[classes[mine] == cls]]:
                 rs, cs = _box_pixels(b, size)
-                seed[max(rs.start - r0, 0):max(rs.stop - r0, 0), max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
+                rows_in = slice(max(rs.start - r0, 0), max(rs.stop - r0, 0))
+                seed[rows_in, max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
                 cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
                 cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
                 seed[cy, cx] = 0
@@ -442,7 +505,7 @@ def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, 
         living_doors = exterior[np.array(onto_living)]
         cands = living_doors if living_doors.size else exterior[~np.array(onto_balcony)]
         cands = cands if cands.size else exterior
-        centre = _centre(living) if living is not None else np.array([labels.shape[1] / 2, labels.shape[0] / 2])
+        centre = _centre(living if living is not None else ~canvas.outside)
         pick = cands[int(np.argmin(np.hypot(*(mids[cands] - centre).T)))]
         labels[door_ids == pick + 1] = sem.ENTRANCE_DOOR
         return "exterior_door_onto_living" if living_doors.size else "exterior_door"
@@ -553,14 +616,15 @@ def r2v_layout_id(path: Path, root: str | Path | None = None) -> str:
     return rel.with_suffix("").as_posix() if rel.suffix == ".txt" else rel.as_posix()
 
 
-def load_r2v(path: str | Path, root: str | Path | None = None, size: int = CANVAS,
-             max_inferred_doors: int = MAX_INFERRED_DOORS) -> Floorplan:
+def load_r2v(path: str | Path, root: str | Path | None = None, *,
+             max_inferred_doors: int = MAX_INFERRED_DOORS, max_extent: int | None = MAX_EXTENT) -> Floorplan:
     """Load and convert one R2V file; UserError with a one-line reason when it is malformed or refused.
 
-    ``max_inferred_doors`` bounds the missing-door repair (0 = refuse every plan with unreached rooms).
+    ``max_inferred_doors`` bounds the missing-door repair (0 = refuse every plan with unreached rooms);
+    ``max_extent`` is the largest footprint extent accepted, in px at physical scale (None: no limit).
     """
     path = Path(path)
-    return convert_r2v(parse_r2v(path), path, r2v_layout_id(path, root), size, max_inferred_doors)
+    return convert_r2v(parse_r2v(path), path, r2v_layout_id(path, root), max_inferred_doors, max_extent)
 
 
 def list_r2v_files(root: str | Path) -> list[Path]:
@@ -568,7 +632,8 @@ def list_r2v_files(root: str | Path) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         raise UserError(f"{root}: not a directory")
-    files = sorted((p for p in root.rglob("*.txt") if p.is_file()), key=lambda p: p.relative_to(root).as_posix())
+    files = sorted((p for p in root.rglob("*.txt") if p.is_file()),
+                   key=lambda p: p.relative_to(root).as_posix())
     if not files:
         raise UserError(f"{root}: no .txt plan files")
     return files
@@ -584,20 +649,27 @@ def r2v_paths(path: str | Path) -> tuple[list[Path], Path]:
     return [path], path.parent
 
 
-def iter_r2v(root: str | Path, files: Sequence[str | Path] | None = None) -> Iterator[tuple[Path, Floorplan | str]]:
-    """Yield (path, Floorplan) or (path, reason) for every file, so callers can skip bad ones."""
+def iter_r2v(root: str | Path, files: Sequence[str | Path] | None = None, *,
+             max_extent: int | None = MAX_EXTENT) -> Iterator[tuple[Path, Floorplan | str]]:
+    """Yield (path, Floorplan) or (path, reason) for every file, so callers can skip bad ones.
+
+    ``max_extent`` (px, None: no limit) is the footprint limit of `load_r2v`; an extent over it is
+    one more reason.
+    """
+    check_max_extent(max_extent)
     paths = list_r2v_files(root) if files is None else [Path(f) for f in files]
     for p in paths:
         try:
-            yield p, load_r2v(p, root)
+            yield p, load_r2v(p, root, max_extent=max_extent)
         except UserError as exc:
             yield p, str(exc)
 
 
-def iter_r2v_plans(root: str | Path, skip_bad: bool = True) -> Iterator[Floorplan]:
+def iter_r2v_plans(root: str | Path, skip_bad: bool = True, *,
+                   max_extent: int | None = MAX_EXTENT) -> Iterator[Floorplan]:
     """The accepted plans of a folder (or one file); with ``skip_bad=False`` the first refusal is raised."""
     files, base = r2v_paths(root)
-    for _, result in iter_r2v(base, files):
+    for _, result in iter_r2v(base, files, max_extent=max_extent):
         if isinstance(result, str):
             if not skip_bad:
                 raise UserError(result)

@@ -5,6 +5,11 @@ channel 1 category (codes 0-17), channel 2 room instance (0 = not a room), chann
 (255 inside). OpenCV returns 4-channel images as B,G,R,A, i.e. PNG channels 2,1,0,3; every access
 here goes through the PNG meaning (``_PNG_TO_CV``), never through OpenCV's index.
 
+Plans are kept exactly as the file draws them: at RPLAN's own scale (interior doors 12-16 px, the
+scale the R2V converter brings its doors to) and where they lie on the canvas, with no refitting
+and no re-centring. Nothing here assumes a centred footprint or an outside margin, so a plan that
+a frame has trimmed to its footprint (walls on the array border) converts and writes back the same.
+
 Everything read is validated; a bad file raises a one-line `UserError` naming the file and problem.
 """
 
@@ -31,6 +36,8 @@ EXTERIOR_WALL_VALUE, FRONT_DOOR_VALUE = 127, 255
 #: RPLAN codes used when converting channel codes back (bedroom -> second room, largest -> master).
 CHANNEL_TO_RPLAN = np.array([7, 0, 2, 3, 9, 11, 17, 16, 15, 13], np.uint8)
 RPLAN_EXTERIOR_WALL, RPLAN_MASTER = 14, 1
+#: Walls within this many px (Chebyshev) of outside are exterior walls when writing RPLAN codes.
+EXTERIOR_REACH = 3
 
 
 def _decode(path: Path) -> np.ndarray:
@@ -87,7 +94,7 @@ def load_rplan(path: str | Path, size: tuple[int, int] | None = (256, 256)) -> F
 
 
 def list_rplan_files(directory: str | Path, split_file: str | Path | None = None) -> list[Path]:
-    """Sorted RPLAN PNGs of ``directory``, or the ones a split file names (one name per line, '#' comments)."""
+    """Sorted RPLAN PNGs of ``directory``, or the ones a split file names (one per line, '#' comments)."""
     directory = Path(directory)
     if not directory.is_dir():
         raise UserError(f"{directory}: not a directory")
@@ -109,7 +116,8 @@ def list_rplan_files(directory: str | Path, split_file: str | Path | None = None
     files = [directory / n for n in names]
     missing = [f.name for f in files if not f.is_file()]
     if missing:
-        raise UserError(f"{split_file}: {len(missing)} listed plan(s) missing from {directory}: {', '.join(missing[:5])}")
+        raise UserError(f"{split_file}: {len(missing)} listed plan(s) missing from {directory}: "
+                        f"{', '.join(missing[:5])}")
     return files
 
 
@@ -135,13 +143,16 @@ def iter_rplan(path: str | Path, split_file: str | Path | None = None,
 def floorplan_to_rplan(plan: Floorplan) -> tuple[np.ndarray, np.ndarray]:
     """RPLAN category codes and instance ids for a channel-code plan (e.g. a procedural one).
 
-    Walls within 3 px of outside become exterior wall (14), the others interior wall (16); the
-    largest bedroom is the master room (1), other bedrooms second rooms (7). Loading the result
+    Walls within 3 px of outside become exterior wall (14), the others interior wall (16); beyond
+    the array counts as outside, so a footprint trimmed to the array's edge keeps its exterior wall.
+    The largest bedroom is the master room (1), other bedrooms second rooms (7). Loading the result
     maps back to exactly ``plan.labels``.
     """
     labels = plan.labels
     codes = CHANNEL_TO_RPLAN[labels]
-    near_out = cv2.dilate((labels == sem.OUTSIDE).astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    r = EXTERIOR_REACH
+    outside = np.pad(labels == sem.OUTSIDE, r, constant_values=True).astype(np.uint8)
+    near_out = cv2.dilate(outside, np.ones((2 * r + 1, 2 * r + 1), np.uint8))[r:-r, r:-r].astype(bool)
     codes[(labels == sem.WALL) & near_out] = RPLAN_EXTERIOR_WALL
     bedrooms = [r for r in plan.rooms if r.cls == sem.BEDROOM]
     if bedrooms:
@@ -163,7 +174,8 @@ def write_rplan_png(path: str | Path, labels_rplan_codes: np.ndarray, instances:
     path = Path(path)
     codes = np.asarray(labels_rplan_codes)
     if codes.ndim != 2 or np.asarray(instances).shape != codes.shape:
-        raise UserError(f"{path}: codes and instances must be equal 2-D shapes, got {codes.shape} and {np.shape(instances)}")
+        raise UserError(f"{path}: codes and instances must be equal 2-D shapes, got {codes.shape} and "
+                        f"{np.shape(instances)}")
     if codes.size and (codes.min() < 0 or codes.max() >= sem.NUM_RPLAN_CODES):
         raise UserError(f"{path}: category codes outside 0-17")
     if boundary is None:

@@ -1,11 +1,18 @@
-"""``ForesightMetrics``: every protocol-v2 metric (docs/metrics.md) of both regions in one Metric.
+"""``ForesightMetrics``: every protocol-v3 metric (docs/metrics.md) of both regions in one Metric.
 
-Regions (``keys.REGIONS``): ``inside`` = unexplored pixels whose ground truth is not ``outside``
-(the headline), ``canvas`` = every unexplored pixel (the version-1 numbers, unchanged). States carry
-a leading region axis (0 inside, 1 canvas) and are all sum-reduced, so DDP and ``merge_state`` are
-exact: confusion matrices, calibration bin sums, Brier sums, P_q logit histograms per query and
-label (for ROC-AUC / AP), SC sums, and the P_q sum over explored pixels. On CPU one compiled pass
-(``_pixel_kernels``) fills the pixel states; elsewhere torch ops on the inputs' device do.
+Regions (``keys.REGIONS``): ``canvas`` = every unexplored pixel (the headline, ``canvas/miou`` and the
+``canvas/f1_<class>``: a room predicted on true outside is a false positive there) and ``inside`` =
+unexplored pixels whose ground truth is not ``outside`` (diagnostics; ``inside/pa_relaxed`` is the figure
+compared with the paper, always reported with ``inside/relaxed_dropped``). The sum states carry a leading
+region axis (0 inside, 1 canvas), so DDP and ``merge_state`` are exact: confusion matrices, calibration
+bin sums, Brier sums, P_q logit histograms per query and label (for ROC-AUC / AP), SC sums, and the P_q
+sum over explored pixels. On CPU one compiled pass (``_pixel_kernels``) fills the pixel states;
+elsewhere torch ops on the inputs' device do.
+
+Uncertainty: given the samples' layout index (``update(..., layout=...)``), the metric also keeps each
+layout's strict and relaxed confusions of both regions (summed over that layout's frames; a list state
+concatenated across processes), and ``compute()`` adds 95% intervals by bootstrap over layouts
+(`semsight_bench.metrics.bootstrap`) for ``keys.CI_METRICS``. Without layouts those bounds are NaN.
 
 SC is a whole-map score, so each region gets its own completed map: ``canvas/sc`` is the v1 SC
 (observed labels where explored, the prediction at every other pixel); ``inside/sc`` puts the
@@ -19,7 +26,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 from torch import Tensor
+from torchmetrics.utilities.data import dim_zero_cat
 
+from semsight_bench.errors import UserError
 from semsight_bench.lightning.torch_metrics import (
     _check_maps,
     _check_values,
@@ -30,16 +39,20 @@ from semsight_bench.lightning.torch_metrics import (
     _valid_mask,
     boundary_mask_torch,
     calibration_sums_torch,
-    confusion_matrix_torch,
+    per_sample_confusion_torch,
     pq_histogram_torch,
     target_logits_2d,
 )
+from semsight_bench.metrics import bootstrap
 from semsight_bench.metrics import functional as fn
 from semsight_bench.metrics._pixel_kernels import fused_region_pass
-from semsight_bench.metrics.keys import EXPLORED_PQ_MEAN, REGIONS, metric_keys
+from semsight_bench.metrics.keys import CI_METRICS, CI_SUFFIXES, EXPLORED_PQ_MEAN, REGIONS, metric_keys
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
 
 __all__ = ["ForesightMetrics", "region_results"]
+
+#: Per-layout list rows before they are merged into one row per layout (bounds the list's length).
+_COMPACT_EVERY = 256
 
 
 def region_results(
@@ -57,6 +70,7 @@ def region_results(
     return {
         "pa": fn.pixel_accuracy(cm),
         "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
+        "relaxed_dropped": fn.relaxed_dropped(cm, cm_relaxed),
         "fwiou": fn.fwiou(cm),
         "fwiou_relaxed": fn.fwiou(cm_relaxed),
         "miou": fn.mean_iou(cm),
@@ -70,11 +84,12 @@ def region_results(
 
 
 class ForesightMetrics(_FixedDtypeMetric):
-    """All protocol-v2 metrics of the ``inside`` and ``canvas`` regions (the predictors' evaluation metric).
+    """All protocol-v3 metrics of the ``canvas`` and ``inside`` regions (the predictors' evaluation metric).
 
-    ``update(global_logits, target_logits, labels, explored, query, mask=None)``; ``compute()``
-    returns float32 scalars under :meth:`keys`: ``inside/<metric>``, ``canvas/<metric>``,
-    ``explored_pq_mean``.
+    ``update(global_logits, target_logits, labels, explored, query, mask=None, layout=None)``;
+    ``compute()`` returns float32 scalars under :meth:`keys`: ``inside/<metric>``, ``canvas/<metric>``,
+    ``explored_pq_mean`` and the layout-bootstrap bounds ``<region>/<metric>_ci_low`` / ``_ci_high``
+    (``bootstrap_draws`` resamples from ``bootstrap_seed``; 0 draws or fewer than two layouts: NaN).
     """
 
     is_differentiable = False
@@ -91,12 +106,15 @@ class ForesightMetrics(_FixedDtypeMetric):
         pq_logit_range: float = fn.PQ_LOGIT_RANGE,
         validate_args: bool = True,
         fused_cpu: bool = True,
+        bootstrap_draws: int = bootstrap.DRAWS,
+        bootstrap_seed: int = bootstrap.SEED,
         **kwargs,
     ):
         super().__init__(**kwargs)
         for name, value, lo in (("tolerance", tolerance, 0), ("sc_min_area", sc_min_area, 1),
                                 ("sc_adjacency_px", sc_adjacency_px, 0), ("ece_bins", ece_bins, 1),
-                                ("pq_bins", pq_bins, 2)):
+                                ("pq_bins", pq_bins, 2), ("bootstrap_draws", bootstrap_draws, 0),
+                                ("bootstrap_seed", bootstrap_seed, 0)):
             if int(value) < lo:
                 raise ValueError(f"{name} must be >= {lo}, got {value}")
         if not float(pq_logit_range) > 0:
@@ -110,6 +128,8 @@ class ForesightMetrics(_FixedDtypeMetric):
         self.pq_logit_range = float(pq_logit_range)
         self.validate_args = validate_args
         self.fused_cpu = fused_cpu
+        self.bootstrap_draws = int(bootstrap_draws)
+        self.bootstrap_seed = int(bootstrap_seed)
         r, c, i64, f64 = len(REGIONS), NUM_CLASSES, torch.int64, torch.float64
         for name, shape, dtype in (
             ("cm", (r, c, c), i64),
@@ -125,6 +145,13 @@ class ForesightMetrics(_FixedDtypeMetric):
             ("explored_count", (1,), i64),
         ):
             self.add_state(name, default=torch.zeros(shape, dtype=dtype), dist_reduce_fx="sum")
+        # rows [layout index, strict and relaxed confusions of both regions] flattened into 1-D int64 tensors
+        self.add_state("layout_rows", default=[], dist_reduce_fx="cat")
+
+    @property
+    def _row_width(self) -> int:
+        """Length of one per-layout row: the layout index, then (2 regions, 2 kinds, C, C) counts."""
+        return 1 + len(REGIONS) * 2 * self.num_classes * self.num_classes
 
     @staticmethod
     def keys() -> list[str]:
@@ -140,10 +167,12 @@ class ForesightMetrics(_FixedDtypeMetric):
         explored: Tensor,
         query: Tensor,
         mask: Tensor | None = None,
+        layout: Tensor | None = None,
     ) -> None:
         """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
         explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
-        the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps)."""
+        the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps); optional
+        layout (B,) int >= 0, the sample's layout index (the batch's ``layout_index``), for the intervals."""
         _check_maps(labels, explored, mask)
         if (
             global_logits.ndim != 4
@@ -161,6 +190,7 @@ class ForesightMetrics(_FixedDtypeMetric):
             raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
         if query.numel() and (int(query.min()) < 0 or int(query.max()) >= NUM_ROOM_CLASSES):
             raise ValueError(f"query must hold room classes 0-{NUM_ROOM_CLASSES - 1}")
+        layout_np = self._check_layout(layout, labels.shape[0])
         dev = self.cm.device
         labels = labels.to(dev).long()
         explored = explored.to(dev).bool()
@@ -170,24 +200,74 @@ class ForesightMetrics(_FixedDtypeMetric):
         if self.validate_args or fused:  # the compiled pass indexes by label: always checked there
             _check_values(labels, self.num_classes)
         if fused:
-            pred = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
+            pred, cms = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
         else:
-            pred = self._update_pixels_torch(global_logits.to(dev), target_logits.to(dev), labels, explored,
-                                             query, mask)
+            pred, cms = self._update_pixels_torch(global_logits.to(dev), target_logits.to(dev), labels,
+                                                  explored, query, mask)
+        self.cm += cms[:, :, 0].sum(dim=0)
+        self.cm_relaxed += cms[:, :, 1].sum(dim=0)
+        if layout_np is not None:
+            self._add_layout_rows(layout_np, cms.detach().cpu().numpy())
         outside = labels == OUTSIDE
         self.sc_sum[0] += _sc_sum(pred, labels, explored | outside, self.sc_min_area, self.sc_adjacency_px)
         self.sc_sum[1] += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
         self.sc_count += labels.shape[0]
 
-    def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
-        """Pixel states with torch ops on the metric's device; returns the argmax map."""
+    @staticmethod
+    def _check_layout(layout: Tensor | None, batch: int) -> np.ndarray | None:
+        """The layout indices as int64 NumPy (B,), checked; None when not given."""
+        if layout is None:
+            return None
+        arr = torch.as_tensor(layout).detach().cpu().reshape(-1)
+        if arr.is_floating_point() or arr.is_complex() or arr.dtype == torch.bool:
+            raise UserError(f"layout: must hold integer layout indices, got dtype {arr.dtype}")
+        if arr.numel() != batch:
+            raise UserError(f"layout: must have one entry per sample ({batch}), got {arr.numel()}")
+        out = arr.to(torch.int64).numpy()
+        if out.size and int(out.min()) < 0:
+            raise UserError(f"layout: indices must be >= 0, got {int(out.min())}")
+        return out
+
+    def _add_layout_rows(self, layout: np.ndarray, cms: np.ndarray) -> None:
+        """Append one row per layout of the batch (its samples' confusions summed); merge rows at times."""
+        uniq, sums = bootstrap.group_rows(layout, cms.reshape(cms.shape[0], -1).astype(np.int64))
+        rows = np.concatenate([uniq[:, None], sums], axis=1).reshape(-1)
+        self.layout_rows.append(torch.from_numpy(rows).to(self.cm.device))
+        if len(self.layout_rows) >= _COMPACT_EVERY:
+            keys, counts = self._layout_table()
+            merged = np.concatenate([keys[:, None], counts.reshape(keys.size, -1)], axis=1).reshape(-1)
+            self.layout_rows = [torch.from_numpy(merged).to(self.cm.device)]
+
+    def _layout_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """(sorted layout indices (L,), confusions (L, 2 regions, 2 kinds, C, C) int64) from the row state."""
+        rows = self.layout_rows
+        if isinstance(rows, list):
+            rows = dim_zero_cat(rows) if rows else torch.zeros(0, dtype=torch.int64)
+        # a process that saw no sample contributes an empty float tensor; the counts are integers
+        flat = rows.detach().cpu().reshape(-1).to(torch.float64).round().to(torch.int64).numpy()
+        table = flat.reshape(-1, self._row_width)
+        keys, counts = bootstrap.group_rows(table[:, 0], table[:, 1:])
+        c = self.num_classes
+        return keys, counts.reshape(keys.size, len(REGIONS), 2, c, c)
+
+    def layout_confusions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(layout indices (L,) sorted, confusions (L, 2 regions, 2 kinds, C, C)): each layout's strict
+        (kind 0) and relaxed (kind 1) confusions, summed over its samples; regions as ``keys.REGIONS``."""
+        return self._layout_table()
+
+    def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask
+                             ) -> tuple[Tensor, Tensor]:
+        """Pixel states with torch ops on the metric's device; returns the argmax map and the per-sample
+        confusions (B, 2 regions, 2 kinds, C, C), which the caller adds."""
         pred = _pred_labels(global_logits, labels, self.num_classes)
         canvas = _valid_mask(explored, mask)
         near = boundary_mask_torch(labels, self.tolerance)
         prob, target = _target_inputs(target_logits, labels, query)
+        per_region = []
         for r, valid in enumerate((canvas & (labels != OUTSIDE), canvas)):
-            self.cm[r] += confusion_matrix_torch(pred, labels, valid, self.num_classes)
-            self.cm_relaxed[r] += confusion_matrix_torch(pred, labels, valid & ~near, self.num_classes)
+            per_region.append(torch.stack([per_sample_confusion_torch(pred, labels, valid, self.num_classes),
+                                           per_sample_confusion_torch(pred, labels, valid & ~near,
+                                                                      self.num_classes)], dim=1))
             count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.ece_bins)
             self.bin_count[r] += count
             self.bin_prob[r] += sum_p
@@ -198,10 +278,12 @@ class ForesightMetrics(_FixedDtypeMetric):
         seen = explored if mask is None else explored & mask
         self.explored_prob_sum += torch.where(seen, prob, 0.0).sum(dtype=torch.float64)
         self.explored_count += seen.sum()
-        return pred
+        return pred, torch.stack(per_region, dim=1)
 
-    def _update_pixels_fused(self, global_logits, target_logits, labels, explored, query, mask) -> Tensor:
-        """Pixel states in one compiled CPU pass, accumulated in place (same semantics as the torch path)."""
+    def _update_pixels_fused(self, global_logits, target_logits, labels, explored, query, mask
+                             ) -> tuple[Tensor, Tensor]:
+        """Pixel states in one compiled CPU pass (same semantics as the torch path); returns the argmax map
+        and the per-sample confusions (B, 2 regions, 2 kinds, C, C), which the caller adds."""
         lab = labels.numpy()
         canvas = _valid_mask(explored, mask).numpy()
         seen = (explored if mask is None else explored & mask).numpy()
@@ -211,18 +293,22 @@ class ForesightMetrics(_FixedDtypeMetric):
             logits = logits.float()  # bf16/fp16 have no NumPy view
         tl = target_logits.detach().cpu().to(torch.float32)
         pred = np.empty(lab.shape, dtype=np.uint8)
+        c = self.num_classes
+        cm = np.zeros((lab.shape[0], len(REGIONS), c, c), dtype=np.int64)
+        cm_rel = np.zeros_like(cm)
         fused_region_pass(
             logits.numpy(), lab, canvas, near, seen, tl.numpy(), query.numpy(), OUTSIDE, self.pq_logit_range,
-            pred, self.cm.numpy(), self.cm_relaxed.numpy(), self.bin_count.numpy(), self.bin_prob.numpy(),
+            pred, cm, cm_rel, self.bin_count.numpy(), self.bin_prob.numpy(),
             self.bin_target.numpy(), self.brier_sum.numpy(), self.pq_hist.numpy(),
             self.explored_prob_sum.numpy(), self.explored_count.numpy(),
         )
-        return torch.from_numpy(pred)
+        return torch.from_numpy(pred), torch.from_numpy(np.stack([cm, cm_rel], axis=2))
 
     # ------------------------------------------------------------------------------- compute
     def compute(self) -> dict[str, Tensor]:
         """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
-        st = {name: getattr(self, name).detach().cpu().numpy() for name in self._defaults}
+        st = {name: getattr(self, name).detach().cpu().numpy() for name in self._defaults
+              if name != "layout_rows"}
         n_sc = int(st["sc_count"])
         out: dict[str, float] = {}
         for r, region in enumerate(REGIONS):
@@ -233,8 +319,20 @@ class ForesightMetrics(_FixedDtypeMetric):
             out.update({f"{region}/{k}": v for k, v in values.items()})
         n_ex = int(st["explored_count"][0])
         out[EXPLORED_PQ_MEAN] = float(st["explored_prob_sum"][0]) / n_ex if n_ex else float("nan")
+        out.update(self.intervals())
         dev = self.cm.device
         return {k: torch.tensor(out[k], dtype=torch.float32, device=dev) for k in self.keys()}
+
+    def intervals(self) -> dict[str, float]:
+        """``<region>/<metric>_ci_low`` / ``_ci_high`` of ``keys.CI_METRICS``: bootstrap over layouts."""
+        _, counts = self._layout_table()
+        out: dict[str, float] = {}
+        for r, region in enumerate(REGIONS):
+            bounds = bootstrap.confusion_intervals(counts[:, r], CI_METRICS, self.bootstrap_draws,
+                                                   self.bootstrap_seed)
+            for m in CI_METRICS:
+                out.update({f"{region}/{m}_{s}": v for s, v in zip(CI_SUFFIXES, bounds[m], strict=True)})
+        return out
 
     def auc_tie_bounds(self) -> dict[str, float]:
         """Per region, the largest |binned - exact| pq_auc error the histograms allow (ties within a bin)."""

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from lightning.pytorch import Callback, LightningModule, Trainer
 
+from semsight_bench.floorplans.frame import FrameConfig, frame_of, on_canvas
 from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.navigation.episodes import EpisodeList, make_episodes
 from semsight_bench.navigation.metrics import EpisodeResult, summarize
@@ -90,7 +91,8 @@ class NavigationEvalCallback(Callback):
         if data_dir is not None and (Path(data_dir) / "manifest.json").is_file():
             from semsight_bench.navigation.data import load_split_plans
 
-            plans, sim_config, _ = load_split_plans(data_dir, "val", self.num_layouts)
+            plans, sim_config, manifest = load_split_plans(data_dir, "val", self.num_layouts)
+            frame = frame_of(manifest.config)
             source = {"data": str(data_dir), "split": "val"}
         else:
             from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
@@ -99,13 +101,16 @@ class NavigationEvalCallback(Callback):
             proc = self.procedural if self.procedural is not None else (hp.get("procedural") if hp else None)
             sim = self.sim if self.sim is not None else (hp.get("sim") if hp else None)
             pcfg = ProceduralConfig(**proc) if proc else None
-            plans = [generate_floorplan(self.procedural_seed + i, pcfg) for i in range(self.num_layouts)]
+            frame = FrameConfig()
+            plans = [on_canvas(generate_floorplan(self.procedural_seed + i, pcfg), frame)
+                     for i in range(self.num_layouts)]
             sim_config = SimConfig.from_dict(sim or {})
             source = {"procedural_seed": self.procedural_seed}
         if self.sim is not None and data_dir is not None:
             sim_config = SimConfig.from_dict(self.sim)
         self._plans, self._sim_config = plans, sim_config
-        self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source)
+        self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source,
+                                       frame=frame)
 
     def _policy(self, name: str):
         return make_policy(name, self.config)

@@ -1,11 +1,12 @@
 """torch helpers and single-purpose torchmetrics classes for the unexplored-pixel metrics.
 
-The protocol-v2 umbrella metric (both regions) is ``semsight_bench.lightning.foresight_metrics.ForesightMetrics``;
-it reuses the helpers here. The component classes below score the pixels they are given
-(unexplored, optionally restricted by ``mask``: pass ``labels != outside`` for the ``inside`` region).
+The protocol-v3 umbrella metric (both regions, layout-bootstrap intervals) is
+``semsight_bench.lightning.foresight_metrics.ForesightMetrics``; it reuses the helpers here. The
+component classes below score the pixels they are given (unexplored, optionally restricted by
+``mask``: pass ``labels != outside`` for the ``inside`` region).
 
-Every state is reduced by sum, so the metrics are correct under DDP (and mergeable with
-``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. Torch
+Every state of these classes is reduced by sum, so the metrics are correct under DDP (and mergeable
+with ``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. Torch
 paths avoid weighted ``bincount``/``scatter_add`` on accelerators (non-deterministic there). SC
 moves the argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
 Final values are derived from the summed states with the functional NumPy forms. Sum states of
@@ -30,6 +31,7 @@ __all__ = [
     "boundary_mask_torch",
     "calibration_sums_torch",
     "confusion_matrix_torch",
+    "per_sample_confusion_torch",
     "pq_histogram_torch",
 ]
 
@@ -107,6 +109,17 @@ def confusion_matrix_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_clas
     code = torch.where(valid, code, torch.full_like(code, num_classes * num_classes))
     counts = torch.bincount(code.reshape(-1), minlength=num_classes * num_classes + 1)
     return counts[: num_classes * num_classes].reshape(num_classes, num_classes)
+
+
+def per_sample_confusion_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_classes: int) -> Tensor:
+    """(B,C,C) int64 ``cm[b, gt, pred]`` of each sample over its ``valid`` pixels (one plain bincount)."""
+    b = labels.shape[0]
+    cc = num_classes * num_classes
+    sample = torch.arange(b, device=labels.device).view(-1, 1, 1) * cc
+    code = sample + labels.long() * num_classes + pred.long()
+    code = torch.where(valid, code, torch.full_like(code, b * cc))
+    counts = torch.bincount(code.reshape(-1), minlength=b * cc + 1)
+    return counts[: b * cc].reshape(b, num_classes, num_classes)
 
 
 def calibration_sums_torch(
@@ -209,7 +222,8 @@ class _FixedDtypeMetric(Metric):
 
     def add_state(self, name: str, default, *args, **kwargs) -> None:  # type: ignore[override]
         super().add_state(name, default, *args, **kwargs)
-        self.__dict__.setdefault("_declared_dtypes", {})[name] = default.dtype
+        if isinstance(default, Tensor):  # list states hold int64 tensors, which module casts leave alone
+            self.__dict__.setdefault("_declared_dtypes", {})[name] = default.dtype
 
     def _apply(self, fn, exclude_state=""):  # type: ignore[override]
         this = super()._apply(fn, exclude_state)

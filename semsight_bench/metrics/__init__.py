@@ -1,20 +1,28 @@
-"""Evaluation metrics (docs/metrics.md): the functional NumPy forms and the key names (``inside/<metric>``,
-``canvas/<metric>``, ``explored_pq_mean``). The torchmetrics classes that accumulate them over a split are
-in the Lightning layer, `semsight_bench.lightning.foresight_metrics` and `semsight_bench.lightning.torch_metrics`."""
+"""Evaluation metrics (docs/metrics.md): the functional NumPy forms, the layout bootstrap and the key names
+(``canvas/<metric>``, ``inside/<metric>``, ``explored_pq_mean``, ``<region>/<metric>_ci_low``). The
+torchmetrics classes that accumulate them over a split are in the Lightning layer,
+`semsight_bench.lightning.foresight_metrics` and `semsight_bench.lightning.torch_metrics`."""
 
-from semsight_bench.metrics import functional
+from semsight_bench.metrics import bootstrap, functional
 from semsight_bench.metrics.keys import (
+    CI_METRICS,
+    HEADLINE,
     PROTOCOL_VERSION,
     REGION_METRICS,
     REGIONS,
+    ci_keys,
     flat_metric_name,
     metric_keys,
 )
 
 __all__ = [
+    "CI_METRICS",
+    "HEADLINE",
     "PROTOCOL_VERSION",
     "REGIONS",
     "REGION_METRICS",
+    "bootstrap",
+    "ci_keys",
     "flat_metric_name",
     "functional",
     "metric_keys",

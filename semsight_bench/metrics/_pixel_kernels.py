@@ -2,9 +2,10 @@
 
 One sequential sweep over the pixels computes the argmax of the global logits and, for the
 ``inside`` and ``canvas`` regions, the strict and relaxed confusion matrices, the calibration sums
-and the P_q ranking histograms, plus the P_q sum over explored pixels. On CPU this is several times
-faster than the equivalent chain of torch ops (which also suffer from OpenMP contention on busy
-machines) and it is deterministic. Results are *added* to the output arrays (the metric's states).
+and the P_q ranking histograms, plus the P_q sum over explored pixels. The confusion matrices are
+kept per sample (the caller sums them and groups them by layout for the bootstrap). On CPU this is
+several times faster than the equivalent chain of torch ops (which also suffer from OpenMP contention
+on busy machines) and it is deterministic. Results are *added* to the output arrays (the metric's states).
 Semantics are those of ``functional``; region 0 is ``inside``, region 1 ``canvas``.
 """
 
@@ -28,8 +29,8 @@ def fused_region_pass(
     outside: int,
     pq_range: float,
     pred: np.ndarray,  # out (B, H, W) uint8
-    cm: np.ndarray,  # acc (2, C, C) int64
-    cm_rel: np.ndarray,  # acc (2, C, C) int64
+    cm: np.ndarray,  # acc (B, 2, C, C) int64: per sample, so the caller can group samples by layout
+    cm_rel: np.ndarray,  # acc (B, 2, C, C) int64
     cal_count: np.ndarray,  # acc (2, bins) int64
     cal_p: np.ndarray,  # acc (2, bins) float64
     cal_y: np.ndarray,  # acc (2, bins) float64
@@ -75,9 +76,9 @@ def fused_region_pass(
                 yi = 1 if g == q else 0
                 first = 0 if g != outside else 1  # outside pixels belong to the canvas region only
                 for reg in range(first, 2):
-                    cm[reg, g, k] += 1
+                    cm[b, reg, g, k] += 1
                     if not near[b, r, c]:
-                        cm_rel[reg, g, k] += 1
+                        cm_rel[b, reg, g, k] += 1
                     cal_count[reg, idx] += 1
                     cal_p[reg, idx] += p
                     cal_y[reg, idx] += y

@@ -20,8 +20,9 @@ Conventions
 * Binary ECE: 15 equal-width bins on [0, 1], bin ``b = min(floor(p * bins), bins - 1)``;
   ``ECE = sum_b (n_b / N) * |mean(y in b) - mean(p in b)| = (1/N) * sum_b |sum(y in b) - sum(p in b)|``
   with p the positive-class probability and y the 0/1 label. Brier = ``mean((p - y)^2)``.
-* Regions (protocol v2): ``canvas`` = the evaluated pixels above; ``inside`` = those whose ground
-  truth is not ``outside`` (:func:`region_masks`). The ground truth only selects pixels.
+* Regions (protocol v3): ``canvas`` = the evaluated pixels above (the headline region); ``inside`` =
+  those whose ground truth is not ``outside`` (:func:`region_masks`). The ground truth only selects
+  pixels. :func:`relaxed_dropped` is the share of a region's pixels the relaxation leaves out.
 * Ranking scores of P_q (ROC-AUC, AP) come from fixed-bin histograms of the target *logit*
   (:data:`PQ_BINS` equal-width bins on [-PQ_LOGIT_RANGE, PQ_LOGIT_RANGE], clamped; a monotone
   re-binning of P_q that is fine where P_q is near 0 or 1), one per query class and label, so they
@@ -36,6 +37,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from semsight_bench.errors import UserError
 from semsight_bench.metrics._sc_kernels import label_rooms, room_adjacency
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
@@ -50,6 +52,7 @@ __all__ = [
     "pq_histogram",
     "pq_ranking_scores",
     "region_masks",
+    "relaxed_dropped",
     "roc_auc_from_histogram",
     "boundary_mask",
     "calibration_bins",
@@ -128,6 +131,18 @@ def pixel_accuracy(cm: np.ndarray) -> float:
     cm = np.asarray(cm, dtype=np.float64)
     total = cm.sum()
     return float(np.trace(cm) / total) if total > 0 else float("nan")
+
+
+def relaxed_dropped(cm: np.ndarray, cm_relaxed: np.ndarray) -> float:
+    """Share of the evaluated pixels the boundary relaxation leaves out: 1 - N_relaxed / N; NaN when N = 0.
+
+    Reported beside every relaxed score, so a relaxed PA is never read without how much it ignored.
+    """
+    total = float(np.asarray(cm, dtype=np.float64).sum())
+    kept = float(np.asarray(cm_relaxed, dtype=np.float64).sum())
+    if kept > total:
+        raise UserError(f"cm_relaxed: counts {kept:.0f} pixels, more than the {total:.0f} of cm")
+    return (total - kept) / total if total > 0 else float("nan")
 
 
 def fwiou(cm: np.ndarray) -> float:

@@ -28,6 +28,7 @@ def run_navigation(
 ) -> NavResults:
     """Run the navigation protocol; ``predictor`` (a model mapping (x, q) to (global, target) logits) steers
     ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config."""
+    from semsight_bench.floorplans.frame import frame_of
     from semsight_bench.navigation.data import load_split_plans
     from semsight_bench.navigation.episodes import load_episodes, make_episodes
     from semsight_bench.navigation.policies import make_policy
@@ -36,7 +37,7 @@ def run_navigation(
 
     config = (config or NavigationConfig()).validate()
     data_dir = Path(data_dir)
-    plans, sim_config, _ = load_split_plans(data_dir, split, config.layouts)
+    plans, sim_config, manifest = load_split_plans(data_dir, split, config.layouts)
     if episodes_file is not None:
         episodes = load_episodes(episodes_file)
         episodes.check_plans(plans, str(episodes_file))
@@ -44,7 +45,8 @@ def run_navigation(
             raise UserError(f"{episodes_file}: made with another sim config than {data_dir}")
     else:
         source = {"data": str(data_dir), "split": split, "layouts": len(plans)}
-        episodes = make_episodes(plans, config.episodes, config.seed, sim_config, config.max_steps, source)
+        episodes = make_episodes(plans, config.episodes, config.seed, sim_config, config.max_steps, source,
+                                 frame=frame_of(manifest.config))
     agent_predictor = make_predictor(config.pq_source, predictor, config.batch_size, config.precision)
     if "semsight" in config.policies and agent_predictor is None:
         raise UserError(f"--pq-source {config.pq_source}: the semsight policy needs a predictor "
@@ -81,6 +83,6 @@ def run_navigation(
         if config.render:
             from semsight_bench.navigation.render import write_figures
 
-            write_figures(out.parent, lambda i: plans[i].labels, episodes.episodes[: config.render], traces,
+            write_figures(out.parent, lambda e: e.plan(plans).labels, episodes.episodes[: config.render], traces,
                           prefix=out.stem)
     return results

@@ -8,6 +8,10 @@ policy. Episode k draws from ``rng_for(seed, "nav-episode", k)``: its layout is
 layouts), its start a uniform cell of the clearance-eroded traversable mask, its target uniform
 over the eligible classes; a start with no eligible class is redrawn (up to ``max_tries``).
 
+Placement: in the robot frame every episode has its own placement, its start at the canvas centre:
+``offset`` is the translation from the stored layout to the episode's canvas, and ``start`` is given in
+the episode's canvas (the centre). In the centred frame the stored placement is kept (offset 0).
+
 Lists are saved as JSON with the sim config, the seed and the layout ids, and validated on load
 (and against the plans they are used with).
 """
@@ -25,18 +29,20 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import FrameConfig, episode_offset, shift
 from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.seeding import rng_for
 
 _DEFAULTS = NavigationConfig()  # the step budget's default is the config's
 
 EPISODES_FORMAT = "semsight-nav-episodes"
-EPISODES_VERSION = 1
+EPISODES_VERSION = 2
 
 
 @dataclass(frozen=True)
 class NavEpisode:
-    """One navigation task. ``start`` is a (row, col) cell; ``shortest_path_px`` is l_i on the true map."""
+    """One navigation task. ``start`` is a (row, col) cell of the episode's canvas (the stored layout moved by
+    ``offset``); ``shortest_path_px`` is l_i on the true map."""
 
     index: int
     layout_index: int
@@ -44,6 +50,11 @@ class NavEpisode:
     start: tuple[int, int]
     target: int
     shortest_path_px: float
+    offset: tuple[int, int] = (0, 0)
+
+    def plan(self, plans: Sequence):
+        """This episode's plan: its layout moved by ``offset``."""
+        return shift(plans[self.layout_index], self.offset)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -54,6 +65,7 @@ class NavEpisode:
             "target": self.target,
             "target_name": sem.CLASS_NAMES[self.target],
             "shortest_path_px": self.shortest_path_px,
+            "offset": [int(self.offset[0]), int(self.offset[1])],
         }
 
 
@@ -111,6 +123,7 @@ class EpisodeList:
                 raise UserError(f"{at} must be an object")
             try:
                 start = e["start"]
+                offset = e["offset"]
                 ep = NavEpisode(
                     index=int(e["index"]),
                     layout_index=int(e["layout_index"]),
@@ -118,6 +131,7 @@ class EpisodeList:
                     start=(int(start[0]), int(start[1])),
                     target=int(e["target"]),
                     shortest_path_px=float(e["shortest_path_px"]),
+                    offset=(int(offset[0]), int(offset[1])),
                 )
             except (KeyError, TypeError, ValueError, IndexError) as exc:
                 raise UserError(f"{at}: missing or malformed field ({type(exc).__name__}: {exc})") from exc
@@ -140,7 +154,10 @@ class EpisodeList:
             if plan.id != lid:
                 raise UserError(f"{where}: layout {i} is {plan.id!r}, the list expects {lid!r}")
         for e in self.episodes:
-            labels = plans[e.layout_index].labels
+            try:
+                labels = e.plan(plans).labels
+            except ValueError as exc:
+                raise UserError(f"{where}: episodes[{e.index}] offset {e.offset} does not fit {e.layout_id}: {exc}") from exc
             r, c = e.start
             if not (0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]) or not sem.traversable_mask(labels[r, c]):
                 raise UserError(f"{where}: episodes[{e.index}] start {e.start} is not a traversable cell of {e.layout_id}")
@@ -179,8 +196,10 @@ def make_episodes(
     max_steps: int = _DEFAULTS.max_steps,
     source: dict[str, Any] | None = None,
     max_tries: int = 50,
+    frame: FrameConfig | None = None,
 ) -> EpisodeList:
-    """Draw ``num_episodes`` valid episodes over ``plans`` (see the module docstring for the rule)."""
+    """Draw ``num_episodes`` valid episodes over ``plans`` (see the module docstring for the rule); ``frame``
+    (the dataset's; None: centred, the stored placement kept) places each episode."""
     from semsight_bench.navigation import world
 
     if num_episodes < 1:
@@ -211,7 +230,9 @@ def make_episodes(
             classes = [q for q in classes if np.isfinite(dist[q])]
             if classes:
                 q = int(classes[rng.integers(len(classes))])
-                episode = NavEpisode(len(episodes), li, plans[li].id, (r, c), q, float(dist[q]))
+                offset = episode_offset((r, c), frame) if frame is not None else (0, 0)
+                start = (r + offset[0], c + offset[1])
+                episode = NavEpisode(len(episodes), li, plans[li].id, start, q, float(dist[q]), offset)
                 break
         if episode is None:
             failures += 1

@@ -10,33 +10,41 @@ Per episode i (failures count ``max_steps``):
   at discovery (at the end when never discovered); ``exploration_ratio_canvas``: explored pixels /
   canvas pixels at the same moment; ``exploration_ratio_end``: v1's explored traversable /
   traversable pixels when the episode ends.
-Summaries: means with intervals of `stats` overall and per target class, and paired differences
-against the baseline policy (frontier) for every metric.
+Summaries: means overall and per target class, and paired differences against the baseline policy
+(frontier) for every metric, each with a 95% interval by bootstrap over LAYOUTS
+(`semsight_bench.metrics.bootstrap.cluster_mean_interval`): the episodes of one layout are resampled
+together, since episodes drawn on one floorplan are not independent. These are the reported intervals
+(method ``layout-bootstrap``; ``n`` = episodes); without a layout map each episode is its own cluster
+(``episode-bootstrap``). The t / Wilson intervals of `stats` remain available but are not reported.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from semsight_bench import semantics as sem
-from semsight_bench.navigation.stats import Interval, paired_difference, t_interval, wilson_interval
+from semsight_bench.metrics import bootstrap
+from semsight_bench.navigation.stats import Interval
 
-#: summarised metrics: name -> (interval kind, value bounds); "wilson" for proportions
+#: summarised metrics: name -> (kind, value range); "proportion" for 0/1 values. The bootstrap intervals of
+#: means stay inside the value range by construction, so the range only documents it.
 METRICS: dict[str, tuple[str, tuple[float, float]]] = {
-    "steps": ("t", (0.0, math.inf)),
-    "steps_to_reach": ("t", (0.0, math.inf)),
-    "success": ("wilson", (0.0, 1.0)),
-    "spl": ("t", (0.0, 1.0)),
-    "exploration_ratio": ("t", (0.0, 1.0)),
-    "exploration_ratio_canvas": ("t", (0.0, 1.0)),
-    "exploration_ratio_end": ("t", (0.0, 1.0)),
-    "path_length_px": ("t", (0.0, math.inf)),
+    "steps": ("mean", (0.0, math.inf)),
+    "steps_to_reach": ("mean", (0.0, math.inf)),
+    "success": ("proportion", (0.0, 1.0)),
+    "spl": ("mean", (0.0, 1.0)),
+    "exploration_ratio": ("mean", (0.0, 1.0)),
+    "exploration_ratio_canvas": ("mean", (0.0, 1.0)),
+    "exploration_ratio_end": ("mean", (0.0, 1.0)),
+    "path_length_px": ("mean", (0.0, math.inf)),
 }
 METRIC_KEYS = tuple(METRICS)
+#: Interval methods: clusters are layouts, or (without a layout map) single episodes.
+LAYOUT_METHOD, EPISODE_METHOD = "layout-bootstrap", "episode-bootstrap"
 
 
 @dataclass(frozen=True)
@@ -98,14 +106,22 @@ def inside_ratio(explored: np.ndarray, inside: np.ndarray) -> float:
     return float((explored & inside).sum()) / total if total else 0.0
 
 
-def _interval(name: str, values: Sequence[float]) -> Interval:
-    kind, bounds = METRICS[name]
-    return wilson_interval(values) if kind == "wilson" else t_interval(values, bounds=bounds)
+def _interval(values: Sequence[float], episodes: Sequence[int], layout_of: Mapping[int, int] | None,
+              draws: int, seed: int, paired: bool = False) -> Interval:
+    """Mean of ``values`` with its 95% bootstrap interval over the layouts of ``episodes``."""
+    clusters = bootstrap.clusters_of(list(episodes), layout_of)
+    mean, low, high, _ = bootstrap.cluster_mean_interval(values, clusters, draws, seed)
+    method = LAYOUT_METHOD if layout_of is not None else EPISODE_METHOD
+    return Interval(mean, low, high, len(values), ("paired-" if paired else "") + method)
 
 
-def summarize(results: Sequence[EpisodeResult]) -> dict[str, Interval]:
-    """Mean and 95% CI of each metric over ``results``."""
-    return {k: _interval(k, [float(getattr(r, k)) for r in results]) for k in METRICS}
+def summarize(results: Sequence[EpisodeResult], layout_of: Mapping[int, int] | None = None,
+              draws: int = bootstrap.DRAWS, seed: int = bootstrap.SEED) -> dict[str, Interval]:
+    """Mean and 95% CI of each metric over ``results``; ``layout_of`` maps an episode index to its layout
+    (the episode list's ``layout_index``) so that a layout's episodes are resampled together."""
+    eps = [r.episode for r in results]
+    return {k: _interval([float(getattr(r, k)) for r in results], eps, layout_of, draws, seed)
+            for k in METRICS}
 
 
 def group_by_policy(results: Iterable[EpisodeResult]) -> dict[str, list[EpisodeResult]]:
@@ -116,33 +132,48 @@ def group_by_policy(results: Iterable[EpisodeResult]) -> dict[str, list[EpisodeR
     return {k: sorted(v, key=lambda r: r.episode) for k, v in out.items()}
 
 
-def paired_vs(rs: Sequence[EpisodeResult], base: Sequence[EpisodeResult]) -> dict[str, dict]:
-    """``<metric>_difference``: paired mean of (policy - baseline) over the episodes both ran."""
+def paired_vs(rs: Sequence[EpisodeResult], base: Sequence[EpisodeResult],
+              layout_of: Mapping[int, int] | None = None, draws: int = bootstrap.DRAWS,
+              seed: int = bootstrap.SEED) -> dict[str, dict]:
+    """``<metric>_difference``: paired mean of (policy - baseline) over the episodes both ran, with the
+    interval by bootstrap over layouts (an episode's pair stays together, and so do a layout's episodes)."""
     base_by_ep = {r.episode: r for r in base}
     common = [r for r in rs if r.episode in base_by_ep]
-    return {f"{k}_difference": paired_difference([float(getattr(r, k)) for r in common],
-                                                 [float(getattr(base_by_ep[r.episode], k)) for r in common]).to_json()
-            for k in METRICS}
+    eps = [r.episode for r in common]
+    out = {}
+    for k in METRICS:
+        diffs = [float(getattr(r, k)) - float(getattr(base_by_ep[r.episode], k)) for r in common]
+        out[f"{k}_difference"] = _interval(diffs, eps, layout_of, draws, seed, paired=True).to_json()
+    return out
 
 
-def summary_table(results: Iterable[EpisodeResult], baseline: str = "frontier") -> dict:
-    """JSON-ready summary: per policy overall and per target class, plus paired differences vs ``baseline``."""
+def summary_table(results: Iterable[EpisodeResult], baseline: str = "frontier",
+                  layout_of: Mapping[int, int] | None = None, draws: int = bootstrap.DRAWS,
+                  seed: int = bootstrap.SEED) -> dict:
+    """JSON-ready summary: per policy overall and per target class, plus paired differences vs ``baseline``;
+    intervals by bootstrap over layouts when ``layout_of`` (episode index -> layout index) is given."""
     by_policy = group_by_policy(results)
-    summary: dict = {"protocol": 2, "policies": {}, "paired_vs_" + baseline: {}}
+    episodes = {r.episode for rs in by_policy.values() for r in rs}
+    layouts = None if layout_of is None else len(set(bootstrap.clusters_of(sorted(episodes), layout_of)))
+    summary: dict = {"protocol": 2, "interval": {
+        "method": LAYOUT_METHOD if layout_of is not None else EPISODE_METHOD, "draws": int(draws),
+        "seed": int(seed), "confidence": bootstrap.CONFIDENCE, "layouts": layouts},
+        "policies": {}, "paired_vs_" + baseline: {}}
     for policy, rs in by_policy.items():
         per_class = {}
         for cls in sorted({r.target for r in rs}):
             sub = [r for r in rs if r.target == cls]
-            per_class[sem.CLASS_NAMES[cls]] = {k: v.to_json() for k, v in summarize(sub).items()}
+            per_class[sem.CLASS_NAMES[cls]] = {k: v.to_json() for k, v in summarize(sub, layout_of, draws,
+                                                                                     seed).items()}
         summary["policies"][policy] = {
-            "overall": {k: v.to_json() for k, v in summarize(rs).items()},
+            "overall": {k: v.to_json() for k, v in summarize(rs, layout_of, draws, seed).items()},
             "per_class": per_class,
         }
     base = by_policy.get(baseline)
     if base is not None:
         for policy, rs in by_policy.items():
             if policy != baseline:
-                summary["paired_vs_" + baseline][policy] = paired_vs(rs, base)
+                summary["paired_vs_" + baseline][policy] = paired_vs(rs, base, layout_of, draws, seed)
     return summary
 
 
@@ -177,7 +208,8 @@ def format_table(summary: dict, per_class: bool = True, baseline: str = "frontie
             ci = "" if s["low"] is None else f" [{s['low']:+.{3 if key == 'spl' else 1}f},{s['high']:+.{3 if key == 'spl' else 1}f}]"
             parts.append(f"{label} {s['mean']:+.{3 if key == 'spl' else 1}f}{ci}")
         lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): " + "; ".join(parts))
+    method = (summary.get("interval") or {}).get("method", LAYOUT_METHOD)
+    over = "layouts (a layout's episodes together)" if method == LAYOUT_METHOD else "episodes"
     lines.append("Steps = steps to discover the target (headline), Reach = steps to stand on it; ER = exploration "
-                 "ratio at discovery (inside the building / whole canvas). [95% CI]: t-interval, clipped; Wilson "
-                 "for Success.")
+                 f"ratio at discovery (inside the building / whole canvas). [95% CI]: bootstrap over {over}.")
     return "\n".join(lines)

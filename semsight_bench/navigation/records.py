@@ -35,7 +35,9 @@ class NavResults:
 
     @property
     def summary(self) -> dict[str, Any]:
-        return summary_table(self.records)
+        """`summary_table` of the records, intervals by bootstrap over the episode list's layouts."""
+        layout_of = {e.index: e.layout_index for e in self.episodes.episodes}
+        return summary_table(self.records, layout_of=layout_of)
 
     def to_json(self) -> dict[str, Any]:
         return {

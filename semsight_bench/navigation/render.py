@@ -100,12 +100,12 @@ def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str,
 
 def write_figures(out_dir: str | Path, labels_of, episodes: list[NavEpisode],
                   traces: Mapping[str, Mapping[int, Trace]], prefix: str = "nav") -> list[Path]:
-    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(layout_index)`` gives its map."""
+    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(episode)`` gives its map."""
     paths = []
     for ep in episodes:
         per_policy = {name: t[ep.index] for name, t in traces.items() if ep.index in t}
         if not per_policy:
             continue
-        img = episode_figure(labels_of(ep.layout_index), ep, per_policy)
+        img = episode_figure(labels_of(ep), ep, per_policy)
         paths.append(render.write_png(Path(out_dir) / f"{prefix}_episode{ep.index:04d}.png", img))
     return paths

@@ -149,10 +149,11 @@ def make_predictor(pq_source: str, model: Any = None, batch_size: int = _DEFAULT
     return BatchedPredictor(model, batch_size, pq_source, precision)
 
 
-def _maps_for(plans: Sequence, sim_config, cache: dict[int, world.PlanMaps], index: int) -> world.PlanMaps:
-    if index not in cache:
-        cache[index] = world.PlanMaps.build(plans[index].labels, sim_config)
-    return cache[index]
+def _maps_for(plan, sim_config, cache: dict, key: tuple) -> world.PlanMaps:
+    """The episode plan's maps, cached by (layout, offset): episodes of one placement share them."""
+    if key not in cache:
+        cache[key] = world.PlanMaps.build(plan.labels, sim_config)
+    return cache[key]
 
 
 def run_policy(
@@ -164,7 +165,7 @@ def run_policy(
     lockstep: int = _DEFAULTS.lockstep,
     keep: set[int] | None = None,
     stats: RunStats | None = None,
-    maps_cache: dict[int, world.PlanMaps] | None = None,
+    maps_cache: dict[tuple, world.PlanMaps] | None = None,
 ) -> tuple[list[EpisodeResult], dict[int, Trace]]:
     """Run every episode under ``policy``; returns records and the trajectories of episodes in ``keep``."""
     stats = stats if stats is not None else RunStats()
@@ -178,11 +179,11 @@ def run_policy(
     t_start = time.perf_counter()
     eps = episodes.episodes
     for g in range(0, len(eps), group):
-        agents = [
-            NavAgent(plans[e.layout_index], _maps_for(plans, sim_config, cache, e.layout_index), e, policy,
-                     sim_config, episodes.max_steps, seed=episodes.seed)
-            for e in eps[g : g + group]
-        ]
+        agents = []
+        for e in eps[g : g + group]:
+            plan = e.plan(plans)
+            agents.append(NavAgent(plan, _maps_for(plan, sim_config, cache, (e.layout_index, e.offset)), e, policy,
+                                   sim_config, episodes.max_steps, seed=episodes.seed))
         active = list(agents)
         while active:
             want = [a for a in active if a.prepare()]

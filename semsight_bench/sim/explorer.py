@@ -121,10 +121,7 @@ class Explorer:
         if not traversable.any():
             raise ValueError(f"floorplan {plan.id}: no traversable cell to start from")
         if start is None:
-            cand = np.flatnonzero(pl.eroded_traversable(traversable, c.robot_radius))
-            if cand.size == 0:
-                cand = np.flatnonzero(traversable)
-            start = divmod(int(cand[self._rng.integers(cand.size)]), plan.shape[1])
+            start = draw_start(plan, c.robot_radius, self._rng)
         elif not traversable[int(start[0]), int(start[1])]:
             raise ValueError(f"floorplan {plan.id}: start {tuple(start)} is not traversable")
         if heading is None:
@@ -330,10 +327,21 @@ def _absorb(new_cells, nontrav, known_trav, near_block, dr, dc):  # pragma: no c
                     near_block[rr, cc] = 1
 
 
-def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int = 0) -> Episode:
-    """Explore ``plan`` with the default frontier policy from a start drawn with ``seed``; deterministic."""
+def draw_start(plan: Floorplan, robot_radius: int, rng: np.random.Generator) -> tuple[int, int]:
+    """A uniform traversable cell with the robot's clearance (any traversable cell when none has it)."""
+    traversable = plan.traversable
+    cand = np.flatnonzero(pl.eroded_traversable(traversable, robot_radius))
+    if cand.size == 0:
+        cand = np.flatnonzero(traversable)
+    r, c = divmod(int(cand[rng.integers(cand.size)]), plan.shape[1])
+    return r, c
+
+
+def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int = 0,
+                    start: tuple[int, int] | None = None, heading: float | None = None) -> Episode:
+    """Explore ``plan`` with the default frontier policy from ``start`` (or one drawn with ``seed``)."""
     explorer = Explorer(config)
-    explorer.reset(plan, seed)
+    explorer.reset(plan, seed, start=start, heading=heading)
     return explorer.run()
 
 
@@ -345,4 +353,5 @@ def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
     return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
 
 
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "explored_positions_valid", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "explored_positions_valid",
+           "run_exploration"]

@@ -1,0 +1,165 @@
+"""The frame: where a plan lies on the episode canvas, chosen so the canvas says nothing about the building.
+
+Every source (procedural, R2V, RPLAN) produces a plan at physical scale on a drawing board of its own;
+the frame trims it to its footprint and places it on the episode canvas:
+
+* ``robot`` (the default): the plan is translated so that the episode's start cell lies at the canvas
+  centre, axis-aligned as the plans are. A robot's own map has exactly this origin, so a model learns
+  nothing from the canvas that the robot does not know. The canvas is at least twice the largest
+  footprint extent, so every start cell of every plan fits.
+* ``centred``: the footprint's bounding box is centred on the canvas, as RPLAN and the SemSight paper
+  place plans (kept for the comparison with the paper; a model can read the building's position from it).
+
+Navigation episodes are placed the same way: each episode's plan is translated so that its own start is
+at the centre (`episode_offset`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from semsight_bench import semantics as sem
+from semsight_bench.errors import UserError
+from semsight_bench.floorplans.types import Floorplan
+
+FRAMES = ("robot", "centred")
+
+
+@dataclass(frozen=True)
+class FrameConfig:
+    """The episode canvas: ``kind`` (robot | centred) and its side ``canvas`` in px (square)."""
+
+    kind: str = "robot"
+    canvas: int = 512
+
+    def validate(self) -> FrameConfig:
+        if self.kind not in FRAMES:
+            raise UserError(f"frame.kind: must be one of {', '.join(FRAMES)}, got {self.kind!r}")
+        if not isinstance(self.canvas, int) or not 64 <= self.canvas <= 2048 or self.canvas % 8:
+            raise UserError(f"frame.canvas: must be a multiple of 8 in [64, 2048], got {self.canvas!r}")
+        return self
+
+    @property
+    def max_extent(self) -> int:
+        """The largest footprint extent (px) the frame takes: half the canvas in the robot frame (every start
+        cell fits), the canvas when centred."""
+        return self.canvas // 2 if self.kind == "robot" else self.canvas
+
+    @property
+    def centre(self) -> tuple[int, int]:
+        return self.canvas // 2, self.canvas // 2
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "canvas": self.canvas}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> FrameConfig:
+        """Build from a config dict; unknown keys are a UserError naming them."""
+        data = dict(data or {})
+        unknown = sorted(set(data) - {"kind", "canvas"})
+        if unknown:
+            raise UserError(f"frame: unknown key(s) {', '.join(unknown)} (known: kind, canvas)")
+        return cls(**data).validate()
+
+
+def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int]:
+    """(r0, c0, r1, c1), end-exclusive, of every cell that is not outside."""
+    inside = labels != sem.OUTSIDE
+    rows = np.flatnonzero(inside.any(axis=1))
+    cols = np.flatnonzero(inside.any(axis=0))
+    if rows.size == 0:
+        raise UserError("frame: the plan has no cell inside the building")
+    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def trim(plan: Floorplan) -> Floorplan:
+    """The plan cut to its footprint's bounding box (outside beyond it carries no information)."""
+    r0, c0, r1, c1 = footprint_box(plan.labels)
+    return Floorplan(np.ascontiguousarray(plan.labels[r0:r1, c0:c1]),
+                     np.ascontiguousarray(plan.instances[r0:r1, c0:c1]), plan.source, plan.id, dict(plan.meta))
+
+
+def check_fits(plan: Floorplan, frame: FrameConfig) -> None:
+    """UserError when the trimmed ``plan`` does not fit the frame: wider than half the canvas in the robot
+    frame (then some start would put the building off the canvas), wider than the canvas when centred."""
+    extent = max(plan.shape)
+    if extent > frame.max_extent:
+        raise UserError(f"{plan.source} plan {plan.id}: footprint extent {extent} px exceeds the frame's "
+                        f"max_extent {frame.max_extent} (frame.canvas {frame.canvas}, kind {frame.kind})")
+
+
+def paste(plan: Floorplan, canvas: int, offset: tuple[int, int]) -> Floorplan:
+    """``plan`` on an outside-filled ``canvas`` x ``canvas`` grid with its (0, 0) at ``offset``.
+
+    Cells of the plan that would fall off the canvas must be outside; a building cell off the canvas is a
+    ValueError (the caller chose an offset that does not fit).
+    """
+    h, w = plan.shape
+    dr, dc = int(offset[0]), int(offset[1])
+    r0, c0 = max(0, -dr), max(0, -dc)
+    r1, c1 = min(h, canvas - dr), min(w, canvas - dc)
+    labels = np.full((canvas, canvas), sem.OUTSIDE, np.uint8)
+    instances = np.zeros((canvas, canvas), plan.instances.dtype)
+    if r1 > r0 and c1 > c0:
+        labels[r0 + dr : r1 + dr, c0 + dc : c1 + dc] = plan.labels[r0:r1, c0:c1]
+        instances[r0 + dr : r1 + dr, c0 + dc : c1 + dc] = plan.instances[r0:r1, c0:c1]
+    kept = int((labels != sem.OUTSIDE).sum())
+    if kept != int((plan.labels != sem.OUTSIDE).sum()):
+        raise ValueError(f"plan {plan.id}: offset {offset} puts building cells off the {canvas} px canvas")
+    return Floorplan(labels, instances, plan.source, plan.id, dict(plan.meta))
+
+
+def centred_offset(plan: Floorplan, frame: FrameConfig) -> tuple[int, int]:
+    """Offset that centres the trimmed ``plan``'s box on the canvas."""
+    h, w = plan.shape
+    return (frame.canvas - h) // 2, (frame.canvas - w) // 2
+
+
+def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
+    """Offset that moves cell ``start`` of a plan to the canvas centre."""
+    cr, cc = frame.centre
+    return cr - int(start[0]), cc - int(start[1])
+
+
+def place_for_episode(plan: Floorplan, frame: FrameConfig, start: tuple[int, int] | None) -> Floorplan:
+    """The episode's plan: trimmed ``plan`` placed by ``frame`` (``start`` in trimmed-plan cells, robot frame)."""
+    if frame.kind == "centred":
+        return paste(plan, frame.canvas, centred_offset(plan, frame))
+    if start is None:
+        raise ValueError("the robot frame needs the episode's start cell")
+    return paste(plan, frame.canvas, robot_offset(start, frame))
+
+
+def episode_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
+    """Translation that re-places a stored layout for a navigation episode starting at ``start``.
+
+    In the robot frame every episode has its own placement (its start at the centre); in the centred frame
+    the stored placement is kept (offset 0).
+    """
+    return robot_offset(start, frame) if frame.kind == "robot" else (0, 0)
+
+
+def shift(plan: Floorplan, offset: tuple[int, int]) -> Floorplan:
+    """``plan`` translated by ``offset`` on its own canvas (building cells must stay on it)."""
+    if offset == (0, 0):
+        return plan
+    if plan.shape[0] != plan.shape[1]:
+        raise ValueError(f"plan {plan.id}: shifting needs a square canvas, got {plan.shape}")
+    return paste(plan, plan.shape[0], offset)
+
+
+def on_canvas(plan: Floorplan, frame: FrameConfig) -> Floorplan:
+    """``plan`` trimmed and centred on the frame's canvas: a stored layout that navigation episodes re-place."""
+    trimmed = trim(plan)
+    check_fits(trimmed, frame)
+    return paste(trimmed, frame.canvas, centred_offset(trimmed, frame))
+
+
+def frame_of(config: dict[str, Any] | None) -> FrameConfig | None:
+    """The frame a dataset's generation config names; None for a dataset made before frames existed."""
+    if not isinstance(config, dict) or "frame" not in config:
+        return None
+    return FrameConfig.from_dict(config["frame"])
