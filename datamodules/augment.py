@@ -9,9 +9,10 @@ tensor channel by channel: input, targets and masks stay aligned by construction
 
 Fill value for pixels that come from outside the canvas (rotated corners, crop padding): the
 packed byte of "outside, unexplored, no robot, no trajectory", i.e. labels -> outside (9),
-explored -> 0, robot/trajectory -> 0, hence all input channels 0 and target 0. The padded area is unexplored "outside", which is the truth beyond any RPLAN-style
-canvas (the building never touches the border), so the unexplored-pixel loss there teaches the
-model to predict outside beyond the footprint instead of being an arbitrary ignore region.
+explored -> 0, robot/trajectory -> 0, hence all input channels 0 and target 0. The padded area is unexplored
+"outside", which is the truth beyond any RPLAN-style canvas (the building never touches the border), so the
+unexplored-pixel loss there teaches the model to predict outside beyond the footprint instead of being an
+arbitrary ignore region.
 """
 
 from __future__ import annotations

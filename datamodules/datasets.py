@@ -32,6 +32,7 @@ from datamodules.store import EpisodeStore, shard_from_episode
 from semsight_bench.dataset.format import ShardData
 from semsight_bench.dataset.generate import explore_in_frame
 from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.procedural import generate_floorplan
 from semsight_bench.seeding import derive_seed, rng_for
 
 SEED_MODULUS = 2**31
@@ -43,7 +44,8 @@ def passthrough_collate(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tenso
 
 
 def _worker_rng(seed: int, purpose: str) -> np.random.Generator:
-    """A generator for this process: seeded from torch's per-worker seed (reproducible with a seeded loader)."""
+    """A generator for this process: seeded from torch's per-worker seed (reproducible with a seeded
+    loader)."""
     info = get_worker_info()
     torch_seed = (info.seed if info is not None else torch.initial_seed()) & 0xFFFFFFFF
     return rng_for(seed, purpose, torch_seed)
@@ -101,20 +103,22 @@ class StreamSpec:
 
 
 def simulate_shard(spec: StreamSpec, layout_seed: int) -> ShardData:
-    """Generate one procedural layout and its exploration episode (the `generate` rule) as a one-layout shard."""
-    from semsight_bench.floorplans.procedural import generate_floorplan
-
-    plan, episode = explore_in_frame(generate_floorplan(int(layout_seed), spec.procedural), spec.sim, spec.frame,
-                                     derive_seed(spec.seed, "episode", int(layout_seed)))
-    return shard_from_episode(plan.labels, episode.path, episode.frame_steps, episode.explored, plan.id, int(layout_seed))
+    """Generate one procedural layout and its exploration episode (the `generate` rule) as a one-layout
+    shard."""
+    plan, episode = explore_in_frame(generate_floorplan(int(layout_seed), spec.procedural), spec.sim,
+                                     spec.frame, derive_seed(spec.seed, "episode", int(layout_seed)))
+    return shard_from_episode(plan.labels, episode.path, episode.frame_steps, episode.explored, plan.id,
+                              int(layout_seed))
 
 
 def simulate_layout(spec: StreamSpec, layout_seed: int, frames: Sequence[int] | None = None) -> EpisodeStore:
     """One simulated layout as a store keeping ``frames`` (all recorded frames by default)."""
-    return EpisodeStore.from_shards([simulate_shard(spec, layout_seed)], frames, where=f"layout seed {layout_seed}")
+    return EpisodeStore.from_shards([simulate_shard(spec, layout_seed)], frames,
+                                    where=f"layout seed {layout_seed}")
 
 
-def simulate_layouts(spec: StreamSpec, layout_seeds: Sequence[int], frames: Sequence[int] | None) -> EpisodeStore:
+def simulate_layouts(spec: StreamSpec, layout_seeds: Sequence[int],
+                     frames: Sequence[int] | None) -> EpisodeStore:
     """A fixed, in-memory set of layouts (streaming val/test)."""
     shards = [simulate_shard(spec, s) for s in layout_seeds]
     return EpisodeStore.from_shards(shards, frames, where="streaming evaluation set")
@@ -138,9 +142,10 @@ class StreamingTrainDataset(IterableDataset):
     ``exclude`` holds floorplan seeds never used for training (the val/test sets).
     """
 
-    def __init__(self, spec: StreamSpec, frames: Sequence[int], batch_size: int, augment: AugmentConfig | None,
-                 layouts_per_epoch: int, buffer_layouts: int = 4, exclude: Sequence[int] = (),
-                 rank: int = 0, world_size: int = 1, compact: bool = True, early_states: float = 0.0) -> None:
+    def __init__(self, spec: StreamSpec, frames: Sequence[int], batch_size: int,
+                 augment: AugmentConfig | None, layouts_per_epoch: int, buffer_layouts: int = 4,
+                 exclude: Sequence[int] = (), rank: int = 0, world_size: int = 1, compact: bool = True,
+                 early_states: float = 0.0) -> None:
         self.spec = spec
         self.compact = compact
         self.frames = list(frames)

@@ -35,6 +35,7 @@ from datamodules.datasets import (
     StreamSpec,
     eval_layout_seeds,
     passthrough_collate,
+    simulate_layout,
     simulate_layouts,
     train_layout_seed,
 )
@@ -42,9 +43,12 @@ from datamodules.samples import expand_batch
 from datamodules.store import EpisodeStore
 from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import DatasetFormatError, Manifest, load_manifest
+from semsight_bench.encoding import encode_input
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
 from semsight_bench.seeding import derive_seed
+from semsight_bench.sim import SimConfig
 
 DEFAULT_TRAIN_FRAMES = tuple(range(10))
 #: Recorded frames evaluated by val/test/predict unless ``eval_frames`` says otherwise (protocol v2:
@@ -103,8 +107,8 @@ class ExplorationDataModule(pl.LightningDataModule):
         verify_checksums: check each shard's sha256 against the manifest when loading.
         compact_batches: workers send one packed byte per pixel and `on_after_batch_transfer`
             expands it into the full batch on the device (70x less inter-process and
-            host-to-device traffic). Lightning calls the hook itself; when iterating a loader by hand, pass each
-            batch through `expand` (or set this to False to get full batches from the loader).
+            host-to-device traffic). Lightning calls the hook itself; when iterating a loader by hand, pass
+            each batch through `expand` (or set this to False to get full batches from the loader).
         procedural: streaming: ProceduralConfig fields (default: the manifest's, else defaults).
         sim: streaming: SimConfig fields (default: the manifest's, else defaults).
         layouts_per_epoch: streaming: training layouts simulated per epoch (all ranks together).
@@ -150,17 +154,21 @@ class ExplorationDataModule(pl.LightningDataModule):
         if mode not in ("cached", "streaming"):
             raise UserError(f"data.mode: {mode!r} is not one of cached, streaming")
         if mode == "cached" and not data_dir:
-            raise UserError("data.data_dir: required in cached mode (a `semsight-bench generate` output directory)")
+            raise UserError("data.data_dir: required in cached mode (a `semsight-bench generate` output "
+                            "directory)")
         for name, value, lo in (("batch_size", batch_size, 1), ("num_workers", num_workers, 0),
-                                ("layouts_per_epoch", layouts_per_epoch, 1), ("buffer_layouts", buffer_layouts, 1),
-                                ("val_layouts", val_layouts, 1), ("test_layouts", test_layouts, 1)):
+                                ("layouts_per_epoch", layouts_per_epoch, 1),
+                                ("buffer_layouts", buffer_layouts, 1), ("val_layouts", val_layouts, 1),
+                                ("test_layouts", test_layouts, 1)):
             if not isinstance(value, int) or isinstance(value, bool) or value < lo:
                 raise UserError(f"data.{name}: must be an integer >= {lo}, got {value!r}")
         for name, frames in (("train_frames", train_frames), ("eval_frames", eval_frames)):
             if frames is not None and (not frames or any((not isinstance(f, int)) or f < 0 for f in frames)
                                        or len(set(frames)) != len(frames)):
-                raise UserError(f"data.{name}: must be a non-empty list of distinct frame indices >= 0, got {frames!r}")
-        self.augment_config = AugmentConfig(float(rotation_deg), float(hflip_prob), int(crop_size), int(crop_padding))
+                raise UserError(f"data.{name}: must be a non-empty list of distinct frame indices >= 0, got "
+                                f"{frames!r}")
+        self.augment_config = AugmentConfig(float(rotation_deg), float(hflip_prob), int(crop_size),
+                                            int(crop_padding))
         try:
             self.augment_config.validate()
         except UserError as exc:
@@ -169,7 +177,8 @@ class ExplorationDataModule(pl.LightningDataModule):
         if class_weights is not None:
             w = np.asarray(class_weights, dtype=np.float64)
             if w.shape != (sem.NUM_CLASSES,) or not np.all(np.isfinite(w)) or np.any(w < 0):
-                raise UserError(f"data.class_weights: expected {sem.NUM_CLASSES} finite values >= 0, got {class_weights!r}")
+                raise UserError(f"data.class_weights: expected {sem.NUM_CLASSES} finite values >= 0, got "
+                                f"{class_weights!r}")
             self._weights_override = torch.from_numpy(w.astype(np.float32))
         self.data_dir = Path(data_dir) if data_dir else None
         self.mode = mode
@@ -231,15 +240,14 @@ class ExplorationDataModule(pl.LightningDataModule):
     def stream_spec(self) -> StreamSpec:
         """Seed and generator configs of streaming mode (manifest's configs unless overridden)."""
         if self._spec is None:
-            from semsight_bench.floorplans.procedural import ProceduralConfig
-            from semsight_bench.sim import SimConfig
-
             cfg = self.manifest.config if self.manifest is not None else {}
             sim_d = self._sim_arg if self._sim_arg is not None else cfg.get("sim")
             proc_d = self._procedural_arg if self._procedural_arg is not None else cfg.get("procedural")
-            if self.manifest is not None and cfg.get("source", "procedural") != "procedural" and self._procedural_arg is None:
+            if (self.manifest is not None and cfg.get("source", "procedural") != "procedural"
+                    and self._procedural_arg is None):
                 raise UserError(f"{self.data_dir}/manifest.json: config.source is {cfg.get('source')!r}; "
-                                "streaming mode simulates procedural layouts only (pass data.procedural to force it)")
+                                "streaming mode simulates procedural layouts only (pass data.procedural to "
+                                "force it)")
             sim = SimConfig.from_dict(dict(sim_d)) if sim_d else SimConfig().validate()
             proc = ProceduralConfig.from_dict(dict(proc_d)) if proc_d else ProceduralConfig().validate()
             frame = FrameConfig.from_dict(cfg.get("frame"))  # the manifest's frame; no manifest: the default
@@ -248,8 +256,6 @@ class ExplorationDataModule(pl.LightningDataModule):
 
     def _replay_sim(self) -> Any:
         """SimConfig the cached episodes were recorded with (to replay early states from their paths)."""
-        from semsight_bench.sim import SimConfig
-
         sim = self.manifest.config.get("sim") if self.manifest is not None else None
         return SimConfig.from_dict(dict(sim)) if sim else SimConfig().validate()
 
@@ -257,11 +263,13 @@ class ExplorationDataModule(pl.LightningDataModule):
         key = f"stream-{split}-{frames}"
         if key not in self._stores:
             n = self.val_layouts if split == "val" else self.test_layouts
-            self._stores[key] = simulate_layouts(self.stream_spec(), eval_layout_seeds(self.seed, split, n), frames)
+            self._stores[key] = simulate_layouts(self.stream_spec(), eval_layout_seeds(self.seed, split, n),
+                                                 frames)
         return self._stores[key]
 
     def _num_recorded_frames(self, split: str) -> int:
-        """Recorded frames per layout: the sim config's ``num_frames``, else read from the split's first shard."""
+        """Recorded frames per layout: the sim config's ``num_frames``, else read from the split's first
+        shard."""
         if self.mode == "streaming":
             return int(self.stream_spec().sim.num_frames)
         manifest = self.manifest
@@ -279,7 +287,8 @@ class ExplorationDataModule(pl.LightningDataModule):
             raise UserError(f"{self.data_dir / entries[0].file}: cannot read frame_steps ({exc})") from None
 
     def eval_frames_of(self, split: str) -> list[int]:
-        """Recorded-frame indices evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not recorded)."""
+        """Recorded-frame indices evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not
+        recorded)."""
         if self.eval_frames is not None:
             return list(self.eval_frames)
         return list(DEFAULT_EVAL_FRAMES[: self._num_recorded_frames(split)])
@@ -289,7 +298,8 @@ class ExplorationDataModule(pl.LightningDataModule):
         frames = self.train_frames if split == "train" else self.eval_frames_of(split)
         if self.mode == "streaming":
             if split == "train":
-                raise UserError("streaming mode has no stored training split (training layouts are simulated on the fly)")
+                raise UserError("streaming mode has no stored training split (training layouts are simulated "
+                                "on the fly)")
             return self._stream_store(split, frames)
         if split not in self._stores:
             manifest = self.manifest
@@ -311,7 +321,8 @@ class ExplorationDataModule(pl.LightningDataModule):
 
     def _train_stream_dataset(self) -> StreamingTrainDataset:
         if self._train_stream is None:
-            exclude = eval_layout_seeds(self.seed, "val", self.val_layouts) + eval_layout_seeds(self.seed, "test", self.test_layouts)
+            exclude = (eval_layout_seeds(self.seed, "val", self.val_layouts)
+                       + eval_layout_seeds(self.seed, "test", self.test_layouts))
             self._train_stream = StreamingTrainDataset(
                 self.stream_spec(), self.train_frames, self.batch_size, self.augment_or_none(),
                 self.layouts_per_epoch, self.buffer_layouts, exclude, compact=self.compact_batches,
@@ -337,7 +348,8 @@ class ExplorationDataModule(pl.LightningDataModule):
         if self.mode == "streaming":
             ds = self._train_stream_dataset()
             ds.set_rank(*self._rank())
-            return EpochDataLoader(ds, batch_size=None, generator=self._generator("loader-train"), **self._loader_kwargs())
+            return EpochDataLoader(ds, batch_size=None, generator=self._generator("loader-train"),
+                                   **self._loader_kwargs())
         ds = FrameDataset(self.store("train"), self.augment_or_none(), train=True, seed=self.seed,
                           compact=self.compact_batches, early_states=self.early_states,
                           sim=self._replay_sim() if self.early_states > 0 else None)
@@ -380,8 +392,6 @@ class ExplorationDataModule(pl.LightningDataModule):
             labels = self.store("train").labels
             yield from labels[: labels.shape[0] if limit is None else int(limit)]
             return
-        from semsight_bench.floorplans.procedural import generate_floorplan
-
         spec = self.stream_spec()
         exclude = set(self._train_stream_dataset().exclude)
         count = 0
@@ -395,14 +405,13 @@ class ExplorationDataModule(pl.LightningDataModule):
             yield generate_floorplan(s, spec.procedural).labels
 
     def iter_train_samples(self, limit: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        """Un-augmented ``(x (14,H,W) float32, labels (H,W) uint8)`` of the training frames (for fitted baselines).
+        """Un-augmented ``(x (14,H,W) float32, labels (H,W) uint8)`` of the training frames (for fitted
+        baselines).
 
         One item per (train layout, frame in ``train_frames``), encoded exactly as the loaders do
         without augmentation. Cached: the stored train split. Streaming: the layouts of epoch 0,
         each simulated here (slow: pass ``limit``). ``limit`` caps the number of samples.
         """
-        from semsight_bench.encoding import encode_input
-
         n = math.inf if limit is None else int(limit)
         if n <= 0:
             return
@@ -422,8 +431,6 @@ class ExplorationDataModule(pl.LightningDataModule):
         if self.mode == "cached":
             yield self.store("train")
             return
-        from datamodules.datasets import simulate_layout
-
         spec = self.stream_spec()
         exclude = set(self._train_stream_dataset().exclude)
         for g in range(self.layouts_per_epoch):

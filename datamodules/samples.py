@@ -26,6 +26,7 @@ from datamodules.augment import PACKED_FILL, AugmentConfig, AugmentParams, draw_
 from datamodules.store import EpisodeStore
 from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
+from semsight_bench.sim.replay import ExploredReplay
 
 FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
 COMPACT_KEYS = ("packed", "query", "layout_index", "frame")
@@ -112,8 +113,6 @@ class SampleWriter:
                      rng: np.random.Generator) -> tuple[int, np.ndarray, np.ndarray]:
         """(step, explored uint8 (H,W), class counts (2,10)) of a replayed state at a random earlier step."""
         if self._replay is None:  # built lazily: once per worker process
-            from semsight_bench.sim.replay import ExploredReplay
-
             self._replay = ExploredReplay(self._replay_sim)
         t = int(rng.integers(0, step + 1))
         labels = store.labels[layout]

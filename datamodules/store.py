@@ -36,7 +36,8 @@ def check_frames(frames: Sequence[int], num_frames: int, where: str) -> np.ndarr
         raise DatasetFormatError(f"{where}: no frames selected")
     bad = arr[(arr < 0) | (arr >= num_frames)]
     if bad.size:
-        raise DatasetFormatError(f"{where}: frame index {int(bad[0])} outside the {num_frames} recorded frames (0-{num_frames - 1})")
+        raise DatasetFormatError(f"{where}: frame index {int(bad[0])} outside the {num_frames} recorded "
+                                 f"frames (0-{num_frames - 1})")
     if np.unique(arr).size != arr.size:
         raise DatasetFormatError(f"{where}: duplicate frame indices in {arr.tolist()}")
     return arr
@@ -90,7 +91,8 @@ class EpisodeStore:
         return counts / total if total > 0 else counts
 
     @classmethod
-    def from_shards(cls, shards: Sequence[ShardData], frames: Sequence[int] | None, where: str = "episodes") -> EpisodeStore:
+    def from_shards(cls, shards: Sequence[ShardData], frames: Sequence[int] | None,
+                    where: str = "episodes") -> EpisodeStore:
         """Concatenate in-memory shards (e.g. simulated on the fly), keeping only ``frames``."""
         if not shards:
             raise DatasetFormatError(f"{where}: no layouts")
@@ -119,7 +121,8 @@ class EpisodeStore:
             file = data_dir / entry.file
             shard = read_shard(file, entry.sha256 if verify else None)
             if shard.num_layouts != entry.layouts:
-                raise DatasetFormatError(f"{file}: holds {shard.num_layouts} layouts but the manifest says {entry.layouts}")
+                raise DatasetFormatError(f"{file}: holds {shard.num_layouts} layouts but the manifest says "
+                                         f"{entry.layouts}")
             builder.add(shard, str(file))
             del shard
         return builder.finish()
@@ -150,11 +153,13 @@ class _Builder:
                 class_counts=np.empty((t, frames.size, 2, sem.NUM_CLASSES), np.int32),
             )
         st = self.store
-        expect = {"labels": st.labels.shape[1:], "path": st.path.shape[1:], "frame_steps": st.frame_steps.shape[1:]}
+        expect = {"labels": st.labels.shape[1:], "path": st.path.shape[1:],
+                  "frame_steps": st.frame_steps.shape[1:]}
         for name, shape in expect.items():
             got = getattr(s, name).shape[1:]
             if got != shape:
-                raise DatasetFormatError(f"{where}: array '{name}' has per-layout shape {got}, other shards have {shape}")
+                raise DatasetFormatError(f"{where}: array '{name}' has per-layout shape {got}, other shards "
+                                         f"have {shape}")
         n0, n1 = self.n, self.n + s.num_layouts
         if n1 > self.total:
             raise DatasetFormatError(f"{where}: more layouts than the manifest lists ({self.total})")
@@ -172,7 +177,8 @@ class _Builder:
     def finish(self) -> EpisodeStore:
         assert self.store is not None
         if self.n != self.total:
-            raise DatasetFormatError(f"{self.where}: shards hold {self.n} layouts, the manifest lists {self.total}")
+            raise DatasetFormatError(f"{self.where}: shards hold {self.n} layouts, the manifest lists "
+                                     f"{self.total}")
         return self.store
 
 

@@ -25,7 +25,8 @@ from semsight_bench.dataset.format import (
 )
 from semsight_bench.seeding import rng_for
 
-_ROOMS = np.array([sem.BEDROOM, sem.LIVING_ROOM, sem.KITCHEN, sem.BATHROOM, sem.BEDROOM, sem.BALCONY, sem.STORAGE])
+_ROOMS = np.array([sem.BEDROOM, sem.LIVING_ROOM, sem.KITCHEN, sem.BATHROOM, sem.BEDROOM, sem.BALCONY,
+                   sem.STORAGE])
 
 
 def synthetic_layout(rng: np.random.Generator, size: int = 256, steps: int = 200, num_frames: int = 20,
@@ -110,8 +111,9 @@ def write_synthetic_dataset(out: str | Path, layouts: int, layouts_per_shard: in
             name = f"{split}-{s0:06d}.npz"
             shards.append(ShardInfo(name, split, len(ids), write_shard(out / name, data)))
     freqs = (counts / counts.sum()).tolist() if counts.sum() > 0 else [0.0] * sem.NUM_CLASSES
-    manifest = Manifest(config={"source": "synthetic", "layouts": layouts, "seed": seed, "splits": list(split_fractions),
-                                "sim": None, "procedural": None, "layouts_per_shard": layouts_per_shard},
+    manifest = Manifest(config={"source": "synthetic", "layouts": layouts, "seed": seed,
+                                "splits": list(split_fractions), "sim": None, "procedural": None,
+                                "layouts_per_shard": layouts_per_shard},
                         shards=shards, class_frequencies=freqs)
     write_manifest(out, manifest)
     return manifest

@@ -70,18 +70,20 @@ class MissingNet(nn.Module):
         self.owner = owner
 
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        raise UserError(f"{self.owner}: assign self.net (an nn.Module mapping (x, query) to (global (B,10,H,W), "
-                        f"target (B,1,H,W)) logits) in __init__ after super().__init__()")
+        raise UserError(f"{self.owner}: assign self.net (an nn.Module mapping (x, query) to (global "
+                        f"(B,10,H,W), target (B,1,H,W)) logits) in __init__ after super().__init__()")
 
 
 def check_net_outputs(owner: str, x: Tensor, out: Any) -> None:
     """Refuse a net whose outputs do not follow the predictor contract, naming what is wrong."""
     if not (isinstance(out, (tuple, list)) and len(out) == 2 and all(isinstance(t, Tensor) for t in out)):
-        raise UserError(f"{owner}.net: must return a tuple (global_logits, target_logits), got {type(out).__name__}")
+        raise UserError(f"{owner}.net: must return a tuple (global_logits, target_logits), got "
+                        f"{type(out).__name__}")
     b, _, h, w = x.shape
     for label, tensor, channels in (("global_logits", out[0], NUM_CLASSES), ("target_logits", out[1], 1)):
         if tuple(tensor.shape) != (b, channels, h, w):
-            raise UserError(f"{owner}.net: {label} has shape {tuple(tensor.shape)}, expected {(b, channels, h, w)}")
+            raise UserError(f"{owner}.net: {label} has shape {tuple(tensor.shape)}, expected "
+                            f"{(b, channels, h, w)}")
 
 
 class ForesightPredictor(MaskedLossMixin, LightningModule):
@@ -141,7 +143,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             raise UserError(f"metric_tolerance: must be >= 0, got {metric_tolerance}")
         self.loss_kernel = check_kernel(str(loss_kernel), LOSS_KERNELS, "loss_kernel")
         self.save_hyperparameters(ignore=["class_weights"])
-        self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision, lambda_dice)
+        self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision,
+                        lambda_dice)
         self.all_queries = bool(all_queries)
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
@@ -185,7 +188,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             self.to(memory_format=torch.channels_last)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Record the predictor's class (``predictor_class`` and LightningCLI's ``hyper_parameters._class_path``).
+        """Record the predictor's class (``predictor_class`` and LightningCLI's
+        ``hyper_parameters._class_path``).
 
         LightningCLI rebuilds the model of ``--ckpt_path`` from ``hyper_parameters``: with ``_class_path``
         it instantiates that class with the stored arguments; without it, it would read them as options of
@@ -209,8 +213,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if x.shape[1] != self.in_channels:
             self._check_channels(x.shape[1], "batch x")
         global_logits, target_logits = self(x, batch["query"])
-        losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"], batch["target"],
-                                   bce_dice=loss_kernel(self.loss_kernel, global_logits))
+        losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
+                                   batch["target"], bce_dice=loss_kernel(self.loss_kernel, global_logits))
         return global_logits, target_logits, losses
 
     def _all_queries_step(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
@@ -251,7 +255,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     def _log_metrics(self, stage: str) -> None:
         metrics = self.val_metrics if stage == "val" else self.test_metrics
         # ForesightMetrics reduces its (sum) states across processes in compute(), so every rank holds the
-        # same values; sync_dist (a mean of equal numbers, once per epoch) only silences Lightning's DDP warning.
+        # same values; sync_dist (a mean of equal numbers, once per epoch) only silences Lightning's DDP
+        # warning.
         values = {f"{stage}/{k}": v.float() for k, v in metrics.compute().items()}
         self.log_dict(values, prog_bar=False, sync_dist=True)
         metrics.reset()
@@ -268,8 +273,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     def on_test_epoch_end(self) -> None:
         self._log_metrics("test")
 
-    def predict_step(self, batch: dict[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> dict[str, Tensor]:
-        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16), ``target_prob``."""
+    def predict_step(self, batch: dict[str, Tensor], batch_idx: int,
+                     dataloader_idx: int = 0) -> dict[str, Tensor]:
+        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16),
+        ``target_prob``."""
         global_logits, target_logits = self(batch["x"], batch["query"])
         return {
             "pred": global_logits.argmax(dim=1).to(torch.uint8),
@@ -300,7 +307,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         scheduler = torch.optim.lr_scheduler.LambdaLR(
             optimizer, lambda step: poly_lr_factor(step, total, lr, min_lr, power)
         )
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step", "frequency": 1}}
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step",
+                                                         "frequency": 1}}
 
 
 class NonLearnedPredictor(ForesightPredictor):
@@ -329,9 +337,11 @@ class NonLearnedPredictor(ForesightPredictor):
         return True
 
     def fit_baseline(self, datamodule: Any) -> None:
-        """Estimate the baseline from ``datamodule``'s train split; baselines with ``needs_fitting`` override it."""
+        """Estimate the baseline from ``datamodule``'s train split; baselines with ``needs_fitting`` override
+        it."""
         if self.needs_fitting:
-            raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not implemented")
+            raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not "
+                                      "implemented")
 
     def setup(self, stage: str) -> None:
         """Fit an unfitted baseline from the trainer's datamodule (not when a checkpoint restores it)."""

@@ -1,4 +1,5 @@
-"""``CopyObserved``: the trivial copy baseline (Fig. 3 of the paper) — repeat what was seen, predict nothing new.
+"""``CopyObserved``: the trivial copy baseline (Fig. 3 of the paper) — repeat what was seen, predict nothing
+new.
 
 Output, with L = logit(confidence) (confidence 0.99 -> L = 4.6):
 - explored pixels: global logits +L for the observed class (input channels 4-13), -L for the others;

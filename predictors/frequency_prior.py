@@ -2,11 +2,11 @@
 
 p_c(i,j) = (n_c(i,j) + alpha) / (n(i,j) + C * alpha) over the train split's ground-truth maps
 (``datamodule.iter_train_labels()``, un-augmented), estimated by ``fit_baseline(datamodule)`` (which
-``setup``, the benchmark and ``navigate`` call) or by an explicit ``fit_prior(labels_iter)``, stored as a buffer so checkpoints carry it. Outputs logit(p): the global
-argmax is the most frequent class at each pixel, the target map is p_q. With ``keep_observed``
-(default True) explored pixels copy the observed labels as CopyObserved does (the metrics score
-unexplored pixels only, so this only changes the completed maps that ``predict`` writes).
-The prior has the training maps' size (``prior_size`` None) or must match ``prior_size``;
+``setup``, the benchmark and ``navigate`` call) or by an explicit ``fit_prior(labels_iter)``, stored as a
+buffer so checkpoints carry it. Outputs logit(p): the global argmax is the most frequent class at each pixel,
+the target map is p_q. With ``keep_observed`` (default True) explored pixels copy the observed labels as
+CopyObserved does (the metrics score unexplored pixels only, so this only changes the completed maps that
+``predict`` writes). The prior has the training maps' size (``prior_size`` None) or must match ``prior_size``;
 inputs of another size get the prior resized bilinearly.
 """
 
@@ -30,7 +30,8 @@ from semsight_bench.semantics import NUM_CLASSES
 class FrequencyPriorNet(nn.Module):
     """Holds the prior (buffer ``prior`` (C,S,S), ``num_maps``) and maps (x, q) to its logits."""
 
-    def __init__(self, prior_size: int | None = None, keep_observed: bool = True, confidence: float = 0.99) -> None:
+    def __init__(self, prior_size: int | None = None, keep_observed: bool = True,
+                 confidence: float = 0.99) -> None:
         super().__init__()
         self.prior_size = None if prior_size is None else int(prior_size)
         self.keep_observed = bool(keep_observed)
@@ -62,9 +63,11 @@ class FrequencyPriorNet(nn.Module):
                 counts = np.zeros(NUM_CLASSES * hw, dtype=np.int64)
                 offsets = np.arange(hw, dtype=np.int64)
             elif arr.shape != shape:
-                raise UserError(f"FrequencyPrior: label map of shape {arr.shape}, expected {shape} like the first")
+                raise UserError(f"FrequencyPrior: label map of shape {arr.shape}, expected {shape} like the "
+                                "first")
             if arr.size and int(arr.max()) >= NUM_CLASSES:
-                raise UserError(f"FrequencyPrior: label map holds code {int(arr.max())}, expected 0-{NUM_CLASSES - 1}")
+                raise UserError(f"FrequencyPrior: label map holds code {int(arr.max())}, expected "
+                                f"0-{NUM_CLASSES - 1}")
             counts += np.bincount(arr.astype(np.int64).ravel() * hw + offsets, minlength=NUM_CLASSES * hw)
             n += 1
         if n == 0 or counts is None or shape is None:
@@ -95,7 +98,8 @@ class FrequencyPriorNet(nn.Module):
 
 
 class FrequencyPrior(NonLearnedPredictor):
-    """Per-pixel class frequencies of the train split (Laplace ``smoothing``), optionally copying observed labels."""
+    """Per-pixel class frequencies of the train split (Laplace ``smoothing``), optionally copying observed
+    labels."""
 
     needs_fitting = True
 
@@ -126,8 +130,9 @@ class FrequencyPrior(NonLearnedPredictor):
             self.net.resize_buffer(tuple(stored.shape))
 
     def fit_baseline(self, datamodule: Any) -> None:
-        """Estimate the prior from ``datamodule.iter_train_labels()`` (the train split's ground-truth maps)."""
+        """Estimate the prior from ``datamodule.iter_train_labels()`` (the train split's ground-truth
+        maps)."""
         if not hasattr(datamodule, "iter_train_labels"):
-            raise UserError(f"FrequencyPrior: the datamodule {type(datamodule).__name__} has no iter_train_labels() "
-                            "to estimate the prior from")
+            raise UserError(f"FrequencyPrior: the datamodule {type(datamodule).__name__} has no "
+                            "iter_train_labels() to estimate the prior from")
         self.fit_prior(datamodule.iter_train_labels())

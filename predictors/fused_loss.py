@@ -91,7 +91,8 @@ class _BceDiceLabels(torch.autograd.Function):
 
 
 def masked_bce_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, weights: Tensor | None = None,
-                           dice_first: int = 0, dice_count: int = 0, smooth: float = 1.0) -> tuple[Tensor, Tensor]:
+                           dice_first: int = 0, dice_count: int = 0,
+                           smooth: float = 1.0) -> tuple[Tensor, Tensor]:
     """(`masked_weighted_bce_labels`, `masked_soft_dice_labels` over channels ``dice_first`` ..
     ``dice_first + dice_count - 1``) in one autograd node; ``dice_count`` 0 returns Dice = 0 (no cost).
 

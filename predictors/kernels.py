@@ -40,7 +40,8 @@ ResizeKernel = Callable[[Tensor, tuple[int, int]], Tensor]
 
 
 def autograd_bce_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, weights: Tensor | None = None,
-                             dice_first: int = 0, dice_count: int = 0, smooth: float = 1.0) -> tuple[Tensor, Tensor]:
+                             dice_first: int = 0, dice_count: int = 0,
+                             smooth: float = 1.0) -> tuple[Tensor, Tensor]:
     """`masked_bce_dice_labels`' two terms computed op by op (autograd differentiates each op)."""
     bce = masked_weighted_bce_labels(logits, labels, mask, weights)
     if dice_count == 0:

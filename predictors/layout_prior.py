@@ -93,7 +93,8 @@ class LayoutPriorNet(nn.Module):
         self.observed_logit = math.log(confidence / (1.0 - confidence))
         self.register_buffer("class_counts", torch.zeros(NUM_CELLS, NUM_CLASSES, dtype=torch.float64))
         self.register_buffer("target_total", torch.zeros(NUM_ROOM_CLASSES, 2, NUM_CELLS, dtype=torch.float64))
-        self.register_buffer("target_positive", torch.zeros(NUM_ROOM_CLASSES, 2, NUM_CELLS, dtype=torch.float64))
+        self.register_buffer("target_positive", torch.zeros(NUM_ROOM_CLASSES, 2, NUM_CELLS,
+                                                            dtype=torch.float64))
         self.register_buffer("num_samples", torch.zeros((), dtype=torch.long))
 
     # ------------------------------------------------------------------------------- fitting
@@ -106,9 +107,11 @@ class LayoutPriorNet(nn.Module):
         for x, labels in samples:
             x, labels = np.asarray(x), np.asarray(labels)
             if x.ndim != 3 or x.shape[0] != enc.NUM_CHANNELS or labels.shape != x.shape[1:]:
-                raise UserError(f"LayoutPrior: samples must be (x (14,H,W), labels (H,W)), got {x.shape}, {labels.shape}")
+                raise UserError(f"LayoutPrior: samples must be (x (14,H,W), labels (H,W)), got {x.shape}, "
+                                f"{labels.shape}")
             if labels.size and int(labels.max()) >= NUM_CLASSES:
-                raise UserError(f"LayoutPrior: labels hold code {int(labels.max())}, expected 0-{NUM_CLASSES - 1}")
+                raise UserError(f"LayoutPrior: labels hold code {int(labels.max())}, expected "
+                                f"0-{NUM_CLASSES - 1}")
             cell, explored, observed = layout_features(x)
             free = ~explored
             c, g = cell[free], labels[free].astype(np.int64)
@@ -123,8 +126,10 @@ class LayoutPriorNet(nn.Module):
         if n == 0:
             raise UserError("LayoutPrior: no training samples to fit the tables from")
         self.class_counts.copy_(torch.from_numpy(counts.reshape(NUM_CELLS, NUM_CLASSES).astype(np.float64)))
-        self.target_total.copy_(torch.from_numpy(total.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
-        self.target_positive.copy_(torch.from_numpy(positive.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
+        self.target_total.copy_(
+            torch.from_numpy(total.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
+        self.target_positive.copy_(
+            torch.from_numpy(positive.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
         self.num_samples.fill_(n)
         return n
 
@@ -149,8 +154,8 @@ class LayoutPriorNet(nn.Module):
     # ------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         if int(self.num_samples) == 0:
-            raise UserError("LayoutPrior: tables not fitted; run fit_baseline(datamodule), call fit_samples(), "
-                            "or load a checkpoint")
+            raise UserError("LayoutPrior: tables not fitted; run fit_baseline(datamodule), call "
+                            "fit_samples(), or load a checkpoint")
         p_class = self.class_probabilities().cpu()  # features are computed on the CPU: look up there
         p_target = self.target_probabilities(p_class.to(self.target_total.device)).cpu()
         logit_class = (torch.log(p_class) - torch.log1p(-p_class.clamp(max=1 - 1e-12))).float()
@@ -191,7 +196,8 @@ class LayoutPrior(NonLearnedPredictor):
         if max_fit_samples is not None and int(max_fit_samples) < 1:
             raise UserError(f"max_fit_samples: must be >= 1 or null, got {max_fit_samples}")
         if self.in_channels != enc.NUM_CHANNELS:
-            raise UserError(f"in_channels: LayoutPrior needs the {enc.NUM_CHANNELS}-channel input, got {self.in_channels}")
+            raise UserError(f"in_channels: LayoutPrior needs the {enc.NUM_CHANNELS}-channel input, got "
+                            f"{self.in_channels}")
         self.max_fit_samples = None if max_fit_samples is None else int(max_fit_samples)
         self.net = LayoutPriorNet(float(smoothing), float(confidence))
 

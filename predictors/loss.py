@@ -60,7 +60,8 @@ def supervision_mask(explored: Tensor, mode: str) -> Tensor:
     raise UserError(f"supervision: unknown mode {mode!r}; expected one of {', '.join(SUPERVISION_MODES)}")
 
 
-def masked_weighted_bce(logits: Tensor, target: Tensor, mask: Tensor, weights: Tensor | None = None) -> Tensor:
+def masked_weighted_bce(logits: Tensor, target: Tensor, mask: Tensor,
+                        weights: Tensor | None = None) -> Tensor:
     """sum_c w_c sum_pixels mask * BCE(logits, target) / max(N, 1) for (B,C,H,W) logits/targets.
 
     ``mask`` is (B,H,W); N = mask.sum(). Computed with ``binary_cross_entropy_with_logits`` in float32
@@ -90,13 +91,14 @@ def masked_soft_dice(logits: Tensor, target: Tensor, mask: Tensor, channels: Seq
     return dice.mean() * (mask.sum() > 0).to(p.dtype)
 
 
-def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor, weights: Tensor | None = None) -> Tensor:
+def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor,
+                               weights: Tensor | None = None) -> Tensor:
     """`masked_weighted_bce` against ``onehot(labels)``, without building the one-hot target.
 
     With y one-hot, sum_c w_c BCE(x_c, y_c) = sum_c w_c softplus(x_c) - w_l x_l (l the pixel's label), so the
     per-pixel sum is one softplus pass, a weighted channel sum and a gather: the same value and gradient
-    (w_c (sigmoid(x_c) - y_c)) in a fraction of the memory traffic of the one-hot form (benchmarks/bench_loss.py).
-    logits (B,C,H,W), labels (B,H,W) integer in [0, C), mask (B,H,W).
+    (w_c (sigmoid(x_c) - y_c)) in a fraction of the memory traffic of the one-hot form
+    (benchmarks/bench_loss.py). logits (B,C,H,W), labels (B,H,W) integer in [0, C), mask (B,H,W).
     """
     x = logits.float()
     w = torch.ones(x.shape[1], dtype=x.dtype, device=x.device) if weights is None else weights.to(x)
@@ -108,8 +110,9 @@ def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor, wei
 
 def masked_soft_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, channels: Sequence[int],
                             smooth: float = 1.0) -> Tensor:
-    """`masked_soft_dice` against ``onehot(labels)``: the intersection is the probability of each masked pixel's
-    own class, summed per class (a gather and a ``scatter_add``), and sum m y is a per-class pixel count."""
+    """`masked_soft_dice` against ``onehot(labels)``: the intersection is the probability of each masked
+    pixel's own class, summed per class (a gather and a ``scatter_add``), and sum m y is a per-class pixel
+    count."""
     chans = [int(c) for c in channels]
     k = len(chans)
     x = logits.float()

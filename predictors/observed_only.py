@@ -19,5 +19,6 @@ class ObservedOnly(PSPNet):
     def __init__(self, **kwargs: Any) -> None:
         supervision = kwargs.pop("supervision", "observed")
         if supervision != "observed":
-            rank_zero_warn(f"ObservedOnly: supervision is always 'observed'; ignoring supervision={supervision!r}")
+            rank_zero_warn("ObservedOnly: supervision is always 'observed'; ignoring "
+                           f"supervision={supervision!r}")
         super().__init__(supervision="observed", **kwargs)

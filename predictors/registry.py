@@ -24,11 +24,12 @@ from predictors.pspnet import PSPNet
 from predictors.unet import UNet
 from semsight_bench.errors import UserError
 
-BUILTIN_PREDICTORS: tuple[type[ForesightPredictor], ...] = (CopyObserved, FrequencyPrior, LayoutPrior, ObservedOnly,
-                                                             PSPNet, UNet)
+BUILTIN_PREDICTORS: tuple[type[ForesightPredictor], ...] = (CopyObserved, FrequencyPrior, LayoutPrior,
+                                                            ObservedOnly, PSPNet, UNet)
 #: modules of the package that define no predictor of their own (not scanned for new ones)
-_SUPPORT_MODULES = {"base", "copy_observed", "frequency_prior", "fused_loss", "kernels", "layout_prior", "loss",
-                    "observed_only", "pspnet", "registry", "smp_net", "tta", "unet", "upsample", "writer"}
+_SUPPORT_MODULES = {"base", "copy_observed", "frequency_prior", "fused_loss", "kernels", "layout_prior",
+                    "loss", "observed_only", "pspnet", "registry", "smp_net", "tta", "unet", "upsample",
+                    "writer"}
 
 
 def _discover() -> dict[str, type[ForesightPredictor]]:
@@ -43,7 +44,8 @@ def _discover() -> dict[str, type[ForesightPredictor]]:
             continue
         module = importlib.import_module(f"{package}.{info.name}")
         for obj in vars(module).values():
-            if isinstance(obj, type) and issubclass(obj, ForesightPredictor) and obj.__module__ == module.__name__:
+            if (isinstance(obj, type) and issubclass(obj, ForesightPredictor)
+                    and obj.__module__ == module.__name__):
                 found[obj.__name__] = obj
     return found
 

@@ -80,7 +80,8 @@ class SMPForesightNet(nn.Module):
             raise UserError(f"input_downsample: must be an integer >= 1, got {input_downsample}")
         self.input_downsample = int(input_downsample)
         if query_mode not in QUERY_MODES:
-            raise UserError(f"query_mode: unknown mode {query_mode!r}; expected one of {', '.join(QUERY_MODES)}")
+            raise UserError(f"query_mode: unknown mode {query_mode!r}; expected one of "
+                            f"{', '.join(QUERY_MODES)}")
         if not 1 <= int(encoder_depth) <= 5:
             raise UserError(f"encoder_depth: must be in 1..5, got {encoder_depth}")
         if int(in_channels) < 1:
@@ -98,7 +99,8 @@ class SMPForesightNet(nn.Module):
                 channels = tuple(decoder_channels) if decoder_channels else _UNET_CHANNELS[-encoder_depth:]
                 if len(channels) != encoder_depth:
                     raise UserError(
-                        f"decoder_channels: need {encoder_depth} values (one per encoder stage), got {len(channels)}"
+                        f"decoder_channels: need {encoder_depth} values (one per encoder stage), got "
+                        f"{len(channels)}"
                     )
                 model = smp.Unet(
                     encoder_name=encoder_name, encoder_weights=encoder_weights, encoder_depth=encoder_depth,

@@ -10,7 +10,8 @@ from predictors.smp_net import SMPForesightNet
 
 
 class UNet(ForesightPredictor):
-    """U-Net on ``encoder_name`` (ResNet-34 by default); decoder features at full resolution feed the FiLM head."""
+    """U-Net on ``encoder_name`` (ResNet-34 by default); decoder features at full resolution feed the FiLM
+    head."""
 
     def __init__(
         self,

@@ -200,7 +200,8 @@ def encode_input(labels: np.ndarray, path: np.ndarray, step: int, explored: np.n
     if out is None:
         out = np.empty((NUM_CHANNELS, h, w), np.float32)
     elif out.shape != (NUM_CHANNELS, h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
-        raise ValueError(f"out must be a C-contiguous (14,{h},{w}) float32 array, got {out.dtype} {out.shape}")
+        raise ValueError(
+            f"out must be a C-contiguous (14,{h},{w}) float32 array, got {out.dtype} {out.shape}")
     rasterise_pose(path, int(step), (h, w), out_robot=out[CH_ROBOT], out_traj=out[CH_TRAJECTORY], value=1.0)
     fill_map_planes(labels, explored, out)
     return out
@@ -216,7 +217,8 @@ def class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
 
 
 def candidates_from_counts(counts: np.ndarray) -> np.ndarray:
-    """Query candidates from `class_counts`: present room classes with unexplored area, else present, else [living_room]."""
+    """Query candidates from `class_counts`: present room classes with unexplored area, else present, else
+    [living_room]."""
     present, unexplored = counts[0], counts[1]
     cand = _ROOM_CLASSES[unexplored[_ROOM_CLASSES] > 0]
     if cand.size == 0:
@@ -259,7 +261,8 @@ def target_mask(labels: np.ndarray, query: int) -> np.ndarray:
 
 
 def encode_targets(labels: np.ndarray, explored: np.ndarray, query: int) -> dict[str, np.ndarray]:
-    """Targets of one sample: one-hot ground truth (10,H,W), labels int64, explored bool, query, target mask."""
+    """Targets of one sample: one-hot ground truth (10,H,W), labels int64, explored bool, query, target
+    mask."""
     return {
         "onehot": sem.one_hot(labels),
         "labels": labels.astype(np.int64),

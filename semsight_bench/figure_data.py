@@ -15,6 +15,7 @@ import numpy as np
 from semsight_bench import figures, render
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
+from semsight_bench.encoding import encode_input
 from semsight_bench.errors import UserError
 
 FIGURE_KINDS = ("fig3", "fig4", "fig5", "curves")
@@ -29,26 +30,28 @@ def _test_shard(data_dir: Path, split: str = "test") -> fmt.ShardData:
 
 
 def _query_for(labels: np.ndarray, explored: np.ndarray, prefer: int = sem.BEDROOM) -> int:
-    """The preferred room class if it has unexplored pixels, else the room class with most unexplored pixels."""
+    """The preferred room class if it has unexplored pixels, else the room class with most unexplored
+    pixels."""
     unexplored = np.bincount(labels[~explored], minlength=sem.NUM_CLASSES)[: sem.NUM_ROOM_CLASSES]
     return prefer if unexplored[prefer] > 0 else int(unexplored.argmax())
 
 
 def predict_maps(model: Any, xs: np.ndarray, queries: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
     """(argmax labels (B,H,W), target probability (B,H,W)) of a predictor on encoded inputs."""
-    import torch
+    import torch  # lazy: torch costs ~4 s; Fig. 3 and the training curves need no model
 
     device = next((t.device for t in list(model.parameters()) + list(model.buffers())), torch.device("cpu"))
     with torch.inference_mode():
-        g, t = model(torch.from_numpy(xs).to(device), torch.as_tensor(list(queries), dtype=torch.long, device=device))
-    return g.argmax(1).cpu().numpy().astype(np.uint8), torch.sigmoid(t[:, 0] if t.ndim == 4 else t).float().cpu().numpy()
+        g, t = model(torch.from_numpy(xs).to(device),
+                     torch.as_tensor(list(queries), dtype=torch.long, device=device))
+    return (g.argmax(1).cpu().numpy().astype(np.uint8),
+            torch.sigmoid(t[:, 0] if t.ndim == 4 else t).float().cpu().numpy())
 
 
 def _encode(shard: fmt.ShardData, layout: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
-    from semsight_bench.encoding import encode_input
-
     explored = shard.explored_frame(layout, frame)
-    x = encode_input(shard.labels[layout], shard.path[layout], int(shard.frame_steps[layout, frame]), explored)
+    x = encode_input(shard.labels[layout], shard.path[layout], int(shard.frame_steps[layout, frame]),
+                     explored)
     return x, explored
 
 
@@ -64,7 +67,8 @@ def fig5_rows(model: Any, shard: fmt.ShardData, samples: int, frame: int = 1) ->
             for k, (i, (x, _)) in enumerate(zip(layouts, enc, strict=True))]
 
 
-def fig4_frames(model: Any, shard: fmt.ShardData, layout: int = 0, count: int = 6) -> tuple[list[dict[str, Any]], int]:
+def fig4_frames(model: Any, shard: fmt.ShardData, layout: int = 0,
+                count: int = 6) -> tuple[list[dict[str, Any]], int]:
     """Fig. 4: P_q of one layout at ``count`` frames spread over the episode, one fixed query."""
     nframes = shard.frame_steps.shape[1]
     picks = sorted(set(np.linspace(0, nframes - 1, min(count, nframes)).round().astype(int).tolist()))
@@ -88,7 +92,8 @@ def write_figures(
     """Write the requested figure PNGs into ``out_dir``; returns their paths."""
     unknown = sorted(set(kinds) - set(FIGURE_KINDS))
     if unknown:
-        raise UserError(f"--kinds: unknown figure kind(s) {', '.join(unknown)}; known: {', '.join(FIGURE_KINDS)}")
+        raise UserError(f"--kinds: unknown figure kind(s) {', '.join(unknown)}; known: "
+                        f"{', '.join(FIGURE_KINDS)}")
     out_dir, data_dir = Path(out_dir), Path(data_dir)
     shard = _test_shard(data_dir)
     written: list[Path] = []
@@ -107,5 +112,6 @@ def write_figures(
                                         figures.heatmap_over_time_figure(frames, shard.labels[0], q,
                                                                          layout_id=str(shard.layout_ids[0]))))
     if logs and "curves" in kinds:
-        written.append(render.write_png(out_dir / "training_curves.png", figures.training_curves_figure(logs)))
+        written.append(render.write_png(out_dir / "training_curves.png",
+                                        figures.training_curves_figure(logs)))
     return written

@@ -1,6 +1,7 @@
 """Paper-style figures as PNG, from plain NumPy arrays (no model code here).
 
-- `prediction_figure`  (Fig. 5): input exploration map | predicted completed map | ground truth | target heatmap
+- `prediction_figure`  (Fig. 5): input exploration map | predicted completed map | ground truth |
+  target heatmap
 - `heatmap_over_time_figure` (Fig. 4): the target heatmap over one episode's frames
 - `supervision_figure` (Fig. 3): which pixels each supervision mode supervises
 - `training_curves_figure`: loss and validation metrics from Lightning CSV logs
@@ -147,8 +148,9 @@ def heatmap_over_time_plot(
 ) -> Any:
     """Fig. 4 as a matplotlib Figure: top row the observation at each frame, bottom row P_q.
 
-    Frames have keys x, target_prob, step. The last column is the ground truth and the true mask of the queried class; the rows are labelled
-    (with ``layout_id`` when given), P_q has its colour bar and one legend names the map colours.
+    Frames have keys x, target_prob, step. The last column is the ground truth and the true mask of the
+    queried class; the rows are labelled (with ``layout_id`` when given), P_q has its colour bar and one
+    legend names the map colours.
     """
     if not frames:
         raise ValueError("heatmap_over_time_figure: no frames")
@@ -186,7 +188,8 @@ def supervision_figure(labels: np.ndarray, explored: np.ndarray, scale: int = 2)
     yy, xx = np.mgrid[0:h, 0:w]
     hatch = np.where(((yy + xx) // 3) % 2 == 0, 90, 160).astype(np.uint8)[..., None].repeat(3, axis=2)
     panels = []
-    for name, mask in (("all", np.ones_like(explored, bool)), ("observed (copy)", explored), ("unexplored (SemSight)", ~explored)):
+    for name, mask in (("all", np.ones_like(explored, bool)), ("observed (copy)", explored),
+                       ("unexplored (SemSight)", ~explored)):
         img = np.where(mask[..., None], gt, hatch)
         frac = 100.0 * mask.mean()
         panels.append(render.titled(render.upscale(img, scale), f"{name}: {frac:.0f}% px"))

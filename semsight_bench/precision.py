@@ -20,8 +20,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from semsight_bench.errors import UserError
 
 AUTO = "auto"
@@ -57,7 +55,8 @@ class MachineInfo:
         """One line: CPU model, capability, bf16 flags (and the GPU)."""
         flags = ", ".join(self.cpu_bf16_flags) or "no avx512_bf16/amx_bf16"
         cap = f", ONEDNN_MAX_CPU_ISA={self.onednn_max_isa}" if self.onednn_max_isa else ""
-        gpu = f"; GPU {self.cuda_device} (bf16 {'yes' if self.cuda_bf16 else 'no'})" if self.cuda_device else ""
+        gpu = (f"; GPU {self.cuda_device} (bf16 {'yes' if self.cuda_bf16 else 'no'})"
+               if self.cuda_device else "")
         return f"CPU {self.cpu_model}, torch capability {self.cpu_capability}, {flags}{cap}{gpu}"
 
     def to_dict(self) -> dict[str, Any]:
@@ -79,7 +78,8 @@ class PrecisionChoice:
         return self.value.startswith("bf16")
 
     def to_dict(self) -> dict[str, str]:
-        return {"precision": self.value, "precision_requested": self.requested, "precision_reason": self.reason}
+        return {"precision": self.value, "precision_requested": self.requested,
+                "precision_reason": self.reason}
 
 
 def _cpuinfo() -> tuple[str, set[str]]:
@@ -100,6 +100,8 @@ def _cpuinfo() -> tuple[str, set[str]]:
 @lru_cache(maxsize=1)
 def detect_machine() -> MachineInfo:
     """Read the machine once per process (tests replace this function to fake another machine)."""
+    import torch  # lazy: torch costs ~4 s; `semsight-bench --help` imports this module (navigate's flags)
+
     model, flags = _cpuinfo()
     cuda = torch.cuda.is_available()
     return MachineInfo(
@@ -125,7 +127,8 @@ def resolve_precision(requested: Any, accelerator: Any = AUTO, machine: MachineI
     text = AUTO if requested is None else str(requested)
     if text != AUTO:
         if text in ("32", "bf16"):
-            raise UserError(f"{where}: {text!r} is not a precision name any more; use 32-true, bf16-mixed or auto")
+            raise UserError(f"{where}: {text!r} is not a precision name any more; use 32-true, bf16-mixed or "
+                            "auto")
         return PrecisionChoice(text, text, "set explicitly")
     machine = machine or detect_machine()
     if _uses_gpu(accelerator, machine):
@@ -133,7 +136,8 @@ def resolve_precision(requested: Any, accelerator: Any = AUTO, machine: MachineI
             return PrecisionChoice(BF16_MIXED, AUTO, f"GPU {machine.cuda_device} supports bf16")
         return PrecisionChoice(FLOAT32, AUTO, f"GPU {machine.cuda_device} has no bf16 support")
     if machine.cpu_bf16_native:
-        return PrecisionChoice(BF16_MIXED, AUTO, f"the CPU computes bf16 natively ({', '.join(machine.cpu_bf16_flags)})")
+        return PrecisionChoice(BF16_MIXED, AUTO,
+                               f"the CPU computes bf16 natively ({', '.join(machine.cpu_bf16_flags)})")
     if machine.cpu_bf16_flags:
         why = f"oneDNN is capped at {machine.onednn_max_isa}"
     else:
@@ -148,6 +152,7 @@ def check_navigation_precision(value: Any, where: str = "--precision") -> str:
     return str(value)
 
 
-def resolve_for_device(requested: str, device_type: str, machine: MachineInfo | None = None) -> PrecisionChoice:
+def resolve_for_device(requested: str, device_type: str,
+                       machine: MachineInfo | None = None) -> PrecisionChoice:
     """A navigation precision resolved for the model's device (``cpu`` or ``cuda``)."""
     return resolve_precision(requested, "cuda" if device_type == "cuda" else "cpu", machine)

@@ -53,7 +53,8 @@ def legend(height: int, classes: Sequence[int] = tuple(range(sem.NUM_CLASSES)), 
 
 def upscale(img: np.ndarray, factor: int) -> np.ndarray:
     """Nearest-neighbour upscale so that single-pixel structures stay visible."""
-    return img if factor == 1 else cv2.resize(img, None, fx=factor, fy=factor, interpolation=cv2.INTER_NEAREST)
+    return img if factor == 1 else cv2.resize(
+        img, None, fx=factor, fy=factor, interpolation=cv2.INTER_NEAREST)
 
 
 def titled(img: np.ndarray, title: str, bar: int = 18) -> np.ndarray:
@@ -114,8 +115,8 @@ def class_label(cls: int) -> str:
 
 def new_figure(width_in: float, height_in: float, dpi: float = 100.0) -> Any:
     """A matplotlib Figure on its own Agg canvas, laid out by constrained layout."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: matplotlib costs ~1 s
+    from matplotlib.figure import Figure  # lazy: ~1 s; plans and episode strips (OpenCV) do without it
 
     fig = Figure(figsize=(width_in, height_in), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
@@ -179,21 +180,21 @@ def mpl_colour(rgb: Sequence[int]) -> tuple[float, float, float]:
 
 def swatch(label: str, rgb: Sequence[int]) -> Any:
     """A legend entry for an area painted in ``rgb`` (a filled square with a thin black edge)."""
-    from matplotlib.patches import Patch
+    from matplotlib.patches import Patch  # lazy: matplotlib costs ~1 s (see new_figure)
 
     return Patch(facecolor=mpl_colour(rgb), edgecolor="black", linewidth=0.5, label=label)
 
 
 def line_entry(label: str, rgb: Sequence[int], width: float = 1.5) -> Any:
     """A legend entry for a drawn line (trajectory, outline)."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib costs ~1 s (see new_figure)
 
     return Line2D([], [], color=mpl_colour(rgb), linewidth=width, label=label)
 
 
 def marker_entry(label: str, rgb: Sequence[int], edge: Sequence[int] = (0, 0, 0), size: float = 7) -> Any:
     """A legend entry for a round marker (a robot position)."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib costs ~1 s (see new_figure)
 
     return Line2D([], [], linestyle="none", marker="o", markersize=size, markerfacecolor=mpl_colour(rgb),
                   markeredgecolor=mpl_colour(edge), label=label)

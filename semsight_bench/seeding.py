@@ -18,8 +18,10 @@ def _purpose_key(purpose: str) -> int:
 
 def derive_seed(base_seed: int, purpose: str, *index: int) -> int:
     """A 63-bit seed for one (purpose, index...) stream of ``base_seed``; stable across runs and platforms."""
-    seq = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, _purpose_key(purpose), *[int(i) & 0xFFFFFFFF for i in index]])
-    return int(seq.generate_state(2, dtype=np.uint32).astype(np.uint64) @ np.array([1 << 31, 1], dtype=np.uint64)) & ((1 << 63) - 1)
+    seq = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, _purpose_key(purpose),
+                                  *[int(i) & 0xFFFFFFFF for i in index]])
+    return int(seq.generate_state(2, dtype=np.uint32).astype(np.uint64)
+               @ np.array([1 << 31, 1], dtype=np.uint64)) & ((1 << 63) - 1)
 
 
 def rng_for(base_seed: int, purpose: str, *index: int) -> np.random.Generator:

@@ -133,7 +133,8 @@ def rplan_to_channels(codes: np.ndarray) -> np.ndarray:
     return RPLAN_TO_CHANNEL[codes.astype(np.intp)]
 
 
-def colorize(labels: np.ndarray, unknown: np.ndarray | None = None, unknown_rgb=(120, 120, 120)) -> np.ndarray:
+def colorize(labels: np.ndarray, unknown: np.ndarray | None = None,
+             unknown_rgb=(120, 120, 120)) -> np.ndarray:
     """RGB image (H,W,3 uint8) of a channel-code map; cells where ``unknown`` is True get ``unknown_rgb``."""
     if labels.size and labels.max() >= NUM_CLASSES:
         raise ValueError(f"channel codes must be 0-{NUM_CLASSES - 1}, got {int(labels.max())}")

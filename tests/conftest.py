@@ -1,6 +1,6 @@
-"""Shared pytest fixtures."""
+"""Fixtures for the whole suite (a folder's own fixtures are in its conftest.py; plain helpers in
+tests/helpers.py)."""
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -12,17 +12,16 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(1234)
 
 
-def real_r2v_dir() -> Path | None:
-    """The real R2V plans for tests: $SEMSIGHT_R2V_DIR, else the development copy next to the checkout."""
-    env = os.environ.get("SEMSIGHT_R2V_DIR")
-    folder = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data" / "r2v"
-    return folder if folder.is_dir() else None
+@pytest.fixture(scope="module")
+def navigation_dataset(tmp_path_factory) -> Path:
+    """A tiny generated dataset for `navigate` and the navigation callback: 6 procedural layouts (the default
+    preset on its smallest drawing board, 256 px), 2 per shard, 20-step episodes, centred frame."""
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+    from semsight_bench.sim import SimConfig
 
-
-@pytest.fixture
-def r2v_real_dir() -> Path:
-    """Folder of the 1,279 real R2V plan files; the test is skipped when they are absent."""
-    folder = real_r2v_dir()
-    if folder is None:
-        pytest.skip("R2V annotations not available (set SEMSIGHT_R2V_DIR)")
-    return folder
+    out = tmp_path_factory.mktemp("navdata")
+    cfg = GenerateConfig(layouts=6, layouts_per_shard=2, splits=(0.34, 0.33, 0.33),
+                         sim=SimConfig(max_steps=20, frame_every=2, num_frames=10).to_dict(), procedural={},
+                         frame={"kind": "centred", "canvas": 256})
+    generate_dataset(cfg, out, progress=False)
+    return out

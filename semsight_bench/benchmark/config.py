@@ -24,8 +24,18 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from lightning.pytorch import Trainer
 
+from datamodules import ExplorationDataModule
+from predictors.registry import resolve_predictor_class
+from semsight_bench.dataset.generate import GenerateConfig
 from semsight_bench.errors import UserError
+from semsight_bench.figure_data import write_figures
+from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.procedural import ProceduralConfig
+from semsight_bench.navigation.config import NavigationConfig
+from semsight_bench.precision import AUTO, resolve_precision
+from semsight_bench.sim import SimConfig
 
 SUPERVISION_MODES = ("unexplored", "observed", "all")
 TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures", "datasets",
@@ -410,8 +420,6 @@ def _check_init_args(section: dict[Any, Any], cls: type, where: str) -> None:
 
 def _check_precision(value: Any, where: str) -> None:
     """Old precision names (``"32"``, ``"bf16"``) are refused up front, with `resolve_precision`'s message."""
-    from semsight_bench.precision import AUTO, resolve_precision
-
     if value is not None and value != AUTO:
         resolve_precision(value, where=where)
 
@@ -419,8 +427,6 @@ def _check_precision(value: Any, where: str) -> None:
 def check_trainer(section: dict[Any, Any], where: str) -> None:
     """Keys of a trainer section against ``lightning.pytorch.Trainer``; ``max_steps`` and ``precision``
     values."""
-    from lightning.pytorch import Trainer
-
     for key in TRAINER_RESERVED:
         if key in section:
             raise UserError(f"{where}: {key} is set by the benchmark for each run (under --out)")
@@ -434,8 +440,6 @@ def check_trainer(section: dict[Any, Any], where: str) -> None:
 def nav_keys() -> set[str]:
     """The keys a ``navigation:`` section accepts: those `NavigationConfig.from_dict` takes (its fields and
     the rules' parameters, less the hidden fields) + the benchmark's own."""
-    from semsight_bench.navigation.config import NavigationConfig
-
     accepted = getattr(NavigationConfig, "accepted_keys", None)
     keys = accepted() if accepted else {f.name for f in fields(NavigationConfig)}
     return set(keys) - set(NAV_HIDDEN_FIELDS) | set(NAV_OWN_KEYS)
@@ -457,10 +461,6 @@ def _int_list(value: Any, where: str) -> list[int]:
 def parse_data(section: Any, where: str) -> dict[str, Any]:
     """Validate one data section (``data`` or an entry of ``datasets``), its ``sim`` and ``procedural``
     overrides included, and fill its defaults (`GenerateConfig`'s, where that class receives the key)."""
-    from semsight_bench.dataset.generate import GenerateConfig
-    from semsight_bench.floorplans.procedural import ProceduralConfig
-    from semsight_bench.sim import SimConfig
-
     if section is not None and not isinstance(section, dict):
         raise UserError(f"{where}: must be a mapping")
     data = dict(section or {})
@@ -489,8 +489,6 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
         SimConfig.from_dict({**SimConfig().to_dict(), **data["sim"]})
     except (UserError, TypeError) as exc:
         raise UserError(f"{where}.sim: {exc}") from None
-    from semsight_bench.floorplans.frame import FrameConfig
-
     if not isinstance(data.setdefault("frame", {}), dict):
         raise UserError(f"{where}.frame must be a mapping (kind: robot | centred, canvas: px)")
     try:
@@ -513,8 +511,6 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
 def _parse_model(m: Any, mw: str, datasets: Collection[str]) -> None:
     """Validate one model entry: its keys, its class_path (resolved now), its init_args against that
     class."""
-    from predictors.registry import resolve_predictor_class
-
     if not isinstance(m, dict):
         raise UserError(f"{mw}: must be a mapping with at least 'class_path'")
     if "class" in m:
@@ -547,8 +543,6 @@ def _parse_model(m: Any, mw: str, datasets: Collection[str]) -> None:
 
 def parse_navigation(section: Any, where: str) -> dict[str, Any]:
     """Validate the navigation section and fill the defaults the runner reads (`NavigationConfig`'s own)."""
-    from semsight_bench.navigation.config import NavigationConfig
-
     if section is not None and not isinstance(section, dict):
         raise UserError(f"{where}: must be a mapping")
     nav = dict(section or {})
@@ -575,8 +569,6 @@ def parse_navigation(section: Any, where: str) -> dict[str, Any]:
 
 def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     """Validate a loaded YAML mapping (every section, against what it configures) and fill defaults."""
-    from semsight_bench.figure_data import write_figures
-
     if not isinstance(raw, dict):
         raise UserError(f"{where}: top level must be a mapping")
     for key in INHERIT_KEYS:
@@ -610,8 +602,6 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     for key, why in DATAMODULE_RESERVED.items():
         if key in dm:
             raise UserError(f"{where}: datamodule.{key} is set by the benchmark ({why})")
-    from datamodules import ExplorationDataModule
-
     _check_init_args(dm, ExplorationDataModule, f"{where}: datamodule")
     trainer = raw.get("trainer") or {}
     if not isinstance(trainer, dict):

@@ -83,7 +83,8 @@ def flat_val_metrics(logged: Mapping[str, Any]) -> dict[str, float]:
     return {"val_" + flat_metric_name(str(k).removeprefix("val/")): float(v) for k, v in logged.items()}
 
 
-def aggregate(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> dict[str, dict[str, tuple[float, float, int]]]:
+def aggregate(rows: Sequence[Mapping[str, Any]],
+              keys: Sequence[str]) -> dict[str, dict[str, tuple[float, float, int]]]:
     """{model name: {key: (mean, std, n)}} over the seeds of each model (std with ddof=1; 0 for one seed)."""
     by_name: dict[str, list[Mapping[str, Any]]] = {}
     for r in rows:
@@ -94,7 +95,8 @@ def aggregate(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> dict[st
         for k in keys:
             vals = np.array([float(r[k]) for r in rs if k in r and r[k] is not None and not _isnan(r[k])])
             if vals.size:
-                out[name][k] = (float(vals.mean()), float(vals.std(ddof=1)) if vals.size > 1 else 0.0, int(vals.size))
+                out[name][k] = (float(vals.mean()), float(vals.std(ddof=1)) if vals.size > 1 else 0.0,
+                                int(vals.size))
     return out
 
 
@@ -198,18 +200,20 @@ def navigation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
             return f"{d['mean'] * s:.{digits}f}"
         return f"{d['mean'] * s:.{digits}f} [{d['low'] * s:.{digits}f}, {d['high'] * s:.{digits}f}]"
 
-    head = ["policy", "episodes", "Steps to discovery (95% CI)", "Steps to reach (95% CI)", "Success % (95% CI)",
-            "SPL % (95% CI)", "Exploration ratio inside % (95% CI)", "Exploration ratio canvas % (95% CI)",
-            "Steps vs frontier, paired (95% CI)", "SPL vs frontier, paired (95% CI)"]
+    head = ["policy", "episodes", "Steps to discovery (95% CI)", "Steps to reach (95% CI)",
+            "Success % (95% CI)", "SPL % (95% CI)", "Exploration ratio inside % (95% CI)",
+            "Exploration ratio canvas % (95% CI)", "Steps vs frontier, paired (95% CI)",
+            "SPL vs frontier, paired (95% CI)"]
     body = [[label, str((s.get("steps") or {}).get("n", "")), iv(s.get("steps")), iv(s.get("steps_to_reach")),
-             iv(s.get("success"), pct=True), iv(s.get("spl"), pct=True), iv(s.get("exploration_ratio"), pct=True),
-             iv(s.get("exploration_ratio_canvas"), pct=True), iv(s.get("paired_steps")),
-             iv(s.get("paired_spl"), pct=True)]
+             iv(s.get("success"), pct=True), iv(s.get("spl"), pct=True),
+             iv(s.get("exploration_ratio"), pct=True), iv(s.get("exploration_ratio_canvas"), pct=True),
+             iv(s.get("paired_steps")), iv(s.get("paired_spl"), pct=True)]
             for label, s in summaries.items()]
     note = ("Steps = the first step at which a target cell is seen (the paper's headline; failures count the "
             "budget); exploration ratios at discovery. 95% CIs of the means and of the paired differences: "
             "bootstrap over layouts (the episodes of a layout resampled together).")
-    return "\n".join(["### Closed-loop navigation (protocol v2)", "", markdown_table(head, body), "", note, ""])
+    return "\n".join(["### Closed-loop navigation (protocol v2)", "", markdown_table(head, body), "", note,
+                      ""])
 
 
 def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import platform
 import shlex
 import shutil
@@ -33,8 +34,15 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+import lightning as L
+import torch
 import yaml
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 
+from datamodules import ExplorationDataModule
+from predictors.base import stamp_class
+from predictors.registry import class_path, resolve_predictor_class
 from semsight_bench import precision as machine_precision
 from semsight_bench.benchmark.config import (
     MAIN_DATA,
@@ -44,10 +52,27 @@ from semsight_bench.benchmark.config import (
     RunSpec,
     check_data_paths,
 )
-from semsight_bench.dataset.format import atomic_write_bytes
+from semsight_bench.benchmark.results import (
+    flat_test_metrics,
+    flat_val_metrics,
+    navigation_table,
+    prediction_tables,
+    write_csv,
+)
+from semsight_bench.dataset.format import atomic_write_bytes, load_manifest
+from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import frame_of
+from semsight_bench.floorplans.frame import FrameConfig, frame_of
+from semsight_bench.floorplans.procedural import ProceduralConfig
+from semsight_bench.floorplans.r2v import iter_r2v
+from semsight_bench.floorplans.rplan import list_rplan_files
+from semsight_bench.lightning.checkpoint import load_predictor
+from semsight_bench.metrics import bootstrap
+from semsight_bench.metrics.keys import HEADLINE, PROTOCOL_VERSION, flat_metric_name
+from semsight_bench.navigation import NavigationConfig, run_navigation
+from semsight_bench.navigation.records import read_results
 from semsight_bench.precision import AUTO, PrecisionChoice, resolve_precision
+from semsight_bench.sim import SimConfig
 
 RESULT_NAME = "result.json"
 
@@ -93,26 +118,17 @@ def prepare_all_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> dict[str, P
 
 def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_DATA) -> Path:
     """Generate one dataset, or verify and reuse an existing one with the same config."""
-    import dataclasses
-
-    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
-    from semsight_bench.sim import SimConfig
-
     d = cfg.all_data()[name]
     default_dir = paths.data if name == MAIN_DATA else paths.out / f"data-{name}"
     data_dir = Path(d["dir"]) if d.get("dir") else default_dir
     sim = SimConfig.from_dict({**SimConfig().to_dict(), **d["sim"]})
-    kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"], splits=tuple(d["splits"]),
-                                  layouts_per_shard=d["layouts_per_shard"], sim=sim.to_dict(), frame=d["frame"])
+    kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"],
+                                  splits=tuple(d["splits"]), layouts_per_shard=d["layouts_per_shard"],
+                                  sim=sim.to_dict(), frame=d["frame"])
     if d["source"] == "procedural":
-        from semsight_bench.floorplans.procedural import ProceduralConfig
-
         kwargs["procedural"] = dataclasses.asdict(ProceduralConfig.from_dict(
             {**dataclasses.asdict(ProceduralConfig()), **d.get("procedural", {})}))
     elif d["source"] == "r2v":
-        from semsight_bench.floorplans.frame import FrameConfig
-        from semsight_bench.floorplans.r2v import iter_r2v
-
         good, bad, reasons = [], [], []
         for p, result in iter_r2v(d["r2v_dir"], max_extent=FrameConfig.from_dict(d["frame"]).max_extent):
             (bad if isinstance(result, str) else good).append(str(p.resolve()))
@@ -121,23 +137,22 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_D
         if not good:
             raise UserError(f"data.r2v_dir {d['r2v_dir']}: no valid R2V files")
         if bad:
-            _say(f"dataset: {len(bad)} of {len(good) + len(bad)} R2V files refused and skipped (listed in the manifest)")
-        kwargs.update(layouts=len(good) if d["layouts"] is None else d["layouts"], r2v_dir=str(Path(d["r2v_dir"]).resolve()),
-                      r2v_files=tuple(good), skipped_files=tuple(bad), skip_reasons=tuple(reasons))
+            _say(f"dataset: {len(bad)} of {len(good) + len(bad)} R2V files refused and skipped (listed in "
+                 "the manifest)")
+        kwargs.update(layouts=len(good) if d["layouts"] is None else d["layouts"],
+                      r2v_dir=str(Path(d["r2v_dir"]).resolve()), r2v_files=tuple(good),
+                      skipped_files=tuple(bad), skip_reasons=tuple(reasons))
     else:
-        from semsight_bench.floorplans.rplan import list_rplan_files
-
         kwargs["rplan_files"] = tuple(str(p.resolve()) for p in list_rplan_files(d["rplan_dir"]))
     _say(f"dataset: {kwargs['layouts']} {d['source']} layouts -> {data_dir}")
     report = generate_dataset(GenerateConfig(**kwargs), data_dir, workers=d["workers"])
-    _say(f"dataset ready ({report.shards_written} shards written, {report.shards_reused} reused, {report.seconds:.0f} s)")
+    _say(f"dataset ready ({report.shards_written} shards written, {report.shards_reused} reused, "
+         f"{report.seconds:.0f} s)")
     return data_dir
 
 
 # ------------------------------------------------------------------------------------ train / test
 def _build(run: RunSpec, cls: type, cfg: BenchmarkConfig, data_dir: Path):
-    from datamodules import ExplorationDataModule
-
     dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
     init = {"in_channels": dm.num_channels, **run.init_args}
     if getattr(cls, "learned", True) and "class_weights" not in init:
@@ -146,10 +161,6 @@ def _build(run: RunSpec, cls: type, cfg: BenchmarkConfig, data_dir: Path):
 
 
 def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
-    import lightning as L
-    from lightning.pytorch.callbacks import ModelCheckpoint
-    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
-
     callbacks = []
     kwargs = dict(trainer_cfg)
     if learned:
@@ -158,12 +169,14 @@ def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
                                          every_n_train_steps=every))
     kwargs.setdefault("enable_model_summary", False)
     kwargs.setdefault("num_sanity_val_steps", 0)
-    return L.Trainer(default_root_dir=str(run_dir), logger=[CSVLogger(str(run_dir), name="logs", version=""),
-                                                            TensorBoardLogger(str(run_dir), name="tb", version="")],
+    return L.Trainer(default_root_dir=str(run_dir),
+                     logger=[CSVLogger(str(run_dir), name="logs", version=""),
+                             TensorBoardLogger(str(run_dir), name="tb", version="")],
                      callbacks=callbacks, **kwargs)
 
 
-def resolve_trainer(trainer_cfg: dict[str, Any], where: str = "trainer") -> tuple[dict[str, Any], PrecisionChoice]:
+def resolve_trainer(trainer_cfg: dict[str, Any],
+                    where: str = "trainer") -> tuple[dict[str, Any], PrecisionChoice]:
     """The trainer section with ``precision`` (default ``auto``) resolved into a Lightning value for this
     machine (`semsight_bench.precision`), and the choice with its reason."""
     choice = resolve_precision(trainer_cfg.get("precision", AUTO), trainer_cfg.get("accelerator", AUTO),
@@ -188,17 +201,14 @@ def evaluation_complete(result: dict[str, Any], test: bool = True) -> bool:
     """Whether a finished result was scored under the current metrics protocol, whole validation split
     included (and the test split unless ``test`` is false); one that was not is scored again from its
     checkpoint instead of being reused."""
-    from semsight_bench.metrics.keys import HEADLINE, PROTOCOL_VERSION, flat_metric_name
-
     head = flat_metric_name(HEADLINE)
     tested = head in result and f"{head}_ci_low" in result
-    return result.get("metrics_version") == PROTOCOL_VERSION and f"val_{head}" in result and (tested or not test)
+    return (result.get("metrics_version") == PROTOCOL_VERSION and f"val_{head}" in result
+            and (tested or not test))
 
 
 def _eval_trainer(run: RunSpec, cfg: BenchmarkConfig, root: Path):
     """A logger-free Trainer for scoring a saved checkpoint: the run's device, precision and test limits."""
-    import lightning as L
-
     resolved, _ = resolve_trainer(run.trainer_config(cfg.trainer))
     tcfg = {k: v for k, v in resolved.items() if k.startswith("limit_test") or k in (
         "accelerator", "devices", "precision", "enable_progress_bar")}
@@ -211,9 +221,6 @@ def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True) -> dict[str, 
     ``limit_val_batches`` only thins the monitoring during training), then the test split, last
     (``<metric>`` keys, with the layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is
     false: a selection run leaves the test split unread)."""
-    from semsight_bench.benchmark.results import flat_test_metrics, flat_val_metrics
-    from semsight_bench.metrics.keys import PROTOCOL_VERSION
-
     loggers, limit = trainer.loggers, trainer.limit_val_batches
     trainer.loggers, trainer.limit_val_batches = [], 1.0  # the training curves keep only monitoring points
     try:
@@ -227,9 +234,6 @@ def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True) -> dict[str, 
 def _rescore(old: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, run_dir: Path,
              choice: PrecisionChoice) -> dict[str, Any]:
     """A finished run's result scored again from its ``final.ckpt`` (no retraining)."""
-    from datamodules import ExplorationDataModule
-    from semsight_bench.lightning.checkpoint import load_predictor
-
     dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
     model = load_predictor(old["checkpoint"], old.get("model", run.model_class), device="cpu")
     meta = {k: old[k] for k in RESULT_META_KEYS if k in old}
@@ -241,8 +245,6 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     """Train (or fit) one run, then score it (whole validation split, then the test split); reuse a finished
     result with the same fingerprint (which holds the resolved precision: a result trained at another
     precision is not reused) when it was scored under the current metrics, else score its checkpoint again."""
-    import lightning as L
-
     run_dir = paths.run_dir(run)
     trainer_cfg, choice = resolve_trainer(run.trainer_config(cfg.trainer))
     fingerprint = _with_precision(run, choice.value).fingerprint({**cfg.trainer, "precision": choice.value},
@@ -262,13 +264,12 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
         _say(f"{run.run_id}: config changed since the last run, starting it again")
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    from predictors.registry import class_path, resolve_predictor_class
-
     cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class_path")
     model_path = class_path(cls)
     _write_yaml(run_dir / "run.yaml", {"model": {"class_path": model_path, "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
-                                                "init_args": {"data_dir": str(data_dir), "seed": run.seed, **cfg.datamodule}},
+                                                "init_args": {"data_dir": str(data_dir), "seed": run.seed,
+                                                              **cfg.datamodule}},
                                        "trainer": trainer_cfg, "seed_everything": run.seed})
     L.seed_everything(run.seed, workers=True, verbose=False)
     model, dm = _build(run, cls, cfg, data_dir)
@@ -290,7 +291,8 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     trainer.strategy.connect(model)
     final.parent.mkdir(parents=True, exist_ok=True)
     trainer.save_checkpoint(str(final)) if learned else _save_plain_checkpoint(model, final)
-    _say(f"{run.run_id}: scoring on the whole validation split" + (", then on the test split" if cfg.test else ""))
+    _say(f"{run.run_id}: scoring on the whole validation split"
+         + (", then on the test split" if cfg.test else ""))
     scores = evaluate(trainer, model, dm, cfg.test)
     result = {"name": run.name, "run_id": run.run_id, "model": run.model_class, "seed": run.seed,
               "train_data": run.train_data, "test_data": run.train_data,
@@ -307,10 +309,6 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
                paths: BenchmarkPaths) -> dict[str, Any]:
     """Test one finished run's checkpoint on another dataset's test split (a cross-source row); reused when
     ``cross-<name>.json`` carries the same run fingerprint, test data and metrics version."""
-    from semsight_bench.benchmark.results import flat_test_metrics
-    from semsight_bench.lightning.checkpoint import load_predictor
-    from semsight_bench.metrics.keys import PROTOCOL_VERSION
-
     path = paths.run_dir(run) / f"cross-{test_name}.json"
     key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve()),
            "metrics_version": PROTOCOL_VERSION}
@@ -319,8 +317,6 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
         if old.get("key") == key:
             return old
     _say(f"{run.run_id}: testing on the {test_name} test split (trained on {run.train_data})")
-    from datamodules import ExplorationDataModule
-
     dm = ExplorationDataModule(data_dir=str(test_dir), seed=run.seed, **cfg.datamodule)
     model = load_predictor(result["checkpoint"], result["model"], device="cpu")
     trainer = _eval_trainer(run, cfg, paths.run_dir(run))
@@ -336,12 +332,8 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
 
 def _save_plain_checkpoint(model: Any, path: Path) -> None:
     """Checkpoint of a non-learned predictor (its buffers, hyperparameters and class) for navigate/predict."""
-    import torch
-
-    from predictors.base import stamp_class
-
     ckpt = {"state_dict": model.state_dict(), "hyper_parameters": dict(model.hparams),
-            "pytorch-lightning_version": __import__("lightning").__version__}
+            "pytorch-lightning_version": L.__version__}
     stamp_class(ckpt, type(model))
     tmp = path.with_suffix(".tmp")
     torch.save(ckpt, tmp)
@@ -349,18 +341,16 @@ def _save_plain_checkpoint(model: Any, path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------- navigation
-def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Run the navigation protocol (v2) per listed predictor (first seed) and P_q source; reuse finished JSONs.
+def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
+             results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Run the navigation protocol (v2) per listed predictor (first seed) and P_q source; reuse finished
+    JSONs.
 
     Calls the library entry `semsight_bench.navigation.run_navigation`. The first job runs every policy
     on a freshly drawn episode list (and renders); later jobs run only `frontier` and `semsight` on the
     same list, so all rows compare the same episodes and each semsight row gets its paired differences
     against frontier. ``pq_sources: [truth]`` adds one job steered by the true target mask (no predictor).
     """
-    from semsight_bench.lightning.checkpoint import load_predictor
-    from semsight_bench.navigation import NavigationConfig, run_navigation
-    from semsight_bench.navigation.records import read_results
-
     nav = cfg.navigation
     if not nav:
         return {}
@@ -373,7 +363,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
     per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
     options = {k: v for k, v in nav.items() if k not in per_job}
     # resolved here, so the job key (and the JSON) hold the precision the forward pass really used
-    options["precision"] = resolve_precision(options.get("precision", AUTO), cfg.trainer.get("accelerator", AUTO),
+    options["precision"] = resolve_precision(options.get("precision", AUTO),
+                                             cfg.trainer.get("accelerator", AUTO),
                                              where="navigation.precision").value
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
@@ -397,8 +388,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
             _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
                  + (f", predictor {pred}, P_q from its {pq_source} head" if pred else "")
                  + (", P_q = true target mask" if pq_source == "truth" else ""))
-            model = load_predictor(run["checkpoint"], run["model"], data_dir) if run and "semsight" in policies \
-                and pq_source != "truth" else None
+            model = load_predictor(run["checkpoint"], run["model"], data_dir) \
+                if run and "semsight" in policies and pq_source != "truth" else None
             meta = {"ckpt": run["checkpoint"], "model": run["model"]} if run else {}
             run_navigation(data_dir, nav["split"], config, model, first_out, out, meta)
             _write_json(stamp, key)
@@ -407,7 +398,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
         paired = res.summary.get("paired_vs_frontier", {})
         for policy, summary in res.summary["policies"].items():
             if policy == "semsight":
-                name = "semsight (P_q: truth)" if pq_source == "truth" else f"semsight ({pred}, P_q: {pq_source} head)"
+                name = ("semsight (P_q: truth)" if pq_source == "truth"
+                        else f"semsight ({pred}, P_q: {pq_source} head)")
             else:
                 name = policy
             diffs = paired.get(policy) or {}
@@ -419,16 +411,13 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths, result
 
 
 # ---------------------------------------------------------------------------------------- driver
-def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..., list[Path]] | None = None) -> Path:
+def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
+                  figures_fn: Callable[..., list[Path]] | None = None) -> Path:
     """Run every stage of the benchmark into ``out``; return the path of results.md.
 
     ``cfg`` comes validated from `load_config`/`parse_config`; the checks that need this machine (the R2V
     folders, the precision) run here before anything is written.
     """
-    from semsight_bench.benchmark.results import navigation_table, prediction_tables, write_csv
-    from semsight_bench.metrics import bootstrap
-    from semsight_bench.metrics.keys import PROTOCOL_VERSION
-
     t0 = time.perf_counter()
     check_data_paths(cfg)
     _, choice = resolve_trainer(cfg.trainer)
@@ -461,7 +450,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
           + "".join(f" --set {shlex.quote(item)}" for item in cfg.overrides) + "`",
           f"- finished: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; this invocation took "
           f"{time.perf_counter() - t0:.0f} s (stages finished by an earlier invocation were reused)",
-          f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, {_device_text()}",
+          f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
+          f"{_device_text()}",
           f"- precision: {precision_line}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
           f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: the test "
@@ -484,19 +474,19 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path, figures_fn: Callable[..
 def _in_source_row(result: dict[str, Any]) -> dict[str, Any]:
     """A result row for results.md, naming its dataset when it is not the main one."""
     data = result.get("train_data", MAIN_DATA)
-    return result if data == MAIN_DATA else {**result, "name": f"{result['name']} (trained and tested on {data})"}
+    return result if data == MAIN_DATA else {**result,
+                                             "name": f"{result['name']} (trained and tested on {data})"}
 
 
 def _data_text(d: dict[str, Any], data_dir: Path) -> str:
     """One line on a dataset: its size and source as the manifest records them."""
-    from semsight_bench.dataset.format import load_manifest
-
     manifest = load_manifest(data_dir)
     counts = {s: sum(int(x.layouts) for x in manifest.shards_of(s)) for s in ("train", "val", "test")}
     gen = manifest.config.get("procedural", {}).get("preset") if d["source"] == "procedural" else None
     return (f"{sum(counts.values())} {d['source']}{f' ({gen})' if gen else ''} layouts "
             f"({counts['train']} train / {counts['val']} val / {counts['test']} test, seed {d['seed']}), "
-            f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, {_frame_text(manifest.config)}")
+            f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, "
+            f"{_frame_text(manifest.config)}")
 
 
 def _frame_text(config: dict) -> str:
@@ -505,10 +495,6 @@ def _frame_text(config: dict) -> str:
 
 
 def _device_text() -> str:
-    import os
-
-    import torch
-
     if torch.cuda.is_available():
         return f"GPU {torch.cuda.get_device_name(0)}"
     return f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}"

@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="semsight-bench",
         description="Semantic foresight benchmark: floorplans, exploration data, predictors, navigation.",
-        epilog="Lightning subcommands: " + ", ".join(LIGHTNING_SUBCOMMANDS) + " (see `semsight-bench fit --help`).",
+        epilog="Lightning subcommands: " + ", ".join(LIGHTNING_SUBCOMMANDS)
+               + " (see `semsight-bench fit --help`).",
     )
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -94,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if argv and argv[0] in LIGHTNING_SUBCOMMANDS:
-            from semsight_bench.cli.lightning_cmd import run_lightning
+            from semsight_bench.cli.lightning_cmd import run_lightning  # lazy: ~25 ms (its precision import)
 
             return run_lightning(argv)
         parser = build_parser()

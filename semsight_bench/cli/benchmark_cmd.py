@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from semsight_bench.errors import UserError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("benchmark", description=__doc__,
@@ -24,22 +26,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from semsight_bench.benchmark.config import check_data_paths, load_config
-    from semsight_bench.errors import UserError
+    from semsight_bench.benchmark.config import (  # lazy: imports Lightning and the predictors (~14 s)
+        PlainDumper,
+        check_data_paths,
+        load_config,
+    )
 
     if args.out is None and not args.dry_run:
         raise UserError("benchmark: --out is required (except with --dry-run)")
     cfg = load_config(args.config, args.overrides)
     check_data_paths(cfg)
     if args.dry_run:
-        import yaml
-
-        from semsight_bench.benchmark.config import PlainDumper
+        import yaml  # lazy: PyYAML (~40 ms)
 
         print(yaml.dump(cfg.resolved(), Dumper=PlainDumper, sort_keys=False), end="")
         return 0
-    from semsight_bench.benchmark.figures_stage import benchmark_figures
-    from semsight_bench.benchmark.runner import run_benchmark
+    from semsight_bench.benchmark.figures_stage import benchmark_figures  # lazy: Lightning (~14 s)
+    from semsight_bench.benchmark.runner import run_benchmark  # lazy: Lightning and the predictors (~14 s)
 
     print(run_benchmark(cfg, args.out, figures_fn=benchmark_figures))
     return 0

@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import sys
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from semsight_bench.errors import UserError
 
 if TYPE_CHECKING:
     from semsight_bench.floorplans.types import Floorplan
@@ -16,28 +20,37 @@ _SOURCES = ("procedural", "rplan", "r2v")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("floorplan", help="render one floorplan (procedural, RPLAN or R2V) as a colour PNG with legend",
-                              description="Render one floorplan as a colour PNG with a legend; optionally save its "
-                                          "arrays (labels: channel codes uint8, instances) as .npz.")
-    p.add_argument("--source", choices=_SOURCES, default="procedural", help="plan source (default: procedural)")
+    p = subparsers.add_parser("floorplan", help="render one floorplan (procedural, RPLAN or R2V) as a colour "
+                                                "PNG with legend",
+                              description="Render one floorplan as a colour PNG with a legend; optionally "
+                                          "save its arrays (labels: channel codes uint8, instances) as .npz.")
+    p.add_argument("--source", choices=_SOURCES, default="procedural",
+                   help="plan source (default: procedural)")
     p.add_argument("--seed", type=int, default=0, help="procedural seed (default: 0)")
-    p.add_argument("--path", type=Path, help="RPLAN PNG file (--source rplan) or R2V .txt file (--source r2v)")
-    p.add_argument("--r2v-dir", type=Path, help="R2V dataset root, for the layout id (--source r2v; default: the file's folder)")
+    p.add_argument("--path", type=Path,
+                   help="RPLAN PNG file (--source rplan) or R2V .txt file (--source r2v)")
+    p.add_argument("--r2v-dir", type=Path, help="R2V dataset root, for the layout id (--source r2v; default: "
+                                                "the file's folder)")
     p.add_argument("--out", type=Path, required=True, help="output image (.png)")
     p.add_argument("--npz", type=Path, help="also save arrays `labels` and `instances` to this .npz")
     p.add_argument("--scale", type=int, default=2, help="nearest-neighbour upscale of the image (default: 2)")
     p.set_defaults(func=run)
 
     s = subparsers.add_parser("floorplan-stats", help="statistics table of a set of floorplans",
-                              description="Print statistics of procedural plans (seeds SEED..SEED+COUNT-1) or of "
-                                          "RPLAN PNGs (a file or a directory, optionally filtered by a split file) "
-                                          "or of the R2V plans of a folder (refused files are skipped and counted).")
-    s.add_argument("--source", choices=_SOURCES, default="procedural", help="plan source (default: procedural)")
+                              description="Print statistics of procedural plans (seeds SEED..SEED+COUNT-1) "
+                                          "or of RPLAN PNGs (a file or a directory, optionally filtered by a "
+                                          "split file) or of the R2V plans of a folder (refused files are "
+                                          "skipped and counted).")
+    s.add_argument("--source", choices=_SOURCES, default="procedural",
+                   help="plan source (default: procedural)")
     s.add_argument("--count", type=int, default=500, help="number of procedural plans (default: 500)")
     s.add_argument("--seed", type=int, default=0, help="first procedural seed (default: 0)")
-    s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V file/folder)")
-    s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with --source r2v)")
-    s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory --path)")
+    s.add_argument("--path", type=Path, help="RPLAN PNG file or directory (--source rplan; or an R2V "
+                                             "file/folder)")
+    s.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (with "
+                                                "--source r2v)")
+    s.add_argument("--split", type=Path, help="split file listing plan names, one per line (with a directory "
+                                              "--path)")
     # the names are checked against PRESETS when the command runs: importing the generator here would slow
     # down every command's start
     s.add_argument("--preset", help="procedural preset, a name in floorplans.procedural.PRESETS "
@@ -46,36 +59,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="print a side-by-side table instead: each SPEC is procedural-PRESET (e.g. "
                         "procedural-lifull), r2v (needs --r2v-dir), rplan (needs --path) or a .json file "
                         "written by --json")
-    s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with --compare: all of them)")
+    s.add_argument("--json", type=Path, help="also write the statistics as JSON to this file (with "
+                                             "--compare: all of them)")
     s.set_defaults(func=run_stats)
 
 
 def _check_suffix(path: Path, suffix: str, option: str) -> None:
-    from semsight_bench.errors import UserError
-
     if path.suffix.lower() != suffix:
         raise UserError(f"{option} {path}: expected a {suffix} file name")
 
 
 def load_plan_from_args(args: argparse.Namespace):
     """The one Floorplan named by --source/--seed/--path (shared by `floorplan` and `explore`)."""
-    from semsight_bench.errors import UserError
-
     if args.source == "procedural":
-        from semsight_bench.floorplans.procedural import generate_floorplan
+        from semsight_bench.floorplans.procedural import generate_floorplan  # lazy: numba (~0.7 s)
 
         if args.path is not None:
             raise UserError("--path: only used with --source rplan or r2v")
         return generate_floorplan(args.seed)
     if args.source == "r2v":
-        from semsight_bench.floorplans.r2v import load_r2v
+        from semsight_bench.floorplans.r2v import load_r2v  # lazy: numba (~0.7 s)
 
         if args.path is None:
             raise UserError("--path: required with --source r2v (an R2V .txt plan file)")
         if args.path.is_dir():
             raise UserError(f"--path {args.path}: expected one .txt plan file, got a directory")
         return load_r2v(args.path, root=getattr(args, "r2v_dir", None))
-    from semsight_bench.floorplans.rplan import load_rplan
+    from semsight_bench.floorplans.rplan import load_rplan  # lazy: numba (~0.7 s)
 
     if args.path is None:
         raise UserError("--path: required with --source rplan (an RPLAN PNG file)")
@@ -86,19 +96,18 @@ def load_plan_from_args(args: argparse.Namespace):
 
 def render_plan(plan, scale: int = 2):
     """RGB image of a plan: upscaled colour map with a title bar and the class legend on the right."""
-    from semsight_bench import render
-    from semsight_bench import semantics as sem
+    from semsight_bench import render  # lazy: NumPy/OpenCV (~0.3 s)
+    from semsight_bench import semantics as sem  # lazy: NumPy (~0.15 s)
 
     img = render.titled(render.upscale(sem.colorize(plan.labels), scale), f"{plan.id} ({plan.source})")
     return render.hstack([img, render.legend(img.shape[0])])
 
 
 def run(args: argparse.Namespace) -> int:
-    import cv2
-    import numpy as np
+    import cv2  # lazy: OpenCV (~0.2 s)
+    import numpy as np  # lazy: NumPy (~0.15 s)
 
-    from semsight_bench.dataset.format import atomic_write_bytes
-    from semsight_bench.errors import UserError
+    from semsight_bench.dataset.format import atomic_write_bytes  # lazy: NumPy (~0.2 s)
 
     _check_suffix(args.out, ".png", "--out")
     if args.npz is not None:
@@ -122,11 +131,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _r2v_plans(args: argparse.Namespace):
     """Accepted R2V plans of --r2v-dir (or --path); each refused file is counted and summarised on stderr."""
-    import sys
-    from collections import Counter
-
-    from semsight_bench.errors import UserError
-    from semsight_bench.floorplans.r2v import iter_r2v, r2v_paths
+    from semsight_bench.floorplans.r2v import iter_r2v, r2v_paths  # lazy: numba (~0.7 s)
 
     if args.split is not None:
         raise UserError("--split: only used with --source rplan")
@@ -147,8 +152,7 @@ def _r2v_plans(args: argparse.Namespace):
 
 def _procedural_plans(args: argparse.Namespace, preset: str | None) -> Iterator[Floorplan]:
     """Plans of ``preset`` (None: the default) for seeds --seed .. --seed + --count - 1."""
-    from semsight_bench.errors import UserError
-    from semsight_bench.floorplans import procedural
+    from semsight_bench.floorplans import procedural  # lazy: numba (~0.7 s)
 
     preset = procedural.DEFAULT_PRESET if preset is None else preset
     if preset not in procedural.PRESETS:
@@ -160,12 +164,12 @@ def _procedural_plans(args: argparse.Namespace, preset: str | None) -> Iterator[
 
 
 def _compare(args: argparse.Namespace) -> int:
-    """`floorplan-stats --compare SPEC...`: one column per source, the statistics of docs/floorplans.md's comparison table."""
-    from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
-    from semsight_bench.errors import UserError
-    from semsight_bench.floorplans.procedural import PRESETS
-    from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
-    from semsight_bench.floorplans.stats import floorplan_stats, format_comparison
+    """`floorplan-stats --compare SPEC...`: one column per source, the statistics of docs/floorplans.md's
+    comparison table."""
+    from semsight_bench.dataset.format import atomic_write_bytes, read_json_file  # lazy: NumPy (~0.2 s)
+    from semsight_bench.floorplans.procedural import PRESETS  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.stats import floorplan_stats, format_comparison  # lazy: numba (~0.7 s)
 
     procedural_specs = [f"procedural-{p}" for p in PRESETS]
     named = {}
@@ -182,7 +186,8 @@ def _compare(args: argparse.Namespace) -> int:
         elif spec.lower().endswith(".json"):
             named[Path(spec).stem] = read_json_file(Path(spec), "file not found", UserError)
         else:
-            raise UserError(f"--compare {spec}: expected {', '.join(procedural_specs)}, r2v, rplan or a .json file")
+            raise UserError(f"--compare {spec}: expected {', '.join(procedural_specs)}, r2v, rplan or a "
+                            ".json file")
     print(format_comparison(named))
     if args.json is not None:
         _check_suffix(args.json, ".json", "--json")
@@ -192,9 +197,8 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def run_stats(args: argparse.Namespace) -> int:
-    from semsight_bench.dataset.format import atomic_write_bytes
-    from semsight_bench.errors import UserError
-    from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table
+    from semsight_bench.dataset.format import atomic_write_bytes  # lazy: NumPy (~0.2 s)
+    from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table  # lazy: numba (~0.7 s)
 
     if getattr(args, "compare", None):
         return _compare(args)
@@ -205,7 +209,7 @@ def run_stats(args: argparse.Namespace) -> int:
     elif args.source == "r2v":
         plans = _r2v_plans(args)
     else:
-        from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths
+        from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: numba (~0.7 s)
 
         if args.path is None:
             raise UserError("--path: required with --source rplan (an RPLAN PNG file or directory)")

@@ -28,30 +28,37 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__)
     p.add_argument("--source", choices=("procedural", "rplan", "r2v"), default="procedural")
     p.add_argument("--layouts", type=int, default=None,
-                   help="number of layouts (procedural: seeds SEED..SEED+N-1; default 2000; rplan, r2v: default all "
-                        "(accepted) files)")
+                   help="number of layouts (procedural: seeds SEED..SEED+N-1; default 2000; rplan, r2v: "
+                        "default all (accepted) files)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--rplan-dir", type=Path, help="directory of RPLAN PNGs (--source rplan)")
-    p.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (--source r2v)")
+    p.add_argument("--r2v-dir", type=Path, help="folder of R2V .txt plans, searched recursively (--source "
+                                                "r2v)")
     p.add_argument("--split-file", type=Path, help="optional text file listing the RPLAN file names to use")
     p.add_argument("--skip-bad", action="store_true",
-                   help="rplan, r2v: skip unreadable/invalid files (each reported by name, listed in the manifest) "
-                        "instead of failing")
+                   help="rplan, r2v: skip unreadable/invalid files (each reported by name, listed in the "
+                        "manifest) instead of failing")
     p.add_argument("--splits", default="0.8,0.1,0.1",
-                   help="train,val,test fractions, or layout counts summing to --layouts (default 0.8,0.1,0.1)")
+                   help="train,val,test fractions, or layout counts summing to --layouts (default "
+                        "0.8,0.1,0.1)")
     p.add_argument("--frame", choices=("robot", "centred"), default="robot",
-                   help="placement on the canvas: robot = each episode's start at the centre (default); centred = "
-                        "the footprint's box centred, as RPLAN and the paper place plans")
-    p.add_argument("--canvas", type=int, default=None, help="episode canvas side in px (default: FrameConfig's)")
+                   help="placement on the canvas: robot = each episode's start at the centre (default); "
+                        "centred = the footprint's box centred, as RPLAN and the paper place plans")
+    p.add_argument("--canvas", type=int, default=None,
+                   help="episode canvas side in px (default: FrameConfig's)")
     p.add_argument("--layouts-per-shard", type=int, default=50)
     p.add_argument("--freq-frames", type=int, default=10,
-                   help="class frequencies use the unexplored pixels of this many first frames of train layouts")
+                   help="class frequencies use the unexplored pixels of this many first frames of train "
+                        "layouts")
     for flag, name in SIM_FLAGS.items():
-        p.add_argument(flag, dest=f"sim_{name}", type=int if name in ("max_steps", "frame_every", "num_frames", "robot_radius") else float,
+        p.add_argument(flag, dest=f"sim_{name}",
+                       type=(int if name in ("max_steps", "frame_every", "num_frames", "robot_radius")
+                             else float),
                        default=None, help=f"simulator {name} (default: SimConfig's)")
-    p.add_argument("--overwrite", action="store_true", help="delete an existing dataset in --out and start again")
+    p.add_argument("--overwrite", action="store_true",
+                   help="delete an existing dataset in --out and start again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -67,7 +74,7 @@ def _parse_splits(text: str) -> tuple[float, float, float]:
 
 
 def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
-    from semsight_bench.floorplans.rplan import list_rplan_files, load_rplan
+    from semsight_bench.floorplans.rplan import list_rplan_files, load_rplan  # lazy: numba (~0.7 s)
 
     if args.rplan_dir is None:
         raise UserError("generate: --source rplan needs --rplan-dir DIR")
@@ -90,7 +97,7 @@ def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
 def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], list[str], list[str]]:
     """(accepted files, refused files, reasons) of --r2v-dir, footprints up to ``max_extent`` px; a refusal
     is fatal without --skip-bad."""
-    from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files
+    from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files  # lazy: numba (~0.7 s)
 
     if args.r2v_dir is None:
         raise UserError("generate: --source r2v needs --r2v-dir DIR")
@@ -114,9 +121,9 @@ def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], li
 
 
 def run(args: argparse.Namespace) -> int:
-    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
-    from semsight_bench.floorplans.frame import FrameConfig
-    from semsight_bench.sim import SimConfig
+    from semsight_bench.dataset.generate import GenerateConfig, generate_dataset  # lazy: numba (~1 s)
+    from semsight_bench.floorplans.frame import FrameConfig  # lazy: numba (~0.7 s)
+    from semsight_bench.sim import SimConfig  # lazy: numba (~1 s)
 
     sim_overrides = {name: getattr(args, f"sim_{name}") for name in SIM_FLAGS.values()
                      if getattr(args, f"sim_{name}") is not None}
@@ -130,15 +137,16 @@ def run(args: argparse.Namespace) -> int:
                   layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
                   frame=frame.to_dict())
     if args.source == "procedural":
-        from semsight_bench.floorplans.procedural import ProceduralConfig
+        from semsight_bench.floorplans.procedural import ProceduralConfig  # lazy: numba (~0.7 s)
 
         kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
                       procedural=dataclasses.asdict(ProceduralConfig()))
     elif args.source == "r2v":
 
         good, bad, reasons = _r2v_files(args, frame.max_extent)
-        kwargs.update(layouts=len(good) if args.layouts is None else args.layouts, r2v_dir=str(Path(args.r2v_dir).resolve()),
-                      r2v_files=tuple(good), skipped_files=tuple(bad), skip_reasons=tuple(reasons))
+        kwargs.update(layouts=len(good) if args.layouts is None else args.layouts,
+                      r2v_dir=str(Path(args.r2v_dir).resolve()), r2v_files=tuple(good),
+                      skipped_files=tuple(bad), skip_reasons=tuple(reasons))
     else:
         good, bad = _rplan_files(args)
         kwargs.update(layouts=len(good) if args.layouts is None else args.layouts,
@@ -147,8 +155,9 @@ def run(args: argparse.Namespace) -> int:
     report = generate_dataset(config, args.out, workers=args.workers, overwrite=args.overwrite,
                               progress=not args.no_progress)
     size = sum(p.stat().st_size for p in Path(args.out).glob("*.npz"))
-    peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     print(f"{report.out}: {config.layouts} layouts in {report.shards_total} shards "
-          f"({report.shards_written} written, {report.shards_reused} verified and reused) in {report.seconds:.1f} s; "
-          f"{size / 1e6:.1f} MB on disk; peak RSS {peak_mb:.0f} MB per process")
+          f"({report.shards_written} written, {report.shards_reused} verified and reused) in "
+          f"{report.seconds:.1f} s; {size / 1e6:.1f} MB on disk; peak RSS {peak_mb:.0f} MB per process")
     return 0

@@ -16,6 +16,10 @@ import sys
 import warnings
 from typing import Any
 
+from semsight_bench import precision as machine_precision
+from semsight_bench.errors import UserError
+from semsight_bench.precision import AUTO, resolve_precision
+
 _EXIT_BAD_INPUT = 2
 
 
@@ -52,19 +56,17 @@ def condense_error(message: str) -> str:
     text = specific[0]
     key = ".".join(keys)
     if key == "model" and "import path" in text:
-        import predictors
+        import predictors  # lazy: torch and Lightning (~14 s)
 
-        text += f" (built-in predictors: {', '.join(sorted(predictors.available()))}; or a dotted path mypkg.MyNet)"
+        text += (f" (built-in predictors: {', '.join(sorted(predictors.available()))}; "
+                 "or a dotted path mypkg.MyNet)")
     return f"{key}: {text}" if key else text
 
 
 def _make_trainer_class() -> type:
     """``lightning.Trainer`` whose ``precision`` also takes ``auto`` (the default), resolved for the machine
     by `semsight_bench.precision` before Lightning sees it; printed once with its reason."""
-    import lightning as L
-
-    from semsight_bench import precision as machine_precision
-    from semsight_bench.precision import AUTO, resolve_precision
+    import lightning as L  # lazy: importing lightning costs ~12 s
 
     class Trainer(L.Trainer):
         def __init__(self, *args: Any, precision: str | int | None = AUTO, **kwargs: Any) -> None:
@@ -78,20 +80,22 @@ def _make_trainer_class() -> type:
 
 
 def _make_cli_class() -> type:
-    from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
+    from lightning.pytorch.cli import LightningArgumentParser, LightningCLI  # lazy: Lightning (~12 s)
 
-    from predictors.writer import PredictionWriter
+    from predictors.writer import PredictionWriter  # lazy: torch and Lightning (~14 s)
 
     class SemSightCLI(LightningCLI):
         """LightningCLI with the data -> model links and the prediction writer."""
 
         def add_arguments_to_parser(self, parser: LightningArgumentParser) -> None:
             parser.link_arguments("data.num_channels", "model.init_args.in_channels", apply_on="instantiate")
-            parser.link_arguments("data.class_weights", "model.init_args.class_weights", apply_on="instantiate")
+            parser.link_arguments("data.class_weights", "model.init_args.class_weights",
+                                  apply_on="instantiate")
             parser.add_lightning_class_args(PredictionWriter, "prediction_writer")
             parser.set_defaults({"prediction_writer.output_dir": "predictions"})
 
-        def _prepare_subcommand_parser(self, klass: type, subcommand: str, **kwargs: Any) -> LightningArgumentParser:
+        def _prepare_subcommand_parser(self, klass: type, subcommand: str,
+                                       **kwargs: Any) -> LightningArgumentParser:
             parser = super()._prepare_subcommand_parser(klass, subcommand, **kwargs)
             if subcommand == "predict":  # the writer stores every sample; do not also keep them all in memory
                 parser.set_defaults({"return_predictions": False})
@@ -107,10 +111,10 @@ def run_lightning(argv: list[str]) -> int:
     (``UserError`` from an ``__init__``, or raised while running) propagates to the dispatcher,
     which prints it as one line and exits 2.
     """
-    from lightning.pytorch import LightningDataModule
+    from lightning.pytorch import LightningDataModule  # lazy: Lightning (~12 s)
 
-    import datamodules  # noqa: F401  (imports the built-in datamodules so jsonargparse finds them by name)
-    import predictors
+    import datamodules  # noqa: F401  (lazy, ~14 s: so jsonargparse finds the built-in datamodules by name)
+    import predictors  # lazy: torch and Lightning (~14 s)
 
     argv = list(argv)
     cli_class = _make_cli_class()
@@ -123,12 +127,11 @@ def run_lightning(argv: list[str]) -> int:
         save_config_kwargs={"overwrite": True},
         seed_everything_default=0,
         parser_kwargs={"prog": "semsight-bench", "exit_on_error": False},
-        # the console script passes sys.argv[1:] itself: let LightningCLI read it (avoids its args+argv warning)
+        # the console script passes sys.argv[1:] itself: let LightningCLI read it (avoids its args+argv
+        # warning)
         args=None if argv == sys.argv[1:] else argv,
     )
-    from jsonargparse import ArgumentError
-
-    from semsight_bench.errors import UserError
+    from jsonargparse import ArgumentError  # lazy: jsonargparse (~0.15 s)
 
     try:
         with warnings.catch_warnings():

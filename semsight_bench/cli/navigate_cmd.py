@@ -16,7 +16,9 @@ from pathlib import Path
 
 from semsight_bench.errors import UserError
 from semsight_bench.navigation import params
+from semsight_bench.navigation.api import run_navigation
 from semsight_bench.navigation.config import DEFAULT_RULE, RULES, NavigationConfig
+from semsight_bench.navigation.metrics import format_table
 
 #: Namespace prefix of the generated flags: ``cfg__<field>`` (protocol), ``rule__<parameter>`` (rules).
 CONFIG_DEST, RULE_DEST = "cfg__", "rule__"
@@ -82,9 +84,6 @@ def config_from_args(args: argparse.Namespace) -> NavigationConfig:
 
 
 def run(args: argparse.Namespace) -> int:
-    from semsight_bench.navigation.api import run_navigation
-    from semsight_bench.navigation.metrics import format_table
-
     config = config_from_args(args)
     needs_model = "semsight" in config.policies and config.pq_source != "truth"
     if needs_model and args.ckpt is None and args.model is None:
@@ -96,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--out {args.out}: is a directory, expected a JSON file path")
     model = None
     if needs_model:
-        from semsight_bench.lightning.checkpoint import load_predictor
+        from semsight_bench.lightning.checkpoint import load_predictor  # lazy: torch, Lightning (~14 s)
 
         model = load_predictor(args.ckpt, args.model, args.data, args.device)
     meta = {"ckpt": None if args.ckpt is None else str(args.ckpt)}

@@ -133,13 +133,17 @@ def validate_shard_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
     missing = [k for k in REQUIRED_ARRAYS if k not in arrays]
     if missing:
         raise DatasetFormatError(f"{where}: missing array(s) {', '.join(missing)}")
-    labels, path, steps, explored = arrays["labels"], arrays["path"], arrays["frame_steps"], arrays["explored"]
-    expect = {"labels": np.uint8, "path": np.float32, "frame_steps": np.int16, "explored": np.uint8, "seeds": np.int64}
+    labels, path, steps, explored = (arrays["labels"], arrays["path"], arrays["frame_steps"],
+                                     arrays["explored"])
+    expect = {"labels": np.uint8, "path": np.float32, "frame_steps": np.int16, "explored": np.uint8,
+              "seeds": np.int64}
     for name, dtype in expect.items():
         if arrays[name].dtype != dtype:
-            raise DatasetFormatError(f"{where}: array '{name}' has dtype {arrays[name].dtype}, expected {np.dtype(dtype)}")
+            raise DatasetFormatError(f"{where}: array '{name}' has dtype {arrays[name].dtype}, expected "
+                                     f"{np.dtype(dtype)}")
     if arrays["layout_ids"].dtype.kind not in "U":
-        raise DatasetFormatError(f"{where}: array 'layout_ids' must be str, got dtype {arrays['layout_ids'].dtype}")
+        raise DatasetFormatError(f"{where}: array 'layout_ids' must be str, got dtype "
+                                 f"{arrays['layout_ids'].dtype}")
     if labels.ndim != 3:
         raise DatasetFormatError(f"{where}: 'labels' must be (L,H,W), got shape {labels.shape}")
     n, h, w = labels.shape
@@ -156,9 +160,11 @@ def validate_shard_arrays(arrays: dict[str, np.ndarray], where: str) -> None:
     }
     for name, (ok, shape) in checks.items():
         if not ok:
-            raise DatasetFormatError(f"{where}: array '{name}' has shape {arrays[name].shape}, expected {shape}")
+            raise DatasetFormatError(f"{where}: array '{name}' has shape {arrays[name].shape}, expected "
+                                     f"{shape}")
     if labels.size and int(labels.max()) >= sem.NUM_CLASSES:
-        raise DatasetFormatError(f"{where}: 'labels' holds code {int(labels.max())}, outside 0-{sem.NUM_CLASSES - 1}")
+        raise DatasetFormatError(f"{where}: 'labels' holds code {int(labels.max())}, outside "
+                                 f"0-{sem.NUM_CLASSES - 1}")
     if steps.size and (int(steps.min()) < 0 or int(steps.max()) > path.shape[1] - 1):
         raise DatasetFormatError(f"{where}: 'frame_steps' outside 0..{path.shape[1] - 1}")
 
@@ -192,12 +198,14 @@ def read_shard(path: str | os.PathLike, sha256: str | None = None) -> ShardData:
     if sha256 is not None:
         actual = sha256_file(path)
         if actual != sha256:
-            raise DatasetFormatError(f"{path}: checksum mismatch (manifest {sha256[:12]}..., file {actual[:12]}...); the shard is corrupt or was changed")
+            raise DatasetFormatError(f"{path}: checksum mismatch (manifest {sha256[:12]}..., file "
+                                     f"{actual[:12]}...); the shard is corrupt or was changed")
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        raise DatasetFormatError(f"{path}: unreadable shard ({type(exc).__name__}: {exc}); it may be truncated") from exc
+        raise DatasetFormatError(f"{path}: unreadable shard ({type(exc).__name__}: {exc}); it may be "
+                                 "truncated") from exc
     validate_shard_arrays(arrays, str(path))
     extra = {k: v for k, v in arrays.items() if k not in REQUIRED_ARRAYS}
     return ShardData(**{k: arrays[k] for k in REQUIRED_ARRAYS}, extra=extra)
@@ -211,13 +219,15 @@ def write_manifest(directory: str | os.PathLike, manifest: Manifest) -> None:
 def load_manifest(directory: str | os.PathLike) -> Manifest:
     """Load and validate ``DIR/manifest.json``; raise DatasetFormatError with the file and the problem."""
     path = Path(directory) / MANIFEST_NAME
-    raw = read_json_file(path, f"manifest not found (is {directory} a `semsight-bench generate` output directory?)")
+    raw = read_json_file(path, f"manifest not found (is {directory} a `semsight-bench generate` output "
+                               "directory?)")
     if not isinstance(raw, dict):
         raise DatasetFormatError(f"{path}: top level must be an object")
     if raw.get("format") != FORMAT_NAME:
         raise DatasetFormatError(f"{path}: field 'format' is {raw.get('format')!r}, expected {FORMAT_NAME!r}")
     if raw.get("version") != FORMAT_VERSION:
-        raise DatasetFormatError(f"{path}: field 'version' is {raw.get('version')!r}, this code reads version {FORMAT_VERSION}")
+        raise DatasetFormatError(f"{path}: field 'version' is {raw.get('version')!r}, this code reads "
+                                 f"version {FORMAT_VERSION}")
     for key, kind in (("config", dict), ("shards", list), ("class_frequencies", list)):
         if not isinstance(raw.get(key), kind):
             raise DatasetFormatError(f"{path}: field '{key}' missing or not a {kind.__name__}")
@@ -226,10 +236,15 @@ def load_manifest(directory: str | os.PathLike) -> Manifest:
         if not isinstance(entry, dict) or set(entry) < {"file", "split", "layouts", "sha256"}:
             raise DatasetFormatError(f"{path}: shards[{i}] must have file, split, layouts, sha256")
         if entry["split"] not in SPLITS:
-            raise DatasetFormatError(f"{path}: shards[{i}].split is {entry['split']!r}, expected one of {', '.join(SPLITS)}")
-        shards.append(ShardInfo(str(entry["file"]), str(entry["split"]), int(entry["layouts"]), str(entry["sha256"])))
+            raise DatasetFormatError(f"{path}: shards[{i}].split is {entry['split']!r}, expected one of "
+                                     f"{', '.join(SPLITS)}")
+        shards.append(ShardInfo(str(entry["file"]), str(entry["split"]), int(entry["layouts"]),
+                                str(entry["sha256"])))
     freqs = raw["class_frequencies"]
     if len(freqs) != sem.NUM_CLASSES:
-        raise DatasetFormatError(f"{path}: 'class_frequencies' has {len(freqs)} entries, expected {sem.NUM_CLASSES}")
-    extra = {k: v for k, v in raw.items() if k not in {"format", "version", "config", "shards", "class_frequencies"}}
-    return Manifest(config=raw["config"], shards=shards, class_frequencies=[float(f) for f in freqs], extra=extra)
+        raise DatasetFormatError(f"{path}: 'class_frequencies' has {len(freqs)} entries, expected "
+                                 f"{sem.NUM_CLASSES}")
+    extra = {k: v for k, v in raw.items()
+             if k not in {"format", "version", "config", "shards", "class_frequencies"}}
+    return Manifest(config=raw["config"], shards=shards, class_frequencies=[float(f) for f in freqs],
+                    extra=extra)

@@ -25,13 +25,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.frame import FrameConfig, check_fits, place_for_episode, trim
+from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
+from semsight_bench.floorplans.r2v import load_r2v
+from semsight_bench.floorplans.rplan import load_rplan
 from semsight_bench.floorplans.types import Floorplan
 from semsight_bench.seeding import derive_seed, rng_for
+from semsight_bench.sim import SimConfig, run_exploration
+from semsight_bench.sim.explorer import draw_start
 
 PROGRESS_NAME = ".progress.json"
 SOURCES = ("procedural", "rplan", "r2v")
@@ -67,30 +73,33 @@ class GenerateConfig:
             raise UserError(f"generate: layouts_per_shard must be >= 1, got {self.layouts_per_shard}")
         if len(self.splits) != 3 or any(s < 0 for s in self.splits) or not (
                 np.isclose(sum(self.splits), 1.0) or _split_counts(self.splits, self.layouts) is not None):
-            raise UserError(f"generate: splits must be three non-negative fractions summing to 1 or three layout "
-                            f"counts summing to layouts ({self.layouts}), got {list(self.splits)}")
+            raise UserError("generate: splits must be three non-negative fractions summing to 1 or three "
+                            f"layout counts summing to layouts ({self.layouts}), got {list(self.splits)}")
         if self.freq_frames < 1:
             raise UserError(f"generate: freq_frames must be >= 1, got {self.freq_frames}")
         FrameConfig.from_dict(self.frame)
         if self.source == "rplan" and len(self.rplan_files) < self.layouts:
-            raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.rplan_files)} RPLAN files")
+            raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.rplan_files)} "
+                            "RPLAN files")
         if self.source == "r2v":
             if not self.r2v_dir:
                 raise UserError("generate: source r2v needs r2v_dir (the dataset root)")
             if len(self.r2v_files) < self.layouts:
-                raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.r2v_files)} accepted "
-                                "R2V files")
+                raise UserError(f"generate: {self.layouts} layouts requested but only {len(self.r2v_files)} "
+                                "accepted R2V files")
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["splits"] = list(self.splits)
-        d["frame"] = FrameConfig.from_dict(self.frame).to_dict()  # defaults spelt out: the manifest says the frame
+        # defaults spelt out: the manifest says the frame
+        d["frame"] = FrameConfig.from_dict(self.frame).to_dict()
         d["rplan_files"] = list(self.rplan_files)
         d["skipped_files"] = list(self.skipped_files)
         if self.source != "r2v":  # keep configs of the other sources (and their stored manifests) unchanged
             for key in ("r2v_dir", "r2v_files", "skip_reasons"):
                 d.pop(key)
-        return json.loads(json.dumps(d))  # JSON-normal form (tuples -> lists) so stored and new configs compare equal
+        # JSON-normal form (tuples -> lists) so stored and new configs compare equal
+        return json.loads(json.dumps(d))
 
 
 @dataclass(frozen=True)
@@ -116,7 +125,8 @@ def split_assignment(num_layouts: int, fractions: Sequence[float], seed: int) ->
     if counts is None:
         exact = np.asarray(fractions, dtype=np.float64) * num_layouts
         counts = np.floor(exact + 1e-9).astype(int)
-        # largest-remainder rounding (ties: train, val, test order), so small datasets still get val/test layouts
+        # largest-remainder rounding (ties: train, val, test order), so small datasets still get val/test
+        # layouts
         for k in np.argsort(-(exact - counts), kind="stable")[: num_layouts - counts.sum()]:
             counts[k] += 1
     names = np.empty(num_layouts, dtype=object)
@@ -152,23 +162,15 @@ def episode_seed(config: GenerateConfig, index: int) -> int:
 def load_layout(config: GenerateConfig, index: int):
     """The Floorplan of dataset layout ``index``."""
     if config.source == "procedural":
-        from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
-
         pcfg = ProceduralConfig(**config.procedural) if config.procedural else None
         return generate_floorplan(layout_seed(config, index), pcfg)
     if config.source == "r2v":
-        from semsight_bench.floorplans.r2v import load_r2v
-
         return load_r2v(config.r2v_files[index], root=config.r2v_dir, max_extent=None)  # accepted by the scan
-    from semsight_bench.floorplans.rplan import load_rplan
-
     return load_rplan(config.rplan_files[index])
 
 
 def build_shard(config: GenerateConfig, task: ShardTask) -> fmt.ShardData:
     """Simulate every layout of ``task`` and assemble its arrays (pure function of config and task)."""
-    from semsight_bench.sim import SimConfig
-
     sim_cfg = SimConfig.from_dict(config.sim)
     frame = FrameConfig.from_dict(config.frame)
     labels, paths, steps, explored, ids, seeds, counts = [], [], [], [], [], [], []
@@ -199,9 +201,6 @@ def explore_in_frame(plan: Floorplan, sim_cfg, frame: FrameConfig, seed: int):
     The start is drawn on the trimmed plan with ``seed`` (the explorer's rule and stream: start, then
     heading), so the robot frame can put it at the canvas centre before the episode runs.
     """
-    from semsight_bench.sim import run_exploration
-    from semsight_bench.sim.explorer import draw_start
-
     trimmed = trim(plan)
     check_fits(trimmed, frame)
     if frame.kind == "centred":
@@ -250,7 +249,8 @@ def _remove_dataset_files(out: Path) -> None:
             p.unlink()
 
 
-def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str], freq_frames: int) -> list[float]:
+def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str],
+                      freq_frames: int) -> list[float]:
     """Class frequencies over unexplored pixels of the first ``freq_frames`` frames of train layouts."""
     total = np.zeros(sem.NUM_CLASSES, dtype=np.float64)
     for task in tasks:
@@ -282,8 +282,6 @@ def generate_dataset(
     config.validate()
     if workers < 1:
         raise UserError(f"generate: workers must be >= 1, got {workers}")
-    from semsight_bench.sim import SimConfig
-
     SimConfig.from_dict(config.sim).validate()
     t0 = time.perf_counter()
     out = Path(out)
@@ -296,8 +294,8 @@ def generate_dataset(
     stored_cfg, recorded = _existing_record(out)
     if stored_cfg is not None and stored_cfg != cfg_json:
         raise UserError(
-            f"{out}: holds a dataset made with a different config (differs in: {_describe_diff(stored_cfg, cfg_json)}); "
-            "use another --out or --overwrite to start again"
+            f"{out}: holds a dataset made with a different config (differs in: "
+            f"{_describe_diff(stored_cfg, cfg_json)}); use another --out or --overwrite to start again"
         )
     tasks = plan_shards(config)
     done: dict[str, str] = {}
@@ -311,12 +309,14 @@ def generate_dataset(
 
     def record(file: str, sha: str) -> None:
         done[file] = sha
-        fmt.atomic_write_bytes(out / PROGRESS_NAME, json.dumps({"config": cfg_json, "shards": done}, indent=1).encode())
+        fmt.atomic_write_bytes(out / PROGRESS_NAME,
+                               json.dumps({"config": cfg_json, "shards": done}, indent=1).encode())
         if on_shard is not None:
             on_shard(file)
 
     if todo:
-        (out / fmt.MANIFEST_NAME).unlink(missing_ok=True)  # the dataset is incomplete until the manifest lands
+        # the dataset is incomplete until the manifest lands
+        (out / fmt.MANIFEST_NAME).unlink(missing_ok=True)
         record_args = [(config, t, str(out)) for t in todo]
         bar = _progress_bar(len(tasks), reused, progress)
         try:
@@ -344,8 +344,6 @@ def _progress_bar(total: int, initial: int, enabled: bool) -> Callable[..., None
     """A tqdm bar over shards (stderr), or a no-op when disabled."""
     if not enabled:
         return lambda n, close=False: None
-    from tqdm import tqdm
-
     bar = tqdm(total=total, initial=initial, unit="shard", desc="generate", file=sys.stderr)
 
     def update(n: int, close: bool = False) -> None:

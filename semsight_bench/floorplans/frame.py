@@ -79,7 +79,8 @@ def trim(plan: Floorplan) -> Floorplan:
     """The plan cut to its footprint's bounding box (outside beyond it carries no information)."""
     r0, c0, r1, c1 = footprint_box(plan.labels)
     return Floorplan(np.ascontiguousarray(plan.labels[r0:r1, c0:c1]),
-                     np.ascontiguousarray(plan.instances[r0:r1, c0:c1]), plan.source, plan.id, dict(plan.meta))
+                     np.ascontiguousarray(plan.instances[r0:r1, c0:c1]), plan.source, plan.id,
+                     dict(plan.meta))
 
 
 def check_fits(plan: Floorplan, frame: FrameConfig) -> None:
@@ -125,7 +126,8 @@ def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
 
 
 def place_for_episode(plan: Floorplan, frame: FrameConfig, start: tuple[int, int] | None) -> Floorplan:
-    """The episode's plan: trimmed ``plan`` placed by ``frame`` (``start`` in trimmed-plan cells, robot frame)."""
+    """The episode's plan: trimmed ``plan`` placed by ``frame`` (``start`` in trimmed-plan cells, robot
+    frame)."""
     if frame.kind == "centred":
         return paste(plan, frame.canvas, centred_offset(plan, frame))
     if start is None:
@@ -152,7 +154,8 @@ def shift(plan: Floorplan, offset: tuple[int, int]) -> Floorplan:
 
 
 def on_canvas(plan: Floorplan, frame: FrameConfig) -> Floorplan:
-    """``plan`` trimmed and centred on the frame's canvas: a stored layout that navigation episodes re-place."""
+    """``plan`` trimmed and centred on the frame's canvas: a stored layout that navigation episodes
+    re-place."""
     trimmed = trim(plan)
     check_fits(trimmed, frame)
     return paste(trimmed, frame.canvas, centred_offset(trimmed, frame))

@@ -29,7 +29,8 @@ def _summary(values: list[float]) -> dict[str, float]:
 
 
 def room_counts(plan: Floorplan) -> np.ndarray:
-    """Rooms per room class (6,): distinct instance ids per class; 8-connected components where ids are missing."""
+    """Rooms per room class (6,): distinct instance ids per class; 8-connected components where ids are
+    missing."""
     lab, inst = plan.labels, plan.instances
     counts = np.zeros(sem.NUM_ROOM_CLASSES, np.int64)
     room = lab < sem.NUM_ROOM_CLASSES
@@ -157,7 +158,8 @@ FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
 
 
 def _footprint_bbox(labels: np.ndarray) -> tuple[int, int, int, int] | None:
-    """(row0, col0, row1, col1), end-exclusive, of the footprint's bounding box; None for an empty footprint."""
+    """(row0, col0, row1, col1), end-exclusive, of the footprint's bounding box; None for an empty
+    footprint."""
     foot = labels != sem.OUTSIDE
     rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
     if rows.size == 0:
@@ -215,7 +217,8 @@ def front_distances(plan: Floorplan) -> dict[int, float]:
 def structure_stats(plan: Floorplan) -> dict[str, float]:
     """Structural numbers of one plan (door graph, corridors, room shapes, placement); see floorplan_stats.
 
-    ``<class>_front_distance`` keys appear only for the classes the plan has (their means are over those plans).
+    ``<class>_front_distance`` keys appear only for the classes the plan has (their means are over those
+    plans).
     """
     shapes = room_shapes(plan)
     adj, front = door_graph(plan)
@@ -231,7 +234,8 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "main_living_share": shapes[main][1] / foot if main is not None and foot else 0.0,
         "depth_max": float(max(depth.values(), default=0)),
         "depth_mean": float(np.mean(list(depth.values()))) if depth else 0.0,
-        "off_living_share": float(np.mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i]) for i in others]))
+        "off_living_share": float(np.mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i])
+                                           for i in others]))
         if others else 0.0,
         "corridors": float(len(corridors)),
         "leaf_share": float(np.mean([len(adj[i]) == 1 for i in rooms])) if rooms else 0.0,
@@ -268,7 +272,8 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         for c in AREA_CLASSES:
             area[c].append(hist[c] / foot if foot else 0.0)
         doors.append(cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)[0] - 1)
-        front_doors.append(cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)[0] - 1)
+        front_doors.append(
+            cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)[0] - 1)
         k, d = footprint_shape(lab)
         corners.append(k)
         deficit.append(d)
@@ -283,7 +288,8 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         "rooms_per_plan": {sem.CLASS_NAMES[c]: _summary(per_class[c]) for c in sem.ROOM_CLASSES},
         "rooms_total": _summary(totals),
         "room_count_histogram": count_hist,
-        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area[c])) if n else 0.0 for c in AREA_CLASSES},
+        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area[c])) if n else 0.0
+                                       for c in AREA_CLASSES},
         "interior_doors_per_plan": _summary(doors),
         "front_doors_per_plan": _summary(front_doors),
         "footprint_fraction": _summary(foot_frac),
@@ -292,7 +298,8 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         "hull_deficit": _summary(deficit),
         "structure": {k: _summary(v) for k, v in structure.items()},
         "plans_with_corridor": float(np.mean([c > 0 for c in structure.get("corridors", [])])) if n else 0.0,
-        "depth_histogram": {str(k): v for k, v in sorted(Counter(int(d) for d in structure.get("depth_max", [])).items())},
+        "depth_histogram": {str(k): v for k, v in
+                            sorted(Counter(int(d) for d in structure.get("depth_max", [])).items())},
     }
 
 
@@ -301,13 +308,15 @@ def format_stats_table(stats: dict) -> str:
     lines = [f"plans: {stats['plans']} ({stats['distinct_plans']} distinct)  sources: "
              + ", ".join(f"{k}={v}" for k, v in stats["sources"].items())]
     lines.append("")
-    lines.append(f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  count histogram")
+    lines.append(f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  "
+                 "count histogram")
     for name, s in stats["rooms_per_plan"].items():
         hist = " ".join(f"{k}:{v}" for k, v in stats["room_count_histogram"][name].items())
         lines.append(f"{name:<14}{s['mean']:>16.2f}{s['min']:>6.0f}{s['max']:>6.0f}  "
                      f"{100 * stats['area_fraction_of_footprint'][name]:>15.1f}%  {hist}")
     for name in ("doorway", "wall", "entrance_door"):
-        lines.append(f"{name:<14}{'':>16}{'':>6}{'':>6}  {100 * stats['area_fraction_of_footprint'][name]:>15.1f}%")
+        lines.append(f"{name:<14}{'':>16}{'':>6}{'':>6}  "
+                     f"{100 * stats['area_fraction_of_footprint'][name]:>15.1f}%")
     lines.append("")
     for key, label, scale, unit in (("rooms_total", "rooms per plan", 1, ""),
                                     ("interior_doors_per_plan", "interior doors per plan", 1, ""),
@@ -356,7 +365,8 @@ STRUCTURE_LABELS = {
 def comparison_rows(stats: dict) -> list[tuple[str, str]]:
     """(label, formatted value) rows of the side-by-side comparison, for one ``floorplan_stats`` result."""
     rows = [("plans", f"{stats['plans']}"), ("rooms per plan (min-max)",
-            f"{stats['rooms_total']['mean']:.2f} ({stats['rooms_total']['min']:.0f}-{stats['rooms_total']['max']:.0f})")]
+            f"{stats['rooms_total']['mean']:.2f} "
+            f"({stats['rooms_total']['min']:.0f}-{stats['rooms_total']['max']:.0f})")]
     for name in ("bedroom", "living_room", "kitchen", "bathroom", "balcony", "storage"):
         rows.append((f"{name} per plan / % footprint", f"{stats['rooms_per_plan'][name]['mean']:.2f} / "
                      f"{100 * stats['area_fraction_of_footprint'][name]:.1f}%"))

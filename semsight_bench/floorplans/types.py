@@ -13,7 +13,8 @@ from semsight_bench import semantics as sem
 
 @dataclass(frozen=True)
 class Room:
-    """One room instance: its instance id, channel class, pixel area and bbox (r0, c0, r1, c1), end-exclusive."""
+    """One room instance: its instance id, channel class, pixel area and bbox (r0, c0, r1, c1),
+    end-exclusive."""
 
     instance: int
     cls: int
@@ -54,7 +55,8 @@ class Floorplan:
             raise ValueError(f"floorplan {self.id}: labels must be 2-D, got shape {self.labels.shape}")
         if self.instances.shape != self.labels.shape:
             raise ValueError(
-                f"floorplan {self.id}: instances shape {self.instances.shape} != labels shape {self.labels.shape}"
+                f"floorplan {self.id}: instances shape {self.instances.shape} != labels shape "
+                f"{self.labels.shape}"
             )
         if self.labels.dtype != np.uint8:
             raise ValueError(f"floorplan {self.id}: labels must be uint8, got {self.labels.dtype}")
@@ -79,7 +81,8 @@ class Floorplan:
             rr, cc = np.nonzero(self.instances == inst)
             classes = self.labels[rr, cc]
             cls = int(np.bincount(classes, minlength=sem.NUM_CLASSES).argmax())
-            rooms.append(Room(int(inst), cls, int(rr.size), (int(rr.min()), int(cc.min()), int(rr.max()) + 1, int(cc.max()) + 1)))
+            rooms.append(Room(int(inst), cls, int(rr.size), (int(rr.min()), int(cc.min()), int(rr.max()) + 1,
+                                                             int(cc.max()) + 1)))
         return rooms
 
     @cached_property
@@ -91,7 +94,8 @@ class Floorplan:
             n, _, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
             for k in range(1, n):
                 x, y, w, h, area = stats[k]
-                doors.append(Door(cls, int(area), (int(y), int(x), int(y + h), int(x + w)), (float(cents[k][1]), float(cents[k][0]))))
+                doors.append(Door(cls, int(area), (int(y), int(x), int(y + h), int(x + w)),
+                                  (float(cents[k][1]), float(cents[k][0]))))
         return doors
 
     def room_classes_present(self) -> list[int]:

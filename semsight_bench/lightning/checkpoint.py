@@ -13,6 +13,10 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import torch
+
+from datamodules import ExplorationDataModule
+from predictors.registry import resolve_predictor_class
 from semsight_bench.errors import UserError
 
 EXPECTED_CHANNELS = 14
@@ -20,20 +24,18 @@ EXPECTED_CHANNELS = 14
 
 def resolve_class(name: str, where: str = "--model") -> type:
     """A predictor class from a built-in name or a dotted path (the project's one resolver)."""
-    from predictors.registry import resolve_predictor_class
-
     return resolve_predictor_class(name, where)
 
 
 def _read_checkpoint(path: Path) -> dict[str, Any]:
-    import torch
-
     if not path.is_file():
         raise UserError(f"{path}: checkpoint not found")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, ModuleNotFoundError, AttributeError) as exc:
-        raise UserError(f"{path}: unreadable checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from exc
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, ModuleNotFoundError,
+            AttributeError) as exc:
+        raise UserError(f"{path}: unreadable checkpoint ({type(exc).__name__}: "
+                        f"{str(exc).splitlines()[0] if str(exc) else ''})") from exc
     except Exception as exc:  # pickle errors of a corrupt file come in many types
         raise UserError(f"{path}: unreadable checkpoint ({type(exc).__name__})") from exc
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
@@ -45,7 +47,8 @@ def check_channels(model: Any, where: str, expected: int = EXPECTED_CHANNELS) ->
     """Refuse a model built for another input channel count."""
     channels = getattr(model, "in_channels", None)
     if channels is not None and int(channels) != expected:
-        raise UserError(f"{where}: the predictor takes {channels} input channels, navigation feeds {expected}")
+        raise UserError(
+            f"{where}: the predictor takes {channels} input channels, navigation feeds {expected}")
 
 
 def load_predictor(
@@ -69,35 +72,37 @@ def load_predictor(
         elif model is not None:
             cls = resolve_class(model)
         else:
-            raise UserError(f"{path}: checkpoint has no 'predictor_class' entry; name its class with --model NAME")
+            raise UserError(f"{path}: checkpoint has no 'predictor_class' entry; name its class with --model "
+                            "NAME")
         hp = raw.get("hyper_parameters") or {}
         if "in_channels" in hp and int(hp["in_channels"]) != EXPECTED_CHANNELS:
-            raise UserError(f"{path}: trained with in_channels={hp['in_channels']}, navigation feeds {EXPECTED_CHANNELS}")
+            raise UserError(f"{path}: trained with in_channels={hp['in_channels']}, navigation feeds "
+                            f"{EXPECTED_CHANNELS}")
         try:
             net = cls.load_from_checkpoint(path, map_location="cpu", weights_only=False)
         except UserError:
             raise
         except (RuntimeError, KeyError, TypeError) as exc:
-            raise UserError(f"{path}: cannot load into {cls.__name__} ({type(exc).__name__}: {str(exc).splitlines()[0]})") from exc
+            raise UserError(f"{path}: cannot load into {cls.__name__} ({type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0]})") from exc
     else:
         cls = resolve_class(model)  # type: ignore[arg-type]
         if getattr(cls, "learned", True):
-            raise UserError(f"--model {model}: a learned predictor needs its trained weights: pass --ckpt model.ckpt")
+            raise UserError(f"--model {model}: a learned predictor needs its trained weights: pass --ckpt "
+                            "model.ckpt")
         net = cls()
         if getattr(net, "needs_fitting", False):
             if data_dir is None:
-                raise UserError(f"--model {model}: must be fitted: pass --data DIR (fits on its train split) or --ckpt")
-            from datamodules import ExplorationDataModule
-
+                raise UserError(f"--model {model}: must be fitted: pass --data DIR (fits on its train split) "
+                                "or --ckpt")
             net.fit_baseline(ExplorationDataModule(data_dir=str(data_dir)))
     check_channels(net, f"predictor {cls.__name__}")
     return net.to(select_device(device)).eval()
 
 
 def select_device(device: str = "auto") -> Any:
-    """``torch.device`` for "cpu", "cuda" or "auto" (cuda when available); clear error for cuda without a GPU."""
-    import torch
-
+    """``torch.device`` for "cpu", "cuda" or "auto" (cuda when available); clear error for cuda without a
+    GPU."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if device == "cuda" and not torch.cuda.is_available():

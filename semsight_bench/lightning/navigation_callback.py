@@ -23,11 +23,14 @@ import numpy as np
 from lightning.pytorch import Callback, LightningModule, Trainer
 
 from semsight_bench.floorplans.frame import FrameConfig, frame_of, on_canvas
+from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
 from semsight_bench.navigation.config import NavigationConfig
+from semsight_bench.navigation.data import load_split_plans
 from semsight_bench.navigation.episodes import EpisodeList, make_episodes
 from semsight_bench.navigation.metrics import EpisodeResult, summarize
 from semsight_bench.navigation.policies import make_policy
 from semsight_bench.navigation.runner import BatchedPredictor, run_policy
+from semsight_bench.sim import SimConfig
 
 PROCEDURAL_SEED = 1_000_000
 LOGGED = ("steps", "steps_to_reach", "success", "spl", "exploration_ratio", "exploration_ratio_canvas")
@@ -63,7 +66,8 @@ class NavigationEvalCallback(Callback):
         self.num_episodes = int(episodes)
         self.num_layouts = int(layouts)
         self.max_steps = int(max_steps)
-        nav = navigation if isinstance(navigation, NavigationConfig) else NavigationConfig.from_dict(navigation)
+        nav = (navigation if isinstance(navigation, NavigationConfig)
+               else NavigationConfig.from_dict(navigation))
         self.seed = nav.seed if seed is None else int(seed)  # None: the navigation config's seed
         self.config = nav.with_(episodes=self.num_episodes, max_steps=self.max_steps, seed=self.seed,
                                 pq_source="target" if nav.pq_source == "truth" else nav.pq_source)
@@ -84,19 +88,13 @@ class NavigationEvalCallback(Callback):
     def _prepare(self, trainer: Trainer) -> None:
         if self._episodes is not None:
             return
-        from semsight_bench.sim import SimConfig
-
         dm = getattr(trainer, "datamodule", None)
         data_dir = self.data_dir or (getattr(dm, "data_dir", None) if dm is not None else None)
         if data_dir is not None and (Path(data_dir) / "manifest.json").is_file():
-            from semsight_bench.navigation.data import load_split_plans
-
             plans, sim_config, manifest = load_split_plans(data_dir, "val", self.num_layouts)
             frame = frame_of(manifest.config)
             source = {"data": str(data_dir), "split": "val"}
         else:
-            from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
-
             hp = getattr(dm, "hparams", {}) if dm is not None else {}
             proc = self.procedural if self.procedural is not None else (hp.get("procedural") if hp else None)
             sim = self.sim if self.sim is not None else (hp.get("sim") if hp else None)
@@ -109,8 +107,8 @@ class NavigationEvalCallback(Callback):
         if self.sim is not None and data_dir is not None:
             sim_config = SimConfig.from_dict(self.sim)
         self._plans, self._sim_config = plans, sim_config
-        self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps, source,
-                                       frame=frame)
+        self._episodes = make_episodes(plans, self.num_episodes, self.seed, sim_config, self.max_steps,
+                                       source, frame=frame)
 
     def _policy(self, name: str):
         return make_policy(name, self.config)
@@ -141,8 +139,8 @@ class NavigationEvalCallback(Callback):
         values.update({f"nav/frontier_{k}": v for k, v in self._frontier.items()})
         assert self._frontier_records is not None
         for key in ("steps", "steps_to_reach"):
-            values[f"nav/{key}_vs_frontier"] = float(np.mean(np.subtract([getattr(r, key) for r in recs],
-                                                                         [getattr(r, key) for r in self._frontier_records])))
+            values[f"nav/{key}_vs_frontier"] = float(np.mean(np.subtract(
+                [getattr(r, key) for r in recs], [getattr(r, key) for r in self._frontier_records])))
         self.last = values
         bar = {k: v for k, v in values.items() if k in PROG_BAR}
         rest = {k: v for k, v in values.items() if k not in PROG_BAR}

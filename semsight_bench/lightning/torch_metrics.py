@@ -157,7 +157,8 @@ def pq_histogram_torch(
     """(6, 2, bins) int64 counts of the target-logit bin per query class and label over ``valid``
     (:func:`functional.pq_histogram`; an unweighted ``bincount``, deterministic on accelerators)."""
     x = torch.nan_to_num(target_logits.to(torch.float32).double(), nan=-logit_range)
-    idx = torch.floor((x.clamp(-logit_range, logit_range) + logit_range) * (bins / (2.0 * logit_range))).long()
+    idx = torch.floor((x.clamp(-logit_range, logit_range) + logit_range)
+                      * (bins / (2.0 * logit_range))).long()
     idx = idx.clamp(0, bins - 1)
     code = (query.long().view(-1, 1, 1) * 2 + target.long()) * bins + idx
     n = len(ROOM_CLASSES) * 2 * bins

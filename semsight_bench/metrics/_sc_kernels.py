@@ -132,7 +132,8 @@ def room_adjacency(label_map: np.ndarray, num_room_classes: int, min_area: int, 
                 a = room[i]
                 if a == 0:
                     continue
-                # runs of row r2 with horizontal gap <= radius: end >= start_i - radius, start <= end_i + radius
+                # runs of row r2 with horizontal gap <= radius: end >= start_i - radius,
+                # start <= end_i + radius
                 while j < j_end and end[j] < start[i] - radius:
                     j += 1
                 k = j

@@ -355,7 +355,8 @@ def brier_score(prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None =
 
 
 def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> dict[str, float]:
-    """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` for the given classes (room classes by default)."""
+    """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` for the given classes (room classes by
+    default)."""
     precision, recall, f1 = precision_recall_f1(cm)
     out: dict[str, float] = {}
     for c in classes:
@@ -368,7 +369,8 @@ def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> d
 
 # ----------------------------------------------------------------------------- ranking (P_q AUC / AP)
 def pq_bin_index(logits: np.ndarray, bins: int = PQ_BINS, logit_range: float = PQ_LOGIT_RANGE) -> np.ndarray:
-    """Histogram bin of each target logit: ``floor((clip(x, -R, R) + R) * bins / 2R)``, top edge in the last bin.
+    """Histogram bin of each target logit: ``floor((clip(x, -R, R) + R) * bins / 2R)``, top edge in the last
+    bin.
 
     Computed in float64 from the float32 logit (as the compiled metric pass does); NaN goes to bin 0.
     """
@@ -395,7 +397,8 @@ def pq_histogram(
     _check_same_shape("valid", valid, "labels", labels)
     q = np.asarray(query, dtype=np.int64).reshape(-1)
     if labels.ndim != 3 or q.size != labels.shape[0]:
-        raise ValueError(f"query must have one entry per sample of (B,H,W) labels, got {q.size} for {labels.shape}")
+        raise ValueError(f"query must have one entry per sample of (B,H,W) labels, got {q.size} for "
+                         f"{labels.shape}")
     if q.size and (q.min() < 0 or q.max() >= len(ROOM_CLASSES)):
         raise ValueError(f"query must hold room classes 0-{len(ROOM_CLASSES) - 1}")
     qmap = np.broadcast_to(q[:, None, None], labels.shape)
@@ -421,7 +424,8 @@ def roc_auc_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
 def average_precision_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
     """Average precision sum_k (R_k - R_{k-1}) P_k, thresholds at the bins from the top (a bin's scores tie).
 
-    Equals step-wise AP (as sklearn's ``average_precision_score``) of the binned scores; NaN without positives.
+    Equals step-wise AP (as sklearn's ``average_precision_score``) of the binned scores; NaN without
+    positives.
     """
     neg = np.asarray(neg, dtype=np.float64)[::-1]
     pos = np.asarray(pos, dtype=np.float64)[::-1]
@@ -434,7 +438,8 @@ def average_precision_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
 
 
 def auc_tie_bound(neg: np.ndarray, pos: np.ndarray) -> float:
-    """Largest possible |binned AUC - AUC of the unbinned scores|: half the share of (pos, neg) pairs in one bin."""
+    """Largest possible |binned AUC - AUC of the unbinned scores|: half the share of (pos, neg) pairs in one
+    bin."""
     neg = np.asarray(neg, dtype=np.float64)
     pos = np.asarray(pos, dtype=np.float64)
     denom = neg.sum() * pos.sum()
@@ -442,7 +447,8 @@ def auc_tie_bound(neg: np.ndarray, pos: np.ndarray) -> float:
 
 
 def pq_ranking_scores(hist: np.ndarray) -> tuple[float, float]:
-    """(mean ROC-AUC, mean AP) over the query classes of a (6, 2, bins) histogram having both labels; NaN if none."""
+    """(mean ROC-AUC, mean AP) over the query classes of a (6, 2, bins) histogram having both labels; NaN if
+    none."""
     hist = np.asarray(hist)
     aucs, aps = [], []
     for q in range(hist.shape[0]):

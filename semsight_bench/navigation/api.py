@@ -13,8 +13,14 @@ from pathlib import Path
 from typing import Any
 
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import frame_of
 from semsight_bench.navigation.config import NavigationConfig
-from semsight_bench.navigation.records import NavResults
+from semsight_bench.navigation.data import load_split_plans
+from semsight_bench.navigation.episodes import load_episodes, make_episodes
+from semsight_bench.navigation.policies import make_policy
+from semsight_bench.navigation.records import NavResults, write_results
+from semsight_bench.navigation.render import write_figures
+from semsight_bench.navigation.runner import make_predictor, model_device, run_policies
 
 
 def run_navigation(
@@ -28,13 +34,6 @@ def run_navigation(
 ) -> NavResults:
     """Run the navigation protocol; ``predictor`` (a model mapping (x, q) to (global, target) logits) steers
     ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config."""
-    from semsight_bench.floorplans.frame import frame_of
-    from semsight_bench.navigation.data import load_split_plans
-    from semsight_bench.navigation.episodes import load_episodes, make_episodes
-    from semsight_bench.navigation.policies import make_policy
-    from semsight_bench.navigation.records import write_results
-    from semsight_bench.navigation.runner import make_predictor, model_device, run_policies
-
     config = (config or NavigationConfig()).validate()
     data_dir = Path(data_dir)
     plans, sim_config, manifest = load_split_plans(data_dir, split, config.layouts)
@@ -54,7 +53,8 @@ def run_navigation(
     policies = [make_policy(n, config) for n in config.policies]
     keep = {e.index for e in episodes.episodes[: config.render]}
     t0 = time.perf_counter()
-    records, traces, stats = run_policies(plans, episodes, policies, sim_config, agent_predictor, config.lockstep, keep)
+    records, traces, stats = run_policies(plans, episodes, policies, sim_config, agent_predictor,
+                                          config.lockstep, keep)
     elapsed = time.perf_counter() - t0
     device = None
     if predictor is not None and hasattr(predictor, "parameters") and config.pq_source != "truth":
@@ -81,8 +81,6 @@ def run_navigation(
             raise UserError(f"--out {out}: is a directory, expected a JSON file path")
         write_results(out, results)
         if config.render:
-            from semsight_bench.navigation.render import write_figures
-
-            write_figures(out.parent, lambda e: e.plan(plans).labels, episodes.episodes[: config.render], traces,
-                          prefix=out.stem)
+            write_figures(out.parent, lambda e: e.plan(plans).labels, episodes.episodes[: config.render],
+                          traces, prefix=out.stem)
     return results

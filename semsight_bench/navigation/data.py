@@ -16,6 +16,7 @@ from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import DatasetFormatError, load_manifest, read_shard
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.types import Floorplan
+from semsight_bench.sim import SimConfig
 
 
 def instances_from_labels(labels: np.ndarray) -> np.ndarray:
@@ -33,8 +34,6 @@ def instances_from_labels(labels: np.ndarray) -> np.ndarray:
 
 def load_split_plans(data_dir: str | Path, split: str = "test", max_layouts: int | None = None):
     """(plans, SimConfig of the dataset, manifest) for one split, in shard order."""
-    from semsight_bench.sim import SimConfig
-
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise UserError(f"--data {data_dir}: directory not found")

@@ -30,8 +30,10 @@ from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.frame import FrameConfig, episode_offset, shift
+from semsight_bench.navigation import world
 from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.seeding import rng_for
+from semsight_bench.sim import SimConfig
 
 _DEFAULTS = NavigationConfig()  # the step budget's default is the config's
 
@@ -103,14 +105,14 @@ class EpisodeList:
         if raw.get("format") != EPISODES_FORMAT:
             raise UserError(f"{where}: field 'format' is {raw.get('format')!r}, expected {EPISODES_FORMAT!r}")
         if raw.get("version") != EPISODES_VERSION:
-            raise UserError(f"{where}: field 'version' is {raw.get('version')!r}, expected {EPISODES_VERSION}")
-        for key, kind in (("seed", int), ("max_steps", int), ("sim", dict), ("layout_ids", list), ("episodes", list)):
+            raise UserError(
+                f"{where}: field 'version' is {raw.get('version')!r}, expected {EPISODES_VERSION}")
+        for key, kind in (("seed", int), ("max_steps", int), ("sim", dict), ("layout_ids", list),
+                          ("episodes", list)):
             if not isinstance(raw.get(key), kind) or isinstance(raw.get(key), bool):
                 raise UserError(f"{where}: field '{key}' missing or not a {kind.__name__}")
         if raw["max_steps"] < 1:
             raise UserError(f"{where}: field 'max_steps' must be >= 1, got {raw['max_steps']}")
-        from semsight_bench.sim import SimConfig
-
         try:
             SimConfig.from_dict(raw["sim"])
         except UserError as exc:
@@ -140,14 +142,17 @@ class EpisodeList:
             if ep.target not in sem.ROOM_CLASSES:
                 raise UserError(f"{at}: field 'target' is {ep.target}, expected a room class 0-5")
             if not 0 <= ep.layout_index < len(layout_ids) or layout_ids[ep.layout_index] != ep.layout_id:
-                raise UserError(f"{at}: layout_index {ep.layout_index} / layout_id {ep.layout_id!r} do not match 'layout_ids'")
+                raise UserError(f"{at}: layout_index {ep.layout_index} / layout_id {ep.layout_id!r} do not "
+                                "match 'layout_ids'")
             if not np.isfinite(ep.shortest_path_px) or ep.shortest_path_px < 0:
                 raise UserError(f"{at}: field 'shortest_path_px' must be a finite number >= 0")
             episodes.append(ep)
-        return cls(episodes, int(raw["seed"]), dict(raw["sim"]), int(raw["max_steps"]), layout_ids, dict(raw.get("source") or {}))
+        return cls(episodes, int(raw["seed"]), dict(raw["sim"]), int(raw["max_steps"]), layout_ids,
+                   dict(raw.get("source") or {}))
 
     def check_plans(self, plans: Sequence, where: str = "episode list") -> None:
-        """Check that ``plans`` are the layouts this list was made for (ids, starts traversable, targets present)."""
+        """Check that ``plans`` are the layouts this list was made for (ids, starts traversable, targets
+        present)."""
         if len(plans) != len(self.layout_ids):
             raise UserError(f"{where}: made for {len(self.layout_ids)} layouts, got {len(plans)}")
         for i, (plan, lid) in enumerate(zip(plans, self.layout_ids, strict=True)):
@@ -157,12 +162,16 @@ class EpisodeList:
             try:
                 labels = e.plan(plans).labels
             except ValueError as exc:
-                raise UserError(f"{where}: episodes[{e.index}] offset {e.offset} does not fit {e.layout_id}: {exc}") from exc
+                raise UserError(f"{where}: episodes[{e.index}] offset {e.offset} does not fit {e.layout_id}: "
+                                f"{exc}") from exc
             r, c = e.start
-            if not (0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]) or not sem.traversable_mask(labels[r, c]):
-                raise UserError(f"{where}: episodes[{e.index}] start {e.start} is not a traversable cell of {e.layout_id}")
+            if not (0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]) \
+                    or not sem.traversable_mask(labels[r, c]):
+                raise UserError(f"{where}: episodes[{e.index}] start {e.start} is not a traversable cell of "
+                                f"{e.layout_id}")
             if not (labels == e.target).any():
-                raise UserError(f"{where}: episodes[{e.index}] target {sem.CLASS_NAMES[e.target]} is absent from {e.layout_id}")
+                raise UserError(f"{where}: episodes[{e.index}] target {sem.CLASS_NAMES[e.target]} is absent "
+                                f"from {e.layout_id}")
 
 
 def save_episodes(path: str | Path, episodes: EpisodeList) -> Path:
@@ -173,10 +182,12 @@ def save_episodes(path: str | Path, episodes: EpisodeList) -> Path:
 
 
 def load_episodes(path: str | Path) -> EpisodeList:
-    """Read and validate an episode list written by `save_episodes` (or the ``episodes`` entry of a result JSON)."""
+    """Read and validate an episode list written by `save_episodes` (or the ``episodes`` entry of a result
+    JSON)."""
     path = Path(path)
     raw = read_json_file(path, "episode list not found", UserError)
-    if isinstance(raw, dict) and raw.get("format") != EPISODES_FORMAT and isinstance(raw.get("episodes"), dict):
+    if isinstance(raw, dict) and raw.get("format") != EPISODES_FORMAT \
+            and isinstance(raw.get("episodes"), dict):
         raw = raw["episodes"]  # a navigation result file embeds its episode list
     return EpisodeList.from_json(raw, str(path))
 
@@ -200,8 +211,6 @@ def make_episodes(
 ) -> EpisodeList:
     """Draw ``num_episodes`` valid episodes over ``plans`` (see the module docstring for the rule); ``frame``
     (the dataset's; None: centred, the stored placement kept) places each episode."""
-    from semsight_bench.navigation import world
-
     if num_episodes < 1:
         raise UserError(f"episodes: must be >= 1, got {num_episodes}")
     if not plans:
@@ -237,7 +246,8 @@ def make_episodes(
         if episode is None:
             failures += 1
             if failures > 10 * len(plans) + num_episodes:
-                raise UserError(f"episodes: could only draw {len(episodes)} of {num_episodes} valid episodes from {len(plans)} layouts")
+                raise UserError(f"episodes: could only draw {len(episodes)} of {num_episodes} valid episodes "
+                                f"from {len(plans)} layouts")
             continue
         episodes.append(episode)
     return EpisodeList(

@@ -49,7 +49,8 @@ LAYOUT_METHOD, EPISODE_METHOD = "layout-bootstrap", "episode-bootstrap"
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """What one policy did on one episode: one JSON record (the keys of docs/navigation.md, plus diagnostics)."""
+    """What one policy did on one episode: one JSON record (the keys of docs/navigation.md, plus
+    diagnostics)."""
 
     episode: int
     policy: str
@@ -187,7 +188,8 @@ def _fmt(iv: dict, pct: bool = False) -> str:
 
 
 COLUMNS = (("Steps", "steps", False), ("Reach", "steps_to_reach", False), ("Success %", "success", True),
-           ("SPL %", "spl", True), ("ER in %", "exploration_ratio", True), ("ER canvas %", "exploration_ratio_canvas", True))
+           ("SPL %", "spl", True), ("ER in %", "exploration_ratio", True),
+           ("ER canvas %", "exploration_ratio_canvas", True))
 
 
 def format_table(summary: dict, per_class: bool = True, baseline: str = "frontier") -> str:
@@ -205,11 +207,14 @@ def format_table(summary: dict, per_class: bool = True, baseline: str = "frontie
         parts = []
         for label, key in (("Steps", "steps"), ("Reach", "steps_to_reach"), ("SPL", "spl")):
             s = d[f"{key}_difference"]
-            ci = "" if s["low"] is None else f" [{s['low']:+.{3 if key == 'spl' else 1}f},{s['high']:+.{3 if key == 'spl' else 1}f}]"
+            ci = "" if s["low"] is None else (f" [{s['low']:+.{3 if key == 'spl' else 1}f},"
+                                              f"{s['high']:+.{3 if key == 'spl' else 1}f}]")
             parts.append(f"{label} {s['mean']:+.{3 if key == 'spl' else 1}f}{ci}")
-        lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): " + "; ".join(parts))
+        lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): "
+                     + "; ".join(parts))
     method = (summary.get("interval") or {}).get("method", LAYOUT_METHOD)
     over = "layouts (a layout's episodes together)" if method == LAYOUT_METHOD else "episodes"
-    lines.append("Steps = steps to discover the target (headline), Reach = steps to stand on it; ER = exploration "
-                 f"ratio at discovery (inside the building / whole canvas). [95% CI]: bootstrap over {over}.")
+    lines.append("Steps = steps to discover the target (headline), Reach = steps to stand on it; ER = "
+                 "exploration ratio at discovery (inside the building / whole canvas). [95% CI]: bootstrap "
+                 f"over {over}.")
     return "\n".join(lines)

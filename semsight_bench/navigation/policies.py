@@ -12,8 +12,8 @@ target: once a seen target cell is reachable over known space it goes straight t
   plan usually hides: known clear cells cost 1, unknown cells ``unknown_cost`` (they may hold walls)
   plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue) plus ``blocked_cost`` times
   b = clip((P_blocked - t) / (1 - t), 0, 1), P_blocked the predicted probability that the cell is wall
-  or outside and t = ``blocked_threshold`` (only confident predictions count; the path is planned through space the
-  model predicts traversable), known cells of rooms other than the living room / corridor and the
+  or outside and t = ``blocked_threshold`` (only confident predictions count; the path is planned through
+  space the model predicts traversable), known cells of rooms other than the living room / corridor and the
   target ``room_cost`` (rooms are dead ends off the hub).
   The robot follows the path to the last known clear cell before it enters unknown space and
   re-decides every ``decide_every`` steps (or on arrival, or when that cell stops being a frontier).
@@ -139,8 +139,8 @@ class FrontierRankPolicy(Policy):
     def config(self) -> dict[str, Any]:
         return {"name": self.name, "rule": self.rule.name, **self.rule.params(),
                 "repredict_every": self.repredict_every,
-                "score": "(max over cluster cells of window mean of P_q over unknown cells beyond margin_px + 1e-3)"
-                         " * exp(-d_geo / lambda_px)"}
+                "score": "(max over cluster cells of window mean of P_q over unknown cells beyond margin_px "
+                         "+ 1e-3) * exp(-d_geo / lambda_px)"}
 
 
 @njit(cache=True, nogil=True)
@@ -227,12 +227,14 @@ def _crop(active: np.ndarray, cell: tuple[int, int], margin: int) -> tuple[slice
     h, w = active.shape
     r0, r1 = min(int(rows[0]), cell[0]), max(int(rows[-1]), cell[0])
     c0, c1 = min(int(cols[0]), cell[1]), max(int(cols[-1]), cell[1])
-    return slice(max(r0 - margin, 0), min(r1 + margin + 1, h)), slice(max(c0 - margin, 0), min(c1 + margin + 1, w))
+    return (slice(max(r0 - margin, 0), min(r1 + margin + 1, h)),
+            slice(max(c0 - margin, 0), min(c1 + margin + 1, w)))
 
 
 @dataclass
 class MassPerCostPolicy(Policy):
-    """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost more)."""
+    """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost
+    more)."""
 
     rule: MassPerCostRule = field(default_factory=MassPerCostRule)
     repredict_every: int = _DEFAULTS.repredict_every
@@ -244,11 +246,11 @@ class MassPerCostPolicy(Policy):
         k = 2 * int(self.rule.wall_px) + 1
         self._wall_disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
-    def cost_map(self, explored: np.ndarray, traversable: np.ndarray, labels: np.ndarray, plan_mask: np.ndarray,
-                 target: int, blocked: np.ndarray | None = None) -> np.ndarray:
+    def cost_map(self, explored: np.ndarray, traversable: np.ndarray, labels: np.ndarray,
+                 plan_mask: np.ndarray, target: int, blocked: np.ndarray | None = None) -> np.ndarray:
         """(H,W) float64 per-cell cost: known clear 1 (``room_cost`` in side rooms), unknown ``unknown_cost``
-        (+ ``wall_cost`` near seen walls, + ``blocked_cost`` x ``blocked`` beyond ``blocked_threshold``), inf for known cells outside
-        ``plan_mask``."""
+        (+ ``wall_cost`` near seen walls, + ``blocked_cost`` x ``blocked`` beyond ``blocked_threshold``), inf
+        for known cells outside ``plan_mask``."""
         rule = self.rule
         unknown = ~explored
         cost = np.full(explored.shape, np.inf)
@@ -262,7 +264,8 @@ class MassPerCostPolicy(Policy):
         cost[unknown] = cu[unknown]
         cost[plan_mask] = 1.0
         if rule.room_cost != 1.0:
-            side = plan_mask & (labels < sem.NUM_ROOM_CLASSES) & (labels != sem.LIVING_ROOM) & (labels != target)
+            side = (plan_mask & (labels < sem.NUM_ROOM_CLASSES) & (labels != sem.LIVING_ROOM)
+                    & (labels != target))
             cost[side] = float(rule.room_cost)
         return cost
 
@@ -308,9 +311,11 @@ class MassPerCostPolicy(Policy):
     def config(self) -> dict[str, Any]:
         return {"name": self.name, "rule": self.rule.name, **self.rule.params(),
                 "repredict_every": self.repredict_every,
-                "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px),"
-                         " d_w = weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost,"
-                         " + wall_cost within wall_px of a seen wall + blocked_cost x clip((P(wall or outside) - blocked_threshold) / (1 - blocked_threshold), 0, 1)); goal = exit cell of the path to the best u"}
+                "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + "
+                         "cost_offset_px), d_w = weighted geodesic cost (known clear 1, side rooms "
+                         "room_cost, unknown unknown_cost, + wall_cost within wall_px of a seen wall + "
+                         "blocked_cost x clip((P(wall or outside) - blocked_threshold) / (1 - "
+                         "blocked_threshold), 0, 1)); goal = exit cell of the path to the best u"}
 
 
 class OraclePolicy(Policy):
@@ -322,7 +327,8 @@ class OraclePolicy(Policy):
 
     def choose(self, obs: Observation) -> Any:
         mask = obs.truth.clear
-        dist, hit = planning.geodesic_distance(mask, [obs.ctx.state.cell], targets=obs.truth.target_mask(obs.target))
+        dist, hit = planning.geodesic_distance(mask, [obs.ctx.state.cell],
+                                               targets=obs.truth.target_mask(obs.target))
         if hit is None:
             return None
         return Route(hit, planning.extract_path(mask, dist, hit))

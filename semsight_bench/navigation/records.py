@@ -1,9 +1,9 @@
 """The navigation result file: episode list, per-episode records, summary and run config, as one JSON.
 
-``{"format": "semsight-nav-results", "version": 2 (protocol v2 metrics), "config": {...}, "episodes": <episode list>,
-"records": [EpisodeResult...], "summary": <metrics.summary_table>}``. Written atomically; read
-back with validation so that a result file can be re-summarised or compared without the code
-that produced it.
+``{"format": "semsight-nav-results", "version": 2 (protocol v2 metrics), "config": {...},
+"episodes": <episode list>, "records": [EpisodeResult...], "summary": <metrics.summary_table>}``.
+Written atomically; read back with validation so that a result file can be re-summarised or
+compared without the code that produced it.
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ def read_results(path: str | Path) -> NavResults:
         except (KeyError, TypeError) as exc:
             raise UserError(f"{path}: records[{i}] malformed ({type(exc).__name__}: {exc})") from exc
         if not 0 <= rec.episode < len(episodes):
-            raise UserError(f"{path}: records[{i}].episode {rec.episode} outside the {len(episodes)} episodes")
+            raise UserError(
+                f"{path}: records[{i}].episode {rec.episode} outside the {len(episodes)} episodes")
         records.append(rec)
     return NavResults(episodes, records, dict(raw.get("config") or {}))
 

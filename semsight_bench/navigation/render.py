@@ -90,7 +90,8 @@ def panel(labels: np.ndarray, trace: Trace, target: int, scale: int = SCALE) -> 
     return render.figure_rgb(trajectory_plot(labels, [trace], target, scale))
 
 
-def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str, Trace], scale: int = SCALE) -> np.ndarray:
+def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str, Trace],
+                   scale: int = SCALE) -> np.ndarray:
     """All policies' panels of one episode side by side with a legend and a caption."""
     caption = (f"episode {episode.index}: {episode.layout_id}, target {render.class_label(episode.target)}, "
                f"shortest path l = {episode.shortest_path_px:.0f} px")
@@ -100,7 +101,8 @@ def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str,
 
 def write_figures(out_dir: str | Path, labels_of, episodes: list[NavEpisode],
                   traces: Mapping[str, Mapping[int, Trace]], prefix: str = "nav") -> list[Path]:
-    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(episode)`` gives its map."""
+    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(episode)`` gives its
+    map."""
     paths = []
     for ep in episodes:
         per_policy = {name: t[ep.index] for name, t in traces.items() if ep.index in t}

@@ -1,4 +1,5 @@
-"""Run an episode list under several policies on in-memory plans; prediction-guided episodes advance in lockstep.
+"""Run an episode list under several policies on in-memory plans; prediction-guided episodes advance in
+lockstep.
 
 Policies without a predictor run episode by episode. For ``semsight`` up to ``lockstep`` episodes
 advance together, one step at a time: the episodes whose goal choice needs a fresh P_q this step
@@ -9,6 +10,7 @@ Results do not depend on ``lockstep`` or ``batch_size`` beyond floating-point ba
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from semsight_bench import semantics as sem
+from semsight_bench.encoding import encode_input
 from semsight_bench.navigation import world
 from semsight_bench.navigation.agent import NavAgent
 from semsight_bench.navigation.config import PRECISIONS, NavigationConfig
@@ -58,7 +61,7 @@ Prediction = np.ndarray | tuple[np.ndarray, np.ndarray | None]
 
 def model_device(model: Any) -> Any:
     """The device of a model's first parameter or buffer (cpu for a model without any)."""
-    import torch
+    import torch  # lazy: torch costs ~4 s; `semsight-bench --help` imports the navigation package
 
     for t in (*model.parameters(), *model.buffers()):
         return t.device
@@ -90,18 +93,14 @@ class BatchedPredictor:
 
     def _autocast(self) -> Any:
         """bfloat16 autocast for ``bf16-mixed`` (as Lightning's bf16-mixed at inference), else nothing."""
-        import contextlib
-
-        import torch
+        import torch  # lazy: torch costs ~4 s (see model_device)
 
         if self.precision_choice.bf16:
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
     def __call__(self, agents: Sequence[NavAgent]) -> list[Prediction]:
-        import torch
-
-        from semsight_bench.encoding import encode_input
+        import torch  # lazy: torch costs ~4 s (see model_device)
 
         out: list[Prediction] = []
         for k in range(0, len(agents), self.batch_size):
@@ -116,7 +115,8 @@ class BatchedPredictor:
                 if self.pq_source == "global":
                     target_logits = global_logits[torch.arange(len(chunk), device=qt.device), qt]
                 prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
-                walls = torch.sigmoid(global_logits[:, [sem.WALL, sem.OUTSIDE]].float()).sum(1).clamp_(max=1.0)
+                walls = (torch.sigmoid(global_logits[:, [sem.WALL, sem.OUTSIDE]].float())
+                         .sum(1).clamp_(max=1.0))
                 blocked = walls.cpu().numpy()
             out.extend((prob[i], blocked[i]) for i in range(len(chunk)))
         return out
@@ -138,8 +138,9 @@ AgentPredictor = Callable[[Sequence[NavAgent]], list[Prediction]]
 
 def make_predictor(pq_source: str, model: Any = None, batch_size: int = _DEFAULTS.batch_size,
                    precision: str = _DEFAULTS.precision) -> AgentPredictor | None:
-    """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a model);
-    ``precision`` (auto, 32-true, bf16-mixed) is resolved for the model's device (`semsight_bench.precision`)."""
+    """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a
+    model); ``precision`` (auto, 32-true, bf16-mixed) is resolved for the model's device
+    (`semsight_bench.precision`)."""
     if pq_source == "truth":
         return TruthPredictor()
     if model is None:
@@ -182,8 +183,8 @@ def run_policy(
         agents = []
         for e in eps[g : g + group]:
             plan = e.plan(plans)
-            agents.append(NavAgent(plan, _maps_for(plan, sim_config, cache, (e.layout_index, e.offset)), e, policy,
-                                   sim_config, episodes.max_steps, seed=episodes.seed))
+            agents.append(NavAgent(plan, _maps_for(plan, sim_config, cache, (e.layout_index, e.offset)), e,
+                                   policy, sim_config, episodes.max_steps, seed=episodes.seed))
         active = list(agents)
         while active:
             want = [a for a in active if a.prepare()]

@@ -37,7 +37,8 @@ def counted_unknown(unknown: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
 
 
 def window_mean_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
-    """(H,W) float32: mean of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell (0 if none)."""
+    """(H,W) float32: mean of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell (0 if
+    none)."""
     u = unknown.astype(np.float32)
     k = (2 * int(window_px) + 1,) * 2
     num = cv2.boxFilter(prob.astype(np.float32) * u, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
@@ -75,11 +76,14 @@ def cluster_scores(
 def window_mass_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
     """(H,W) float32: sum of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell."""
     k = (2 * int(window_px) + 1,) * 2
-    return cv2.boxFilter(prob.astype(np.float32) * unknown, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return cv2.boxFilter(prob.astype(np.float32) * unknown, -1, k, normalize=False,
+                         borderType=cv2.BORDER_CONSTANT)
 
 
-def mass_per_cost(mass: np.ndarray, dist: np.ndarray, candidates: np.ndarray, cost_offset_px: float) -> np.ndarray:
-    """(H,W) float64 score ``mass / (dist + cost_offset_px)`` on ``candidates`` with finite ``dist`` and mass > 0; -inf elsewhere.
+def mass_per_cost(mass: np.ndarray, dist: np.ndarray, candidates: np.ndarray,
+                  cost_offset_px: float) -> np.ndarray:
+    """(H,W) float64 score ``mass / (dist + cost_offset_px)`` on ``candidates`` with finite ``dist`` and
+    mass > 0; -inf elsewhere.
 
     The expected target mass a goal reveals per unit of (optimistic) path cost: a near small chance
     and a far large one are compared on one scale; the offset keeps cells next to the robot from

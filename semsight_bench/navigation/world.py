@@ -52,7 +52,8 @@ class PlanMaps:
         clear = planning.eroded_traversable(trav, int(sim_config.robot_radius))
         if not clear.any():  # tiny hand-made plans: fall back to the plain traversable mask
             clear = trav.copy()
-        return cls(labels, blocking_u8(labels), trav, clear, int(sim_config.robot_radius), labels != sem.OUTSIDE)
+        return cls(labels, blocking_u8(labels), trav, clear, int(sim_config.robot_radius),
+                   labels != sem.OUTSIDE)
 
     @property
     def start_cells(self) -> np.ndarray:
@@ -74,7 +75,8 @@ class PlanMaps:
         return float(self.target_distance(q)[cell])
 
 
-def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config, rng: np.random.Generator | None = None) -> np.ndarray:
+def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config,
+                 rng: np.random.Generator | None = None) -> np.ndarray:
     """Explored mask after the sensing at the start (what a policy knows before its first step)."""
     explored = np.zeros(labels.shape, np.bool_)
     if rng is None and sim_config.sensor_drop > 0:
@@ -84,7 +86,8 @@ def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config, rng: np
 
 
 def _crop(bbox: tuple[int, int, int, int] | None, shape: tuple[int, int]) -> tuple[slice, slice]:
-    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see the unknown)."""
+    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see the
+    unknown)."""
     if bbox is None:
         return slice(0, shape[0]), slice(0, shape[1])
     r0, c0, r1, c1 = bbox
@@ -107,7 +110,8 @@ def frontier_clusters(explored: np.ndarray, traversable: np.ndarray, min_size: i
                       bbox: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, int]:
     """(labels (H,W) int32 with 0 = none and 1..K the valid clusters, K); ``bbox`` as in `frontier_mask`."""
     rs, cs = _crop(bbox, explored.shape)
-    clusters = frontier.cluster_frontiers(frontier.frontier_mask(explored[rs, cs], traversable[rs, cs]), min_size)
+    clusters = frontier.cluster_frontiers(frontier.frontier_mask(explored[rs, cs], traversable[rs, cs]),
+                                          min_size)
     remap = np.zeros(clusters.valid.shape[0], np.int32)
     valid = np.flatnonzero(clusters.valid)
     remap[valid] = np.arange(1, valid.size + 1, dtype=np.int32)

@@ -54,15 +54,15 @@ class SimConfig:
             want_int = f.type in ("int", int)
             ok_type = isinstance(value, int) if want_int else isinstance(value, (int, float))
             if isinstance(value, bool) or not ok_type or (not want_int and not math.isfinite(value)):
-                raise UserError(f"sim config field {f.name}: expected {'an integer' if want_int else 'a number'}, "
-                                f"got {value!r}")
+                raise UserError(f"sim config field {f.name}: expected "
+                                f"{'an integer' if want_int else 'a number'}, got {value!r}")
         for name, ok, why in checks:
             if not ok:
                 raise UserError(f"sim config field {name}: {why}, got {getattr(self, name)!r}")
         if self.frame_every * self.num_frames > self.max_steps:
             raise UserError(
-                f"sim config field num_frames: frame_every * num_frames = {self.frame_every * self.num_frames} "
-                f"exceeds max_steps = {self.max_steps}"
+                "sim config field num_frames: frame_every * num_frames = "
+                f"{self.frame_every * self.num_frames} exceeds max_steps = {self.max_steps}"
             )
         return self
 

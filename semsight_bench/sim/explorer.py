@@ -47,7 +47,8 @@ class PlanningContext:
 
     @property
     def frontier(self) -> np.ndarray:
-        """(H,W) bool valid frontier cells (clusters >= min size) inside ``plan_mask``, robot cell excluded."""
+        """(H,W) bool valid frontier cells (clusters >= min size) inside ``plan_mask``, robot cell
+        excluded."""
         if self._frontier is None:
             st = self.state
             f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
@@ -99,7 +100,8 @@ GoalChooser = Callable[[PlanningContext], "tuple[int, int] | Route | None"]
 
 
 class Explorer:
-    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it returns False."""
+    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it returns
+    False."""
 
     def __init__(self, config: SimConfig | None = None, goal_chooser: GoalChooser | None = None):
         self.config = (config or SimConfig()).validate()
@@ -353,5 +355,5 @@ def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
     return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
 
 
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "explored_positions_valid",
-           "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start",
+           "explored_positions_valid", "run_exploration"]

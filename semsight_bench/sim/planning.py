@@ -251,7 +251,8 @@ def _flat_sources(sources, shape: tuple[int, int]) -> np.ndarray:
     if src.shape[-1] != 2:
         raise ValueError(f"sources must be a (H,W) bool mask or (N,2) cells, got shape {src.shape}")
     h, w = shape
-    if src.size and (src[:, 0].min() < 0 or src[:, 0].max() >= h or src[:, 1].min() < 0 or src[:, 1].max() >= w):
+    if src.size and (src[:, 0].min() < 0 or src[:, 0].max() >= h or src[:, 1].min() < 0
+                     or src[:, 1].max() >= w):
         raise ValueError(f"source cells outside the {h}x{w} grid")
     return src[:, 0] * w + src[:, 1]
 

@@ -25,8 +25,8 @@ class ExploredReplay:
 
     def __init__(self, sim: SimConfig) -> None:
         if sim.sensor_drop > 0:
-            raise UserError("early training states: cannot replay a sensor with sensor_drop > 0 (its ray drops "
-                            "are random); use a dataset generated with sensor_drop 0")
+            raise UserError("early training states: cannot replay a sensor with sensor_drop > 0 (its ray "
+                            "drops are random); use a dataset generated with sensor_drop 0")
         self.sim = sim
         self.sensor = RaySensor(sim.range_px, sim.fov_deg, sim.resolution_deg, 0.0)
 

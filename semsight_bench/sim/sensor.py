@@ -162,7 +162,8 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
 
 
 @njit(cache=True, nogil=True)
-def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0, f1, keep, out):  # pragma: no cover
+def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # pragma: no cover
+               f1, keep, out):
     """One sensor update: walk the ray tree from cell (r0, c0), marking ``explored`` (uint8 view).
 
     Rays outside the circular index window f0..f1 are skipped (f0 < 0: full circle). ``keep`` (uint8
@@ -271,7 +272,8 @@ class RaySensor:
     to ``sense``.
     """
 
-    def __init__(self, range_px: float, fov_deg: float = 360.0, resolution_deg: float = 1.0, drop: float = 0.0):
+    def __init__(self, range_px: float, fov_deg: float = 360.0, resolution_deg: float = 1.0,
+                 drop: float = 0.0):
         if not 0 < range_px <= 4096:
             raise ValueError(f"sensor range_px must be in (0, 4096], got {range_px}")
         if not 0 < fov_deg <= 360:
@@ -296,7 +298,8 @@ class RaySensor:
     def _window(self, heading: float) -> range:
         step = 2.0 * math.pi / self.tree.n_rays
         half = math.radians(self.fov_deg) / 2.0
-        return range(math.ceil((heading - half) / step - 1e-9), math.floor((heading + half) / step + 1e-9) + 1)
+        return range(math.ceil((heading - half) / step - 1e-9),
+                     math.floor((heading + half) / step + 1e-9) + 1)
 
     def sense(
         self,

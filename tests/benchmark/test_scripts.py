@@ -1,0 +1,176 @@
+"""The benchmark scripts run on tiny inputs (their agreement checks included) and print the harness's table:
+a machine line, then a markdown table whose ratio column compares rows measured in the same run. No timing
+is asserted; the harness's own arithmetic is.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from tests.helpers import ROOT
+
+BENCH = ROOT / "benchmarks"
+RATIO = re.compile(r"^\d[\d,]*(\.\d+)?x$")
+
+
+def _load(name: str) -> ModuleType:
+    sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _tables(out: str) -> list[tuple[list[str], list[list[str]]]]:
+    """(header cells, row cells) of every markdown table in ``out``."""
+    tables, block = [], []
+    for line in [*out.splitlines(), ""]:
+        if line.startswith("|"):
+            block.append([c.strip() for c in line.strip().strip("|").split("|")])
+        elif block:
+            tables.append((block[0], block[2:]))  # block[1] is the |---| rule
+            block = []
+    return tables
+
+
+def _check_report(out: str, every_row_compared: bool = False) -> list[list[str]]:
+    """The machine line and a table with a ratio column; returns the rows of the last such table."""
+    machine = [line for line in out.splitlines() if line.startswith("machine: ")]
+    assert len(machine) == 1, out
+    assert re.search(r"CPU .+, torch capability \w+, .+; torch \d[\w.+]*, \d+ torch threads, \d+ of \d+ CPUs",
+                     machine[0]), machine[0]
+    compared = [(h, rows) for h, rows in _tables(out) if h[-1].startswith("speed-up")]
+    assert compared, out
+    head, rows = compared[-1]
+    ratios = [r[-1] for r in rows]
+    assert all(all(RATIO.match(x.strip()) for x in cell.split(";")) for cell in ratios if cell), ratios
+    assert any(cell and cell != "1.00x" for cell in ratios), ratios  # some row is compared with a baseline
+    assert "1.00x" in ratios  # ... that was measured in the same run
+    if every_row_compared:
+        assert all(ratios), rows
+    return rows
+
+
+@pytest.mark.parametrize("name,argv", [
+    ("bench_loss", ["--batch", "1", "--size", "24", "--repeats", "1", "--threads", "1"]),
+    ("bench_upsample", ["--batch", "1", "--channels", "2", "--size-in", "4", "--size-out", "16",
+                        "--repeats", "1", "--threads", "1"]),
+    ("bench_step", ["--batch", "1", "--size", "64", "--steps", "1", "--repeats", "1", "--threads", "1"]),
+])
+def test_kernel_benchmarks_compare_every_row(name, argv, capsys):
+    assert _load(name).main(argv) == 0
+    _check_report(capsys.readouterr().out, every_row_compared=True)
+
+
+def _r2v_plans(folder: Path) -> Path:
+    """Two R2V files: a 400x300 apartment with three rooms and doors, and the same less its bedroom door."""
+    walls = [(0, 0, 400, 0), (0, 300, 400, 300), (0, 0, 0, 300), (400, 0, 400, 300),
+             (200, 0, 200, 300), (200, 150, 400, 150)]
+    doors = [(200, 40, 200, 100), (200, 200, 200, 260), (60, 300, 120, 300)]
+    rooms = [(50, 100, 150, 150, "living_room"), (250, 50, 350, 100, "bedroom"),
+             (250, 200, 350, 250, "kitchen"), (60, 260, 120, 295, "entrance")]
+    for name, ds in (("a.txt", doors), ("b.txt", doors[1:])):
+        rows = [f"{x0}\t{y0}\t{x1}\t{y1}\twall\t1\t1\t" for x0, y0, x1, y1 in walls]
+        rows += [f"{x0}\t{y0}\t{x1}\t{y1}\tdoor\t1\t1\t" for x0, y0, x1, y1 in ds]
+        rows += [f"{x0}\t{y0}\t{x1}\t{y1}\t{c}\t1\t1\t" for x0, y0, x1, y1, c in rooms]
+        (folder / name).write_text("\n".join(rows) + "\n")
+    return folder
+
+
+@pytest.mark.parametrize("name,argv", [
+    ("bench_floorplans", ["--count", "2", "--repeats", "1", "--baseline-count", "1", "--no-pin"]),
+    ("bench_sim", ["--layouts", "1", "--positions", "2", "--naive-positions", "1", "--naive-layouts", "1"]),
+    ("bench_data", ["--layouts", "6", "--workers", "0", "--batch-size", "2", "--batches", "1",
+                    "--naive-samples", "1", "--skip-streaming", "--skip-memory"]),
+    ("bench_r2v", ["--naive-plans", "1"]),
+])
+def test_pipeline_benchmarks_print_the_table(name, argv, tmp_path, capsys):
+    if name == "bench_r2v":
+        argv = [*argv, "--r2v-dir", str(_r2v_plans(tmp_path))]
+    assert _load(name).main(argv) == 0
+    _check_report(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,argv", [
+    ("bench_metrics", ["--samples", "1", "--naive-samples", "1"]),
+    ("bench_nav", ["--episodes", "2", "--layouts", "1", "--max-steps", "10", "--naive-episodes", "1",
+                   "--lockstep", "2", "--batch-size", "2", "--threads", "1"]),
+    ("bench_train", ["--model", "ObservedOnly", "--size", "32", "--batch", "1", "--steps", "1",
+                     "--warmup", "1", "--repeats", "1", "--threads", "1"]),
+])
+def test_slow_benchmarks_print_the_table(name, argv, capsys):
+    assert _load(name).main(argv) == 0
+    _check_report(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+def test_sensor_sweep_prints_its_table(capsys):
+    argv = ["--ranges", "32", "--steps", "4", "--layouts", "10", "--episodes", "2", "--max-steps", "20"]
+    assert _load("sweep_sensor").main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.count("machine: CPU ") == 1
+    head, rows = _tables(out)[-1]
+    assert head[:2] == ["range_px", "step_px"] and len(rows) == 1
+
+
+# ----------------------------------------------------------------------------- the harness itself
+def test_time_call_warms_up_then_times_each_round():
+    harness = _load("harness")
+    calls = []
+    t = harness.time_call(lambda: calls.append(1) or 3, repeats=4, warmup=2, number=5, units=lambda n: n)
+    assert len(calls) == 2 + 4 * 5 and len(t.wall) == len(t.cpu) == 4 and t.result == 3
+    assert t.units == (15.0,) * 4  # 5 calls of 3 units each per round: times are per unit
+    assert min(t.wall) == t.best <= t.median and t.spread >= 0
+
+
+def test_time_items_divides_by_the_units_of_each_result():
+    harness = _load("harness")
+    t = harness.time_items(lambda n: n, [1, 2, 4], units=lambda n: n)
+    assert t.units == (1.0, 2.0, 4.0) and len(t.wall) == 3
+
+
+def test_table_ratios_follow_the_direction_of_the_unit():
+    harness = _load("harness")
+    table = harness.Table("step", ("n",))
+    table.add("naive", 40.0, cells=(1,))
+    table.add("other naive", 10.0, cells=(1,))
+    table.add("fast", 4.0, baseline=("naive", "other naive"), cells=(1,))
+    table.add("slow rate", 2.0, "plans/s", higher_is_better=True, cells=(1,))
+    table.add("fast rate", 8.0, "plans/s", higher_is_better=True, baseline="slow rate", cells=(1,))
+    table.add("alone", 1.0, cells=(1,))
+    assert table.ratios("fast") == [10.0, 2.5] and table.ratio("fast rate") == 4.0
+    assert table.ratio("naive") == 1.0 and table.ratio("alone") is None
+    head, rows = _tables(table.render())[0]
+    assert head == ["step", "n", "value", "unit", "baseline", "speed-up"]
+    assert [r[-1] for r in rows] == ["1.00x", "1.00x", "10.0x; 2.50x", "1.00x", "4.00x", ""]
+    assert rows[2][-2] == "naive; other naive"
+    bad = harness.Table()
+    bad.add("x", 1.0, baseline="missing")
+    with pytest.raises(KeyError, match="no row 'missing'"):
+        bad.ratio("x")
+
+
+def test_table_names_a_single_baseline_in_the_header_and_timings_become_rows():
+    harness = _load("harness")
+    table = harness.Table()
+    base = table.add_timing("naive", harness.Timing((0.010, 0.012, 0.014)))
+    fast = table.add_timing("fast", harness.Timing((0.002,)), baseline="naive")
+    rate = table.add_timing("rate", harness.Timing((0.5, 0.25)), rate="samples/s", units=2, best=True)
+    assert base.value == pytest.approx(12.0) and base.spread == pytest.approx(2.0) and fast.spread is None
+    assert rate.value == pytest.approx(8.0) and rate.higher_is_better
+    head, _ = _tables(table.render())[0]
+    assert head[-1] == "speed-up vs naive" and "±" in head
+
+
+def test_numbers_are_formatted_without_exponents():
+    harness = _load("harness")
+    assert [harness.fmt(v) for v in (65550.0, 200.94, 17.071, 0.1224, 0.0001234, 0.0)] == [
+        "65,550", "200.9", "17.07", "0.1224", "0.0001234", "0"]
+    assert [harness.fmt_ratio(v) for v in (2.194, 36.42, 2699.4)] == ["2.19x", "36.4x", "2,699x"]
