@@ -31,3 +31,12 @@ def test_contract_names_the_three_layers():
     assert "semsight_bench.cli" in layers[0] and "semsight_bench.benchmark" in layers[0]
     assert all(name in layers[1] for name in ("predictors", "datamodules", "semsight_bench.lightning"))
     assert "ignore_imports" not in str(config)
+
+
+def test_ruff_and_the_line_limit_hold():
+    """ruff's rules, the 110-column limit (E501) included, over the whole repository."""
+    exe = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
+    if exe is None:
+        pytest.fail("ruff not found: install the dev extras (pip install -e '.[dev]')")
+    proc = subprocess.run([exe, "check", "--no-cache", "."], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-4000:]
