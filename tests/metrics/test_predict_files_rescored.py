@@ -1,10 +1,10 @@
-"""Independent check of the inside metrics: `predict` files scored by NumPy from the definitions vs
-`test`'s numbers.
+"""Independent check of the headline and inside metrics: `predict` files scored by NumPy from the
+definitions vs `test`'s numbers.
 
 A fitted LayoutPrior runs `predict` (PredictionWriter) and `test` on the same split with the default
-evaluated frames. The inside F1 per room class, inside mIoU and inside P_q AUC are recomputed here
-from the written arrays (ground truth, explored mask, raw argmax, P_q) with plain NumPy and compared
-with the flat `inside_*` keys of the logged test metrics.
+evaluated frames. The canvas and inside F1 per room class and mIoU, and the inside P_q AUC, are recomputed
+here from the written arrays (ground truth, explored mask, raw argmax, P_q) with plain NumPy and compared
+with the flat `canvas_*` and `inside_*` keys of the logged test metrics (within 0.5 points).
 """
 
 from __future__ import annotations
@@ -69,9 +69,7 @@ def test_predict_files_match_test_metrics(model, data_dir, tmp_path):
     logged = _trainer().test(model, datamodule=_dm(data_dir), verbose=False)[0]
     flat = flat_test_metrics(logged)
 
-    tp = np.zeros(len(ROOM_CLASSES))
-    fp = np.zeros(len(ROOM_CLASSES))
-    fn = np.zeros(len(ROOM_CLASSES))
+    counts = {region: np.zeros((3, len(ROOM_CLASSES))) for region in ("inside", "canvas")}  # tp, fp, fn
     scores: dict[int, list[np.ndarray]] = {q: [] for q in ROOM_CLASSES}
     hits: dict[int, list[np.ndarray]] = {q: [] for q in ROOM_CLASSES}
     for f in files:
@@ -80,22 +78,25 @@ def test_predict_files_match_test_metrics(model, data_dir, tmp_path):
             prob, q = z["target_prob"], int(z["query"])
             assert int(z["frame"]) == int(NAME.fullmatch(f.name).group(2))
         inside = ~explored & (labels != OUTSIDE)  # unexplored pixels of the building
-        g, p = labels[inside], pred[inside]
-        for i, c in enumerate(ROOM_CLASSES):
-            tp[i] += np.sum((g == c) & (p == c))
-            fp[i] += np.sum((g != c) & (p == c))
-            fn[i] += np.sum((g == c) & (p != c))
+        regions = {"inside": inside, "canvas": ~explored}  # canvas: every unexplored pixel (the headline)
+        for region, mask in regions.items():
+            g, p = labels[mask], pred[mask]
+            for i, c in enumerate(ROOM_CLASSES):
+                counts[region][:, i] += (np.sum((g == c) & (p == c)), np.sum((g != c) & (p == c)),
+                                         np.sum((g == c) & (p != c)))
         scores[q].append(prob[inside])
-        hits[q].append(g == q)
-    present = (tp + fn) > 0
-    iou = tp / np.maximum(tp + fp + fn, 1)
-    assert flat["inside_miou"] == pytest.approx(iou[present].mean(), abs=5e-3)
-    assert flat["inside_miou"] > 0.05  # a real, non-zero check
-    for i, c in enumerate(ROOM_CLASSES):
-        denom = 2 * tp[i] + fp[i] + fn[i]
-        if denom:
-            assert (flat[f"inside_f1_{CLASS_NAMES[c]}"]
-                    == pytest.approx(2 * tp[i] / denom, abs=5e-3)), CLASS_NAMES[c]
+        hits[q].append(labels[inside] == q)
+    for region, (tp, fp, fn) in counts.items():  # within 0.5 points of the logged numbers
+        present = (tp + fn) > 0
+        iou = tp / np.maximum(tp + fp + fn, 1)
+        assert flat[f"{region}_miou"] == pytest.approx(iou[present].mean(), abs=5e-3), region
+        assert flat[f"{region}_miou"] > 0.05  # a real, non-zero check
+        for i, c in enumerate(ROOM_CLASSES):
+            denom = 2 * tp[i] + fp[i] + fn[i]
+            if denom:
+                assert (flat[f"{region}_f1_{CLASS_NAMES[c]}"]
+                        == pytest.approx(2 * tp[i] / denom, abs=5e-3)), (region, CLASS_NAMES[c])
+        assert 0.0 < flat[f"{region}_relaxed_dropped"] < 1.0  # reported beside the relaxed PA
     aucs = []
     for q in ROOM_CLASSES:
         if scores[q]:
