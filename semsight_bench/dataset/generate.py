@@ -30,7 +30,7 @@ from tqdm import tqdm
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig, check_fits, place_for_episode, trim
+from semsight_bench.floorplans.frame import FrameConfig, check_fits, on_canvas, paste, robot_offset, trim
 from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
 from semsight_bench.floorplans.r2v import load_r2v
 from semsight_bench.floorplans.rplan import load_rplan
@@ -201,15 +201,15 @@ def explore_in_frame(plan: Floorplan, sim_cfg, frame: FrameConfig, seed: int):
     The start is drawn on the trimmed plan with ``seed`` (the explorer's rule and stream: start, then
     heading), so the robot frame can put it at the canvas centre before the episode runs.
     """
+    if frame.kind == "centred":
+        placed = on_canvas(plan, frame)
+        return placed, run_exploration(placed, sim_cfg, seed=seed)
     trimmed = trim(plan)
     check_fits(trimmed, frame)
-    if frame.kind == "centred":
-        placed = place_for_episode(trimmed, frame, None)
-        return placed, run_exploration(placed, sim_cfg, seed=seed)
     rng = np.random.default_rng(int(seed))
     start = draw_start(trimmed, sim_cfg.robot_radius, rng)
     heading = float(rng.uniform(-np.pi, np.pi))
-    placed = place_for_episode(trimmed, frame, start)
+    placed = paste(trimmed, frame.canvas, robot_offset(start, frame))
     return placed, run_exploration(placed, sim_cfg, seed=seed, start=frame.centre, heading=heading)
 
 

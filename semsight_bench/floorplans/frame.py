@@ -125,16 +125,6 @@ def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
     return cr - int(start[0]), cc - int(start[1])
 
 
-def place_for_episode(plan: Floorplan, frame: FrameConfig, start: tuple[int, int] | None) -> Floorplan:
-    """The episode's plan: trimmed ``plan`` placed by ``frame`` (``start`` in trimmed-plan cells, robot
-    frame)."""
-    if frame.kind == "centred":
-        return paste(plan, frame.canvas, centred_offset(plan, frame))
-    if start is None:
-        raise ValueError("the robot frame needs the episode's start cell")
-    return paste(plan, frame.canvas, robot_offset(start, frame))
-
-
 def episode_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
     """Translation that re-places a stored layout for a navigation episode starting at ``start``.
 
