@@ -1,11 +1,10 @@
-# A CPU-sized SemSight run (the quick benchmark's recipe, about 6-15 minutes on 2 cores): PSPNet on a
-# ResNet-18 cut at depth 3 that sees the whole 256 px canvas average-pooled to 128 px
-# (input_downsample 2), a 128-channel pyramid head, channels-last memory, batch 8, 1000 iterations of
-# Adam with the paper's polynomial decay (lr raised to 2e-3 for the short schedule) and a soft Dice term
-# on the room classes beside the paper's BCE (the recipe sweep in docs/results.md), a fifth of the samples
-# replayed earlier steps, precision auto (bfloat16 autocast where the CPU computes bf16 natively, float32
-# elsewhere; the loss stays float32), and test-time augmentation over the
-# 8 flips/quarter turns of the input (tta) when evaluating; evaluated on full maps.
+# A CPU-sized SemSight run (the quick benchmark's recipe for 1,000 iterations): PSPNet on a ResNet-18
+# cut at depth 3 that sees its input average-pooled by 4 (input_downsample 4: the robot frame's 512 px
+# canvas at 128 px), a 128-channel pyramid head, channels-last memory, batch 8, 1000 iterations of Adam
+# with the paper's polynomial decay (lr raised to 2e-3 for the short schedule) and a soft Dice term on
+# the room classes beside the paper's BCE, a fifth of the samples replayed earlier steps, precision auto
+# (bfloat16 autocast where the CPU computes bf16 natively, float32 elsewhere; the loss stays float32),
+# no test-time augmentation; evaluated on full maps.
 #   semsight-bench generate --source procedural --layouts 300 --out data/semsight --workers 2 --seed 0
 #   semsight-bench fit  --config configs/cpu.yaml
 #   semsight-bench test --config configs/cpu.yaml --ckpt_path runs/cpu/lightning_logs/version_0/checkpoints/last.ckpt
@@ -41,9 +40,9 @@ model:
     lr: 2.0e-3
     min_lr: 1.0e-5
     poly_power: 0.9
-    input_downsample: 2
+    input_downsample: 4
     channels_last: true
-    tta: true
+    tta: false
 data:
   class_path: datamodules.ExplorationDataModule
   init_args:

@@ -45,7 +45,7 @@ from semsight_bench import semantics as sem
 from semsight_bench.dataset.format import DatasetFormatError, Manifest, load_manifest
 from semsight_bench.encoding import encode_input
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.frame import FrameConfig, frame_of
 from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
 from semsight_bench.seeding import derive_seed
 from semsight_bench.sim import SimConfig
@@ -250,7 +250,8 @@ class ExplorationDataModule(pl.LightningDataModule):
                                 "force it)")
             sim = SimConfig.from_dict(dict(sim_d)) if sim_d else SimConfig().validate()
             proc = ProceduralConfig.from_dict(dict(proc_d)) if proc_d else ProceduralConfig().validate()
-            frame = FrameConfig.from_dict(cfg.get("frame"))  # the manifest's frame; no manifest: the default
+            frame = (frame_of(cfg, f"{self.data_dir}/manifest.json") if self.manifest is not None
+                     else FrameConfig())  # the dataset's frame; pure streaming: the default
             self._spec = StreamSpec(self.seed, sim, proc, frame)
         return self._spec
 

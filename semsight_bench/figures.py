@@ -232,7 +232,7 @@ def curve_labels(key: str) -> tuple[str, str, float]:
     return title, (f"{name} (%)" if percent else name), (100.0 if percent else 1.0)
 
 
-CURVE_KEYS = ("train/loss", "val/loss", "val/inside/miou", "val/inside/pa", "val/inside/pq_auc")
+CURVE_KEYS = ("train/loss", "val/loss", "val/canvas/miou", "val/inside/miou", "val/inside/pq_auc")
 
 
 def training_curves_figure(logs: Mapping[str, str | Path], keys: Sequence[str] = CURVE_KEYS) -> np.ndarray:

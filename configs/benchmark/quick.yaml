@@ -4,12 +4,13 @@
 # default robot frame (each episode's start at the centre of a 512 px canvas, docs/generate.md), the
 # default 36 px sensor, 20 recorded frames.
 # Models: PSPNet on a ResNet-18 cut at depth 3, trained on random 256 px crops of the canvas
-# (augment: rotation, flip, crop) average-pooled to 128 px (input_downsample 2), a 128-channel
-# pyramid head, channels-last memory, precision auto (bfloat16 autocast where the hardware computes bf16
-# natively, float32 elsewhere; the loss stays float32; docs/performance.md#precision-per-machine),
+# (augment: rotation, flip, crop) average-pooled to 64 px (input_downsample 4: the whole 512 px canvas
+# is seen at 128 px at evaluation; chosen on validation, docs/results.md), a 128-channel pyramid head,
+# channels-last memory, precision auto (bfloat16 autocast where the hardware computes bf16 natively,
+# float32 elsewhere; the loss stays float32; docs/performance.md#precision-per-machine),
 # 8,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
-# room classes beside the paper's BCE, and test-time augmentation (tta: the logits averaged over the 8
-# flips and quarter turns of the input, wherever the model is evaluated); tested on the whole canvas.
+# room classes beside the paper's BCE, without test-time augmentation (tta: true averages the 8 flips and
+# quarter turns at 8x the cost of every evaluation); tested on the whole canvas.
 # ObservedOnly is the same network supervised on explored pixels only, given 1,000 iterations (its
 # failure is structural: it is never shown that unexplored space beyond the walls is outside). A fifth
 # of the training samples are earlier steps replayed from the stored paths (early_states), because
@@ -45,7 +46,7 @@ models:                   # LightningCLI blocks: class_path (a built-in class na
   - name: PSPNet
     class_path: PSPNet
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 2, channels_last: true, lambda_dice: 1.0, tta: true}
+                input_downsample: 4, channels_last: true, lambda_dice: 1.0, tta: false}
   - name: ObservedOnly
     like: PSPNet            # PSPNet's init_args, with class_path ObservedOnly
     class_path: ObservedOnly

@@ -2,8 +2,7 @@
 # plans, split by plan, at physical scale: docs/real-plans.md), plus the cross-source rows: models trained
 # on the two procedural presets (lifull, the default, and corridor) tested on R2V, and the R2V-trained model
 # tested on procedural plans; the preset is chosen on R2V validation (docs/results-real.md). The quick.yaml
-# recipe at 1,000 iterations, so that the trainings fit in about half an hour on a 2-core CPU, and without
-# test-time augmentation (tta: 8x the cost of every test, cross-source test and navigation forward pass).
+# recipe at 1,000 iterations, so that the trainings fit in about half an hour on a 2-core CPU.
 # r2v_dir: the folder that `semsight-bench download r2v --out data/r2v` makes (the verified annotations of
 # art-programmer/FloorplanTransformation, docs/real-plans.md); relative to the working directory, like --out.
 # Elsewhere: --set data.r2v_dir=DIR.
@@ -24,8 +23,6 @@ trainer:
   val_check_interval: 1000
 drop_models: [ObservedOnly, FrequencyPrior]
 models:
-  - name: PSPNet
-    init_args: {tta: false}
   - name: PSPNet-procedural
     like: PSPNet
     train_data: procedural

@@ -12,9 +12,9 @@ trainer:
   val_check_interval: 500
 drop_models: [ObservedOnly, CopyObserved, FrequencyPrior]
 models:
-  - name: PSPNet
-    init_args: {tta: false}
-  - name: PSPNet-ds4
+  - name: PSPNet             # the input resolution quick.yaml had before this selection
+    init_args: {input_downsample: 2}
+  - name: PSPNet-ds4         # quick.yaml's choice
     like: PSPNet
     init_args: {input_downsample: 4}
   - name: PSPNet-ds4-tta

@@ -592,9 +592,10 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     test = raw.get("test", True)
     if not isinstance(test, bool):
         raise UserError(f"{where}: test must be true or false, got {test!r}")
-    if not test and (cross_test or raw.get("navigation", {}) not in (None, {})):
-        raise UserError(f"{where}: test: false (a selection run) reads no test split: set navigation: null "
-                        "and cross_test: false")
+    nav_raw = raw.get("navigation")
+    if not test and (cross_test or (isinstance(nav_raw, dict) and nav_raw and nav_raw.get("split") != "val")):
+        raise UserError(f"{where}: test: false (a selection run) reads no test split: set cross_test: false "
+                        "and navigation.split: val (or navigation: null)")
     dm = raw.get("datamodule") or {}
     if not isinstance(dm, dict):
         raise UserError(f"{where}: datamodule must be a mapping of ExplorationDataModule arguments")

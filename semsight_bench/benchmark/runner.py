@@ -491,7 +491,7 @@ def _data_text(d: dict[str, Any], data_dir: Path) -> str:
 
 def _frame_text(config: dict) -> str:
     frame = frame_of(config)
-    return "frame not recorded" if frame is None else f"{frame.kind} frame on a {frame.canvas} px canvas"
+    return f"{frame.kind} frame on a {frame.canvas} px canvas"
 
 
 def _device_text() -> str:

@@ -16,9 +16,7 @@ from pathlib import Path
 
 from semsight_bench.errors import UserError
 from semsight_bench.navigation import params
-from semsight_bench.navigation.api import run_navigation
 from semsight_bench.navigation.config import DEFAULT_RULE, RULES, NavigationConfig
-from semsight_bench.navigation.metrics import format_table
 
 #: Namespace prefix of the generated flags: ``cfg__<field>`` (protocol), ``rule__<parameter>`` (rules).
 CONFIG_DEST, RULE_DEST = "cfg__", "rule__"
@@ -98,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
         from semsight_bench.lightning.checkpoint import load_predictor  # lazy: torch, Lightning (~14 s)
 
         model = load_predictor(args.ckpt, args.model, args.data, args.device)
+    from semsight_bench.navigation.api import run_navigation  # lazy: NumPy, OpenCV, numba, SciPy (--help)
+    from semsight_bench.navigation.metrics import format_table  # lazy: SciPy's statistics (--help)
+
     meta = {"ckpt": None if args.ckpt is None else str(args.ckpt)}
     if args.model:
         meta["model"] = args.model

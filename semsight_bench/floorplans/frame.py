@@ -151,8 +151,11 @@ def on_canvas(plan: Floorplan, frame: FrameConfig) -> Floorplan:
     return paste(trimmed, frame.canvas, centred_offset(trimmed, frame))
 
 
-def frame_of(config: dict[str, Any] | None) -> FrameConfig | None:
-    """The frame a dataset's generation config names; None for a dataset made before frames existed."""
+def frame_of(config: dict[str, Any] | None, where: str = "manifest.json") -> FrameConfig:
+    """The frame a dataset's generation config names: the one rule every reader of a dataset follows
+    (streaming, navigation, the callback, the report). A dataset without one was written before frames
+    existed; its placement is unknown, so it is refused rather than guessed."""
     if not isinstance(config, dict) or "frame" not in config:
-        return None
+        raise UserError(f"{where}: config.frame is missing (a dataset written before frames existed); "
+                        "generate it again with `semsight-bench generate`")
     return FrameConfig.from_dict(config["frame"])

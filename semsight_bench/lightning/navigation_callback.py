@@ -92,7 +92,7 @@ class NavigationEvalCallback(Callback):
         data_dir = self.data_dir or (getattr(dm, "data_dir", None) if dm is not None else None)
         if data_dir is not None and (Path(data_dir) / "manifest.json").is_file():
             plans, sim_config, manifest = load_split_plans(data_dir, "val", self.num_layouts)
-            frame = frame_of(manifest.config)
+            frame = frame_of(manifest.config, f"{data_dir}/manifest.json")
             source = {"data": str(data_dir), "split": "val"}
         else:
             hp = getattr(dm, "hparams", {}) if dm is not None else {}

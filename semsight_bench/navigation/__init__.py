@@ -1,48 +1,44 @@
 """Closed-loop navigation to a target room class, protocol v2 (docs/navigation.md), as a library.
 
 Entry point: ``run_navigation(data_dir, split, config, predictor=None, episodes_file=None, out=None)``
-with a `NavigationConfig` (its ``rule``: a `MassPerCostRule` or `FrontierRankRule`). Light at import:
-the heavy pieces (torch, Lightning) are imported by the modules that need them.
+with a `NavigationConfig` (its ``rule``: a `MassPerCostRule` or `FrontierRankRule`). The names below are
+loaded on first use (PEP 562), so importing a light submodule (``navigation.config`` for the flags of
+`navigate --help`) does not load the world, the planners and SciPy's statistics.
 """
 
-from semsight_bench.navigation.api import run_navigation
-from semsight_bench.navigation.config import (
-    POLICY_NAMES,
-    RULES,
-    SEMSIGHT_RULES,
-    FrontierRankRule,
-    MassPerCostRule,
-    NavigationConfig,
-    RuleConfig,
-    parse_policies,
-)
-from semsight_bench.navigation.episodes import (
-    EpisodeList,
-    NavEpisode,
-    load_episodes,
-    make_episodes,
-    save_episodes,
-)
-from semsight_bench.navigation.metrics import EpisodeResult, format_table, summary_table
-from semsight_bench.navigation.policies import make_policy
+from __future__ import annotations
 
-__all__ = [
-    "POLICY_NAMES",
-    "RULES",
-    "SEMSIGHT_RULES",
-    "EpisodeList",
-    "EpisodeResult",
-    "FrontierRankRule",
-    "MassPerCostRule",
-    "NavEpisode",
-    "NavigationConfig",
-    "RuleConfig",
-    "format_table",
-    "load_episodes",
-    "make_episodes",
-    "make_policy",
-    "parse_policies",
-    "run_navigation",
-    "save_episodes",
-    "summary_table",
-]
+import importlib
+from typing import Any
+
+#: exported name -> the submodule that defines it
+_EXPORTS = {
+    "run_navigation": "api",
+    "POLICY_NAMES": "config",
+    "RULES": "config",
+    "SEMSIGHT_RULES": "config",
+    "FrontierRankRule": "config",
+    "MassPerCostRule": "config",
+    "NavigationConfig": "config",
+    "RuleConfig": "config",
+    "parse_policies": "config",
+    "EpisodeList": "episodes",
+    "NavEpisode": "episodes",
+    "load_episodes": "episodes",
+    "make_episodes": "episodes",
+    "save_episodes": "episodes",
+    "EpisodeResult": "metrics",
+    "format_table": "metrics",
+    "summary_table": "metrics",
+    "make_policy": "policies",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    globals()[name] = value
+    return value

@@ -21,6 +21,7 @@ from semsight_bench.navigation.policies import make_policy
 from semsight_bench.navigation.records import NavResults, write_results
 from semsight_bench.navigation.render import write_figures
 from semsight_bench.navigation.runner import make_predictor, model_device, run_policies
+from semsight_bench.sim import SimConfig
 
 
 def run_navigation(
@@ -31,12 +32,16 @@ def run_navigation(
     episodes_file: str | Path | None = None,
     out: str | Path | None = None,
     meta: dict[str, Any] | None = None,
+    sim: SimConfig | None = None,
 ) -> NavResults:
     """Run the navigation protocol; ``predictor`` (a model mapping (x, q) to (global, target) logits) steers
-    ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config."""
+    ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config;
+    ``sim`` replaces the dataset's sensor and motion (the sensor sweep runs the same plans at several
+    ranges)."""
     config = (config or NavigationConfig()).validate()
     data_dir = Path(data_dir)
     plans, sim_config, manifest = load_split_plans(data_dir, split, config.layouts)
+    sim_config = sim or sim_config
     if episodes_file is not None:
         episodes = load_episodes(episodes_file)
         episodes.check_plans(plans, str(episodes_file))
@@ -45,7 +50,7 @@ def run_navigation(
     else:
         source = {"data": str(data_dir), "split": split, "layouts": len(plans)}
         episodes = make_episodes(plans, config.episodes, config.seed, sim_config, config.max_steps, source,
-                                 frame=frame_of(manifest.config))
+                                 frame=frame_of(manifest.config, f"{data_dir}/manifest.json"))
     agent_predictor = make_predictor(config.pq_source, predictor, config.batch_size, config.precision)
     if "semsight" in config.policies and agent_predictor is None:
         raise UserError(f"--pq-source {config.pq_source}: the semsight policy needs a predictor "

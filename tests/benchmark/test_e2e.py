@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from semsight_bench.benchmark import runner
+from semsight_bench.benchmark.config import parse_config
 from semsight_bench.cli import main
 
 TINY = {
@@ -167,3 +168,6 @@ def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
     bad = {**cfg, "navigation": TINY["navigation"]}
     path.write_text(yaml.safe_dump(bad))
     assert main(["benchmark", "--config", str(path), "--out", str(tmp_path / "out2")]) == 2
+    assert not (tmp_path / "out2").exists()
+    on_val = parse_config({**cfg, "navigation": {**(TINY["navigation"] or {}), "split": "val"}})
+    assert on_val.navigation["split"] == "val"  # navigation on validation episodes is a selection

@@ -6,6 +6,7 @@ is asserted; the harness's own arithmetic is.
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import sys
 from pathlib import Path
@@ -110,14 +111,15 @@ def test_slow_benchmarks_print_the_table(name, argv, capsys):
     _check_report(capsys.readouterr().out)
 
 
-@pytest.mark.slow
-def test_sensor_sweep_prints_its_table(capsys):
-    argv = ["--ranges", "32", "--steps", "4", "--layouts", "10", "--episodes", "2", "--max-steps", "20"]
+def test_sensor_sweep_runs_on_the_validation_plans(navigation_dataset, capsys):
+    argv = [str(navigation_dataset), "--ranges", "24,48", "--steps", "4", "--episodes", "2",
+            "--max-steps", "20"]
     assert _load("sweep_sensor").main(argv) == 0
     out = capsys.readouterr().out
-    assert out.count("machine: CPU ") == 1
+    assert out.count("machine: CPU ") == 1 and "val split" in out
     head, rows = _tables(out)[-1]
-    assert head[:2] == ["range_px", "step_px"] and len(rows) == 1
+    assert head[:2] == ["range_px", "step_px"] and [r[0] for r in rows] == ["24", "48"]
+    assert rows[0][2] != rows[1][2]  # the sensor really changed between the rows
 
 
 # ----------------------------------------------------------------------------- the harness itself
@@ -174,3 +176,40 @@ def test_numbers_are_formatted_without_exponents():
     assert [harness.fmt(v) for v in (65550.0, 200.94, 17.071, 0.1224, 0.0001234, 0.0)] == [
         "65,550", "200.9", "17.07", "0.1224", "0.0001234", "0"]
     assert [harness.fmt_ratio(v) for v in (2.194, 36.42, 2699.4)] == ["2.19x", "36.4x", "2,699x"]
+
+
+def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
+    """`results_tables.py collect` keeps result.json (paths made relative), the training log and the
+    navigation summaries; `table` prints every run's metrics in % with the headline's CI."""
+    out = tmp_path / "out"
+    run = out / "runs" / "PSP-seed0"
+    (run / "logs").mkdir(parents=True)
+    (run / "logs" / "metrics.csv").write_text("epoch,step,train/loss\n0,1,1.0\n")
+    result = {"name": "PSP", "train_seconds": 12.3, "checkpoint": f"{run}/checkpoints/final.ckpt",
+              "val_canvas_miou": 0.25, "val_canvas_miou_ci_low": 0.2, "val_canvas_miou_ci_high": 0.3,
+              "val_inside_pa_relaxed": 0.5, "val_inside_relaxed_dropped": 0.3, "canvas_miou": 0.21}
+    (run / "result.json").write_text(json.dumps(result))
+    (out / "navigation").mkdir()
+    steps = {"mean": 40.0, "low": 35.0, "high": 45.0}
+    summary = {"policies": {"frontier": {"overall": {"steps": steps}},
+                            "semsight": {"overall": {"steps": {**steps, "mean": 30.0},
+                                                     "spl": {"mean": 0.5, "low": 0.4, "high": 0.6}}}},
+               "paired_vs_frontier": {"semsight": {"steps_difference": {"mean": -10.0, "low": -14.0,
+                                                                        "high": -6.0}}}}
+    (out / "navigation" / "PSP-target.json").write_text(json.dumps({"summary": summary, "records": [1] * 9}))
+    (out / "navigation" / "PSP-target.key.json").write_text("{}")
+    dest = tmp_path / "docs" / "runs" / "x"
+    tables = _load("results_tables")
+    assert tables.main(["collect", str(out), str(dest)]) == 0
+    kept = json.loads((dest / "PSP-seed0.json").read_text())
+    assert kept["checkpoint"] == "runs/PSP-seed0/checkpoints/final.ckpt"
+    assert (dest / "PSP-seed0.metrics.csv").is_file()
+    assert not (dest / "navigation-PSP-target.key.json").exists()
+    assert "records" not in json.loads((dest / "navigation-PSP-target.json").read_text())
+    capsys.readouterr()
+    assert tables.main(["table", str(dest), "--split", "val"]) == 0
+    (head, rows), (nav_head, nav_rows) = _tables(capsys.readouterr().out)
+    assert rows[0][:3] == ["PSP", "12", "25.0 [20.0, 30.0]"] and "50.0 (30.0)" in rows[0]
+    assert nav_rows[1][1:5] == ["semsight", "30.0 [35.0, 45.0]", "-10.0 [-14.0, -6.0]", "50.0 [40.0, 60.0]"]
+    assert tables.main(["table", str(dest), "--split", "test"]) == 0  # the test metrics are there too
+    assert tables.main(["table", str(tmp_path / "docs"), "--split", "val"]) == 1

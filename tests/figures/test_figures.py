@@ -228,3 +228,8 @@ def test_trajectory_plot_legend_names_unknown_trajectory_robot_and_target():
     assert tuple(panel[20, 8]) == tuple(sem.PALETTE[sem.BEDROOM])  # explored cells: the true class
     img = nav_render.episode_figure(labels, episode, {"frontier": trace, "oracle": trace}, scale=1)
     assert img.dtype == np.uint8 and img.shape[1] > img.shape[0]
+
+
+def test_training_curves_plot_the_headline_by_default():
+    """The default curves show the headline (room mIoU over every unexplored pixel) beside the inside one."""
+    assert figures.CURVE_KEYS.index("val/canvas/miou") < figures.CURVE_KEYS.index("val/inside/miou")

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
+from datamodules import ExplorationDataModule
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
 from semsight_bench.dataset.generate import (
@@ -14,9 +17,10 @@ from semsight_bench.dataset.generate import (
     split_assignment,
 )
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig, footprint_box, on_canvas, paste, trim
+from semsight_bench.floorplans.frame import FrameConfig, footprint_box, frame_of, on_canvas, paste, trim
 from semsight_bench.floorplans.procedural import generate_floorplan
 from semsight_bench.floorplans.types import Floorplan
+from semsight_bench.navigation import NavigationConfig, run_navigation
 from semsight_bench.navigation.episodes import EpisodeList, make_episodes
 from semsight_bench.sim import SimConfig
 
@@ -102,3 +106,24 @@ def test_navigation_episodes_each_start_at_the_centre_of_their_own_placement():
     again.check_plans(plans)
     centred = make_episodes(plans, 6, 0, SIM, max_steps=40)
     assert all(e.offset == (0, 0) for e in centred.episodes)
+
+
+def test_a_dataset_without_a_frame_is_refused_by_every_reader(tmp_path):
+    """One rule for datasets written before frames: streaming, navigation and the report refuse them the
+    same way (naming the file and the field) instead of guessing a placement."""
+    assert frame_of({"frame": {"kind": "centred", "canvas": 256}}) == FrameConfig(kind="centred", canvas=256)
+    with pytest.raises(UserError, match=r"old/manifest.json: config.frame is missing"):
+        frame_of({"sim": {}}, "old/manifest.json")
+    cfg = GenerateConfig(layouts=3, seed=0, splits=(1, 1, 1), layouts_per_shard=3,
+                         sim={"max_steps": 12, "frame_every": 4, "num_frames": 3},
+                         frame={"kind": "centred", "canvas": 256})
+    generate_dataset(cfg, tmp_path, workers=1)
+    manifest = tmp_path / "manifest.json"
+    raw = json.loads(manifest.read_text())
+    del raw["config"]["frame"]
+    manifest.write_text(json.dumps(raw))
+    dm = ExplorationDataModule(data_dir=str(tmp_path), seed=0, batch_size=1, num_workers=0)
+    with pytest.raises(UserError, match="config.frame is missing"):
+        dm.stream_spec()
+    with pytest.raises(UserError, match="config.frame is missing"):
+        run_navigation(tmp_path, "val", NavigationConfig(episodes=1, max_steps=5, policies=("frontier",)))

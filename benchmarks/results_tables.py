@@ -1,0 +1,151 @@
+"""The tables of docs/results*.md, regenerated from the small result files committed under docs/runs/.
+
+``collect`` copies what a benchmark output folder holds of each run (result.json with its paths made
+relative to the folder, the training log metrics.csv) and the summaries of its navigation JSONs (not the
+per-episode records) into a folder under docs/runs/; ``table`` prints the prediction table of such a folder
+(every run's metrics on one split, in %, with the layout-bootstrap 95% CI of the headline) and, when there
+are navigation summaries, the navigation table. Every number in the docs' result tables is printed by this
+script from a committed file, so a reader can check it and a rerun can refresh it.
+
+    python benchmarks/results_tables.py collect OUT docs/runs/NAME
+    python benchmarks/results_tables.py table docs/runs/NAME [--split val|test]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+from harness import markdown
+
+#: (column, result.json key without the split prefix, with the CI)
+PREDICTION_COLUMNS = (
+    ("canvas mIoU", "canvas_miou", True),
+    ("F1 bedroom", "canvas_f1_bedroom", False),
+    ("F1 living", "canvas_f1_living_room", False),
+    ("F1 kitchen", "canvas_f1_kitchen", False),
+    ("F1 bathroom", "canvas_f1_bathroom", False),
+    ("inside mIoU", "inside_miou", False),
+    ("inside PA", "inside_pa", False),
+    ("inside PA relaxed (dropped)", "inside_pa_relaxed", False),
+    ("inside P_q AUC", "inside_pq_auc", False),
+)
+
+
+def _relative(value: Any, out: Path) -> Any:
+    """A path inside ``out`` written relative to it (no folder of the measuring machine in the docs)."""
+    if isinstance(value, str) and value.startswith(str(out) + "/"):
+        return value[len(str(out)) + 1:]
+    return value
+
+
+def collect(out: Path, dest: Path) -> int:
+    """Copy the small result files of benchmark output ``out`` into ``dest``; return how many runs."""
+    out = out.resolve()
+    runs = sorted((out / "runs").glob("*/result.json"))
+    if not runs:
+        raise SystemExit(f"{out}/runs: no result.json found")
+    dest.mkdir(parents=True, exist_ok=True)
+    for path in runs:
+        result = {k: _relative(v, out) for k, v in json.loads(path.read_text()).items()}
+        (dest / f"{path.parent.name}.json").write_text(json.dumps(result, indent=1) + "\n")
+        log = path.parent / "logs" / "metrics.csv"
+        if log.is_file():
+            shutil.copyfile(log, dest / f"{path.parent.name}.metrics.csv")
+    for nav in sorted((out / "navigation").glob("*.json")) if (out / "navigation").is_dir() else []:
+        if nav.name.endswith(".key.json"):
+            continue
+        raw = json.loads(nav.read_text())
+        keep = {"summary": raw.get("summary"), "config": raw.get("config"),
+                "episodes": {k: v for k, v in (raw.get("episodes") or {}).items() if k != "episodes"}}
+        (dest / f"navigation-{nav.stem}.json").write_text(json.dumps(keep, indent=1, default=str) + "\n")
+    for name in ("results.csv", "results.md"):
+        if (out / name).is_file():
+            shutil.copyfile(out / name, dest / name)
+    return len(runs)
+
+
+def _pct(result: dict[str, Any], key: str) -> float | None:
+    value = result.get(key)
+    return None if value is None else 100.0 * float(value)
+
+
+def prediction_rows(folder: Path, split: str) -> list[list[str]]:
+    """One row per run of ``folder``: the PREDICTION_COLUMNS on ``split`` (val or test)."""
+    prefix = "val_" if split == "val" else ""
+    rows = []
+    for path in sorted(folder.glob("*.json")):
+        if path.name.startswith("navigation-"):
+            continue
+        result = json.loads(path.read_text())
+        if f"{prefix}canvas_miou" not in result:
+            continue
+        cells = [str(result["name"]), f"{result.get('train_seconds') or 0:.0f}"]
+        for _, key, with_ci in PREDICTION_COLUMNS:
+            value = _pct(result, prefix + key)
+            text = "-" if value is None else f"{value:.1f}"
+            if with_ci and value is not None and f"{prefix}{key}_ci_low" in result:
+                text += (f" [{_pct(result, f'{prefix}{key}_ci_low'):.1f}, "
+                         f"{_pct(result, f'{prefix}{key}_ci_high'):.1f}]")
+            if key == "inside_pa_relaxed" and value is not None:
+                text += f" ({_pct(result, prefix + 'inside_relaxed_dropped'):.1f})"
+            cells.append(text)
+        rows.append(cells)
+    return rows
+
+
+def _ci(d: dict[str, Any] | None, scale: float = 1.0) -> str:
+    if not d:
+        return "-"
+    low, high = d.get("low"), d.get("high")
+    return f"{d['mean'] * scale:.1f}" + ("" if low is None else f" [{low * scale:.1f}, {high * scale:.1f}]")
+
+
+def navigation_rows(folder: Path) -> list[list[str]]:
+    """One row per (job, policy) of the navigation summaries in ``folder``."""
+    rows = []
+    for path in sorted(folder.glob("navigation-*.json")):
+        summary = json.loads(path.read_text())["summary"]
+        paired = summary.get("paired_vs_frontier", {})
+        for policy, s in summary["policies"].items():
+            overall = s["overall"]
+            diff = (paired.get(policy) or {}).get("steps_difference")
+            rows.append([path.stem.removeprefix("navigation-"), policy, _ci(overall.get("steps")),
+                         _ci(diff), _ci(overall.get("spl"), 100.0), _ci(overall.get("steps_to_reach"))])
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("collect", help="copy a benchmark output's small result files into a docs folder")
+    c.add_argument("out", type=Path)
+    c.add_argument("dest", type=Path)
+    t = sub.add_parser("table", help="print the tables of a collected folder")
+    t.add_argument("folder", type=Path)
+    t.add_argument("--split", default="test", choices=("val", "test"))
+    args = ap.parse_args(argv)
+    if args.command == "collect":
+        print(f"{collect(args.out, args.dest)} runs -> {args.dest}")
+        return 0
+    rows = prediction_rows(args.folder, args.split)
+    if not rows:
+        print(f"{args.folder}: no run scored on {args.split}", file=sys.stderr)
+        return 1
+    print(f"{args.split} split, % (95% CI by bootstrap over layouts)\n")
+    print(markdown(["run", "train s", *[c for c, _, _ in PREDICTION_COLUMNS]], rows,
+                   [False] + [True] * (len(PREDICTION_COLUMNS) + 1)))
+    nav = navigation_rows(args.folder)
+    if nav:
+        print("\nnavigation (mean [95% CI by bootstrap over layouts])\n")
+        print(markdown(["job", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"], nav,
+                       [False, False, True, True, True, True]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
