@@ -8,6 +8,7 @@ are navigation summaries, the navigation table. Every number in the docs' result
 script from a committed file, so a reader can check it and a rerun can refresh it.
 
     python benchmarks/results_tables.py collect OUT docs/runs/NAME
+    python benchmarks/results_tables.py nav RESULT.json... --dest docs/runs/NAME
     python benchmarks/results_tables.py table docs/runs/NAME [--split val|test]
 """
 
@@ -56,17 +57,35 @@ def collect(out: Path, dest: Path) -> int:
         log = path.parent / "logs" / "metrics.csv"
         if log.is_file():
             shutil.copyfile(log, dest / f"{path.parent.name}.metrics.csv")
-    for nav in sorted((out / "navigation").glob("*.json")) if (out / "navigation").is_dir() else []:
-        if nav.name.endswith(".key.json"):
-            continue
-        raw = json.loads(nav.read_text())
-        keep = {"summary": raw.get("summary"), "config": raw.get("config"),
-                "episodes": {k: v for k, v in (raw.get("episodes") or {}).items() if k != "episodes"}}
-        (dest / f"navigation-{nav.stem}.json").write_text(json.dumps(keep, indent=1, default=str) + "\n")
+    navs = sorted((out / "navigation").glob("*.json")) if (out / "navigation").is_dir() else []
+    collect_navigation([n for n in navs if not n.name.endswith(".key.json")], dest)
     for name in ("results.csv", "results.md"):
         if (out / name).is_file():
             shutil.copyfile(out / name, dest / name)
     return len(runs)
+
+
+def _portable(value: Any) -> Any:
+    """Absolute paths in a navigation config, without the measuring machine's folders: from their first
+    ``runs/`` component on, else the file name."""
+    if isinstance(value, dict):
+        return {k: _portable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_portable(v) for v in value]
+    if isinstance(value, str) and value.startswith("/"):
+        return value[value.index("/runs/") + 1:] if "/runs/" in value else Path(value).name
+    return value
+
+
+def collect_navigation(files: list[Path], dest: Path) -> None:
+    """Keep the summary, config and episode-list header of navigation result JSONs (not the per-episode
+    records) as ``dest/navigation-<stem>.json``."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for nav in files:
+        raw = json.loads(nav.read_text())
+        header = {k: v for k, v in (raw.get("episodes") or {}).items() if k != "episodes"}
+        keep = _portable({"summary": raw.get("summary"), "config": raw.get("config"), "episodes": header})
+        (dest / f"navigation-{nav.stem}.json").write_text(json.dumps(keep, indent=1, default=str) + "\n")
 
 
 def _pct(result: dict[str, Any], key: str) -> float | None:
@@ -125,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("collect", help="copy a benchmark output's small result files into a docs folder")
     c.add_argument("out", type=Path)
     c.add_argument("dest", type=Path)
+    n = sub.add_parser("nav", help="keep the summaries of `navigate` result JSONs in a docs folder")
+    n.add_argument("files", type=Path, nargs="+")
+    n.add_argument("--dest", type=Path, required=True)
     t = sub.add_parser("table", help="print the tables of a collected folder")
     t.add_argument("folder", type=Path)
     t.add_argument("--split", default="test", choices=("val", "test"))
@@ -132,14 +154,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "collect":
         print(f"{collect(args.out, args.dest)} runs -> {args.dest}")
         return 0
+    if args.command == "nav":
+        collect_navigation(args.files, args.dest)
+        print(f"{len(args.files)} navigation summaries -> {args.dest}")
+        return 0
     rows = prediction_rows(args.folder, args.split)
+    nav = navigation_rows(args.folder)
+    if not rows and nav:
+        print("navigation (mean [95% CI by bootstrap over layouts])\n")
+        print(markdown(["job", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"], nav,
+                       [False, False, True, True, True, True]))
+        return 0
     if not rows:
         print(f"{args.folder}: no run scored on {args.split}", file=sys.stderr)
         return 1
     print(f"{args.split} split, % (95% CI by bootstrap over layouts)\n")
     print(markdown(["run", "train s", *[c for c, _, _ in PREDICTION_COLUMNS]], rows,
                    [False] + [True] * (len(PREDICTION_COLUMNS) + 1)))
-    nav = navigation_rows(args.folder)
     if nav:
         print("\nnavigation (mean [95% CI by bootstrap over layouts])\n")
         print(markdown(["job", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"], nav,

@@ -213,3 +213,8 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
     assert nav_rows[1][1:5] == ["semsight", "30.0 [35.0, 45.0]", "-10.0 [-14.0, -6.0]", "50.0 [40.0, 60.0]"]
     assert tables.main(["table", str(dest), "--split", "test"]) == 0  # the test metrics are there too
     assert tables.main(["table", str(tmp_path / "docs"), "--split", "val"]) == 1
+    only_nav = tmp_path / "nav"
+    assert tables.main(["nav", str(out / "navigation" / "PSP-target.json"), "--dest", str(only_nav)]) == 0
+    capsys.readouterr()
+    assert tables.main(["table", str(only_nav)]) == 0
+    assert [r[1] for r in _tables(capsys.readouterr().out)[0][1]] == ["frontier", "semsight"]
