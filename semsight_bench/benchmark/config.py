@@ -117,7 +117,7 @@ class BenchmarkConfig:
     figures: dict[str, Any] = field(default_factory=dict)
     source_path: str | None = None
     datasets: dict[str, dict[str, Any]] = field(default_factory=dict)  # extra datasets by name
-    cross_test: bool = False  # also test every run on the other datasets' test splits
+    cross_test: bool = False  # also score every run on the other datasets (val, then test unless test: false)
     test: bool = True  # false: a selection run, scored on the validation split only (the test split unread)
     overrides: list[str] = field(default_factory=list)  # the --set KEY=VALUE items applied, in order
 
@@ -593,9 +593,9 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     if not isinstance(test, bool):
         raise UserError(f"{where}: test must be true or false, got {test!r}")
     nav_raw = raw.get("navigation")
-    if not test and (cross_test or (isinstance(nav_raw, dict) and nav_raw and nav_raw.get("split") != "val")):
-        raise UserError(f"{where}: test: false (a selection run) reads no test split: set cross_test: false "
-                        "and navigation.split: val (or navigation: null)")
+    if not test and isinstance(nav_raw, dict) and nav_raw and nav_raw.get("split") != "val":
+        raise UserError(f"{where}: test: false (a selection run) reads no test split: set "
+                        "navigation.split: val (or navigation: null)")
     dm = raw.get("datamodule") or {}
     if not isinstance(dm, dict):
         raise UserError(f"{where}: datamodule must be a mapping of ExplorationDataModule arguments")

@@ -307,25 +307,25 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
 
 def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_name: str, test_dir: Path,
                paths: BenchmarkPaths) -> dict[str, Any]:
-    """Test one finished run's checkpoint on another dataset's test split (a cross-source row); reused when
-    ``cross-<name>.json`` carries the same run fingerprint, test data and metrics version."""
+    """Score one finished run's checkpoint on another dataset (a cross-source row): its whole validation
+    split (``val_`` keys), then its test split unless ``cfg.test`` is false (a selection run, which chooses
+    among such rows on validation); reused when ``cross-<name>.json`` carries the same key."""
     path = paths.run_dir(run) / f"cross-{test_name}.json"
     key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve()),
-           "metrics_version": PROTOCOL_VERSION}
+           "metrics_version": PROTOCOL_VERSION, "test": cfg.test}
     if path.is_file():
         old = json.loads(path.read_text())
         if old.get("key") == key:
             return old
-    _say(f"{run.run_id}: testing on the {test_name} test split (trained on {run.train_data})")
+    _say(f"{run.run_id}: scoring on the {test_name} validation split"
+         + (" and test split" if cfg.test else "") + f" (trained on {run.train_data})")
     dm = ExplorationDataModule(data_dir=str(test_dir), seed=run.seed, **cfg.datamodule)
     model = load_predictor(result["checkpoint"], result["model"], device="cpu")
-    trainer = _eval_trainer(run, cfg, paths.run_dir(run))
-    metrics = trainer.test(model, datamodule=dm, verbose=False)[0]
+    scores = evaluate(_eval_trainer(run, cfg, paths.run_dir(run)), model, dm, cfg.test)
     row = {"name": f"{run.name} (trained on {run.train_data}, tested on {test_name})", "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
-           "checkpoint": result["checkpoint"], "key": key, "metrics_version": PROTOCOL_VERSION,
-           **flat_test_metrics(metrics)}
+           "checkpoint": result["checkpoint"], "key": key, **scores}
     _write_json(path, row)
     return row
 

@@ -118,8 +118,15 @@ def test_figures_command_without_model(tmp_path, kinds, capsys):
     assert "need a predictor" in capsys.readouterr().err
 
 
-def test_benchmark_cross_source_rows(tmp_path):
-    """Two datasets, a model trained on each, every model tested on the other's test split."""
+def _no_test(*a, **k):
+    raise AssertionError("a selection run read the test split")
+
+
+def test_benchmark_cross_source_rows(tmp_path, monkeypatch):
+    """Two datasets, a model trained on each, every model tested on the other's validation and test splits;
+    as a selection run (test: false), on the other's validation split only."""
+    import lightning.pytorch as pl
+
     small = {"layouts": 6, "layouts_per_shard": 3, "workers": 1, "splits": [0.34, 0.33, 0.33],
              "sim": {"max_steps": 20, "frame_every": 2, "num_frames": 10},
              "frame": {"kind": "centred", "canvas": 256}}
@@ -147,16 +154,21 @@ def test_benchmark_cross_source_rows(tmp_path):
     assert yaml.safe_load((out / "runs/PSP-old-seed0/run.yaml").read_text())["trainer"]["max_steps"] == 1
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 + 3
+    crossed = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
+    assert "val_canvas_miou" in crossed and "canvas_miou" in crossed  # validation beside test
+    # the same config as a selection run: the cross rows are scored on validation only (no test read)
+    path.write_text(yaml.safe_dump({**cfg, "test": False}))
+    monkeypatch.setattr(pl.Trainer, "test", _no_test)
+    assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
+    crossed = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
+    assert "val_canvas_miou" in crossed and "canvas_miou" not in crossed and crossed["key"]["test"] is False
 
 
 def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
     """`test: false`: every run is scored on the whole validation split and the test split is never read."""
     import lightning.pytorch as pl
 
-    def no_test(*a, **k):
-        raise AssertionError("a selection run read the test split")
-
-    monkeypatch.setattr(pl.Trainer, "test", no_test)
+    monkeypatch.setattr(pl.Trainer, "test", _no_test)
     cfg = {**TINY, "test": False, "navigation": None, "figures": {"enabled": False},
            "models": [TINY["models"][0], TINY["models"][2]]}
     path = tmp_path / "select.yaml"
