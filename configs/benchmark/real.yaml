@@ -13,6 +13,7 @@ data:
   source: r2v
   r2v_dir: data/r2v
   layouts: null           # every accepted R2V plan
+  splits: [0.8, 0.1, 0.1] # fractions of the accepted plans: train, validation (choices), test (read once)
   layouts_per_shard: 50
 datasets:                 # quick.yaml's procedural data, one dataset per preset
   procedural: &procedural {source: procedural, layouts: 540, splits: [240, 100, 200], layouts_per_shard: 25}

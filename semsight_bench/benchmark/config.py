@@ -479,6 +479,9 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
         data.setdefault(key, list(default) if isinstance(default, tuple) else default)
     if data["layouts"] is not None:
         _positive_int(data["layouts"], f"{where}.layouts")
+    elif any(isinstance(x, int) and not isinstance(x, bool) and x > 1 for x in data["splits"]):
+        raise UserError(f"{where}.splits: layout counts {data['splits']} need a layouts count; with layouts: "
+                        "null (every accepted plan) give fractions, e.g. [0.8, 0.1, 0.1]")
     data.setdefault("workers", DATA_WORKERS)
     _positive_int(data["workers"], f"{where}.workers")
     data.setdefault("sim", {})

@@ -174,6 +174,8 @@ def test_extra_datasets_train_data_and_trainer_overrides():
      "train_data 'elsewhere' is not a dataset"),
     ({"models": [{"class_path": "PSPNet", "trainer": {"max_steps": 0}}]}, r"models\[0\]: trainer.max_steps"),
     ({"data": {"procedural": "v1"}}, "data.procedural must be a mapping"),
+    ({"datasets": {"real": {"source": "r2v", "r2v_dir": "/x", "splits": [240, 100, 200]}}},
+     r"datasets.real.splits: layout counts \[240, 100, 200\] need a layouts count"),
 ])
 def test_bad_dataset_sections(patch, match):
     with pytest.raises(UserError, match=match):

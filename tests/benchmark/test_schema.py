@@ -126,7 +126,8 @@ def test_dry_run_prints_the_resolved_config_and_writes_nothing(tmp_path, capsys)
 @pytest.mark.parametrize("config", SHIPPED, ids=lambda p: p.name)
 def test_every_shipped_config_passes_dry_run(config, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
-    extra = ["--set", f"data.r2v_dir={tmp_path}"] if config.name == "real.yaml" else []  # the folder check
+    reads_r2v = load_raw(config)["data"].get("source") == "r2v"
+    extra = ["--set", f"data.r2v_dir={tmp_path}"] if reads_r2v else []  # the folder check
     assert main(["benchmark", "--config", str(config.relative_to(ROOT)), "--dry-run", *extra]) == 0
     resolved = yaml.safe_load(capsys.readouterr().out)
     assert resolved["models"] and all("class_path" in m and "like" not in m for m in resolved["models"])
@@ -134,8 +135,11 @@ def test_every_shipped_config_passes_dry_run(config, tmp_path, capsys, monkeypat
 
 @pytest.mark.parametrize("config", [p for p in SHIPPED if p.name != "quick.yaml"], ids=lambda p: p.name)
 def test_derived_shipped_configs_extend_quick(config):
-    raw = yaml.safe_load(config.read_text())
-    assert raw["extends"] == "quick.yaml"
+    raw, chain = yaml.safe_load(config.read_text()), []
+    while raw.get("extends"):  # directly or through another shipped config
+        chain.append(raw["extends"])
+        raw = yaml.safe_load((config.parent / raw["extends"]).read_text())
+    assert chain and chain[-1] == "quick.yaml"
     load_raw(config)  # no key equals what it inherits (refused otherwise)
 
 
