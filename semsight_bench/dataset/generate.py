@@ -30,7 +30,15 @@ from tqdm import tqdm
 from semsight_bench import semantics as sem
 from semsight_bench.dataset import format as fmt
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig, check_fits, on_canvas, paste, robot_offset, trim
+from semsight_bench.floorplans.frame import (
+    FrameConfig,
+    check_fits,
+    jittered_offset,
+    on_canvas,
+    paste,
+    robot_offset,
+    trim,
+)
 from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floorplan
 from semsight_bench.floorplans.r2v import load_r2v
 from semsight_bench.floorplans.rplan import load_rplan
@@ -209,8 +217,12 @@ def explore_in_frame(plan: Floorplan, sim_cfg, frame: FrameConfig, seed: int):
     rng = np.random.default_rng(int(seed))
     start = draw_start(trimmed, sim_cfg.robot_radius, rng)
     heading = float(rng.uniform(-np.pi, np.pi))
-    placed = paste(trimmed, frame.canvas, robot_offset(start, frame))
-    return placed, run_exploration(placed, sim_cfg, seed=seed, start=frame.centre, heading=heading)
+    offset = robot_offset(start, frame)
+    if frame.jitter:
+        offset = jittered_offset(offset, trimmed.shape, frame, rng)
+    placed = paste(trimmed, frame.canvas, offset)
+    on_placed = (start[0] + offset[0], start[1] + offset[1])  # the canvas centre unless jittered
+    return placed, run_exploration(placed, sim_cfg, seed=seed, start=on_placed, heading=heading)
 
 
 def unexplored_class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:

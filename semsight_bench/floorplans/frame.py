@@ -10,6 +10,11 @@ the frame trims it to its footprint and places it on the episode canvas:
 * ``centred``: the footprint's bounding box is centred on the canvas, as RPLAN and the SemSight paper
   place plans (kept for the comparison with the paper; a model can read the building's position from it).
 
+``jitter`` (robot frame only, 0 by default) moves each data episode's placement by a seeded uniform
+integer offset in [-jitter, jitter] per axis, clipped so the footprint stays on the canvas: the same
+plans and episodes, translated, for the placement-invariance check of a trained model. Navigation refuses
+such a dataset (its episodes are placed with their start at the centre).
+
 Navigation episodes are placed the same way: each episode's plan is translated so that its own start is
 at the centre (`episode_offset`).
 """
@@ -30,16 +35,24 @@ FRAMES = ("robot", "centred")
 
 @dataclass(frozen=True)
 class FrameConfig:
-    """The episode canvas: ``kind`` (robot | centred) and its side ``canvas`` in px (square)."""
+    """The episode canvas: ``kind`` (robot | centred), its side ``canvas`` in px (square) and the robot
+    frame's placement ``jitter`` in px (0: the start exactly at the centre)."""
 
     kind: str = "robot"
     canvas: int = 512
+    jitter: int = 0
 
     def validate(self) -> FrameConfig:
         if self.kind not in FRAMES:
             raise UserError(f"frame.kind: must be one of {', '.join(FRAMES)}, got {self.kind!r}")
         if not isinstance(self.canvas, int) or not 64 <= self.canvas <= 2048 or self.canvas % 8:
             raise UserError(f"frame.canvas: must be a multiple of 8 in [64, 2048], got {self.canvas!r}")
+        if isinstance(self.jitter, bool) or not isinstance(self.jitter, int) or \
+                not 0 <= self.jitter <= self.canvas // 4:
+            raise UserError(f"frame.jitter: must be an integer in [0, canvas / 4 = {self.canvas // 4}], "
+                            f"got {self.jitter!r}")
+        if self.jitter and self.kind != "robot":
+            raise UserError(f"frame.jitter: only the robot frame is jittered, got kind {self.kind!r}")
         return self
 
     @property
@@ -53,15 +66,16 @@ class FrameConfig:
         return self.canvas // 2, self.canvas // 2
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "canvas": self.canvas}
+        """The config dict (``jitter`` only when set, so an unjittered dataset's manifest is unchanged)."""
+        return {"kind": self.kind, "canvas": self.canvas, **({"jitter": self.jitter} if self.jitter else {})}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> FrameConfig:
         """Build from a config dict; unknown keys are a UserError naming them."""
         data = dict(data or {})
-        unknown = sorted(set(data) - {"kind", "canvas"})
+        unknown = sorted(set(data) - {"kind", "canvas", "jitter"})
         if unknown:
-            raise UserError(f"frame: unknown key(s) {', '.join(unknown)} (known: kind, canvas)")
+            raise UserError(f"frame: unknown key(s) {', '.join(unknown)} (known: kind, canvas, jitter)")
         return cls(**data).validate()
 
 
@@ -123,6 +137,17 @@ def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
     """Offset that moves cell ``start`` of a plan to the canvas centre."""
     cr, cc = frame.centre
     return cr - int(start[0]), cc - int(start[1])
+
+
+def jittered_offset(offset: tuple[int, int], shape: tuple[int, int], frame: FrameConfig,
+                    rng: np.random.Generator) -> tuple[int, int]:
+    """``offset`` moved by a uniform integer in [-frame.jitter, frame.jitter] per axis (row, then column),
+    clipped so that a footprint of ``shape`` placed at it stays on the canvas."""
+    out = []
+    for start, extent in zip(offset, shape, strict=True):
+        moved = start + int(rng.integers(-frame.jitter, frame.jitter + 1))
+        out.append(min(max(moved, 0), frame.canvas - int(extent)))
+    return out[0], out[1]
 
 
 def episode_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:

@@ -42,6 +42,11 @@ def run_navigation(
     data_dir = Path(data_dir)
     plans, sim_config, manifest = load_split_plans(data_dir, split, config.layouts)
     sim_config = sim or sim_config
+    frame = frame_of(manifest.config, f"{data_dir}/manifest.json")
+    if frame.jitter:
+        raise UserError(f"{data_dir}/manifest.json: config.frame.jitter is {frame.jitter}: a jittered "
+                        "dataset checks the placement invariance of predictions; navigation places each "
+                        "episode's start at the canvas centre and needs an unjittered dataset")
     if episodes_file is not None:
         episodes = load_episodes(episodes_file)
         episodes.check_plans(plans, str(episodes_file))
@@ -50,7 +55,7 @@ def run_navigation(
     else:
         source = {"data": str(data_dir), "split": split, "layouts": len(plans)}
         episodes = make_episodes(plans, config.episodes, config.seed, sim_config, config.max_steps, source,
-                                 frame=frame_of(manifest.config, f"{data_dir}/manifest.json"))
+                                 frame=frame)
     agent_predictor = make_predictor(config.pq_source, predictor, config.batch_size, config.precision)
     if "semsight" in config.policies and agent_predictor is None:
         raise UserError(f"--pq-source {config.pq_source}: the semsight policy needs a predictor "

@@ -52,6 +52,29 @@ def test_frame_config_rejects_bad_values():
         FrameConfig.from_dict({"canvas": 100})
     with pytest.raises(UserError, match="unknown key"):
         FrameConfig.from_dict({"size": 256})
+    with pytest.raises(UserError, match=r"frame.jitter: must be an integer in \[0, canvas / 4 = 128\]"):
+        FrameConfig.from_dict({"jitter": 129})
+    with pytest.raises(UserError, match="only the robot frame is jittered"):
+        FrameConfig.from_dict({"kind": "centred", "jitter": 8})
+    assert FrameConfig().to_dict() == {"kind": "robot", "canvas": 512}  # unjittered manifests unchanged
+    assert FrameConfig.from_dict({"jitter": 64}).to_dict() == {"kind": "robot", "canvas": 512, "jitter": 64}
+
+
+def test_jittered_robot_frame_translates_the_same_episode():
+    """The placement-invariance frame: the same start, heading and trajectory as the robot frame, shifted by
+    at most the jitter per axis, the footprint still on the canvas."""
+    plan = generate_floorplan(3)
+    shifts = set()
+    for seed in range(6):
+        placed_a, ep_a = explore_in_frame(plan, SIM, FrameConfig(), seed=seed)
+        placed_b, ep_b = explore_in_frame(plan, SIM, FrameConfig(jitter=64), seed=seed)
+        d = np.array(footprint_box(placed_b.labels)[:2]) - np.array(footprint_box(placed_a.labels)[:2])
+        assert np.abs(d).max() <= 64
+        shifts.add(tuple(int(x) for x in d))
+        assert np.allclose(ep_b.path - ep_a.path, d, atol=1e-3)
+        assert np.array_equal(np.roll(ep_a.explored, tuple(d), axis=(1, 2)), ep_b.explored)
+        assert (placed_b.labels != sem.OUTSIDE).sum() == (placed_a.labels != sem.OUTSIDE).sum()
+    assert len(shifts) == 6  # a different placement per episode seed
 
 
 def test_robot_frame_puts_the_start_at_the_centre_and_is_translation_invariant():
@@ -126,4 +149,8 @@ def test_a_dataset_without_a_frame_is_refused_by_every_reader(tmp_path):
     with pytest.raises(UserError, match="config.frame is missing"):
         dm.stream_spec()
     with pytest.raises(UserError, match="config.frame is missing"):
+        run_navigation(tmp_path, "val", NavigationConfig(episodes=1, max_steps=5, policies=("frontier",)))
+    raw["config"]["frame"] = {"kind": "robot", "canvas": 256, "jitter": 8}
+    manifest.write_text(json.dumps(raw))
+    with pytest.raises(UserError, match="config.frame.jitter is 8: a jittered dataset"):
         run_navigation(tmp_path, "val", NavigationConfig(episodes=1, max_steps=5, policies=("frontier",)))
