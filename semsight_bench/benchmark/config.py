@@ -18,7 +18,7 @@ import hashlib
 import inspect
 import json
 import re
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -194,32 +194,25 @@ def apply_overrides(raw: Any, overrides: Sequence[str]) -> Any:
     out = copy.deepcopy(raw)
     for item in overrides:
         path, value = parse_override(item)
-        node: Any = out
+        node: Any = out  # always a mapping or a list
         for depth, part in enumerate(path):
             last = depth == len(path) - 1
-            where = ".".join(path[:depth]) or "the top level"
-            if isinstance(node, dict):
-                if last:
-                    node[part] = value
-                elif isinstance(node.get(part), (dict, list)):
-                    node = node[part]
-                elif node.get(part) is None:
-                    node[part] = {}
-                    node = node[part]
-                else:
-                    raise UserError(f"--set {item!r}: {'.'.join(path[:depth + 1])} is {node[part]!r}, "
-                                    "not a mapping or list")
-            elif isinstance(node, list):
+            key: Any = part
+            if isinstance(node, list):
                 if not part.isdigit() or int(part) >= len(node):
+                    where = ".".join(path[:depth]) or "the top level"
                     raise UserError(f"--set {item!r}: {where} is a list of {len(node)}; {part!r} is not "
                                     f"an index 0..{len(node) - 1}")
-                if last:
-                    node[int(part)] = value
-                elif isinstance(node[int(part)], (dict, list)):
-                    node = node[int(part)]
-                else:
-                    raise UserError(f"--set {item!r}: {'.'.join(path[:depth + 1])} is {node[int(part)]!r}, "
-                                    "not a mapping or list")
+                key = int(part)
+            elif not last and node.get(part) is None:
+                node[part] = {}
+            if last:
+                node[key] = value
+            elif isinstance(node[key], (dict, list)):
+                node = node[key]
+            else:
+                raise UserError(f"--set {item!r}: {'.'.join(path[:depth + 1])} is {node[key]!r}, "
+                                "not a mapping or list")
     return out
 
 
@@ -438,17 +431,37 @@ def check_trainer(section: dict[Any, Any], where: str) -> None:
 
 
 def nav_keys() -> set[str]:
-    """The keys a ``navigation:`` section accepts: those `NavigationConfig.from_dict` takes (its fields and
-    the rules' parameters, less the hidden fields) + the benchmark's own."""
-    accepted = getattr(NavigationConfig, "accepted_keys", None)
-    keys = accepted() if accepted else {f.name for f in fields(NavigationConfig)}
-    return set(keys) - set(NAV_HIDDEN_FIELDS) | set(NAV_OWN_KEYS)
+    """The keys a ``navigation:`` section accepts: `NavigationConfig.accepted_keys` (its fields and the
+    rules' parameters) less the hidden fields, plus the benchmark's own."""
+    return NavigationConfig.accepted_keys() - set(NAV_HIDDEN_FIELDS) | set(NAV_OWN_KEYS)
 
 
 def _positive_int(value: Any, where: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise UserError(f"{where}: must be an integer >= {minimum}, got {value!r}")
     return value
+
+
+def _bool(raw: dict[str, Any], key: str, default: bool, where: str) -> bool:
+    value = raw.get(key, default)
+    if not isinstance(value, bool):
+        raise UserError(f"{where}: {key} must be true or false, got {value!r}")
+    return value
+
+
+def _mapping(value: Any, message: str) -> dict[Any, Any]:
+    """A copy of ``value``, which must be a mapping (else ``message`` is the error)."""
+    if not isinstance(value, dict):
+        raise UserError(message)
+    return dict(value)
+
+
+def _checked(where: str, make: Callable[[], Any]) -> Any:
+    """``make()``, with a UserError or TypeError it raises re-raised as one line prefixed by ``where``."""
+    try:
+        return make()
+    except (UserError, TypeError) as exc:
+        raise UserError(f"{where}: {exc}") from None
 
 
 def _int_list(value: Any, where: str) -> list[int]:
@@ -484,30 +497,18 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
                         "null (every accepted plan) give fractions, e.g. [0.8, 0.1, 0.1]")
     data.setdefault("workers", DATA_WORKERS)
     _positive_int(data["workers"], f"{where}.workers")
-    data.setdefault("sim", {})
-    if not isinstance(data["sim"], dict):
-        raise UserError(f"{where}.sim must be a mapping of SimConfig fields")
-    _check_keys(data["sim"], {f.name for f in fields(SimConfig)}, f"{where}.sim")
-    try:
-        SimConfig.from_dict({**SimConfig().to_dict(), **data["sim"]})
-    except (UserError, TypeError) as exc:
-        raise UserError(f"{where}.sim: {exc}") from None
-    if not isinstance(data.setdefault("frame", {}), dict):
-        raise UserError(f"{where}.frame must be a mapping (kind: robot | centred, canvas: px)")
-    try:
-        data["frame"] = FrameConfig.from_dict(data["frame"]).to_dict()
-    except (UserError, TypeError) as exc:
-        raise UserError(f"{where}.frame: {exc}") from None
-    data.setdefault("procedural", {})
-    if not isinstance(data["procedural"], dict):
-        raise UserError(f"{where}.procedural must be a mapping of ProceduralConfig fields "
-                        "(e.g. preset: corridor)")
-    _check_keys(data["procedural"], {f.name for f in fields(ProceduralConfig)}, f"{where}.procedural")
+    sim = _mapping(data.setdefault("sim", {}), f"{where}.sim must be a mapping of SimConfig fields")
+    _check_keys(sim, {f.name for f in fields(SimConfig)}, f"{where}.sim")
+    _checked(f"{where}.sim", lambda: SimConfig.from_dict({**SimConfig().to_dict(), **sim}))
+    frame = _mapping(data.setdefault("frame", {}),
+                     f"{where}.frame must be a mapping (kind: robot | centred, canvas: px)")
+    data["frame"] = _checked(f"{where}.frame", lambda: FrameConfig.from_dict(frame).to_dict())
+    procedural = _mapping(data.setdefault("procedural", {}), f"{where}.procedural must be a mapping of "
+                          "ProceduralConfig fields (e.g. preset: corridor)")
+    _check_keys(procedural, {f.name for f in fields(ProceduralConfig)}, f"{where}.procedural")
     if data["source"] == "procedural":
-        try:
-            ProceduralConfig.from_dict({**asdict(ProceduralConfig()), **data["procedural"]})
-        except (UserError, TypeError) as exc:
-            raise UserError(f"{where}.procedural: {exc}") from None
+        _checked(f"{where}.procedural",
+                 lambda: ProceduralConfig.from_dict({**asdict(ProceduralConfig()), **procedural}))
     return data
 
 
@@ -528,18 +529,14 @@ def _parse_model(m: Any, mw: str, datasets: Collection[str]) -> None:
         if mode not in SUPERVISION_MODES:
             raise UserError(f"{mw}: supervision {mode!r} is not one of {', '.join(SUPERVISION_MODES)}")
     if m.get("init_args") is not None:
-        if not isinstance(m["init_args"], dict):
-            raise UserError(f"{mw}: init_args must be a mapping")
-        _check_init_args(m["init_args"], cls, f"{mw}: init_args")
+        init = _mapping(m["init_args"], f"{mw}: init_args must be a mapping")
+        _check_init_args(init, cls, f"{mw}: init_args")
     if m.get("seeds") is not None:
         _int_list(m["seeds"], f"{mw}: seeds")
-    if not isinstance(m.get("train", True), bool):
-        raise UserError(f"{mw}: train must be true or false, got {m['train']!r}")
+    _bool(m, "train", True, mw)
     if m.get("trainer") is not None:
-        if not isinstance(m["trainer"], dict):
-            raise UserError(f"{mw}: trainer must be a mapping of Trainer arguments (overrides of the trainer "
-                            "section)")
-        check_trainer(m["trainer"], f"{mw}: trainer")
+        check_trainer(_mapping(m["trainer"], f"{mw}: trainer must be a mapping of Trainer arguments "
+                               "(overrides of the trainer section)"), f"{mw}: trainer")
     if m.get("train_data", MAIN_DATA) not in datasets:
         raise UserError(f"{mw}: train_data {m['train_data']!r} is not a dataset ({', '.join(datasets)})")
 
@@ -580,37 +577,27 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
                             "(e.g. in --set)")
     _check_keys(raw, TOP_KEYS, where)
     data = parse_data(raw.get("data"), f"{where}: data")
-    datasets_raw = raw.get("datasets", {}) if raw.get("datasets") is not None else {}
-    if not isinstance(datasets_raw, dict):
-        raise UserError(f"{where}: datasets must be a mapping of name -> data section")
+    datasets_raw = _mapping(raw.get("datasets") if raw.get("datasets") is not None else {},
+                            f"{where}: datasets must be a mapping of name -> data section")
     datasets = {}
     for dname, section in datasets_raw.items():
         if not isinstance(dname, str) or dname == MAIN_DATA:
             raise UserError(f"{where}: datasets: {dname!r} is not a usable name ({MAIN_DATA!r} is the data "
                             "section)")
         datasets[dname] = parse_data(section, f"{where}: datasets.{dname}")
-    cross_test = raw.get("cross_test", False)
-    if not isinstance(cross_test, bool):
-        raise UserError(f"{where}: cross_test must be true or false, got {cross_test!r}")
-    test = raw.get("test", True)
-    if not isinstance(test, bool):
-        raise UserError(f"{where}: test must be true or false, got {test!r}")
+    cross_test = _bool(raw, "cross_test", False, where)
+    test = _bool(raw, "test", True, where)
     nav_raw = raw.get("navigation")
     if not test and isinstance(nav_raw, dict) and nav_raw and nav_raw.get("split") != "val":
         raise UserError(f"{where}: test: false (a selection run) reads no test split: set "
                         "navigation.split: val (or navigation: null)")
-    dm = raw.get("datamodule") or {}
-    if not isinstance(dm, dict):
-        raise UserError(f"{where}: datamodule must be a mapping of ExplorationDataModule arguments")
-    dm = dict(dm)
+    dm = _mapping(raw.get("datamodule") or {},
+                  f"{where}: datamodule must be a mapping of ExplorationDataModule arguments")
     for key, why in DATAMODULE_RESERVED.items():
         if key in dm:
             raise UserError(f"{where}: datamodule.{key} is set by the benchmark ({why})")
     _check_init_args(dm, ExplorationDataModule, f"{where}: datamodule")
-    trainer = raw.get("trainer") or {}
-    if not isinstance(trainer, dict):
-        raise UserError(f"{where}: trainer must be a mapping of Trainer arguments")
-    trainer = dict(trainer)
+    trainer = _mapping(raw.get("trainer") or {}, f"{where}: trainer must be a mapping of Trainer arguments")
     check_trainer(trainer, f"{where}: trainer")
     seeds = _int_list(raw.get("seeds", [0]), f"{where}: seeds")
     models = resolve_likes(raw.get("models"), where)
@@ -629,10 +616,7 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
         raise UserError(f"{where}: overrides must be a list of KEY=VALUE strings (a record of --set), "
                         f"got {overrides!r}")
-    figs = raw.get("figures") or {}
-    if not isinstance(figs, dict):
-        raise UserError(f"{where}: figures must be a mapping")
-    figs = dict(figs)
+    figs = _mapping(raw.get("figures") or {}, f"{where}: figures must be a mapping")
     _check_keys(figs, FIG_KEYS, f"{where}: figures")
     figs.setdefault("enabled", True)
     figs.setdefault("samples", inspect.signature(write_figures).parameters["samples"].default)

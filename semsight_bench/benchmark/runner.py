@@ -152,8 +152,12 @@ def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_D
 
 
 # ------------------------------------------------------------------------------------ train / test
+def _datamodule(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path) -> ExplorationDataModule:
+    return ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
+
+
 def _build(run: RunSpec, cls: type, cfg: BenchmarkConfig, data_dir: Path):
-    dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
+    dm = _datamodule(run, cfg, data_dir)
     init = {"in_channels": dm.num_channels, **run.init_args}
     if getattr(cls, "learned", True) and "class_weights" not in init:
         init["class_weights"] = [float(w) for w in dm.class_weights]
@@ -182,13 +186,6 @@ def resolve_trainer(trainer_cfg: dict[str, Any],
     choice = resolve_precision(trainer_cfg.get("precision", AUTO), trainer_cfg.get("accelerator", AUTO),
                                where=f"{where}.precision")
     return {**trainer_cfg, "precision": choice.value}, choice
-
-
-def _with_precision(run: RunSpec, value: str) -> RunSpec:
-    """``run`` with its own trainer override of ``precision`` (if any) replaced by the resolved ``value``."""
-    if "precision" not in run.trainer:
-        return run
-    return dataclasses.replace(run, trainer={**run.trainer, "precision": value})
 
 
 #: result.json keys that describe a run rather than score it (kept when a run is scored again).
@@ -231,13 +228,12 @@ def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True) -> dict[str, 
     return {"metrics_version": PROTOCOL_VERSION, **flat_val_metrics(val), **scores}
 
 
-def _rescore(old: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, run_dir: Path,
-             choice: PrecisionChoice) -> dict[str, Any]:
-    """A finished run's result scored again from its ``final.ckpt`` (no retraining)."""
-    dm = ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
-    model = load_predictor(old["checkpoint"], old.get("model", run.model_class), device="cpu")
-    meta = {k: old[k] for k in RESULT_META_KEYS if k in old}
-    return {**meta, **choice.to_dict(), **evaluate(_eval_trainer(run, cfg, run_dir), model, dm, cfg.test)}
+def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: str, model_class: str,
+                      root: Path) -> dict[str, float]:
+    """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining)."""
+    dm = _datamodule(run, cfg, data_dir)
+    model = load_predictor(checkpoint, model_class, device="cpu")
+    return evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test)
 
 
 def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
@@ -247,8 +243,9 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     precision is not reused) when it was scored under the current metrics, else score its checkpoint again."""
     run_dir = paths.run_dir(run)
     trainer_cfg, choice = resolve_trainer(run.trainer_config(cfg.trainer))
-    fingerprint = _with_precision(run, choice.value).fingerprint({**cfg.trainer, "precision": choice.value},
-                                                                  cfg.datamodule, str(data_dir.resolve()))
+    # the resolved precision, not "auto", over both the trainer section and the run's own override
+    resolved_run = dataclasses.replace(run, trainer={**run.trainer, "precision": choice.value})
+    fingerprint = resolved_run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
     result_path = run_dir / RESULT_NAME
     if result_path.is_file():
         old = json.loads(result_path.read_text())
@@ -258,7 +255,9 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
                 return old
             if Path(str(old.get("checkpoint", ""))).is_file():
                 _say(f"{run.run_id}: trained earlier, scoring it again (its result predates the metrics)")
-                result = _rescore(old, run, cfg, data_dir, run_dir, choice)
+                result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(),
+                          **_score_checkpoint(run, cfg, data_dir, old["checkpoint"],
+                                              old.get("model", run.model_class), run_dir)}
                 _write_json(result_path, result)
                 return result
         _say(f"{run.run_id}: config changed since the last run, starting it again")
@@ -319,9 +318,7 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
             return old
     _say(f"{run.run_id}: scoring on the {test_name} validation split"
          + (" and test split" if cfg.test else "") + f" (trained on {run.train_data})")
-    dm = ExplorationDataModule(data_dir=str(test_dir), seed=run.seed, **cfg.datamodule)
-    model = load_predictor(result["checkpoint"], result["model"], device="cpu")
-    scores = evaluate(_eval_trainer(run, cfg, paths.run_dir(run)), model, dm, cfg.test)
+    scores = _score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"], paths.run_dir(run))
     row = {"name": f"{run.name} (trained on {run.train_data}, tested on {test_name})", "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
@@ -483,15 +480,11 @@ def _data_text(d: dict[str, Any], data_dir: Path) -> str:
     manifest = load_manifest(data_dir)
     counts = {s: sum(int(x.layouts) for x in manifest.shards_of(s)) for s in ("train", "val", "test")}
     gen = manifest.config.get("procedural", {}).get("preset") if d["source"] == "procedural" else None
+    frame = frame_of(manifest.config)
     return (f"{sum(counts.values())} {d['source']}{f' ({gen})' if gen else ''} layouts "
             f"({counts['train']} train / {counts['val']} val / {counts['test']} test, seed {d['seed']}), "
             f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, "
-            f"{_frame_text(manifest.config)}")
-
-
-def _frame_text(config: dict) -> str:
-    frame = frame_of(config)
-    return f"{frame.kind} frame on a {frame.canvas} px canvas"
+            f"{frame.kind} frame on a {frame.canvas} px canvas")
 
 
 def _device_text() -> str:
