@@ -18,8 +18,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from semsight_bench.errors import UserError
-
 #: Modules that register subcommands, in the order `--help` lists them.
 COMMAND_MODULES = (
     "semsight_bench.cli.floorplan_cmd",
@@ -73,13 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # command not built yet; everything else is a real error
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 
@@ -104,9 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.print_help()
             return 1
         return int(args.func(args) or 0)
-    except (UserError, FileNotFoundError, NotADirectoryError, PermissionError) as exc:
-        return _report(exc)
-    except ValueError as exc:  # includes DatasetFormatError and validation errors of configs
+    # ValueError includes UserError, DatasetFormatError and the validation errors of configs
+    except (ValueError, FileNotFoundError, NotADirectoryError, PermissionError) as exc:
         return _report(exc)
     except KeyboardInterrupt:
         print("semsight-bench: interrupted", file=sys.stderr)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import fields
+from collections.abc import Sequence
 from pathlib import Path
 
-from semsight_bench.cli.floorplan_cmd import load_plan_from_args
+from semsight_bench.cli.floorplan_cmd import check_suffix, load_plan_from_args
 from semsight_bench.errors import UserError
 
 _INT_FIELDS = ("max_steps", "frame_every", "num_frames", "robot_radius", "min_frontier_size", "replan_every")
@@ -14,12 +14,13 @@ _SIM_FIELDS = ("step_px", "range_px", "fov_deg", "resolution_deg", "max_steps", 
                "robot_radius", "sensor_drop", "min_frontier_size", "replan_every")
 
 
-def add_sim_arguments(p: argparse.ArgumentParser) -> None:
-    """Add one ``--<field>`` option per `SimConfig` field (default: the SimConfig default)."""
-    for name in _SIM_FIELDS:
+def add_sim_arguments(p: argparse.ArgumentParser, names: Sequence[str] = _SIM_FIELDS,
+                      metavar: bool = True) -> None:
+    """Add one ``--<field>`` option per `SimConfig` field of ``names`` (default: the SimConfig default)."""
+    for name in names:
         p.add_argument("--" + name.replace("_", "-"), dest=f"sim_{name}", default=None,
                        type=int if name in _INT_FIELDS else float,
-                       metavar="N" if name in _INT_FIELDS else "X",
+                       metavar=("N" if name in _INT_FIELDS else "X") if metavar else None,
                        help=f"simulator {name} (default: SimConfig's)")
 
 
@@ -27,10 +28,8 @@ def sim_config_from_args(args: argparse.Namespace):
     """`SimConfig` from the ``--<field>`` options; a bad value raises UserError naming the field."""
     from semsight_bench.sim import SimConfig  # lazy: numba (~1 s)
 
-    known = {f.name for f in fields(SimConfig)}
     overrides = {n: getattr(args, f"sim_{n}") for n in _SIM_FIELDS
                  if getattr(args, f"sim_{n}", None) is not None}
-    assert set(overrides) <= known
     return SimConfig(**overrides).validate()
 
 
@@ -57,10 +56,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--columns", type=int, default=0, help="frames per row (default: all in one row)")
     add_sim_arguments(p)
     p.set_defaults(func=run)
-
-
-def _load_plan(args: argparse.Namespace):
-    return load_plan_from_args(args)
 
 
 def render_frame(labels, explored, path, step: int, scale: int = 2):
@@ -114,14 +109,13 @@ def run(args: argparse.Namespace) -> int:
     from semsight_bench import render  # lazy: NumPy/OpenCV (~0.3 s)
     from semsight_bench.sim import run_exploration  # lazy: numba (~1 s)
 
-    if args.out.suffix.lower() != ".png":
-        raise UserError(f"--out {args.out}: expected a .png file name")
+    check_suffix(args.out, ".png", "--out")
     if args.frames < 1:
         raise UserError(f"--frames: must be >= 1, got {args.frames}")
     if not 1 <= args.scale <= 8:
         raise UserError(f"--scale: must be 1-8, got {args.scale}")
     cfg = sim_config_from_args(args)
-    plan = _load_plan(args)
+    plan = load_plan_from_args(args)
     seed = args.seed if args.start_seed is None else args.start_seed
     episode = run_exploration(plan, cfg, seed)
     render.write_png(args.out, render_episode(plan, episode, args.frames, args.scale, args.columns))

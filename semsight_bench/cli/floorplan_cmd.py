@@ -64,7 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.set_defaults(func=run_stats)
 
 
-def _check_suffix(path: Path, suffix: str, option: str) -> None:
+def check_suffix(path: Path, suffix: str, option: str) -> None:
     if path.suffix.lower() != suffix:
         raise UserError(f"{option} {path}: expected a {suffix} file name")
 
@@ -109,9 +109,9 @@ def run(args: argparse.Namespace) -> int:
 
     from semsight_bench.dataset.format import atomic_write_bytes  # lazy: NumPy (~0.2 s)
 
-    _check_suffix(args.out, ".png", "--out")
+    check_suffix(args.out, ".png", "--out")
     if args.npz is not None:
-        _check_suffix(args.npz, ".npz", "--npz")
+        check_suffix(args.npz, ".npz", "--npz")
     if not 1 <= args.scale <= 8:
         raise UserError(f"--scale: must be 1-8, got {args.scale}")
     plan = load_plan_from_args(args)
@@ -190,7 +190,7 @@ def _compare(args: argparse.Namespace) -> int:
                             ".json file")
     print(format_comparison(named))
     if args.json is not None:
-        _check_suffix(args.json, ".json", "--json")
+        check_suffix(args.json, ".json", "--json")
         atomic_write_bytes(args.json, (json.dumps(named, indent=2) + "\n").encode())
         print(f"wrote {args.json}")
     return 0
@@ -216,7 +216,7 @@ def run_stats(args: argparse.Namespace) -> int:
         rplan_paths(args.path, args.split)  # validate the selection before loading anything
         plans = iter_rplan(args.path, args.split)
     if args.json is not None:
-        _check_suffix(args.json, ".json", "--json")
+        check_suffix(args.json, ".json", "--json")
     stats = floorplan_stats(plans)
     print(format_stats_table(stats))
     if args.json is not None:

@@ -8,19 +8,12 @@ import resource
 import sys
 from pathlib import Path
 
+from semsight_bench.cli.explore_cmd import add_sim_arguments, sim_config_from_args
 from semsight_bench.errors import UserError
 
-SIM_FLAGS = {  # flag -> SimConfig field
-    "--step-px": "step_px",
-    "--range-px": "range_px",
-    "--fov-deg": "fov_deg",
-    "--resolution-deg": "resolution_deg",
-    "--max-steps": "max_steps",
-    "--frame-every": "frame_every",
-    "--num-frames": "num_frames",
-    "--robot-radius": "robot_radius",
-    "--sensor-drop": "sensor_drop",
-}
+#: The `SimConfig` fields offered as flags (``--step-px``, ...): the planner's are left at their defaults.
+SIM_FIELDS = ("step_px", "range_px", "fov_deg", "resolution_deg", "max_steps", "frame_every", "num_frames",
+              "robot_radius", "sensor_drop")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,11 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--freq-frames", type=int, default=10,
                    help="class frequencies use the unexplored pixels of this many first frames of train "
                         "layouts")
-    for flag, name in SIM_FLAGS.items():
-        p.add_argument(flag, dest=f"sim_{name}",
-                       type=(int if name in ("max_steps", "frame_every", "num_frames", "robot_radius")
-                             else float),
-                       default=None, help=f"simulator {name} (default: SimConfig's)")
+    add_sim_arguments(p, SIM_FIELDS, metavar=False)
     p.add_argument("--overwrite", action="store_true",
                    help="delete an existing dataset in --out and start again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -123,15 +112,8 @@ def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], li
 def run(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset  # lazy: numba (~1 s)
     from semsight_bench.floorplans.frame import FrameConfig  # lazy: numba (~0.7 s)
-    from semsight_bench.sim import SimConfig  # lazy: numba (~1 s)
 
-    sim_overrides = {name: getattr(args, f"sim_{name}") for name in SIM_FLAGS.values()
-                     if getattr(args, f"sim_{name}") is not None}
-    try:
-        sim = SimConfig(**sim_overrides)
-    except TypeError as exc:
-        raise UserError(f"generate: bad simulator option ({exc})") from exc
-    sim.validate()
+    sim = sim_config_from_args(args)
     frame = FrameConfig.from_dict({"kind": args.frame, **({"canvas": args.canvas} if args.canvas else {})})
     kwargs = dict(source=args.source, seed=args.seed, splits=_parse_splits(args.splits),
                   layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
@@ -142,7 +124,6 @@ def run(args: argparse.Namespace) -> int:
         kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
                       procedural=dataclasses.asdict(ProceduralConfig()))
     elif args.source == "r2v":
-
         good, bad, reasons = _r2v_files(args, frame.max_extent)
         kwargs.update(layouts=len(good) if args.layouts is None else args.layouts,
                       r2v_dir=str(Path(args.r2v_dir).resolve()), r2v_files=tuple(good),
