@@ -10,103 +10,57 @@ from typing import Final
 
 import numpy as np
 
-CLASS_NAMES: Final[tuple[str, ...]] = (
-    "bedroom",
-    "living_room",
-    "kitchen",
-    "bathroom",
-    "balcony",
-    "storage",
-    "doorway",
-    "wall",
-    "entrance_door",
-    "outside",
-)
+CLASS_NAMES: Final[tuple[str, ...]] = ("bedroom", "living_room", "kitchen", "bathroom", "balcony", "storage",
+                                      "doorway", "wall", "entrance_door", "outside")
 NUM_CLASSES: Final[int] = len(CLASS_NAMES)
 
-BEDROOM, LIVING_ROOM, KITCHEN, BATHROOM, BALCONY, STORAGE, DOORWAY, WALL, ENTRANCE_DOOR, OUTSIDE = range(
-    NUM_CLASSES
-)
+BEDROOM, LIVING_ROOM, KITCHEN, BATHROOM, BALCONY, STORAGE, DOORWAY, WALL, ENTRANCE_DOOR, OUTSIDE = \
+    range(NUM_CLASSES)
 
 #: Room classes that can be a navigation / prediction query q.
 ROOM_CLASSES: Final[tuple[int, ...]] = (BEDROOM, LIVING_ROOM, KITCHEN, BATHROOM, BALCONY, STORAGE)
 NUM_ROOM_CLASSES: Final[int] = len(ROOM_CLASSES)
 #: Classes a robot may stand on.
-TRAVERSABLE_CLASSES: Final[tuple[int, ...]] = (
-    BEDROOM,
-    LIVING_ROOM,
-    KITCHEN,
-    BATHROOM,
-    BALCONY,
-    STORAGE,
-    DOORWAY,
-    ENTRANCE_DOOR,
-)
+TRAVERSABLE_CLASSES: Final[tuple[int, ...]] = (*ROOM_CLASSES, DOORWAY, ENTRANCE_DOOR)
 #: Classes that stop sensor rays.
 BLOCKING_CLASSES: Final[tuple[int, ...]] = (WALL,)
 
 #: RPLAN category code (0-17) -> channel index.
-RPLAN_CODE_NAMES: Final[tuple[str, ...]] = (
-    "living_room",
-    "master_room",
-    "kitchen",
-    "bathroom",
-    "dining_room",
-    "child_room",
-    "study_room",
-    "second_room",
-    "guest_room",
-    "balcony",
-    "entrance",
-    "storage",
-    "wall_in",
-    "external_area",
-    "exterior_wall",
-    "front_door",
-    "interior_wall",
-    "interior_door",
-)
-RPLAN_TO_CHANNEL: Final[np.ndarray] = np.array(
-    [
-        LIVING_ROOM,  # 0 living
-        BEDROOM,  # 1 master
-        KITCHEN,  # 2 kitchen
-        BATHROOM,  # 3 bathroom
-        LIVING_ROOM,  # 4 dining
-        BEDROOM,  # 5 child
-        BEDROOM,  # 6 study
-        BEDROOM,  # 7 second
-        BEDROOM,  # 8 guest
-        BALCONY,  # 9 balcony
-        LIVING_ROOM,  # 10 entrance
-        STORAGE,  # 11 storage
-        STORAGE,  # 12 wall-in
-        OUTSIDE,  # 13 external area
-        WALL,  # 14 exterior wall
-        ENTRANCE_DOOR,  # 15 front door
-        WALL,  # 16 interior wall
-        DOORWAY,  # 17 interior door
-    ],
-    dtype=np.uint8,
-)
+RPLAN_TO_CHANNEL: Final[np.ndarray] = np.array([
+    LIVING_ROOM,  # 0 living
+    BEDROOM,  # 1 master
+    KITCHEN,  # 2 kitchen
+    BATHROOM,  # 3 bathroom
+    LIVING_ROOM,  # 4 dining
+    BEDROOM,  # 5 child
+    BEDROOM,  # 6 study
+    BEDROOM,  # 7 second
+    BEDROOM,  # 8 guest
+    BALCONY,  # 9 balcony
+    LIVING_ROOM,  # 10 entrance
+    STORAGE,  # 11 storage
+    STORAGE,  # 12 wall-in
+    OUTSIDE,  # 13 external area
+    WALL,  # 14 exterior wall
+    ENTRANCE_DOOR,  # 15 front door
+    WALL,  # 16 interior wall
+    DOORWAY,  # 17 interior door
+], dtype=np.uint8)
 NUM_RPLAN_CODES: Final[int] = len(RPLAN_TO_CHANNEL)
 
 #: RGB colour per channel, used by every rendering in the project.
-PALETTE: Final[np.ndarray] = np.array(
-    [
-        (230, 159, 0),  # bedroom - orange
-        (86, 180, 233),  # living room - sky blue
-        (0, 158, 115),  # kitchen - green
-        (204, 121, 167),  # bathroom - pink
-        (240, 228, 66),  # balcony - yellow
-        (150, 110, 60),  # storage - brown
-        (200, 200, 200),  # doorway - light grey
-        (40, 40, 40),  # wall - near black
-        (213, 94, 0),  # entrance door - vermillion
-        (255, 255, 255),  # outside - white
-    ],
-    dtype=np.uint8,
-)
+PALETTE: Final[np.ndarray] = np.array([
+    (230, 159, 0),  # bedroom - orange
+    (86, 180, 233),  # living room - sky blue
+    (0, 158, 115),  # kitchen - green
+    (204, 121, 167),  # bathroom - pink
+    (240, 228, 66),  # balcony - yellow
+    (150, 110, 60),  # storage - brown
+    (200, 200, 200),  # doorway - light grey
+    (40, 40, 40),  # wall - near black
+    (213, 94, 0),  # entrance door - vermillion
+    (255, 255, 255),  # outside - white
+], dtype=np.uint8)
 
 _TRAVERSABLE_LUT = np.zeros(256, dtype=bool)
 _TRAVERSABLE_LUT[list(TRAVERSABLE_CLASSES)] = True
