@@ -100,8 +100,7 @@ class RunSpec:
         """Hash of everything that determines this run's result (used to decide reuse on rerun)."""
         blob = json.dumps({"model": self.model_class, "init": self.init_args, "seed": self.seed,
                            "train": self.train, "trainer": self.trainer_config(trainer), "dm": datamodule,
-                           "data": data_id},
-                          sort_keys=True, default=str)
+                           "data": data_id}, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -148,8 +147,7 @@ class BenchmarkConfig:
     def resolved(self) -> dict[str, Any]:
         """The whole config as one plain mapping (inheritance resolved, defaults filled): OUT/config.yaml."""
         out = {"name": self.name, "data": self.data, "datasets": self.datasets, "cross_test": self.cross_test,
-               "test": self.test,
-               "datamodule": self.datamodule, "trainer": self.trainer, "seeds": self.seeds,
+               "test": self.test, "datamodule": self.datamodule, "trainer": self.trainer, "seeds": self.seeds,
                "models": self.models, "navigation": self.navigation, "figures": self.figures}
         if self.overrides:  # a record only: their values are already in the sections above
             out["overrides"] = list(self.overrides)
@@ -223,8 +221,7 @@ def entry_name(entry: Any) -> Any:
 
 
 def _same(a: Any, b: Any) -> bool:
-    """Equal values of equal types, recursively (``1`` is not ``1.0`` nor ``true``: Lightning tells them
-    apart)."""
+    """Equal values of the same types, recursively (Lightning tells ``1``, ``1.0`` and ``true`` apart)."""
     if type(a) is not type(b):
         return False
     if isinstance(a, dict):
@@ -253,8 +250,7 @@ def _merge(old: Any, new: Any, path: str, where: str, origin: str) -> Any:
 
 
 def _merge_models(inherited: Any, child: Any, where: str, origin: str) -> list[Any]:
-    """Child model entries over inherited ones: an entry of an inherited name merges into it, others are
-    appended."""
+    """Child model entries over inherited ones: one of an inherited name merges into it, others are added."""
     if not isinstance(child, list):
         raise UserError(f"{where}: models: must be a list of model entries")
     out = copy.deepcopy(inherited) if isinstance(inherited, list) else []
@@ -296,9 +292,8 @@ def _merge_child(parent: dict[str, Any], child: dict[str, Any], drops: Any, wher
 
 
 def resolve_likes(models: Any, where: str) -> Any:
-    """Model entries with ``like: NAME`` replaced by NAME's class_path and init_args with their own keys
-    merged over them (init_args key by key). A key equal to what ``like`` gives is refused, as in a derived
-    file."""
+    """Entries with ``like: NAME`` replaced by NAME's class_path and init_args, their own keys merged over
+    them (init_args key by key); a key equal to what ``like`` gives is refused, as in a derived file."""
     if not isinstance(models, list) or not any(isinstance(m, dict) and "like" in m for m in models):
         return models
     by_name = {entry_name(m): m for m in models if isinstance(m, dict)}
@@ -333,9 +328,8 @@ def _read_yaml(path: Path) -> Any:
 
 
 def load_raw(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """A config file as one mapping: its ``extends`` chain merged (each parent resolved first; a path
-    relative to the extending file's folder), ``drop_models`` applied and ``like`` entries resolved; not yet
-    validated."""
+    """A config file as one mapping, not yet validated: its ``extends`` chain merged (each parent resolved
+    first; a path relative to the extending file's folder), ``drop_models`` applied, ``like`` resolved."""
     path = Path(path)
     raw = _read_yaml(path)
     if not isinstance(raw, dict):
@@ -418,8 +412,7 @@ def _check_precision(value: Any, where: str) -> None:
 
 
 def check_trainer(section: dict[Any, Any], where: str) -> None:
-    """Keys of a trainer section against ``lightning.pytorch.Trainer``; ``max_steps`` and ``precision``
-    values."""
+    """Check a trainer section: keys against ``lightning.pytorch.Trainer``, ``max_steps``, ``precision``."""
     for key in TRAINER_RESERVED:
         if key in section:
             raise UserError(f"{where}: {key} is set by the benchmark for each run (under --out)")
@@ -513,8 +506,7 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
 
 
 def _parse_model(m: Any, mw: str, datasets: Collection[str]) -> None:
-    """Validate one model entry: its keys, its class_path (resolved now), its init_args against that
-    class."""
+    """Validate one model entry: its keys, its class_path (resolved now), its init_args against the class."""
     if not isinstance(m, dict):
         raise UserError(f"{mw}: must be a mapping with at least 'class_path'")
     if "class" in m:

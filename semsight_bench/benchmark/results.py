@@ -70,10 +70,7 @@ FLOORS = ("CopyObserved", "FrequencyPrior", "LayoutPrior")
 
 
 def flat_test_metrics(logged: Mapping[str, Any]) -> dict[str, float]:
-    """Lightning's ``trainer.test`` dict -> flat result keys: ``test/inside/pa`` -> ``inside_pa``, floats.
-
-    Keys without the ``test/`` prefix are flattened the same way (``inside/pa`` -> ``inside_pa``).
-    """
+    """``trainer.test``'s dict -> flat float keys: ``test/inside/pa`` (or ``inside/pa``) -> ``inside_pa``."""
     return {flat_metric_name(str(k).removeprefix("test/")): float(v) for k, v in logged.items()}
 
 

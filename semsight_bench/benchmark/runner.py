@@ -195,9 +195,8 @@ RESULT_META_KEYS = ("name", "run_id", "model", "seed", "train_data", "test_data"
 
 
 def evaluation_complete(result: dict[str, Any], test: bool = True) -> bool:
-    """Whether a finished result was scored under the current metrics protocol, whole validation split
-    included (and the test split unless ``test`` is false); one that was not is scored again from its
-    checkpoint instead of being reused."""
+    """Whether a result was scored under the current metrics, whole validation split included (and the test
+    split unless ``test`` is false); one that was not is scored again from its checkpoint, not reused."""
     head = flat_metric_name(HEADLINE)
     tested = head in result and f"{head}_ci_low" in result
     return (result.get("metrics_version") == PROTOCOL_VERSION and f"val_{head}" in result
@@ -340,8 +339,7 @@ def _save_plain_checkpoint(model: Any, path: Path) -> None:
 # ------------------------------------------------------------------------------------- navigation
 def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
              results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Run the navigation protocol (v2) per listed predictor (first seed) and P_q source; reuse finished
-    JSONs.
+    """Run the navigation protocol (v2) per listed predictor (first seed) and P_q source, reusing results.
 
     Calls the library entry `semsight_bench.navigation.run_navigation`. The first job runs every policy
     on a freshly drawn episode list (and renders); later jobs run only `frontier` and `semsight` on the
@@ -354,9 +352,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
     paths.navigation.mkdir(parents=True, exist_ok=True)
     summaries: dict[str, Any] = {}
     predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"][:1]
-    jobs = [(None, "truth") if src == "truth" else (p, src) for src in nav["pq_sources"]
-            for p in (predictors if src != "truth" else [None])]
-    jobs = [j for j in jobs if j[0] is not None or j[1] == "truth"] or [(None, "target")]
+    jobs = [(p, src) for src in nav["pq_sources"] for p in ([None] if src == "truth" else predictors)] \
+        or [(None, "target")]
     per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
     options = {k: v for k, v in nav.items() if k not in per_job}
     # resolved here, so the job key (and the JSON) hold the precision the forward pass really used
