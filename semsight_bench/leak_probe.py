@@ -185,8 +185,6 @@ class LayoutFrames:
     path: np.ndarray  # (S+1,2) float32
     steps: np.ndarray  # (F,) step of each selected frame
     explored: np.ndarray  # (F,H,W) bool
-    layout_id: str
-    shard: str
 
 
 def split_shards(directory: str | Path, split: str) -> list[fmt.ShardInfo]:
@@ -222,11 +220,8 @@ def iter_layouts(directory: str | Path, split: str, frames: Sequence[int],
             raise UserError(f"{path}: labels: canvas {shape[0]}x{shape[1]}, expected {canvas[0]}x{canvas[1]} "
                             "like the other shards")
         for i in range(shard.num_layouts):
-            yield LayoutFrames(
-                labels=shard.labels[i], path=shard.path[i], steps=shard.frame_steps[i, frames],
-                explored=fmt.unpack_explored(shard.explored[i, frames], shard.width),
-                layout_id=str(shard.layout_ids[i]), shard=shard_info.file,
-            )
+            yield LayoutFrames(labels=shard.labels[i], path=shard.path[i], steps=shard.frame_steps[i, frames],
+                               explored=fmt.unpack_explored(shard.explored[i, frames], shard.width))
 
 
 # ----------------------------------------------------------------------------------------- scan
@@ -309,13 +304,9 @@ def mean_sd(values: np.ndarray) -> dict[str, float]:
 def footprint_spread(scan: SplitScan) -> dict[str, dict[str, float]]:
     """Spread over layouts of the footprint's canvas share and of its box centre's offset (px)."""
     off = scan.centre_offset
-    return {
-        "area_share": mean_sd(scan.footprint_share),
-        "box_area_share": mean_sd(scan.box_share),
-        "centre_offset_rows_px": mean_sd(off[:, 0]),
-        "centre_offset_cols_px": mean_sd(off[:, 1]),
-        "centre_offset_px": mean_sd(np.hypot(off[:, 0], off[:, 1])),
-    }
+    return {"area_share": mean_sd(scan.footprint_share), "box_area_share": mean_sd(scan.box_share),
+            "centre_offset_rows_px": mean_sd(off[:, 0]), "centre_offset_cols_px": mean_sd(off[:, 1]),
+            "centre_offset_px": mean_sd(np.hypot(off[:, 0], off[:, 1]))}
 
 
 def _share(covered: np.ndarray, total: np.ndarray) -> float:
@@ -332,12 +323,9 @@ def mirror_summary(scan: SplitScan, points: Mapping[str, Sequence[float]],
     """
     base = box_iou(scan.observed, scan.true)
     observed_cov = _share(scan.covered["observed"], scan.unexplored_inside) if scan.covered else None
-    out: dict[str, object] = {
-        "evaluated_frames": int(base.size),
-        "frames_without_building": int((box_area(scan.observed) <= 0).sum()),
-        "observed_iou": float(base.mean()),
-        "observed_coverage": observed_cov,
-    }
+    out: dict[str, object] = {"evaluated_frames": int(base.size),
+                              "frames_without_building": int((box_area(scan.observed) <= 0).sum()),
+                              "observed_iou": float(base.mean()), "observed_coverage": observed_cov}
     per_frame: dict[str, list[float]] = {
         "frame": [int(f) for f in scan.frames],
         "observed_iou": [float(base[scan.frame == f].mean()) for f in scan.frames],
@@ -372,12 +360,7 @@ def run_probe(directory: str | Path, split: str = "val",
     centre_train = float(gain_grid(train.observed, train.true, np.array([train.centre[0]]),
                                    np.array([train.centre[1]]), train.canvas)[0, 0])
     mirror = mirror_summary(evaluated, points, {"centre": centre_train, "best": train_gain})
-    return {
-        "dataset": str(directory),
-        "split": split,
-        "frames": [int(f) for f in frames],
-        "canvas": [int(train.canvas[0]), int(train.canvas[1])],
-        "layouts": {"train": train.layouts, split: evaluated.layouts},
-        "mirror": mirror,
-        "footprint": {split: footprint_spread(evaluated), "train": footprint_spread(train)},
-    }
+    return {"dataset": str(directory), "split": split, "frames": [int(f) for f in frames],
+            "canvas": [int(train.canvas[0]), int(train.canvas[1])],
+            "layouts": {"train": train.layouts, split: evaluated.layouts}, "mirror": mirror,
+            "footprint": {split: footprint_spread(evaluated), "train": footprint_spread(train)}}
