@@ -114,12 +114,6 @@ def detect_machine() -> MachineInfo:
     )
 
 
-def _uses_gpu(accelerator: Any, machine: MachineInfo) -> bool:
-    """Whether a Trainer with this ``accelerator`` (Lightning's default ``auto``) runs on the CUDA device."""
-    name = str(accelerator if accelerator is not None else AUTO).lower()
-    return machine.cuda_device is not None and name in (AUTO, "gpu", "cuda")
-
-
 def resolve_precision(requested: Any, accelerator: Any = AUTO, machine: MachineInfo | None = None,
                       where: str = "precision") -> PrecisionChoice:
     """``auto`` -> ``bf16-mixed`` where the device computes bf16 natively, else ``32-true``; any other
@@ -131,7 +125,8 @@ def resolve_precision(requested: Any, accelerator: Any = AUTO, machine: MachineI
                             "auto")
         return PrecisionChoice(text, text, "set explicitly")
     machine = machine or detect_machine()
-    if _uses_gpu(accelerator, machine):
+    accelerator = AUTO if accelerator is None else str(accelerator).lower()  # Lightning's default: auto
+    if machine.cuda_device is not None and accelerator in (AUTO, "gpu", "cuda"):  # runs on the CUDA device
         if machine.cuda_bf16:
             return PrecisionChoice(BF16_MIXED, AUTO, f"GPU {machine.cuda_device} supports bf16")
         return PrecisionChoice(FLOAT32, AUTO, f"GPU {machine.cuda_device} has no bf16 support")
