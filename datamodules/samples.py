@@ -28,9 +28,6 @@ from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 from semsight_bench.sim.replay import ExploredReplay
 
-FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
-COMPACT_KEYS = ("packed", "query", "layout_index", "frame")
-
 
 def _empty(shape: tuple[int, ...], dtype: torch.dtype, shared: bool) -> torch.Tensor:
     if not shared:

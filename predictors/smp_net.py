@@ -30,7 +30,6 @@ from predictors.kernels import RESIZE_KERNELS, check_kernel, resize_kernel
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES
 
-QueryMode = Literal["film", "global_channel"]
 QUERY_MODES = ("film", "global_channel")
 _UNET_CHANNELS = (256, 128, 64, 32, 16)
 

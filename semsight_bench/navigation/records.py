@@ -9,7 +9,6 @@ compared without the code that produced it.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,8 +79,3 @@ def read_results(path: str | Path) -> NavResults:
                 f"{path}: records[{i}].episode {rec.episode} outside the {len(episodes)} episodes")
         records.append(rec)
     return NavResults(episodes, records, dict(raw.get("config") or {}))
-
-
-def records_of(results: Sequence[EpisodeResult], policy: str) -> list[EpisodeResult]:
-    """The records of one policy, by episode index."""
-    return sorted((r for r in results if r.policy == policy), key=lambda r: r.episode)

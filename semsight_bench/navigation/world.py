@@ -118,8 +118,3 @@ def frontier_clusters(explored: np.ndarray, traversable: np.ndarray, min_size: i
     labels = np.zeros(explored.shape, np.int32)
     labels[rs, cs] = remap[clusters.labels]
     return labels, int(valid.size)
-
-
-def is_frontier_cell(explored: np.ndarray, traversable: np.ndarray, cell: tuple[int, int] | None) -> bool:
-    """Whether ``cell`` is still a frontier cell (False for None)."""
-    return cell is not None and frontier.is_frontier(explored, traversable, cell)

@@ -146,7 +146,6 @@ class Explorer:
         self._since_plan = 0
         self._force_replan = False
         self.last_sense = None
-        self.replans = 0
         self._path = np.zeros((c.max_steps + 1, 2), np.float32)
         self._frames = np.zeros((c.num_frames, *plan.shape), bool)
         self._frames_done = 0
@@ -248,7 +247,6 @@ class Explorer:
     def _follow(self, goal: tuple[int, int], cells: np.ndarray) -> None:
         """Adopt a new plan: the polyline from the current position through the path cells to ``goal``."""
         st = self.state
-        self.replans += 1
         self._force_replan = False
         st.goal = goal
         self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
@@ -347,13 +345,4 @@ def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int 
     return explorer.run()
 
 
-def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
-    """Whether every position of ``path`` lies on a traversable cell (a cheap physical check)."""
-    cells = np.floor(np.asarray(path, dtype=np.float64) + 0.5).astype(np.int64)
-    h, w = plan.shape
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
-    return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
-
-
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start",
-           "explored_positions_valid", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "run_exploration"]

@@ -15,7 +15,6 @@ import cv2
 import numpy as np
 from numba import njit
 
-SQRT2 = math.sqrt(2.0)
 # neighbour offsets: the 4 axis moves first, then the 4 diagonals (compile-time constants for numba)
 _DR = (-1, 1, 0, 0, -1, -1, 1, 1)
 _DC = (0, 0, -1, 1, -1, 1, -1, 1)

@@ -38,11 +38,6 @@ class ExplorationState:
         return self.explored & (self.labels == sem.WALL)
 
     @property
-    def known_traversable(self) -> np.ndarray:
-        """Seen cells the robot may stand on."""
-        return self.explored & self.traversable
-
-    @property
     def path(self) -> np.ndarray:
         """(t+1, 2) float32 trajectory so far."""
         return np.asarray(self.trajectory, dtype=np.float32).reshape(-1, 2)
@@ -50,8 +45,3 @@ class ExplorationState:
     def local_semantic_map(self) -> np.ndarray:
         """(C,H,W) float32 one-hot(labels) * E_t: the observed semantics."""
         return sem.one_hot(self.labels) * self.explored[None].astype(np.float32)
-
-    def explored_fraction(self, region: np.ndarray) -> float:
-        """Fraction of the cells of ``region`` (bool (H,W)) that are explored."""
-        n = int(region.sum())
-        return float((self.explored & region).sum()) / n if n else 1.0
