@@ -17,6 +17,7 @@ through `SampleWriter` from the same compact arrays.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -388,21 +389,12 @@ class ExplorationDataModule(pl.LightningDataModule):
         Cached: every train layout. Streaming: the floorplans of epoch 0 (``layouts_per_epoch``
         of them, generated without simulating episodes). ``limit`` caps the count.
         """
-        n = math.inf if limit is None else int(limit)
         if self.mode == "cached":
             labels = self.store("train").labels
             yield from labels[: labels.shape[0] if limit is None else int(limit)]
             return
         spec = self.stream_spec()
-        exclude = set(self._train_stream_dataset().exclude)
-        count = 0
-        for g in range(self.layouts_per_epoch):
-            if count >= n:
-                return
-            s = train_layout_seed(self.seed, g)
-            if s in exclude:
-                continue
-            count += 1
+        for s in itertools.islice(self._epoch0_seeds(), None if limit is None else max(0, int(limit))):
             yield generate_floorplan(s, spec.procedural).labels
 
     def iter_train_samples(self, limit: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -433,11 +425,16 @@ class ExplorationDataModule(pl.LightningDataModule):
             yield self.store("train")
             return
         spec = self.stream_spec()
+        for s in self._epoch0_seeds():
+            yield simulate_layout(spec, s, self.train_frames)
+
+    def _epoch0_seeds(self) -> Iterator[int]:
+        """Floorplan seeds of the epoch-0 streaming training layouts (the val/test seeds left out)."""
         exclude = set(self._train_stream_dataset().exclude)
         for g in range(self.layouts_per_epoch):
             s = train_layout_seed(self.seed, g)
             if s not in exclude:
-                yield simulate_layout(spec, s, self.train_frames)
+                yield s
 
     def layout_ids(self, split: str) -> list[str]:
         """Layout ids of a stored split, indexed by a batch's ``layout_index``."""

@@ -22,6 +22,7 @@ import numpy as np
 
 from semsight_bench import render
 from semsight_bench import semantics as sem
+from semsight_bench.metrics.functional import completed_map
 
 UNKNOWN_RGB = (120, 120, 120)
 TRAJECTORY_RGB = (220, 20, 60)
@@ -38,11 +39,6 @@ def observation_image(x: np.ndarray) -> np.ndarray:
     rgb[x[1] > 0.5] = TRAJECTORY_RGB
     rgb[x[0] > 0.5] = ROBOT_RGB
     return rgb
-
-
-def completed_map(pred_labels: np.ndarray, labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
-    """Observed ground truth where explored, prediction elsewhere (the map SC is computed on)."""
-    return np.where(explored, labels, pred_labels).astype(np.uint8)
 
 
 #: Colour of the line between explored and unexplored space on the completed map and on P_q.

@@ -64,30 +64,30 @@ def titled(img: np.ndarray, title: str, bar: int = 18) -> np.ndarray:
     return np.concatenate([top, img], axis=0)
 
 
-def hstack(images: Sequence[np.ndarray], gap: int = 4) -> np.ndarray:
-    """Stack RGB images left to right (padding heights with white), separated by ``gap`` white pixels."""
-    h = max(im.shape[0] for im in images)
+def _stack(images: Sequence[np.ndarray], gap: int, axis: int) -> np.ndarray:
+    """Concatenate RGB images along ``axis``, padding the other side with white, ``gap`` white px apart."""
+    other = 1 - axis
+    size = max(im.shape[other] for im in images)
     parts = []
     for i, im in enumerate(images):
-        if im.shape[0] < h:
-            im = np.concatenate([im, np.full((h - im.shape[0], im.shape[1], 3), 255, np.uint8)], axis=0)
+        if im.shape[other] < size:
+            pad = [im.shape[0], im.shape[1], 3]
+            pad[other] = size - im.shape[other]
+            im = np.concatenate([im, np.full(pad, 255, np.uint8)], axis=other)
         parts.append(im)
         if i < len(images) - 1 and gap:
-            parts.append(np.full((h, gap, 3), 255, np.uint8))
-    return np.concatenate(parts, axis=1)
+            parts.append(np.full((size, gap, 3) if axis == 1 else (gap, size, 3), 255, np.uint8))
+    return np.concatenate(parts, axis=axis)
+
+
+def hstack(images: Sequence[np.ndarray], gap: int = 4) -> np.ndarray:
+    """Stack RGB images left to right (padding heights with white), separated by ``gap`` white pixels."""
+    return _stack(images, gap, axis=1)
 
 
 def vstack(images: Sequence[np.ndarray], gap: int = 4) -> np.ndarray:
     """Stack RGB images top to bottom (padding widths with white)."""
-    w = max(im.shape[1] for im in images)
-    parts = []
-    for i, im in enumerate(images):
-        if im.shape[1] < w:
-            im = np.concatenate([im, np.full((im.shape[0], w - im.shape[1], 3), 255, np.uint8)], axis=1)
-        parts.append(im)
-        if i < len(images) - 1 and gap:
-            parts.append(np.full((gap, w, 3), 255, np.uint8))
-    return np.concatenate(parts, axis=0)
+    return _stack(images, gap, axis=0)
 
 
 def heatmap(prob: np.ndarray) -> np.ndarray:

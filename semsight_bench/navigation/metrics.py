@@ -94,17 +94,15 @@ def path_length(path: np.ndarray) -> float:
     return float(np.hypot(*np.diff(p, axis=0).T).sum())
 
 
-def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
-    """v1 ratio: explored traversable cells / all traversable cells of the true map."""
-    trav = sem.traversable_mask(labels)
-    total = int(trav.sum())
-    return float((explored & trav).sum()) / total if total else 0.0
-
-
 def inside_ratio(explored: np.ndarray, inside: np.ndarray) -> float:
     """Explored cells inside the building / cells inside the building."""
     total = int(inside.sum())
     return float((explored & inside).sum()) / total if total else 0.0
+
+
+def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
+    """v1 ratio: explored traversable cells / all traversable cells of the true map."""
+    return inside_ratio(explored, sem.traversable_mask(labels))
 
 
 def _interval(values: Sequence[float], episodes: Sequence[int], layout_of: Mapping[int, int] | None,

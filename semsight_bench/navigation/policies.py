@@ -108,14 +108,27 @@ class FrontierPolicy(Policy):
         return obs.ctx.nearest_frontier()
 
 
+class _RulePolicy(Policy):
+    """A `semsight` rule's policy: steered by P_q, configured by its ``rule`` (a `RuleConfig`)."""
+
+    name = "semsight"
+    uses_prediction = True
+    rule: RuleConfig
+    score = ""  # the rule's scoring formula, as recorded in the run config
+
+    def config(self) -> dict[str, Any]:
+        return {"name": self.name, "rule": self.rule.name, **self.rule.params(),
+                "repredict_every": self.repredict_every, "score": self.score}
+
+
 @dataclass
-class FrontierRankPolicy(Policy):
+class FrontierRankPolicy(_RulePolicy):
     """Frontier clusters scored by (max window-mean P_q over unknown cells + eps) * exp(-d_geo / lambda)."""
 
     rule: FrontierRankRule = field(default_factory=FrontierRankRule)
     repredict_every: int = _DEFAULTS.repredict_every
-    name = "semsight"
-    uses_prediction = True
+    score = ("(max over cluster cells of window mean of P_q over unknown cells beyond margin_px + 1e-3) * "
+             "exp(-d_geo / lambda_px)")
 
     def choose(self, obs: Observation) -> Any:
         ctx = obs.ctx
@@ -135,12 +148,6 @@ class FrontierRankPolicy(Policy):
         flat = np.flatnonzero((labels == best + 1) & np.isfinite(dist))
         goal_flat = int(flat[np.argmin(dist.ravel()[flat])])
         return divmod(goal_flat, dist.shape[1])
-
-    def config(self) -> dict[str, Any]:
-        return {"name": self.name, "rule": self.rule.name, **self.rule.params(),
-                "repredict_every": self.repredict_every,
-                "score": "(max over cluster cells of window mean of P_q over unknown cells beyond margin_px "
-                         "+ 1e-3) * exp(-d_geo / lambda_px)"}
 
 
 @njit(cache=True, nogil=True)
@@ -232,14 +239,16 @@ def _crop(active: np.ndarray, cell: tuple[int, int], margin: int) -> tuple[slice
 
 
 @dataclass
-class MassPerCostPolicy(Policy):
+class MassPerCostPolicy(_RulePolicy):
     """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost
     more)."""
 
     rule: MassPerCostRule = field(default_factory=MassPerCostRule)
     repredict_every: int = _DEFAULTS.repredict_every
-    name = "semsight"
-    uses_prediction = True
+    score = ("sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + cost_offset_px), d_w = "
+             "weighted geodesic cost (known clear 1, side rooms room_cost, unknown unknown_cost, + wall_cost "
+             "within wall_px of a seen wall + blocked_cost x clip((P(wall or outside) - blocked_threshold) / "
+             "(1 - blocked_threshold), 0, 1)); goal = exit cell of the path to the best u")
 
     def __post_init__(self) -> None:
         self.replan_every = int(self.rule.decide_every)
@@ -307,15 +316,6 @@ class MassPerCostPolicy(Policy):
             return ctx.nearest_frontier()
         cells = (path[: exit_at + 1] + np.array([rs.start, cs.start])).astype(np.int32)
         return Route((int(cells[-1, 0]), int(cells[-1, 1])), cells)
-
-    def config(self) -> dict[str, Any]:
-        return {"name": self.name, "rule": self.rule.name, **self.rule.params(),
-                "repredict_every": self.repredict_every,
-                "score": "sum of P_q over unknown cells of the (2r+1)^2 window at u / (d_w(u) + "
-                         "cost_offset_px), d_w = weighted geodesic cost (known clear 1, side rooms "
-                         "room_cost, unknown unknown_cost, + wall_cost within wall_px of a seen wall + "
-                         "blocked_cost x clip((P(wall or outside) - blocked_threshold) / (1 - "
-                         "blocked_threshold), 0, 1)); goal = exit cell of the path to the best u"}
 
 
 class OraclePolicy(Policy):
