@@ -123,33 +123,16 @@ class ExplorationDataModule(pl.LightningDataModule):
             0-9 are before the first recorded frame) without moving the recorded frames.
     """
 
-    def __init__(
-        self,
-        data_dir: str | None = None,
-        mode: Literal["cached", "streaming"] = "cached",
-        batch_size: int = 8,
-        num_workers: int = 2,
-        persistent_workers: bool = True,
-        pin_memory: bool = False,
-        train_frames: list[int] | None = None,
-        eval_frames: list[int] | None = None,
-        augment: bool = True,
-        rotation_deg: float = 180.0,
-        hflip_prob: float = 0.5,
-        crop_size: int = 256,
-        crop_padding: int = 0,
-        class_weights: list[float] | None = None,
-        verify_checksums: bool = True,
-        compact_batches: bool = True,
-        procedural: dict[str, Any] | None = None,
-        sim: dict[str, Any] | None = None,
-        layouts_per_epoch: int = 2000,
-        buffer_layouts: int = 4,
-        val_layouts: int = 50,
-        test_layouts: int = 50,
-        seed: int = 0,
-        early_states: float = 0.0,
-    ) -> None:
+    def __init__(self, data_dir: str | None = None, mode: Literal["cached", "streaming"] = "cached",
+                 batch_size: int = 8, num_workers: int = 2, persistent_workers: bool = True,
+                 pin_memory: bool = False, train_frames: list[int] | None = None,
+                 eval_frames: list[int] | None = None, augment: bool = True, rotation_deg: float = 180.0,
+                 hflip_prob: float = 0.5, crop_size: int = 256, crop_padding: int = 0,
+                 class_weights: list[float] | None = None, verify_checksums: bool = True,
+                 compact_batches: bool = True, procedural: dict[str, Any] | None = None,
+                 sim: dict[str, Any] | None = None, layouts_per_epoch: int = 2000, buffer_layouts: int = 4,
+                 val_layouts: int = 50, test_layouts: int = 50, seed: int = 0,
+                 early_states: float = 0.0) -> None:
         super().__init__()
         self.save_hyperparameters()
         if mode not in ("cached", "streaming"):

@@ -40,12 +40,8 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
     """Uninitialised compact batch; ``shared`` defaults to "inside a DataLoader worker"."""
     if shared is None:
         shared = torch.utils.data.get_worker_info() is not None
-    return {
-        "packed": _empty((n, h, w), torch.uint8, shared),
-        "query": _empty((n,), torch.int64, shared),
-        "layout_index": _empty((n,), torch.int64, shared),
-        "frame": _empty((n,), torch.int64, shared),
-    }
+    return {"packed": _empty((n, h, w), torch.uint8, shared), "query": _empty((n,), torch.int64, shared),
+            "layout_index": _empty((n,), torch.int64, shared), "frame": _empty((n,), torch.int64, shared)}
 
 
 def is_compact(batch: dict[str, torch.Tensor]) -> bool:

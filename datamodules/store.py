@@ -143,11 +143,9 @@ class _Builder:
             frames = check_frames(range(nf) if self.frames_arg is None else self.frames_arg, nf, where)
             t = self.total
             self.store = EpisodeStore(
-                labels=np.empty((t, h, w), np.uint8),
-                path=np.empty((t, *s.path.shape[1:]), np.float32),
+                labels=np.empty((t, h, w), np.uint8), path=np.empty((t, *s.path.shape[1:]), np.float32),
                 frame_steps=np.empty((t, nf), np.int16),
-                explored=np.empty((t, frames.size, h, s.explored.shape[3]), np.uint8),
-                frames=frames,
+                explored=np.empty((t, frames.size, h, s.explored.shape[3]), np.uint8), frames=frames,
                 layout_ids=np.empty(t, dtype=f"<U{max(16, s.layout_ids.dtype.itemsize // 4)}"),
                 seeds=np.empty(t, np.int64),
                 class_counts=np.empty((t, frames.size, 2, sem.NUM_CLASSES), np.int32),
@@ -207,14 +205,10 @@ def frame_class_counts(s: ShardData, frames: np.ndarray) -> np.ndarray:
 def shard_from_episode(labels: np.ndarray, path: np.ndarray, frame_steps: np.ndarray, explored: np.ndarray,
                        layout_id: str, seed: int) -> ShardData:
     """A one-layout `ShardData` from a simulated episode (explored (F,H,W) bool is bit-packed)."""
-    return ShardData(
-        labels=labels[None].astype(np.uint8),
-        path=np.asarray(path, np.float32)[None],
-        frame_steps=np.asarray(frame_steps, np.int16)[None],
-        explored=pack_explored(explored)[None],
-        layout_ids=np.array([layout_id]),
-        seeds=np.array([seed], np.int64),
-    )
+    return ShardData(labels=labels[None].astype(np.uint8), path=np.asarray(path, np.float32)[None],
+                     frame_steps=np.asarray(frame_steps, np.int16)[None],
+                     explored=pack_explored(explored)[None], layout_ids=np.array([layout_id]),
+                     seeds=np.array([seed], np.int64))
 
 
 __all__ = ["EpisodeStore", "check_frames", "shard_from_episode"]

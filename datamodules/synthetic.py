@@ -96,14 +96,11 @@ def write_synthetic_dataset(out: str | Path, layouts: int, layouts_per_shard: in
         for s0 in range(a, b, layouts_per_shard):
             ids = range(s0, min(b, s0 + layouts_per_shard))
             parts = [synthetic_layout(rng_for(seed, "synthetic", i), size, steps, num_frames) for i in ids]
-            data = ShardData(
-                labels=np.stack([p[0] for p in parts]),
-                path=np.stack([p[1] for p in parts]),
-                frame_steps=np.stack([p[2] for p in parts]),
-                explored=pack_explored(np.stack([p[3] for p in parts])),
-                layout_ids=np.array([f"synthetic-{i:06d}" for i in ids]),
-                seeds=np.array(list(ids), np.int64),
-            )
+            data = ShardData(labels=np.stack([p[0] for p in parts]), path=np.stack([p[1] for p in parts]),
+                             frame_steps=np.stack([p[2] for p in parts]),
+                             explored=pack_explored(np.stack([p[3] for p in parts])),
+                             layout_ids=np.array([f"synthetic-{i:06d}" for i in ids]),
+                             seeds=np.array(list(ids), np.int64))
             if split == "train":
                 for lab, _, _, exp in parts:
                     for e in exp[: min(10, num_frames)]:

@@ -94,26 +94,13 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     #: The network: assigned by each subclass in ``__init__`` (see the module docstring for its signature).
     net: nn.Module
 
-    def __init__(
-        self,
-        in_channels: int = 14,
-        supervision: Supervision = "unexplored",
-        lambda_global: float = 1.0,
-        lambda_area: float = 1.0,
-        class_weights: Sequence[float] | Tensor | None = None,
-        lr: float = 5e-4,
-        min_lr: float = 1e-5,
-        poly_power: float = 0.9,
-        weight_decay: float = 0.0,
-        max_steps: int | None = None,
-        channels_last: bool = False,
-        metric_tolerance: int = 2,
-        target_supervision: TargetSupervision = "unobserved",
-        all_queries: bool = False,
-        lambda_dice: float = 0.0,
-        tta: bool = False,
-        loss_kernel: str = "auto",
-    ) -> None:
+    def __init__(self, in_channels: int = 14, supervision: Supervision = "unexplored",
+                 lambda_global: float = 1.0, lambda_area: float = 1.0,
+                 class_weights: Sequence[float] | Tensor | None = None, lr: float = 5e-4,
+                 min_lr: float = 1e-5, poly_power: float = 0.9, weight_decay: float = 0.0,
+                 max_steps: int | None = None, channels_last: bool = False, metric_tolerance: int = 2,
+                 target_supervision: TargetSupervision = "unobserved", all_queries: bool = False,
+                 lambda_dice: float = 0.0, tta: bool = False, loss_kernel: str = "auto") -> None:
         """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
 
         ``target_supervision``: ``unobserved`` teaches the target map Y_q on unexplored pixels and 0 on
@@ -278,10 +265,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16),
         ``target_prob``."""
         global_logits, target_logits = self(batch["x"], batch["query"])
-        return {
-            "pred": global_logits.argmax(dim=1).to(torch.uint8),
-            "target_prob": torch.sigmoid(target_logits.float()).squeeze(1),
-        }
+        return {"pred": global_logits.argmax(dim=1).to(torch.uint8),
+                "target_prob": torch.sigmoid(target_logits.float()).squeeze(1)}
 
     # ------------------------------------------------------------------------------- optimiser
     def schedule_steps(self) -> int:

@@ -30,10 +30,8 @@ AUTO = "auto"
 LOSS_KERNELS = ("fused", "autograd")
 RESIZE_KERNELS = ("matmul", "interpolate")
 #: (device type, compute dtype) -> (loss kernel, resize kernel); rows not listed use the CPU float32 row.
-KERNEL_RULE: dict[tuple[str, str], tuple[str, str]] = {
-    ("cpu", "float32"): ("fused", "matmul"),
-    ("cpu", "bfloat16"): ("fused", "matmul"),
-}
+KERNEL_RULE: dict[tuple[str, str], tuple[str, str]] = {("cpu", "float32"): ("fused", "matmul"),
+                                                       ("cpu", "bfloat16"): ("fused", "matmul")}
 
 LossKernel = Callable[..., tuple[Tensor, Tensor]]
 ResizeKernel = Callable[[Tensor, tuple[int, int]], Tensor]

@@ -159,15 +159,9 @@ class MaskedLossMixin:
     lambda_dice: float
     class_weights: Tensor
 
-    def _init_loss(
-        self,
-        supervision: str = "unexplored",
-        lambda_global: float = 1.0,
-        lambda_area: float = 1.0,
-        class_weights: Sequence[float] | Tensor | None = None,
-        target_supervision: str = "unobserved",
-        lambda_dice: float = 0.0,
-    ) -> None:
+    def _init_loss(self, supervision: str = "unexplored", lambda_global: float = 1.0,
+                   lambda_area: float = 1.0, class_weights: Sequence[float] | Tensor | None = None,
+                   target_supervision: str = "unobserved", lambda_dice: float = 0.0) -> None:
         if supervision not in SUPERVISION_MODES:
             raise UserError(
                 f"supervision: unknown mode {supervision!r}; expected one of {', '.join(SUPERVISION_MODES)}"
@@ -193,12 +187,7 @@ class MaskedLossMixin:
         self.class_weights.copy_(_as_weights(class_weights).to(self.class_weights.device))
 
     def compute_loss(
-        self,
-        global_logits: Tensor,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        target: Tensor,
+        self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor, target: Tensor,
         global_rows: Tensor | None = None,
         bce_dice: Callable[..., tuple[Tensor, Tensor]] = masked_bce_dice_labels,
     ) -> dict[str, Tensor]:

@@ -17,30 +17,14 @@ class PSPNet(ForesightPredictor):
 resized to the input (see ``SMPForesightNet``).
     """
 
-    def __init__(
-        self,
-        encoder_name: str = "resnet50",
-        encoder_depth: int = 3,
-        encoder_weights: str | None = None,
-        encoder_output_stride: int | None = None,
-        psp_out_channels: int = 512,
-        psp_dropout: float = 0.2,
-        query_mode: Literal["film", "global_channel"] = "film",
-        input_downsample: int = 1,
-        resize_kernel: str = "auto",
-        **kwargs: Any,
-    ) -> None:
+    def __init__(self, encoder_name: str = "resnet50", encoder_depth: int = 3,
+                 encoder_weights: str | None = None, encoder_output_stride: int | None = None,
+                 psp_out_channels: int = 512, psp_dropout: float = 0.2,
+                 query_mode: Literal["film", "global_channel"] = "film", input_downsample: int = 1,
+                 resize_kernel: str = "auto", **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self.net = SMPForesightNet(
-            arch="pspnet",
-            encoder_name=encoder_name,
-            encoder_depth=encoder_depth,
-            encoder_weights=encoder_weights,
-            in_channels=self.in_channels,
-            query_mode=query_mode,
-            input_downsample=input_downsample,
-            resize_kernel=resize_kernel,
-            encoder_output_stride=encoder_output_stride,
-            psp_out_channels=psp_out_channels,
-            psp_dropout=psp_dropout,
-        )
+        self.net = SMPForesightNet(arch="pspnet", encoder_name=encoder_name, encoder_depth=encoder_depth,
+                                   encoder_weights=encoder_weights, in_channels=self.in_channels,
+                                   query_mode=query_mode, input_downsample=input_downsample,
+                                   resize_kernel=resize_kernel, encoder_output_stride=encoder_output_stride,
+                                   psp_out_channels=psp_out_channels, psp_dropout=psp_dropout)

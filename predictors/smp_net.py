@@ -42,12 +42,8 @@ class FiLMTargetHead(nn.Module):
         hidden = hidden or max(16, min(channels, 64))
         self.embed = nn.Embedding(num_queries, 2 * channels)
         nn.init.normal_(self.embed.weight, std=0.1)
-        self.head = nn.Sequential(
-            nn.Conv2d(channels, hidden, 3, padding=1, bias=False),
-            nn.BatchNorm2d(hidden),
-            nn.ReLU(inplace=True),
-            nn.Conv2d(hidden, 1, 1),
-        )
+        self.head = nn.Sequential(nn.Conv2d(channels, hidden, 3, padding=1, bias=False),
+                                  nn.BatchNorm2d(hidden), nn.ReLU(inplace=True), nn.Conv2d(hidden, 1, 1))
 
     def forward(self, features: Tensor, query: Tensor) -> Tensor:
         gamma, beta = self.embed(query.long()).to(features.dtype).chunk(2, dim=1)
@@ -58,21 +54,12 @@ class FiLMTargetHead(nn.Module):
 class SMPForesightNet(nn.Module):
     """smp encoder/decoder with a global head (10 classes) and a query-conditioned target head."""
 
-    def __init__(
-        self,
-        arch: Literal["pspnet", "unet"] = "pspnet",
-        encoder_name: str = "resnet50",
-        encoder_depth: int = 3,
-        encoder_weights: str | None = None,
-        in_channels: int = 14,
-        query_mode: str = "film",
-        encoder_output_stride: int | None = None,
-        psp_out_channels: int = 512,
-        psp_dropout: float = 0.2,
-        decoder_channels: Sequence[int] | None = None,
-        input_downsample: int = 1,
-        resize_kernel: str = "auto",
-    ) -> None:
+    def __init__(self, arch: Literal["pspnet", "unet"] = "pspnet", encoder_name: str = "resnet50",
+                 encoder_depth: int = 3, encoder_weights: str | None = None, in_channels: int = 14,
+                 query_mode: str = "film", encoder_output_stride: int | None = None,
+                 psp_out_channels: int = 512, psp_dropout: float = 0.2,
+                 decoder_channels: Sequence[int] | None = None, input_downsample: int = 1,
+                 resize_kernel: str = "auto") -> None:
         super().__init__()
         self.resize_kernel = check_kernel(str(resize_kernel), RESIZE_KERNELS, "resize_kernel")
         if int(input_downsample) < 1:

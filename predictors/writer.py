@@ -54,16 +54,9 @@ class PredictionWriter(BasePredictionWriter):
         self.png_scale = max(1, int(png_scale))
         self.written = 0
 
-    def write_on_batch_end(
-        self,
-        trainer: Trainer,
-        pl_module: LightningModule,
-        prediction: Any,
-        batch_indices: Sequence[int] | None,
-        batch: Any,
-        batch_idx: int,
-        dataloader_idx: int = 0,
-    ) -> None:
+    def write_on_batch_end(self, trainer: Trainer, pl_module: LightningModule, prediction: Any,
+                           batch_indices: Sequence[int] | None, batch: Any, batch_idx: int,
+                           dataloader_idx: int = 0) -> None:
         self.output_dir.mkdir(parents=True, exist_ok=True)
         pred = prediction["pred"].cpu().numpy()
         prob = prediction["target_prob"].float().cpu().numpy()
@@ -95,10 +88,8 @@ class PredictionWriter(BasePredictionWriter):
     def _png(self, path: Path, observed: np.ndarray, explored: np.ndarray, completed: np.ndarray,
              labels: np.ndarray | None, prob: np.ndarray, q: int) -> None:
         up = self.png_scale
-        panels = [
-            render.titled(render.upscale(sem.colorize(observed, unknown=~explored), up), "input"),
-            render.titled(render.upscale(sem.colorize(completed), up), "completed"),
-        ]
+        panels = [render.titled(render.upscale(sem.colorize(observed, unknown=~explored), up), "input"),
+                  render.titled(render.upscale(sem.colorize(completed), up), "completed")]
         if labels is not None:
             panels.append(render.titled(render.upscale(sem.colorize(labels), up), "ground truth"))
         panels.append(render.titled(render.upscale(render.heatmap(prob), up), f"P({sem.CLASS_NAMES[q]})"))

@@ -263,10 +263,5 @@ def target_mask(labels: np.ndarray, query: int) -> np.ndarray:
 def encode_targets(labels: np.ndarray, explored: np.ndarray, query: int) -> dict[str, np.ndarray]:
     """Targets of one sample: one-hot ground truth (10,H,W), labels int64, explored bool, query, target
     mask."""
-    return {
-        "onehot": sem.one_hot(labels),
-        "labels": labels.astype(np.int64),
-        "explored": explored.astype(bool),
-        "query": np.int64(query),
-        "target": target_mask(labels, query),
-    }
+    return {"onehot": sem.one_hot(labels), "labels": labels.astype(np.int64),
+            "explored": explored.astype(bool), "query": np.int64(query), "target": target_mask(labels, query)}

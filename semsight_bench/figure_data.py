@@ -80,15 +80,9 @@ def fig4_frames(model: Any, shard: fmt.ShardData, layout: int = 0,
     return frames, q
 
 
-def write_figures(
-    out_dir: str | Path,
-    data_dir: str | Path,
-    model: Any | None = None,
-    logs: Mapping[str, str | Path] | None = None,
-    kinds: Sequence[str] = FIGURE_KINDS,
-    samples: int = 3,
-    model_name: str = "model",
-) -> list[Path]:
+def write_figures(out_dir: str | Path, data_dir: str | Path, model: Any | None = None,
+                  logs: Mapping[str, str | Path] | None = None, kinds: Sequence[str] = FIGURE_KINDS,
+                  samples: int = 3, model_name: str = "model") -> list[Path]:
     """Write the requested figure PNGs into ``out_dir``; returns their paths."""
     unknown = sorted(set(kinds) - set(FIGURE_KINDS))
     if unknown:

@@ -51,12 +51,8 @@ def check_channels(model: Any, where: str, expected: int = EXPECTED_CHANNELS) ->
             f"{where}: the predictor takes {channels} input channels, navigation feeds {expected}")
 
 
-def load_predictor(
-    ckpt: str | Path | None = None,
-    model: str | None = None,
-    data_dir: str | Path | None = None,
-    device: str = "auto",
-) -> Any:
+def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
+                   data_dir: str | Path | None = None, device: str = "auto") -> Any:
     """A predictor in eval mode on ``device`` ("cpu", "cuda" or "auto": cuda when available)."""
 
     if ckpt is None and model is None:

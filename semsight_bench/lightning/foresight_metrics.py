@@ -55,32 +55,18 @@ __all__ = ["ForesightMetrics", "region_results"]
 _COMPACT_EVERY = 256
 
 
-def region_results(
-    cm: np.ndarray,
-    cm_relaxed: np.ndarray,
-    sc_mean: float,
-    cal: tuple[np.ndarray, np.ndarray, np.ndarray],
-    brier_sum: float,
-    hist: np.ndarray,
-) -> dict[str, float]:
+def region_results(cm: np.ndarray, cm_relaxed: np.ndarray, sc_mean: float,
+                   cal: tuple[np.ndarray, np.ndarray, np.ndarray], brier_sum: float,
+                   hist: np.ndarray) -> dict[str, float]:
     """The ``keys.REGION_METRICS`` values of one region from its summed states (NaN where empty)."""
     count = cal[0]
     n = int(np.sum(count))
     auc, ap = fn.pq_ranking_scores(hist)
-    return {
-        "pa": fn.pixel_accuracy(cm),
-        "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
-        "relaxed_dropped": fn.relaxed_dropped(cm, cm_relaxed),
-        "fwiou": fn.fwiou(cm),
-        "fwiou_relaxed": fn.fwiou(cm_relaxed),
-        "miou": fn.mean_iou(cm),
-        "sc": sc_mean,
-        **fn.per_class_scores(cm),
-        "pq_auc": auc,
-        "pq_ap": ap,
-        "pq_ece": fn.calibration_from_bins(*cal),
-        "pq_brier": brier_sum / n if n else float("nan"),
-    }
+    return {"pa": fn.pixel_accuracy(cm), "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
+            "relaxed_dropped": fn.relaxed_dropped(cm, cm_relaxed), "fwiou": fn.fwiou(cm),
+            "fwiou_relaxed": fn.fwiou(cm_relaxed), "miou": fn.mean_iou(cm), "sc": sc_mean,
+            **fn.per_class_scores(cm), "pq_auc": auc, "pq_ap": ap, "pq_ece": fn.calibration_from_bins(*cal),
+            "pq_brier": brier_sum / n if n else float("nan")}
 
 
 class ForesightMetrics(_FixedDtypeMetric):
@@ -96,20 +82,10 @@ class ForesightMetrics(_FixedDtypeMetric):
     higher_is_better = None
     full_state_update = False
 
-    def __init__(
-        self,
-        tolerance: int = 2,
-        sc_min_area: int = 16,
-        sc_adjacency_px: int = 4,
-        ece_bins: int = 15,
-        pq_bins: int = fn.PQ_BINS,
-        pq_logit_range: float = fn.PQ_LOGIT_RANGE,
-        validate_args: bool = True,
-        fused_cpu: bool = True,
-        bootstrap_draws: int = bootstrap.DRAWS,
-        bootstrap_seed: int = bootstrap.SEED,
-        **kwargs,
-    ):
+    def __init__(self, tolerance: int = 2, sc_min_area: int = 16, sc_adjacency_px: int = 4,
+                 ece_bins: int = 15, pq_bins: int = fn.PQ_BINS, pq_logit_range: float = fn.PQ_LOGIT_RANGE,
+                 validate_args: bool = True, fused_cpu: bool = True, bootstrap_draws: int = bootstrap.DRAWS,
+                 bootstrap_seed: int = bootstrap.SEED, **kwargs):
         super().__init__(**kwargs)
         for name, value, lo in (("tolerance", tolerance, 0), ("sc_min_area", sc_min_area, 1),
                                 ("sc_adjacency_px", sc_adjacency_px, 0), ("ece_bins", ece_bins, 1),
@@ -159,16 +135,8 @@ class ForesightMetrics(_FixedDtypeMetric):
         return metric_keys()
 
     # ------------------------------------------------------------------------------- update
-    def update(
-        self,
-        global_logits: Tensor,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        query: Tensor,
-        mask: Tensor | None = None,
-        layout: Tensor | None = None,
-    ) -> None:
+    def update(self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor,
+               query: Tensor, mask: Tensor | None = None, layout: Tensor | None = None) -> None:
         """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
         explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
         the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps); optional

@@ -45,20 +45,10 @@ def _means(records: list[EpisodeResult]) -> dict[str, float]:
 class NavigationEvalCallback(Callback):
     """Log navigation metrics of the model under training every ``every_n`` validation runs."""
 
-    def __init__(
-        self,
-        every_n: int = 1,
-        episodes: int = 16,
-        layouts: int = 8,
-        max_steps: int = 200,
-        seed: int | None = None,
-        navigation: NavigationConfig | dict[str, Any] | None = None,
-        batch_size: int = 16,
-        data_dir: str | None = None,
-        procedural: dict[str, Any] | None = None,
-        procedural_seed: int = PROCEDURAL_SEED,
-        sim: dict[str, Any] | None = None,
-    ) -> None:
+    def __init__(self, every_n: int = 1, episodes: int = 16, layouts: int = 8, max_steps: int = 200,
+                 seed: int | None = None, navigation: NavigationConfig | dict[str, Any] | None = None,
+                 batch_size: int = 16, data_dir: str | None = None, procedural: dict[str, Any] | None = None,
+                 procedural_seed: int = PROCEDURAL_SEED, sim: dict[str, Any] | None = None) -> None:
         super().__init__()
         if every_n < 1 or episodes < 1 or layouts < 1 or max_steps < 1:
             raise ValueError("NavigationEvalCallback: every_n, episodes, layouts and max_steps must be >= 1")

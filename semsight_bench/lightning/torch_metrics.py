@@ -24,16 +24,9 @@ from torchmetrics import Metric
 from semsight_bench.metrics import functional as fn
 from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
 
-__all__ = [
-    "ConfusionMatrixMetric",
-    "StructuralConsistencyMetric",
-    "TargetCalibrationMetric",
-    "boundary_mask_torch",
-    "calibration_sums_torch",
-    "confusion_matrix_torch",
-    "per_sample_confusion_torch",
-    "pq_histogram_torch",
-]
+__all__ = ["ConfusionMatrixMetric", "StructuralConsistencyMetric", "TargetCalibrationMetric",
+           "boundary_mask_torch", "calibration_sums_torch", "confusion_matrix_torch",
+           "per_sample_confusion_torch", "pq_histogram_torch"]
 
 
 # ----------------------------------------------------------------------------- torch helpers
@@ -321,14 +314,8 @@ class TargetCalibrationMetric(_FixedDtypeMetric):
         self.add_state("bin_target", default=torch.zeros(bins, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
 
-    def update(
-        self,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        query: Tensor,
-        mask: Tensor | None = None,
-    ) -> None:
+    def update(self, target_logits: Tensor, labels: Tensor, explored: Tensor, query: Tensor,
+               mask: Tensor | None = None) -> None:
         """target_logits (B,1,H,W) or (B,H,W); labels (B,H,W); explored (B,H,W); query (B,); optional mask."""
         _check_maps(labels, explored, mask)
         dev = self.bin_count.device

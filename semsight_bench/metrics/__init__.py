@@ -15,15 +15,5 @@ from semsight_bench.metrics.keys import (
     metric_keys,
 )
 
-__all__ = [
-    "CI_METRICS",
-    "HEADLINE",
-    "PROTOCOL_VERSION",
-    "REGIONS",
-    "REGION_METRICS",
-    "bootstrap",
-    "ci_keys",
-    "flat_metric_name",
-    "functional",
-    "metric_keys",
-]
+__all__ = ["CI_METRICS", "HEADLINE", "PROTOCOL_VERSION", "REGIONS", "REGION_METRICS", "bootstrap", "ci_keys",
+           "flat_metric_name", "functional", "metric_keys"]

@@ -24,18 +24,8 @@ import numpy as np
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import CLASS_NAMES, ROOM_CLASSES
 
-__all__ = [
-    "CONFIDENCE",
-    "DRAWS",
-    "SEED",
-    "cluster_mean_interval",
-    "clusters_of",
-    "confusion_intervals",
-    "confusion_statistics",
-    "group_rows",
-    "percentile_interval",
-    "resample_counts",
-]
+__all__ = ["CONFIDENCE", "DRAWS", "SEED", "cluster_mean_interval", "clusters_of", "confusion_intervals",
+           "confusion_statistics", "group_rows", "percentile_interval", "resample_counts"]
 
 #: Default number of bootstrap resamples, seed of their generator, and the interval's coverage.
 DRAWS = 1000
@@ -124,13 +114,8 @@ def confusion_statistics() -> dict[str, tuple[int, Callable[[np.ndarray], np.nda
     return out
 
 
-def confusion_intervals(
-    layout_cms: np.ndarray,
-    metrics: Sequence[str],
-    draws: int = DRAWS,
-    seed: int = SEED,
-    confidence: float = CONFIDENCE,
-) -> dict[str, tuple[float, float]]:
+def confusion_intervals(layout_cms: np.ndarray, metrics: Sequence[str], draws: int = DRAWS, seed: int = SEED,
+                        confidence: float = CONFIDENCE) -> dict[str, tuple[float, float]]:
     """{metric: (low, high)} by resampling layouts: ``layout_cms`` is (L, 2, C, C) (kind 0 strict, 1 relaxed).
 
     Each resample sums the drawn layouts' confusions and recomputes the metric from the sum; NaN bounds
@@ -153,13 +138,9 @@ def confusion_intervals(
 
 
 # ------------------------------------------------------------------------------------ navigation means
-def cluster_mean_interval(
-    values: Sequence[float] | np.ndarray,
-    clusters: Sequence[int] | np.ndarray,
-    draws: int = DRAWS,
-    seed: int = SEED,
-    confidence: float = CONFIDENCE,
-) -> tuple[float, float | None, float | None, int]:
+def cluster_mean_interval(values: Sequence[float] | np.ndarray, clusters: Sequence[int] | np.ndarray,
+                          draws: int = DRAWS, seed: int = SEED,
+                          confidence: float = CONFIDENCE) -> tuple[float, float | None, float | None, int]:
     """(mean, low, high, number of clusters) of per-item ``values`` grouped by ``clusters`` (e.g. layouts).
 
     The mean is over items; a resample draws clusters with replacement and takes the mean over the items

@@ -41,36 +41,12 @@ from semsight_bench.errors import UserError
 from semsight_bench.metrics._sc_kernels import label_rooms, room_adjacency
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
-__all__ = [
-    "NUM_EDGE_TYPES",
-    "PQ_BINS",
-    "PQ_LOGIT_RANGE",
-    "auc_tie_bound",
-    "average_precision_from_histogram",
-    "mean_iou",
-    "pq_bin_index",
-    "pq_histogram",
-    "pq_ranking_scores",
-    "region_masks",
-    "relaxed_dropped",
-    "roc_auc_from_histogram",
-    "boundary_mask",
-    "calibration_bins",
-    "calibration_from_bins",
-    "completed_map",
-    "confusion_matrix",
-    "edge_type_counts",
-    "evaluation_mask",
-    "expected_calibration_error",
-    "brier_score",
-    "fwiou",
-    "multiset_jaccard",
-    "per_class_scores",
-    "pixel_accuracy",
-    "precision_recall_f1",
-    "room_components",
-    "structural_consistency",
-]
+__all__ = ["NUM_EDGE_TYPES", "PQ_BINS", "PQ_LOGIT_RANGE", "auc_tie_bound", "average_precision_from_histogram",
+           "mean_iou", "pq_bin_index", "pq_histogram", "pq_ranking_scores", "region_masks", "relaxed_dropped",
+           "roc_auc_from_histogram", "boundary_mask", "calibration_bins", "calibration_from_bins",
+           "completed_map", "confusion_matrix", "edge_type_counts", "evaluation_mask",
+           "expected_calibration_error", "brier_score", "fwiou", "multiset_jaccard", "per_class_scores",
+           "pixel_accuracy", "precision_recall_f1", "room_components", "structural_consistency"]
 
 #: Number of unordered room-class pairs (a, b) with a <= b over the 6 room classes; an edge type
 #: (a, b) has index ``a * 6 + b`` in a 36-long count vector (entries with a > b stay 0).
@@ -271,13 +247,8 @@ def multiset_jaccard(counts_a: np.ndarray, counts_b: np.ndarray) -> float:
     return 1.0 if union == 0 else float(np.minimum(a, b).sum() / union)
 
 
-def structural_consistency(
-    pred: np.ndarray,
-    labels: np.ndarray,
-    explored: np.ndarray | None = None,
-    min_area: int = 16,
-    adjacency_px: int = 4,
-) -> float | np.ndarray:
+def structural_consistency(pred: np.ndarray, labels: np.ndarray, explored: np.ndarray | None = None,
+                           min_area: int = 16, adjacency_px: int = 4) -> float | np.ndarray:
     """SC of one (H, W) map, or the per-sample SC array of a (B, H, W) batch.
 
     The predicted graph is built on the completed map (observed ground truth where ``explored``,
@@ -323,11 +294,8 @@ def calibration_bins(
     p = prob.ravel()
     y = target.ravel().astype(np.float64)
     idx = np.clip(np.floor(p * bins).astype(np.int64), 0, bins - 1)
-    return (
-        np.bincount(idx, minlength=bins).astype(np.int64),
-        np.bincount(idx, weights=p, minlength=bins),
-        np.bincount(idx, weights=y, minlength=bins),
-    )
+    return (np.bincount(idx, minlength=bins).astype(np.int64), np.bincount(idx, weights=p, minlength=bins),
+            np.bincount(idx, weights=y, minlength=bins))
 
 
 def calibration_from_bins(count: np.ndarray, sum_prob: np.ndarray, sum_target: np.ndarray) -> float:
@@ -380,14 +348,8 @@ def pq_bin_index(logits: np.ndarray, bins: int = PQ_BINS, logit_range: float = P
     return np.clip(idx.astype(np.int64), 0, bins - 1)
 
 
-def pq_histogram(
-    logits: np.ndarray,
-    labels: np.ndarray,
-    query: np.ndarray,
-    valid: np.ndarray,
-    bins: int = PQ_BINS,
-    logit_range: float = PQ_LOGIT_RANGE,
-) -> np.ndarray:
+def pq_histogram(logits: np.ndarray, labels: np.ndarray, query: np.ndarray, valid: np.ndarray,
+                 bins: int = PQ_BINS, logit_range: float = PQ_LOGIT_RANGE) -> np.ndarray:
     """(6, 2, bins) int64 counts of the target-logit bin per query class and label (0: labels != q, 1: == q).
 
     ``logits``, ``labels``, ``valid`` are (B, H, W); ``query`` (B,) holds room classes 0-5.

@@ -11,19 +11,8 @@ from __future__ import annotations
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import CLASS_NAMES, ROOM_CLASSES
 
-__all__ = [
-    "CI_METRICS",
-    "CI_SUFFIXES",
-    "EXPLORED_PQ_MEAN",
-    "HEADLINE",
-    "HEADLINE_REGION",
-    "PROTOCOL_VERSION",
-    "REGIONS",
-    "REGION_METRICS",
-    "ci_keys",
-    "flat_metric_name",
-    "metric_keys",
-]
+__all__ = ["CI_METRICS", "CI_SUFFIXES", "EXPLORED_PQ_MEAN", "HEADLINE", "HEADLINE_REGION", "PROTOCOL_VERSION",
+           "REGIONS", "REGION_METRICS", "ci_keys", "flat_metric_name", "metric_keys"]
 
 #: Version of the evaluation protocol these names belong to (3: canvas headline, relaxed_dropped, layout CIs).
 PROTOCOL_VERSION = 3

@@ -149,21 +149,13 @@ class NavAgent:
         taken = path_length(self.trajectory())
         l_i = self.episode.shortest_path_px
         ratios = self._ratios or (inside_ratio(self.explored, self.maps.inside), float(self.explored.mean()))
-        return EpisodeResult(
-            episode=self.episode.index,
-            policy=self.policy.name,
-            target=self.q,
-            steps=self.seen_step if self.seen_step is not None else self.max_steps,
-            steps_to_reach=self.t if self.success else self.max_steps,
-            success=self.success,
-            spl=spl_value(self.success, l_i, taken),
-            path_length_px=taken,
-            shortest_path_px=l_i if np.isfinite(l_i) else None,
-            exploration_ratio=ratios[0],
-            exploration_ratio_canvas=ratios[1],
-            exploration_ratio_end=exploration_ratio(self.explored, self.labels),
-            discovered=self.seen_step is not None,
-            predictions=self.predictions,
-            end_reason=self.end_reason,
-        )
+        return EpisodeResult(episode=self.episode.index, policy=self.policy.name, target=self.q,
+                             steps=self.seen_step if self.seen_step is not None else self.max_steps,
+                             steps_to_reach=self.t if self.success else self.max_steps, success=self.success,
+                             spl=spl_value(self.success, l_i, taken), path_length_px=taken,
+                             shortest_path_px=l_i if np.isfinite(l_i) else None, exploration_ratio=ratios[0],
+                             exploration_ratio_canvas=ratios[1],
+                             exploration_ratio_end=exploration_ratio(self.explored, self.labels),
+                             discovered=self.seen_step is not None, predictions=self.predictions,
+                             end_reason=self.end_reason)
 

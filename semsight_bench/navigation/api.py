@@ -24,16 +24,10 @@ from semsight_bench.navigation.runner import make_predictor, model_device, run_p
 from semsight_bench.sim import SimConfig
 
 
-def run_navigation(
-    data_dir: str | Path,
-    split: str = "test",
-    config: NavigationConfig | None = None,
-    predictor: Any = None,
-    episodes_file: str | Path | None = None,
-    out: str | Path | None = None,
-    meta: dict[str, Any] | None = None,
-    sim: SimConfig | None = None,
-) -> NavResults:
+def run_navigation(data_dir: str | Path, split: str = "test", config: NavigationConfig | None = None,
+                   predictor: Any = None, episodes_file: str | Path | None = None,
+                   out: str | Path | None = None, meta: dict[str, Any] | None = None,
+                   sim: SimConfig | None = None) -> NavResults:
     """Run the navigation protocol; ``predictor`` (a model mapping (x, q) to (global, target) logits) steers
     ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config;
     ``sim`` replaces the dataset's sensor and motion (the sensor sweep runs the same plans at several
@@ -65,19 +59,13 @@ def run_navigation(
     if predictor is not None and hasattr(predictor, "parameters") and config.pq_source != "truth":
         device = str(model_device(predictor))
     run_config = {
-        "protocol": 2,
-        "data": str(data_dir),
-        "split": split,
-        "navigation": config.to_dict(),
+        "protocol": 2, "data": str(data_dir), "split": split, "navigation": config.to_dict(),
         "policies": [p.config() for p in policies],
         "model": None if predictor is None or config.pq_source == "truth" else type(predictor).__name__,
         "device": device,
         "precision": getattr(getattr(agent_predictor, "precision_choice", None), "to_dict", dict)(),
-        "max_steps": episodes.max_steps,
-        "seed": episodes.seed,
-        "sim": sim_config.to_dict(),
-        "timing": {**stats.to_json(), "total_s": elapsed},
-        **(meta or {}),
+        "max_steps": episodes.max_steps, "seed": episodes.seed, "sim": sim_config.to_dict(),
+        "timing": {**stats.to_json(), "total_s": elapsed}, **(meta or {}),
     }
     results = NavResults(episodes, records, run_config, traces, stats)
     if out is not None:

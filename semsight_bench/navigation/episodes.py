@@ -59,16 +59,10 @@ class NavEpisode:
         return shift(plans[self.layout_index], self.offset)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "index": self.index,
-            "layout_index": self.layout_index,
-            "layout_id": self.layout_id,
-            "start": [int(self.start[0]), int(self.start[1])],
-            "target": self.target,
-            "target_name": sem.CLASS_NAMES[self.target],
-            "shortest_path_px": self.shortest_path_px,
-            "offset": [int(self.offset[0]), int(self.offset[1])],
-        }
+        return {"index": self.index, "layout_index": self.layout_index, "layout_id": self.layout_id,
+                "start": [int(self.start[0]), int(self.start[1])], "target": self.target,
+                "target_name": sem.CLASS_NAMES[self.target], "shortest_path_px": self.shortest_path_px,
+                "offset": [int(self.offset[0]), int(self.offset[1])]}
 
 
 @dataclass
@@ -86,16 +80,9 @@ class EpisodeList:
         return len(self.episodes)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "format": EPISODES_FORMAT,
-            "version": EPISODES_VERSION,
-            "seed": self.seed,
-            "max_steps": self.max_steps,
-            "sim": self.sim,
-            "source": self.source,
-            "layout_ids": list(self.layout_ids),
-            "episodes": [e.to_json() for e in self.episodes],
-        }
+        return {"format": EPISODES_FORMAT, "version": EPISODES_VERSION, "seed": self.seed,
+                "max_steps": self.max_steps, "sim": self.sim, "source": self.source,
+                "layout_ids": list(self.layout_ids), "episodes": [e.to_json() for e in self.episodes]}
 
     @classmethod
     def from_json(cls, raw: Any, where: str = "episode list") -> EpisodeList:
@@ -126,15 +113,10 @@ class EpisodeList:
             try:
                 start = e["start"]
                 offset = e["offset"]
-                ep = NavEpisode(
-                    index=int(e["index"]),
-                    layout_index=int(e["layout_index"]),
-                    layout_id=str(e["layout_id"]),
-                    start=(int(start[0]), int(start[1])),
-                    target=int(e["target"]),
-                    shortest_path_px=float(e["shortest_path_px"]),
-                    offset=(int(offset[0]), int(offset[1])),
-                )
+                ep = NavEpisode(index=int(e["index"]), layout_index=int(e["layout_index"]),
+                                layout_id=str(e["layout_id"]), start=(int(start[0]), int(start[1])),
+                                target=int(e["target"]), shortest_path_px=float(e["shortest_path_px"]),
+                                offset=(int(offset[0]), int(offset[1])))
             except (KeyError, TypeError, ValueError, IndexError) as exc:
                 raise UserError(f"{at}: missing or malformed field ({type(exc).__name__}: {exc})") from exc
             if ep.index != i:
@@ -199,16 +181,9 @@ def eligible_targets(labels: np.ndarray, seen: np.ndarray) -> list[int]:
     return [c for c in sem.ROOM_CLASSES if present[c] and not visible[c]]
 
 
-def make_episodes(
-    plans: Sequence,
-    num_episodes: int,
-    seed: int,
-    sim_config,
-    max_steps: int = _DEFAULTS.max_steps,
-    source: dict[str, Any] | None = None,
-    max_tries: int = 50,
-    frame: FrameConfig | None = None,
-) -> EpisodeList:
+def make_episodes(plans: Sequence, num_episodes: int, seed: int, sim_config,
+                  max_steps: int = _DEFAULTS.max_steps, source: dict[str, Any] | None = None,
+                  max_tries: int = 50, frame: FrameConfig | None = None) -> EpisodeList:
     """Draw ``num_episodes`` valid episodes over ``plans`` (see the module docstring for the rule); ``frame``
     (the dataset's; None: centred, the stored placement kept) places each episode."""
     if num_episodes < 1:
@@ -250,11 +225,5 @@ def make_episodes(
                                 f"from {len(plans)} layouts")
             continue
         episodes.append(episode)
-    return EpisodeList(
-        episodes=episodes,
-        seed=int(seed),
-        sim=sim_config.to_dict(),
-        max_steps=int(max_steps),
-        layout_ids=[p.id for p in plans],
-        source=dict(source or {}),
-    )
+    return EpisodeList(episodes=episodes, seed=int(seed), sim=sim_config.to_dict(), max_steps=int(max_steps),
+                       layout_ids=[p.id for p in plans], source=dict(source or {}))

@@ -39,14 +39,9 @@ class NavResults:
         return summary_table(self.records, layout_of=layout_of)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "format": RESULTS_FORMAT,
-            "version": RESULTS_VERSION,
-            "config": self.config,
-            "episodes": self.episodes.to_json(),
-            "records": [r.to_json() for r in self.records],
-            "summary": self.summary,
-        }
+        return {"format": RESULTS_FORMAT, "version": RESULTS_VERSION, "config": self.config,
+                "episodes": self.episodes.to_json(), "records": [r.to_json() for r in self.records],
+                "summary": self.summary}
 
 
 def write_results(path: str | Path, results: NavResults) -> Path:

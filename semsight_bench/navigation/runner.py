@@ -158,15 +158,9 @@ def _maps_for(plan, sim_config, cache: dict, key: tuple) -> world.PlanMaps:
 
 
 def run_policy(
-    plans: Sequence,
-    episodes: EpisodeList,
-    policy: Policy,
-    sim_config,
-    predictor: AgentPredictor | None = None,
-    lockstep: int = _DEFAULTS.lockstep,
-    keep: set[int] | None = None,
-    stats: RunStats | None = None,
-    maps_cache: dict[tuple, world.PlanMaps] | None = None,
+    plans: Sequence, episodes: EpisodeList, policy: Policy, sim_config,
+    predictor: AgentPredictor | None = None, lockstep: int = _DEFAULTS.lockstep, keep: set[int] | None = None,
+    stats: RunStats | None = None, maps_cache: dict[tuple, world.PlanMaps] | None = None,
 ) -> tuple[list[EpisodeResult], dict[int, Trace]]:
     """Run every episode under ``policy``; returns records and the trajectories of episodes in ``keep``."""
     stats = stats if stats is not None else RunStats()
@@ -208,13 +202,8 @@ def run_policy(
 
 
 def run_policies(
-    plans: Sequence,
-    episodes: EpisodeList,
-    policies: Sequence[Policy],
-    sim_config,
-    predictor: AgentPredictor | None = None,
-    lockstep: int = _DEFAULTS.lockstep,
-    keep: set[int] | None = None,
+    plans: Sequence, episodes: EpisodeList, policies: Sequence[Policy], sim_config,
+    predictor: AgentPredictor | None = None, lockstep: int = _DEFAULTS.lockstep, keep: set[int] | None = None,
 ) -> tuple[list[EpisodeResult], dict[str, dict[int, Trace]], RunStats]:
     """Run all ``policies`` on the same ``episodes``; ``predictor`` (see `make_predictor`) steers semsight."""
     episodes.check_plans(plans)

@@ -48,14 +48,8 @@ def window_mean_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -
     return out
 
 
-def cluster_scores(
-    cluster_labels: np.ndarray,
-    num_clusters: int,
-    window_mean: np.ndarray,
-    dist: np.ndarray,
-    lambda_px: float,
-    eps: float = EPS,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def cluster_scores(cluster_labels: np.ndarray, num_clusters: int, window_mean: np.ndarray, dist: np.ndarray,
+                   lambda_px: float, eps: float = EPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per cluster 1..num_clusters: (score, s(c), d_geo(c)); unreachable clusters score -inf.
 
     ``cluster_labels`` is an int (H,W) map with 0 = not a frontier, 1..num_clusters the clusters;

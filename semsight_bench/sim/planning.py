@@ -256,12 +256,8 @@ def _flat_sources(sources, shape: tuple[int, int]) -> np.ndarray:
     return src[:, 0] * w + src[:, 1]
 
 
-def geodesic_distance(
-    mask: np.ndarray,
-    sources,
-    targets: np.ndarray | None = None,
-    max_dist: float = math.inf,
-) -> tuple[np.ndarray, tuple[int, int] | None]:
+def geodesic_distance(mask: np.ndarray, sources, targets: np.ndarray | None = None,
+                      max_dist: float = math.inf) -> tuple[np.ndarray, tuple[int, int] | None]:
     """Exact 8-connected geodesic distance over ``mask`` from a set of source cells.
 
     ``sources``: (H,W) bool mask or (N,2) (row, col) cells (a source need not be in ``mask``).
@@ -282,14 +278,8 @@ def geodesic_distance(
     return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
 
 
-def nearest_frontier(
-    mask: np.ndarray,
-    sources,
-    explored: np.ndarray,
-    traversable: np.ndarray,
-    min_size: int,
-    max_dist: float = math.inf,
-) -> tuple[np.ndarray, tuple[int, int] | None]:
+def nearest_frontier(mask: np.ndarray, sources, explored: np.ndarray, traversable: np.ndarray, min_size: int,
+                     max_dist: float = math.inf) -> tuple[np.ndarray, tuple[int, int] | None]:
     """Geodesic search over ``mask`` that stops at the nearest frontier cell of a large-enough cluster.
 
     Same result as ``geodesic_distance(mask, sources, targets=valid_frontier_mask(explored,

@@ -152,10 +152,8 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
         for child in sorted(children[node].values(), reverse=True):
             stack.append((child, False))
     cells_arr = np.asarray(cells, np.int32)
-    tree = RayTree(
-        dr=cells_arr[order, 0].astype(np.int16), dc=cells_arr[order, 1].astype(np.int16),
-        skip=skip, lo=lo_a[order], hi=hi_a[order], n_rays=n,
-    )
+    tree = RayTree(dr=cells_arr[order, 0].astype(np.int16), dc=cells_arr[order, 1].astype(np.int16),
+                   skip=skip, lo=lo_a[order], hi=hi_a[order], n_rays=n)
     for a in (tree.dr, tree.dc, tree.skip, tree.lo, tree.hi):
         a.flags.writeable = False
     return tree
@@ -301,14 +299,8 @@ class RaySensor:
         return range(math.ceil((heading - half) / step - 1e-9),
                      math.floor((heading + half) / step + 1e-9) + 1)
 
-    def sense(
-        self,
-        blocking: np.ndarray,
-        explored: np.ndarray,
-        position: tuple[float, float] | np.ndarray,
-        heading: float = 0.0,
-        rng: np.random.Generator | None = None,
-    ) -> SenseResult:
+    def sense(self, blocking: np.ndarray, explored: np.ndarray, position: tuple[float, float] | np.ndarray,
+              heading: float = 0.0, rng: np.random.Generator | None = None) -> SenseResult:
         """Sense from ``position`` facing ``heading``; mark seen cells True in ``explored`` (bool, in place).
 
         ``blocking`` is a C-contiguous uint8 (H,W) mask of ray-stopping cells (see `blocking_u8`).
