@@ -44,8 +44,7 @@ def passthrough_collate(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tenso
 
 
 def _worker_rng(seed: int, purpose: str) -> np.random.Generator:
-    """A generator for this process: seeded from torch's per-worker seed (reproducible with a seeded
-    loader)."""
+    """A generator for this process, from torch's per-worker seed (reproducible with a seeded loader)."""
     info = get_worker_info()
     torch_seed = (info.seed if info is not None else torch.initial_seed()) & 0xFFFFFFFF
     return rng_for(seed, purpose, torch_seed)
@@ -103,8 +102,7 @@ class StreamSpec:
 
 
 def simulate_shard(spec: StreamSpec, layout_seed: int) -> ShardData:
-    """Generate one procedural layout and its exploration episode (the `generate` rule) as a one-layout
-    shard."""
+    """One procedural layout and its exploration episode (the `generate` rule) as a one-layout shard."""
     plan, episode = explore_in_frame(generate_floorplan(int(layout_seed), spec.procedural), spec.sim,
                                      spec.frame, derive_seed(spec.seed, "episode", int(layout_seed)))
     return shard_from_episode(plan.labels, episode.path, episode.frame_steps, episode.explored, plan.id,

@@ -253,8 +253,7 @@ class ExplorationDataModule(pl.LightningDataModule):
         return self._stores[key]
 
     def _num_recorded_frames(self, split: str) -> int:
-        """Recorded frames per layout: the sim config's ``num_frames``, else read from the split's first
-        shard."""
+        """Recorded frames per layout: the sim config's ``num_frames``, else the split's first shard's."""
         if self.mode == "streaming":
             return int(self.stream_spec().sim.num_frames)
         manifest = self.manifest
@@ -272,8 +271,7 @@ class ExplorationDataModule(pl.LightningDataModule):
             raise UserError(f"{self.data_dir / entries[0].file}: cannot read frame_steps ({exc})") from None
 
     def eval_frames_of(self, split: str) -> list[int]:
-        """Recorded-frame indices evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not
-        recorded)."""
+        """Frames evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not recorded)."""
         if self.eval_frames is not None:
             return list(self.eval_frames)
         return list(DEFAULT_EVAL_FRAMES[: self._num_recorded_frames(split)])

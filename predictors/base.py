@@ -262,8 +262,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int,
                      dataloader_idx: int = 0) -> dict[str, Tensor]:
-        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16),
-        ``target_prob``."""
+        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``target_prob`` (sigmoid)."""
         global_logits, target_logits = self(batch["x"], batch["query"])
         return {"pred": global_logits.argmax(dim=1).to(torch.uint8),
                 "target_prob": torch.sigmoid(target_logits.float()).squeeze(1)}
@@ -322,8 +321,7 @@ class NonLearnedPredictor(ForesightPredictor):
         return True
 
     def fit_baseline(self, datamodule: Any) -> None:
-        """Estimate the baseline from ``datamodule``'s train split; baselines with ``needs_fitting`` override
-        it."""
+        """Estimate the baseline from ``datamodule``'s train split (overridden where ``needs_fitting``)."""
         if self.needs_fitting:
             raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not "
                                       "implemented")

@@ -98,8 +98,7 @@ class FrequencyPriorNet(nn.Module):
 
 
 class FrequencyPrior(NonLearnedPredictor):
-    """Per-pixel class frequencies of the train split (Laplace ``smoothing``), optionally copying observed
-    labels."""
+    """Per-pixel train-split class frequencies (Laplace ``smoothing``), optionally copying observed labels."""
 
     needs_fitting = True
 
@@ -130,8 +129,7 @@ class FrequencyPrior(NonLearnedPredictor):
             self.net.resize_buffer(tuple(stored.shape))
 
     def fit_baseline(self, datamodule: Any) -> None:
-        """Estimate the prior from ``datamodule.iter_train_labels()`` (the train split's ground-truth
-        maps)."""
+        """Estimate the prior from ``datamodule.iter_train_labels()`` (the train split's label maps)."""
         if not hasattr(datamodule, "iter_train_labels"):
             raise UserError(f"FrequencyPrior: the datamodule {type(datamodule).__name__} has no "
                             "iter_train_labels() to estimate the prior from")

@@ -110,9 +110,8 @@ def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor,
 
 def masked_soft_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, channels: Sequence[int],
                             smooth: float = 1.0) -> Tensor:
-    """`masked_soft_dice` against ``onehot(labels)``: the intersection is the probability of each masked
-    pixel's own class, summed per class (a gather and a ``scatter_add``), and sum m y is a per-class pixel
-    count."""
+    """`masked_soft_dice` against ``onehot(labels)``: the intersection sums each masked pixel's probability of
+    its own class, per class (a gather and a ``scatter_add``); sum m y is a per-class pixel count."""
     chans = [int(c) for c in channels]
     k = len(chans)
     x = logits.float()

@@ -20,8 +20,7 @@ D4: tuple[tuple[int, bool], ...] = tuple((k, f) for f in (False, True) for k in 
 
 
 def apply_element(t: Tensor, k: int, flip: bool) -> Tensor:
-    """g(t) for (B,C,H,W) ``t``: mirror the columns (if ``flip``), then ``k`` counter-clockwise quarter
-    turns."""
+    """g(t) for (B,C,H,W) ``t``: mirror the columns (if ``flip``), then ``k`` anticlockwise quarter turns."""
     if flip:
         t = torch.flip(t, dims=(-1,))
     return torch.rot90(t, k, dims=(-2, -1)) if k % 4 else t

@@ -10,8 +10,7 @@ from predictors.smp_net import SMPForesightNet
 
 
 class UNet(ForesightPredictor):
-    """U-Net on ``encoder_name`` (ResNet-34 by default); decoder features at full resolution feed the FiLM
-    head."""
+    """U-Net on ``encoder_name`` (ResNet-34 by default); full-resolution decoder features feed FiLM."""
 
     def __init__(self, encoder_name: str = "resnet34", encoder_depth: int = 5,
                  encoder_weights: str | None = None, decoder_channels: Sequence[int] | None = None,

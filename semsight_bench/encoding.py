@@ -217,8 +217,7 @@ def class_counts(labels: np.ndarray, explored: np.ndarray) -> np.ndarray:
 
 
 def candidates_from_counts(counts: np.ndarray) -> np.ndarray:
-    """Query candidates from `class_counts`: present room classes with unexplored area, else present, else
-    [living_room]."""
+    """Candidates of `class_counts`: present rooms with unexplored area, else present, else living_room."""
     present, unexplored = counts[0], counts[1]
     cand = _ROOM_CLASSES[unexplored[_ROOM_CLASSES] > 0]
     if cand.size == 0:
@@ -261,7 +260,6 @@ def target_mask(labels: np.ndarray, query: int) -> np.ndarray:
 
 
 def encode_targets(labels: np.ndarray, explored: np.ndarray, query: int) -> dict[str, np.ndarray]:
-    """Targets of one sample: one-hot ground truth (10,H,W), labels int64, explored bool, query, target
-    mask."""
+    """A sample's targets: one-hot ground truth (10,H,W), labels int64, explored bool, query, target mask."""
     return {"onehot": sem.one_hot(labels), "labels": labels.astype(np.int64),
             "explored": explored.astype(bool), "query": np.int64(query), "target": target_mask(labels, query)}

@@ -30,8 +30,7 @@ def _test_shard(data_dir: Path, split: str = "test") -> fmt.ShardData:
 
 
 def _query_for(labels: np.ndarray, explored: np.ndarray, prefer: int = sem.BEDROOM) -> int:
-    """The preferred room class if it has unexplored pixels, else the room class with most unexplored
-    pixels."""
+    """The preferred room class if it has unexplored pixels, else the one with most unexplored pixels."""
     unexplored = np.bincount(labels[~explored], minlength=sem.NUM_CLASSES)[: sem.NUM_ROOM_CLASSES]
     return prefer if unexplored[prefer] > 0 else int(unexplored.argmax())
 

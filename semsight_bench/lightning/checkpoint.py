@@ -97,8 +97,7 @@ def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
 
 
 def select_device(device: str = "auto") -> Any:
-    """``torch.device`` for "cpu", "cuda" or "auto" (cuda when available); clear error for cuda without a
-    GPU."""
+    """``torch.device`` for "cpu", "cuda" or "auto" (cuda when available); cuda without a GPU is refused."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if device == "cuda" and not torch.cuda.is_available():

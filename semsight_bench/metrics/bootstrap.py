@@ -105,8 +105,7 @@ def _f1(cm: np.ndarray, c: int) -> np.ndarray:
 
 
 def confusion_statistics() -> dict[str, tuple[int, Callable[[np.ndarray], np.ndarray]]]:
-    """``keys.CI_METRICS`` name -> (kind, vectorised statistic); kind 0 reads the strict confusion,
-    1 the relaxed one."""
+    """``keys.CI_METRICS`` name -> (kind, vectorised statistic); kind 0: strict confusion, 1: relaxed."""
     out: dict[str, tuple[int, Callable[[np.ndarray], np.ndarray]]] = {"pa": (0, _pa), "pa_relaxed": (1, _pa),
                                                                       "miou": (0, _miou)}
     for c in ROOM_CLASSES:

@@ -323,8 +323,7 @@ def brier_score(prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None =
 
 
 def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> dict[str, float]:
-    """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` for the given classes (room classes by
-    default)."""
+    """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` of ``classes`` (room classes by default)."""
     precision, recall, f1 = precision_recall_f1(cm)
     out: dict[str, float] = {}
     for c in classes:
@@ -400,8 +399,7 @@ def average_precision_from_histogram(neg: np.ndarray, pos: np.ndarray) -> float:
 
 
 def auc_tie_bound(neg: np.ndarray, pos: np.ndarray) -> float:
-    """Largest possible |binned AUC - AUC of the unbinned scores|: half the share of (pos, neg) pairs in one
-    bin."""
+    """Bound on |binned AUC - AUC of the unbinned scores|: half the share of (pos, neg) pairs in one bin."""
     neg = np.asarray(neg, dtype=np.float64)
     pos = np.asarray(pos, dtype=np.float64)
     denom = neg.sum() * pos.sum()
@@ -409,8 +407,7 @@ def auc_tie_bound(neg: np.ndarray, pos: np.ndarray) -> float:
 
 
 def pq_ranking_scores(hist: np.ndarray) -> tuple[float, float]:
-    """(mean ROC-AUC, mean AP) over the query classes of a (6, 2, bins) histogram having both labels; NaN if
-    none."""
+    """(mean ROC-AUC, mean AP) over the query classes of a (6, 2, bins) histogram with both labels, or NaN."""
     hist = np.asarray(hist)
     aucs, aps = [], []
     for q in range(hist.shape[0]):

@@ -109,8 +109,7 @@ class NavAgent:
         return self.prob is None or self.t - self.pred_step >= self.policy.repredict_every
 
     def set_prediction(self, prob: np.ndarray, blocked: np.ndarray | None = None) -> None:
-        """Store a fresh P_q map (H,W float32 in [0,1]) and optionally P(wall or outside) for the coming goal
-        choice."""
+        """Store a fresh P_q map (H,W float32 in [0,1]), optionally P(wall or outside), for the next goal."""
         self.prob = prob
         self.blocked = blocked
         self.pred_step = self.t

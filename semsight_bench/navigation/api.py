@@ -29,9 +29,8 @@ def run_navigation(data_dir: str | Path, split: str = "test", config: Navigation
                    out: str | Path | None = None, meta: dict[str, Any] | None = None,
                    sim: SimConfig | None = None) -> NavResults:
     """Run the navigation protocol; ``predictor`` (a model mapping (x, q) to (global, target) logits) steers
-    ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config;
-    ``sim`` replaces the dataset's sensor and motion (the sensor sweep runs the same plans at several
-    ranges)."""
+    ``semsight`` unless ``config.pq_source == "truth"``; ``meta`` is recorded in the result's config; ``sim``
+    replaces the dataset's sensor and motion (the sensor sweep runs the same plans at several ranges)."""
     config = (config or NavigationConfig()).validate()
     data_dir = Path(data_dir)
     plans, sim_config, manifest = load_split_plans(data_dir, split, config.layouts)

@@ -133,8 +133,7 @@ class EpisodeList:
                    dict(raw.get("source") or {}))
 
     def check_plans(self, plans: Sequence, where: str = "episode list") -> None:
-        """Check that ``plans`` are the layouts this list was made for (ids, starts traversable, targets
-        present)."""
+        """Check that ``plans`` are this list's layouts (ids, starts traversable, targets present)."""
         if len(plans) != len(self.layout_ids):
             raise UserError(f"{where}: made for {len(self.layout_ids)} layouts, got {len(plans)}")
         for i, (plan, lid) in enumerate(zip(plans, self.layout_ids, strict=True)):
@@ -164,8 +163,7 @@ def save_episodes(path: str | Path, episodes: EpisodeList) -> Path:
 
 
 def load_episodes(path: str | Path) -> EpisodeList:
-    """Read and validate an episode list written by `save_episodes` (or the ``episodes`` entry of a result
-    JSON)."""
+    """Read and validate an episode list written by `save_episodes` (or a result JSON's ``episodes``)."""
     path = Path(path)
     raw = read_json_file(path, "episode list not found", UserError)
     if isinstance(raw, dict) and raw.get("format") != EPISODES_FORMAT \

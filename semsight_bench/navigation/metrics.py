@@ -49,8 +49,7 @@ LAYOUT_METHOD, EPISODE_METHOD = "layout-bootstrap", "episode-bootstrap"
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """What one policy did on one episode: one JSON record (the keys of docs/navigation.md, plus
-    diagnostics)."""
+    """What one policy did on one episode: one JSON record (docs/navigation.md's keys, plus diagnostics)."""
 
     episode: int
     policy: str

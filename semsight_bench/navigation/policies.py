@@ -240,8 +240,7 @@ def _crop(active: np.ndarray, cell: tuple[int, int], margin: int) -> tuple[slice
 
 @dataclass
 class MassPerCostPolicy(_RulePolicy):
-    """P_q mass reachable per unit of a weighted optimistic cost (unknown, near-wall and side-room cells cost
-    more)."""
+    """P_q mass per unit of a weighted optimistic cost (unknown, near-wall, side-room cells cost more)."""
 
     rule: MassPerCostRule = field(default_factory=MassPerCostRule)
     repredict_every: int = _DEFAULTS.repredict_every

@@ -101,8 +101,7 @@ def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str,
 
 def write_figures(out_dir: str | Path, labels_of, episodes: list[NavEpisode],
                   traces: Mapping[str, Mapping[int, Trace]], prefix: str = "nav") -> list[Path]:
-    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(episode)`` gives its
-    map."""
+    """Write one PNG per episode that every policy in ``traces`` kept; ``labels_of(episode)`` is its map."""
     paths = []
     for ep in episodes:
         per_policy = {name: t[ep.index] for name, t in traces.items() if ep.index in t}

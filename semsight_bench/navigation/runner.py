@@ -139,8 +139,7 @@ AgentPredictor = Callable[[Sequence[NavAgent]], list[Prediction]]
 def make_predictor(pq_source: str, model: Any = None, batch_size: int = _DEFAULTS.batch_size,
                    precision: str = _DEFAULTS.precision) -> AgentPredictor | None:
     """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a
-    model); ``precision`` (auto, 32-true, bf16-mixed) is resolved for the model's device
-    (`semsight_bench.precision`)."""
+    model); ``precision`` (auto, 32-true, bf16-mixed) is resolved per device (`semsight_bench.precision`)."""
     if pq_source == "truth":
         return TruthPredictor()
     if model is None:

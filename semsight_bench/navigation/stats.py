@@ -42,8 +42,7 @@ class Interval:
 
 def t_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE,
                bounds: tuple[float, float] | None = None) -> Interval:
-    """Student-t confidence interval of the mean of ``values``, clipped to ``bounds`` (the value range) if
-    given."""
+    """Student-t interval of the mean of ``values``, clipped to ``bounds`` (the value range) if given."""
     x = np.asarray(values, dtype=np.float64).ravel()
     n = int(x.size)
     if n == 0:

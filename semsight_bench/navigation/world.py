@@ -86,8 +86,7 @@ def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config,
 
 
 def _crop(bbox: tuple[int, int, int, int] | None, shape: tuple[int, int]) -> tuple[slice, slice]:
-    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see the
-    unknown)."""
+    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see unknown)."""
     if bbox is None:
         return slice(0, shape[0]), slice(0, shape[1])
     r0, c0, r1, c1 = bbox

@@ -47,8 +47,7 @@ class PlanningContext:
 
     @property
     def frontier(self) -> np.ndarray:
-        """(H,W) bool valid frontier cells (clusters >= min size) inside ``plan_mask``, robot cell
-        excluded."""
+        """(H,W) bool valid frontier cells (clusters >= min size) in ``plan_mask``, robot cell excluded."""
         if self._frontier is None:
             st = self.state
             f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
@@ -100,8 +99,7 @@ GoalChooser = Callable[[PlanningContext], "tuple[int, int] | Route | None"]
 
 
 class Explorer:
-    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it returns
-    False."""
+    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it is False."""
 
     def __init__(self, config: SimConfig | None = None, goal_chooser: GoalChooser | None = None):
         self.config = (config or SimConfig()).validate()

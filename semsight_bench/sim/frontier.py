@@ -51,8 +51,7 @@ class FrontierClusters:
         return self.valid[self.labels]
 
     def representatives(self) -> np.ndarray:
-        """(K,2) int (row, col): for each valid cluster, its cell nearest to the centroid (a cell of the
-        cluster)."""
+        """(K,2) int (row, col): for each valid cluster, the cluster's cell nearest to its centroid."""
         out = []
         for k in np.flatnonzero(self.valid):
             rr, cc = np.nonzero(self.labels == k)
