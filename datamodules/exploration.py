@@ -188,7 +188,6 @@ class ExplorationDataModule(pl.LightningDataModule):
         self._spec: StreamSpec | None = None
         self._train_stream: StreamingTrainDataset | None = None
 
-    # ------------------------------------------------------------------ properties
     @property
     def num_channels(self) -> int:
         return 4 + sem.NUM_CLASSES
@@ -220,7 +219,6 @@ class ExplorationDataModule(pl.LightningDataModule):
     def augment_or_none(self) -> AugmentConfig | None:
         return self.augment_config if self.augment else None
 
-    # ------------------------------------------------------------------ loading
     def stream_spec(self) -> StreamSpec:
         """Seed and generator configs of streaming mode (manifest's configs unless overridden)."""
         if self._spec is None:
@@ -318,7 +316,6 @@ class ExplorationDataModule(pl.LightningDataModule):
             return int(trainer.global_rank), int(trainer.world_size)
         return _current_rank()
 
-    # ------------------------------------------------------------------ loaders
     def _generator(self, purpose: str) -> torch.Generator:
         rank, _ = self._rank()
         return torch.Generator().manual_seed(derive_seed(self.seed, purpose, rank))
@@ -353,7 +350,6 @@ class ExplorationDataModule(pl.LightningDataModule):
     def predict_dataloader(self) -> DataLoader:
         return self._eval_loader("test")
 
-    # ------------------------------------------------------------------ batches
     @staticmethod
     def expand(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """The full contract batch (x, labels int64, target, ...) from a loader batch, on its device."""
@@ -363,7 +359,6 @@ class ExplorationDataModule(pl.LightningDataModule):
         """Expand compact batches on the device (full batches pass through unchanged)."""
         return expand_batch(batch) if isinstance(batch, dict) else batch
 
-    # ------------------------------------------------------------------ baselines
     def iter_train_labels(self, limit: int | None = None) -> Iterator[np.ndarray]:
         """Un-augmented (H,W) uint8 ground-truth maps of the training layouts (for FrequencyPrior).
 

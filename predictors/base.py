@@ -142,7 +142,6 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         self.net = MissingNet(type(self).__name__)  # each subclass assigns its network after this
         self._outputs_checked = False
 
-    # ----------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """(B,C_in,H,W) float, (B,) long -> global logits (B,10,H,W), target logits (B,1,H,W)."""
         if self.tta and not self.training:
@@ -194,7 +193,6 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                 f"in_channels={self.in_channels}"
             )
 
-    # ------------------------------------------------------------------------------------ steps
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         x = batch["x"]
         if x.shape[1] != self.in_channels:
@@ -267,7 +265,6 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         return {"pred": global_logits.argmax(dim=1).to(torch.uint8),
                 "target_prob": torch.sigmoid(target_logits.float()).squeeze(1)}
 
-    # ------------------------------------------------------------------------------- optimiser
     def schedule_steps(self) -> int:
         """Length T of the polynomial schedule: hparams.max_steps, else the trainer's max_steps/estimate."""
         if self.hparams.get("max_steps"):

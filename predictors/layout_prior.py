@@ -97,7 +97,6 @@ class LayoutPriorNet(nn.Module):
                                                             dtype=torch.float64))
         self.register_buffer("num_samples", torch.zeros((), dtype=torch.long))
 
-    # ------------------------------------------------------------------------------- fitting
     def fit(self, samples: Iterable[tuple[np.ndarray, np.ndarray]]) -> int:
         """Accumulate the tables from ``(x (14,H,W), labels (H,W))`` pairs (replacing any earlier fit)."""
         counts = np.zeros(NUM_CELLS * NUM_CLASSES, np.int64)
@@ -133,7 +132,6 @@ class LayoutPriorNet(nn.Module):
         self.num_samples.fill_(n)
         return n
 
-    # ------------------------------------------------------------------------------- tables
     def class_probabilities(self) -> Tensor:
         """(NUM_CELLS, C) p(c | cell), smoothed towards p(c | distance, footprint) and the marginal."""
         a = self.smoothing
@@ -151,7 +149,6 @@ class LayoutPriorNet(nn.Module):
         prior = p_class[:, :NUM_ROOM_CLASSES].T.unsqueeze(1)  # (6, 1, cells)
         return (self.target_positive + a * prior) / (self.target_total + a)
 
-    # ------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         if int(self.num_samples) == 0:
             raise UserError("LayoutPrior: tables not fitted; run fit_baseline(datamodule), call "

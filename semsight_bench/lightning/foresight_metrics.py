@@ -134,7 +134,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
         return metric_keys()
 
-    # ------------------------------------------------------------------------------- update
     def update(self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor,
                query: Tensor, mask: Tensor | None = None, layout: Tensor | None = None) -> None:
         """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
@@ -202,12 +201,13 @@ class ForesightMetrics(_FixedDtypeMetric):
         rows = np.concatenate([uniq[:, None], sums], axis=1).reshape(-1)
         self.layout_rows.append(torch.from_numpy(rows).to(self.cm.device))
         if len(self.layout_rows) >= _COMPACT_EVERY:
-            keys, counts = self._layout_table()
+            keys, counts = self.layout_confusions()
             merged = np.concatenate([keys[:, None], counts.reshape(keys.size, -1)], axis=1).reshape(-1)
             self.layout_rows = [torch.from_numpy(merged).to(self.cm.device)]
 
-    def _layout_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """(sorted layout indices (L,), confusions (L, 2 regions, 2 kinds, C, C) int64) from the row state."""
+    def layout_confusions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(layout indices (L,) sorted, confusions (L, 2 regions, 2 kinds, C, C) int64): each layout's strict
+        (kind 0) and relaxed (kind 1) confusions, summed over its samples; regions as ``keys.REGIONS``."""
         rows = self.layout_rows
         if isinstance(rows, list):
             rows = dim_zero_cat(rows) if rows else torch.zeros(0, dtype=torch.int64)
@@ -217,11 +217,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         keys, counts = bootstrap.group_rows(table[:, 0], table[:, 1:])
         c = self.num_classes
         return keys, counts.reshape(keys.size, len(REGIONS), 2, c, c)
-
-    def layout_confusions(self) -> tuple[np.ndarray, np.ndarray]:
-        """(layout indices (L,) sorted, confusions (L, 2 regions, 2 kinds, C, C)): each layout's strict
-        (kind 0) and relaxed (kind 1) confusions, summed over its samples; regions as ``keys.REGIONS``."""
-        return self._layout_table()
 
     def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask
                              ) -> tuple[Tensor, Tensor]:
@@ -272,7 +267,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         )
         return torch.from_numpy(pred), torch.from_numpy(np.stack([cm, cm_rel], axis=2))
 
-    # ------------------------------------------------------------------------------- compute
     def compute(self) -> dict[str, Tensor]:
         """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
         st = {name: getattr(self, name).detach().cpu().numpy() for name in self._defaults
@@ -293,7 +287,7 @@ class ForesightMetrics(_FixedDtypeMetric):
 
     def intervals(self) -> dict[str, float]:
         """``<region>/<metric>_ci_low`` / ``_ci_high`` of ``keys.CI_METRICS``: bootstrap over layouts."""
-        _, counts = self._layout_table()
+        _, counts = self.layout_confusions()
         out: dict[str, float] = {}
         for r, region in enumerate(REGIONS):
             bounds = bootstrap.confusion_intervals(counts[:, r], CI_METRICS, self.bootstrap_draws,

@@ -74,7 +74,6 @@ class NavigationEvalCallback(Callback):
         self._frontier_records: list[EpisodeResult] | None = None
         self.last: dict[str, float] = {}
 
-    # ----------------------------------------------------------------------------- episode set
     def _prepare(self, trainer: Trainer) -> None:
         if self._episodes is not None:
             return
@@ -103,7 +102,6 @@ class NavigationEvalCallback(Callback):
     def _policy(self, name: str):
         return make_policy(name, self.config)
 
-    # ------------------------------------------------------------------------------------ hook
     def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
         if trainer.sanity_checking:
             return

@@ -61,7 +61,6 @@ class NavAgent:
         self._ratios: tuple[float, float] | None = None
         self._check_seen()
 
-    # ----------------------------------------------------------------------------- views
     @property
     def t(self) -> int:
         return self.state.step
@@ -78,7 +77,6 @@ class NavAgent:
         """(t+1, 2) float32 positions after steps 0..t."""
         return self.state.path
 
-    # ------------------------------------------------------------------------- goal choice
     def _choose(self, ctx: PlanningContext):
         if self.policy.target_mode and self.target_seen:
             hit = ctx.nearest(self.target_cells & ctx.state.explored & ctx.plan_mask)
@@ -99,7 +97,6 @@ class NavAgent:
         if self.policy.target_mode:
             self.explorer.request_replan()
 
-    # ------------------------------------------------------------------------------ stepping
     def prepare(self) -> bool:
         """True when the coming step chooses a goal with the policy and its P_q is missing or stale."""
         if self.done or not self.policy.uses_prediction or self.target_seen:

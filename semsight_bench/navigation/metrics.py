@@ -203,10 +203,9 @@ def format_table(summary: dict, per_class: bool = True, baseline: str = "frontie
     for policy, d in summary.get("paired_vs_" + baseline, {}).items():
         parts = []
         for label, key in (("Steps", "steps"), ("Reach", "steps_to_reach"), ("SPL", "spl")):
-            s = d[f"{key}_difference"]
-            ci = "" if s["low"] is None else (f" [{s['low']:+.{3 if key == 'spl' else 1}f},"
-                                              f"{s['high']:+.{3 if key == 'spl' else 1}f}]")
-            parts.append(f"{label} {s['mean']:+.{3 if key == 'spl' else 1}f}{ci}")
+            s, digits = d[f"{key}_difference"], 3 if key == "spl" else 1
+            ci = "" if s["low"] is None else f" [{s['low']:+.{digits}f},{s['high']:+.{digits}f}]"
+            parts.append(f"{label} {s['mean']:+.{digits}f}{ci}")
         lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): "
                      + "; ".join(parts))
     method = (summary.get("interval") or {}).get("method", LAYOUT_METHOD)

@@ -53,10 +53,9 @@ def draw_panel(ax: Any, labels: np.ndarray, trace: Trace, target: int) -> None:
     render.show_map(ax, panel_image(labels, trace, target))
     path = np.asarray(trace.path, np.float64)
     ax.plot(path[:, 1], path[:, 0], color=render.mpl_colour(TRAJECTORY_RGB), linewidth=1.0)
-    ax.plot(path[0, 1], path[0, 0], linestyle="none", marker="o", markersize=6,
-            markerfacecolor=render.mpl_colour(START_RGB), markeredgecolor="black")
-    ax.plot(path[-1, 1], path[-1, 0], linestyle="none", marker="o", markersize=6,
-            markerfacecolor=render.mpl_colour(END_RGB), markeredgecolor="black")
+    for (row, col), rgb in ((path[0], START_RGB), (path[-1], END_RGB)):
+        ax.plot(col, row, linestyle="none", marker="o", markersize=6, markerfacecolor=render.mpl_colour(rgb),
+                markeredgecolor="black")
     render.map_axes(ax, _title(trace), None, FONT)
 
 

@@ -39,9 +39,8 @@ def counted_unknown(unknown: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
 def window_mean_unknown(prob: np.ndarray, unknown: np.ndarray, window_px: int) -> np.ndarray:
     """(H,W) float32: mean of ``prob`` over the unknown cells of the (2r+1)^2 window at each cell, or 0."""
     u = unknown.astype(np.float32)
-    k = (2 * int(window_px) + 1,) * 2
-    num = cv2.boxFilter(prob.astype(np.float32) * u, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    den = cv2.boxFilter(u, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    num = window_mass_unknown(prob, u, window_px)
+    den = window_mass_unknown(np.ones_like(u), u, window_px)
     out = np.zeros_like(num)
     np.divide(num, den, out=out, where=den > 0.5)
     return out

@@ -109,7 +109,6 @@ class Explorer:
         self._frame_index = {s: k for k, s in enumerate(c.frame_steps)}
         self.state: ExplorationState | None = None
 
-    # ------------------------------------------------------------------ episode control
     def reset(self, plan: Floorplan, seed: int = 0, start: tuple[int, int] | None = None,
               heading: float | None = None) -> ExplorationState:
         """Start an episode on ``plan`` from ``start`` or a seeded random traversable cell with clearance."""
@@ -194,7 +193,6 @@ class Explorer:
         return Episode(path=path, frame_steps=np.asarray(c.frame_steps, np.int16), explored=frames,
                        steps_taken=st.step, layout_id=self.plan.id, seed=self.seed)
 
-    # ------------------------------------------------------------------ goal choice (overridable)
     def planning_context(self, clearance: bool = True) -> PlanningContext:
         """Planning mask (known traversable, optionally kept clear of known obstacles) and frontier goals."""
         st = self._require_state()
@@ -207,7 +205,6 @@ class Explorer:
             return self.goal_chooser(ctx)
         return ctx.nearest_frontier()
 
-    # ------------------------------------------------------------------ internals
     def _require_state(self) -> ExplorationState:
         if self.state is None:
             raise RuntimeError("Explorer.reset(plan, seed) must be called first")
