@@ -17,6 +17,7 @@ through `SampleWriter` from the same compact arrays.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -122,33 +123,16 @@ class ExplorationDataModule(pl.LightningDataModule):
             0-9 are before the first recorded frame) without moving the recorded frames.
     """
 
-    def __init__(
-        self,
-        data_dir: str | None = None,
-        mode: Literal["cached", "streaming"] = "cached",
-        batch_size: int = 8,
-        num_workers: int = 2,
-        persistent_workers: bool = True,
-        pin_memory: bool = False,
-        train_frames: list[int] | None = None,
-        eval_frames: list[int] | None = None,
-        augment: bool = True,
-        rotation_deg: float = 180.0,
-        hflip_prob: float = 0.5,
-        crop_size: int = 256,
-        crop_padding: int = 0,
-        class_weights: list[float] | None = None,
-        verify_checksums: bool = True,
-        compact_batches: bool = True,
-        procedural: dict[str, Any] | None = None,
-        sim: dict[str, Any] | None = None,
-        layouts_per_epoch: int = 2000,
-        buffer_layouts: int = 4,
-        val_layouts: int = 50,
-        test_layouts: int = 50,
-        seed: int = 0,
-        early_states: float = 0.0,
-    ) -> None:
+    def __init__(self, data_dir: str | None = None, mode: Literal["cached", "streaming"] = "cached",
+                 batch_size: int = 8, num_workers: int = 2, persistent_workers: bool = True,
+                 pin_memory: bool = False, train_frames: list[int] | None = None,
+                 eval_frames: list[int] | None = None, augment: bool = True, rotation_deg: float = 180.0,
+                 hflip_prob: float = 0.5, crop_size: int = 256, crop_padding: int = 0,
+                 class_weights: list[float] | None = None, verify_checksums: bool = True,
+                 compact_batches: bool = True, procedural: dict[str, Any] | None = None,
+                 sim: dict[str, Any] | None = None, layouts_per_epoch: int = 2000, buffer_layouts: int = 4,
+                 val_layouts: int = 50, test_layouts: int = 50, seed: int = 0,
+                 early_states: float = 0.0) -> None:
         super().__init__()
         self.save_hyperparameters()
         if mode not in ("cached", "streaming"):
@@ -204,7 +188,6 @@ class ExplorationDataModule(pl.LightningDataModule):
         self._spec: StreamSpec | None = None
         self._train_stream: StreamingTrainDataset | None = None
 
-    # ------------------------------------------------------------------ properties
     @property
     def num_channels(self) -> int:
         return 4 + sem.NUM_CLASSES
@@ -236,7 +219,6 @@ class ExplorationDataModule(pl.LightningDataModule):
     def augment_or_none(self) -> AugmentConfig | None:
         return self.augment_config if self.augment else None
 
-    # ------------------------------------------------------------------ loading
     def stream_spec(self) -> StreamSpec:
         """Seed and generator configs of streaming mode (manifest's configs unless overridden)."""
         if self._spec is None:
@@ -269,8 +251,7 @@ class ExplorationDataModule(pl.LightningDataModule):
         return self._stores[key]
 
     def _num_recorded_frames(self, split: str) -> int:
-        """Recorded frames per layout: the sim config's ``num_frames``, else read from the split's first
-        shard."""
+        """Recorded frames per layout: the sim config's ``num_frames``, else the split's first shard's."""
         if self.mode == "streaming":
             return int(self.stream_spec().sim.num_frames)
         manifest = self.manifest
@@ -288,8 +269,7 @@ class ExplorationDataModule(pl.LightningDataModule):
             raise UserError(f"{self.data_dir / entries[0].file}: cannot read frame_steps ({exc})") from None
 
     def eval_frames_of(self, split: str) -> list[int]:
-        """Recorded-frame indices evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not
-        recorded)."""
+        """Frames evaluated on ``split``: ``eval_frames``, else the first 10 (fewer if not recorded)."""
         if self.eval_frames is not None:
             return list(self.eval_frames)
         return list(DEFAULT_EVAL_FRAMES[: self._num_recorded_frames(split)])
@@ -336,7 +316,6 @@ class ExplorationDataModule(pl.LightningDataModule):
             return int(trainer.global_rank), int(trainer.world_size)
         return _current_rank()
 
-    # ------------------------------------------------------------------ loaders
     def _generator(self, purpose: str) -> torch.Generator:
         rank, _ = self._rank()
         return torch.Generator().manual_seed(derive_seed(self.seed, purpose, rank))
@@ -371,7 +350,6 @@ class ExplorationDataModule(pl.LightningDataModule):
     def predict_dataloader(self) -> DataLoader:
         return self._eval_loader("test")
 
-    # ------------------------------------------------------------------ batches
     @staticmethod
     def expand(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """The full contract batch (x, labels int64, target, ...) from a loader batch, on its device."""
@@ -381,28 +359,18 @@ class ExplorationDataModule(pl.LightningDataModule):
         """Expand compact batches on the device (full batches pass through unchanged)."""
         return expand_batch(batch) if isinstance(batch, dict) else batch
 
-    # ------------------------------------------------------------------ baselines
     def iter_train_labels(self, limit: int | None = None) -> Iterator[np.ndarray]:
         """Un-augmented (H,W) uint8 ground-truth maps of the training layouts (for FrequencyPrior).
 
         Cached: every train layout. Streaming: the floorplans of epoch 0 (``layouts_per_epoch``
         of them, generated without simulating episodes). ``limit`` caps the count.
         """
-        n = math.inf if limit is None else int(limit)
         if self.mode == "cached":
             labels = self.store("train").labels
             yield from labels[: labels.shape[0] if limit is None else int(limit)]
             return
         spec = self.stream_spec()
-        exclude = set(self._train_stream_dataset().exclude)
-        count = 0
-        for g in range(self.layouts_per_epoch):
-            if count >= n:
-                return
-            s = train_layout_seed(self.seed, g)
-            if s in exclude:
-                continue
-            count += 1
+        for s in itertools.islice(self._epoch0_seeds(), None if limit is None else max(0, int(limit))):
             yield generate_floorplan(s, spec.procedural).labels
 
     def iter_train_samples(self, limit: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -433,11 +401,16 @@ class ExplorationDataModule(pl.LightningDataModule):
             yield self.store("train")
             return
         spec = self.stream_spec()
+        for s in self._epoch0_seeds():
+            yield simulate_layout(spec, s, self.train_frames)
+
+    def _epoch0_seeds(self) -> Iterator[int]:
+        """Floorplan seeds of the epoch-0 streaming training layouts (the val/test seeds left out)."""
         exclude = set(self._train_stream_dataset().exclude)
         for g in range(self.layouts_per_epoch):
             s = train_layout_seed(self.seed, g)
             if s not in exclude:
-                yield simulate_layout(spec, s, self.train_frames)
+                yield s
 
     def layout_ids(self, split: str) -> list[str]:
         """Layout ids of a stored split, indexed by a batch's ``layout_index``."""

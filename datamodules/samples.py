@@ -28,9 +28,6 @@ from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 from semsight_bench.sim.replay import ExploredReplay
 
-FULL_KEYS = ("x", "labels", "explored", "query", "target", "layout_index", "frame")
-COMPACT_KEYS = ("packed", "query", "layout_index", "frame")
-
 
 def _empty(shape: tuple[int, ...], dtype: torch.dtype, shared: bool) -> torch.Tensor:
     if not shared:
@@ -43,12 +40,8 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
     """Uninitialised compact batch; ``shared`` defaults to "inside a DataLoader worker"."""
     if shared is None:
         shared = torch.utils.data.get_worker_info() is not None
-    return {
-        "packed": _empty((n, h, w), torch.uint8, shared),
-        "query": _empty((n,), torch.int64, shared),
-        "layout_index": _empty((n,), torch.int64, shared),
-        "frame": _empty((n,), torch.int64, shared),
-    }
+    return {"packed": _empty((n, h, w), torch.uint8, shared), "query": _empty((n,), torch.int64, shared),
+            "layout_index": _empty((n,), torch.int64, shared), "frame": _empty((n,), torch.int64, shared)}
 
 
 def is_compact(batch: dict[str, torch.Tensor]) -> bool:

@@ -94,26 +94,13 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     #: The network: assigned by each subclass in ``__init__`` (see the module docstring for its signature).
     net: nn.Module
 
-    def __init__(
-        self,
-        in_channels: int = 14,
-        supervision: Supervision = "unexplored",
-        lambda_global: float = 1.0,
-        lambda_area: float = 1.0,
-        class_weights: Sequence[float] | Tensor | None = None,
-        lr: float = 5e-4,
-        min_lr: float = 1e-5,
-        poly_power: float = 0.9,
-        weight_decay: float = 0.0,
-        max_steps: int | None = None,
-        channels_last: bool = False,
-        metric_tolerance: int = 2,
-        target_supervision: TargetSupervision = "unobserved",
-        all_queries: bool = False,
-        lambda_dice: float = 0.0,
-        tta: bool = False,
-        loss_kernel: str = "auto",
-    ) -> None:
+    def __init__(self, in_channels: int = 14, supervision: Supervision = "unexplored",
+                 lambda_global: float = 1.0, lambda_area: float = 1.0,
+                 class_weights: Sequence[float] | Tensor | None = None, lr: float = 5e-4,
+                 min_lr: float = 1e-5, poly_power: float = 0.9, weight_decay: float = 0.0,
+                 max_steps: int | None = None, channels_last: bool = False, metric_tolerance: int = 2,
+                 target_supervision: TargetSupervision = "unobserved", all_queries: bool = False,
+                 lambda_dice: float = 0.0, tta: bool = False, loss_kernel: str = "auto") -> None:
         """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
 
         ``target_supervision``: ``unobserved`` teaches the target map Y_q on unexplored pixels and 0 on
@@ -155,7 +142,6 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         self.net = MissingNet(type(self).__name__)  # each subclass assigns its network after this
         self._outputs_checked = False
 
-    # ----------------------------------------------------------------------------------- forward
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """(B,C_in,H,W) float, (B,) long -> global logits (B,10,H,W), target logits (B,1,H,W)."""
         if self.tta and not self.training:
@@ -207,7 +193,6 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                 f"in_channels={self.in_channels}"
             )
 
-    # ------------------------------------------------------------------------------------ steps
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         x = batch["x"]
         if x.shape[1] != self.in_channels:
@@ -275,15 +260,11 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int,
                      dataloader_idx: int = 0) -> dict[str, Tensor]:
-        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``probs`` (sigmoid, float16),
-        ``target_prob``."""
+        """Per-sample arrays for writers: ``pred`` (argmax, uint8), ``target_prob`` (sigmoid)."""
         global_logits, target_logits = self(batch["x"], batch["query"])
-        return {
-            "pred": global_logits.argmax(dim=1).to(torch.uint8),
-            "target_prob": torch.sigmoid(target_logits.float()).squeeze(1),
-        }
+        return {"pred": global_logits.argmax(dim=1).to(torch.uint8),
+                "target_prob": torch.sigmoid(target_logits.float()).squeeze(1)}
 
-    # ------------------------------------------------------------------------------- optimiser
     def schedule_steps(self) -> int:
         """Length T of the polynomial schedule: hparams.max_steps, else the trainer's max_steps/estimate."""
         if self.hparams.get("max_steps"):
@@ -337,8 +318,7 @@ class NonLearnedPredictor(ForesightPredictor):
         return True
 
     def fit_baseline(self, datamodule: Any) -> None:
-        """Estimate the baseline from ``datamodule``'s train split; baselines with ``needs_fitting`` override
-        it."""
+        """Estimate the baseline from ``datamodule``'s train split (overridden where ``needs_fitting``)."""
         if self.needs_fitting:
             raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not "
                                       "implemented")

@@ -110,9 +110,8 @@ def masked_weighted_bce_labels(logits: Tensor, labels: Tensor, mask: Tensor,
 
 def masked_soft_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, channels: Sequence[int],
                             smooth: float = 1.0) -> Tensor:
-    """`masked_soft_dice` against ``onehot(labels)``: the intersection is the probability of each masked
-    pixel's own class, summed per class (a gather and a ``scatter_add``), and sum m y is a per-class pixel
-    count."""
+    """`masked_soft_dice` against ``onehot(labels)``: the intersection sums each masked pixel's probability of
+    its own class, per class (a gather and a ``scatter_add``); sum m y is a per-class pixel count."""
     chans = [int(c) for c in channels]
     k = len(chans)
     x = logits.float()
@@ -159,15 +158,9 @@ class MaskedLossMixin:
     lambda_dice: float
     class_weights: Tensor
 
-    def _init_loss(
-        self,
-        supervision: str = "unexplored",
-        lambda_global: float = 1.0,
-        lambda_area: float = 1.0,
-        class_weights: Sequence[float] | Tensor | None = None,
-        target_supervision: str = "unobserved",
-        lambda_dice: float = 0.0,
-    ) -> None:
+    def _init_loss(self, supervision: str = "unexplored", lambda_global: float = 1.0,
+                   lambda_area: float = 1.0, class_weights: Sequence[float] | Tensor | None = None,
+                   target_supervision: str = "unobserved", lambda_dice: float = 0.0) -> None:
         if supervision not in SUPERVISION_MODES:
             raise UserError(
                 f"supervision: unknown mode {supervision!r}; expected one of {', '.join(SUPERVISION_MODES)}"
@@ -193,12 +186,7 @@ class MaskedLossMixin:
         self.class_weights.copy_(_as_weights(class_weights).to(self.class_weights.device))
 
     def compute_loss(
-        self,
-        global_logits: Tensor,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        target: Tensor,
+        self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor, target: Tensor,
         global_rows: Tensor | None = None,
         bce_dice: Callable[..., tuple[Tensor, Tensor]] = masked_bce_dice_labels,
     ) -> dict[str, Tensor]:

@@ -30,8 +30,7 @@ def _test_shard(data_dir: Path, split: str = "test") -> fmt.ShardData:
 
 
 def _query_for(labels: np.ndarray, explored: np.ndarray, prefer: int = sem.BEDROOM) -> int:
-    """The preferred room class if it has unexplored pixels, else the room class with most unexplored
-    pixels."""
+    """The preferred room class if it has unexplored pixels, else the one with most unexplored pixels."""
     unexplored = np.bincount(labels[~explored], minlength=sem.NUM_CLASSES)[: sem.NUM_ROOM_CLASSES]
     return prefer if unexplored[prefer] > 0 else int(unexplored.argmax())
 
@@ -80,15 +79,9 @@ def fig4_frames(model: Any, shard: fmt.ShardData, layout: int = 0,
     return frames, q
 
 
-def write_figures(
-    out_dir: str | Path,
-    data_dir: str | Path,
-    model: Any | None = None,
-    logs: Mapping[str, str | Path] | None = None,
-    kinds: Sequence[str] = FIGURE_KINDS,
-    samples: int = 3,
-    model_name: str = "model",
-) -> list[Path]:
+def write_figures(out_dir: str | Path, data_dir: str | Path, model: Any | None = None,
+                  logs: Mapping[str, str | Path] | None = None, kinds: Sequence[str] = FIGURE_KINDS,
+                  samples: int = 3, model_name: str = "model") -> list[Path]:
     """Write the requested figure PNGs into ``out_dir``; returns their paths."""
     unknown = sorted(set(kinds) - set(FIGURE_KINDS))
     if unknown:

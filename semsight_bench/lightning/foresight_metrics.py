@@ -55,32 +55,18 @@ __all__ = ["ForesightMetrics", "region_results"]
 _COMPACT_EVERY = 256
 
 
-def region_results(
-    cm: np.ndarray,
-    cm_relaxed: np.ndarray,
-    sc_mean: float,
-    cal: tuple[np.ndarray, np.ndarray, np.ndarray],
-    brier_sum: float,
-    hist: np.ndarray,
-) -> dict[str, float]:
+def region_results(cm: np.ndarray, cm_relaxed: np.ndarray, sc_mean: float,
+                   cal: tuple[np.ndarray, np.ndarray, np.ndarray], brier_sum: float,
+                   hist: np.ndarray) -> dict[str, float]:
     """The ``keys.REGION_METRICS`` values of one region from its summed states (NaN where empty)."""
     count = cal[0]
     n = int(np.sum(count))
     auc, ap = fn.pq_ranking_scores(hist)
-    return {
-        "pa": fn.pixel_accuracy(cm),
-        "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
-        "relaxed_dropped": fn.relaxed_dropped(cm, cm_relaxed),
-        "fwiou": fn.fwiou(cm),
-        "fwiou_relaxed": fn.fwiou(cm_relaxed),
-        "miou": fn.mean_iou(cm),
-        "sc": sc_mean,
-        **fn.per_class_scores(cm),
-        "pq_auc": auc,
-        "pq_ap": ap,
-        "pq_ece": fn.calibration_from_bins(*cal),
-        "pq_brier": brier_sum / n if n else float("nan"),
-    }
+    return {"pa": fn.pixel_accuracy(cm), "pa_relaxed": fn.pixel_accuracy(cm_relaxed),
+            "relaxed_dropped": fn.relaxed_dropped(cm, cm_relaxed), "fwiou": fn.fwiou(cm),
+            "fwiou_relaxed": fn.fwiou(cm_relaxed), "miou": fn.mean_iou(cm), "sc": sc_mean,
+            **fn.per_class_scores(cm), "pq_auc": auc, "pq_ap": ap, "pq_ece": fn.calibration_from_bins(*cal),
+            "pq_brier": brier_sum / n if n else float("nan")}
 
 
 class ForesightMetrics(_FixedDtypeMetric):
@@ -96,20 +82,10 @@ class ForesightMetrics(_FixedDtypeMetric):
     higher_is_better = None
     full_state_update = False
 
-    def __init__(
-        self,
-        tolerance: int = 2,
-        sc_min_area: int = 16,
-        sc_adjacency_px: int = 4,
-        ece_bins: int = 15,
-        pq_bins: int = fn.PQ_BINS,
-        pq_logit_range: float = fn.PQ_LOGIT_RANGE,
-        validate_args: bool = True,
-        fused_cpu: bool = True,
-        bootstrap_draws: int = bootstrap.DRAWS,
-        bootstrap_seed: int = bootstrap.SEED,
-        **kwargs,
-    ):
+    def __init__(self, tolerance: int = 2, sc_min_area: int = 16, sc_adjacency_px: int = 4,
+                 ece_bins: int = 15, pq_bins: int = fn.PQ_BINS, pq_logit_range: float = fn.PQ_LOGIT_RANGE,
+                 validate_args: bool = True, fused_cpu: bool = True, bootstrap_draws: int = bootstrap.DRAWS,
+                 bootstrap_seed: int = bootstrap.SEED, **kwargs):
         super().__init__(**kwargs)
         for name, value, lo in (("tolerance", tolerance, 0), ("sc_min_area", sc_min_area, 1),
                                 ("sc_adjacency_px", sc_adjacency_px, 0), ("ece_bins", ece_bins, 1),
@@ -158,17 +134,8 @@ class ForesightMetrics(_FixedDtypeMetric):
         """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
         return metric_keys()
 
-    # ------------------------------------------------------------------------------- update
-    def update(
-        self,
-        global_logits: Tensor,
-        target_logits: Tensor,
-        labels: Tensor,
-        explored: Tensor,
-        query: Tensor,
-        mask: Tensor | None = None,
-        layout: Tensor | None = None,
-    ) -> None:
+    def update(self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor,
+               query: Tensor, mask: Tensor | None = None, layout: Tensor | None = None) -> None:
         """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
         explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
         the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps); optional
@@ -234,12 +201,13 @@ class ForesightMetrics(_FixedDtypeMetric):
         rows = np.concatenate([uniq[:, None], sums], axis=1).reshape(-1)
         self.layout_rows.append(torch.from_numpy(rows).to(self.cm.device))
         if len(self.layout_rows) >= _COMPACT_EVERY:
-            keys, counts = self._layout_table()
+            keys, counts = self.layout_confusions()
             merged = np.concatenate([keys[:, None], counts.reshape(keys.size, -1)], axis=1).reshape(-1)
             self.layout_rows = [torch.from_numpy(merged).to(self.cm.device)]
 
-    def _layout_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """(sorted layout indices (L,), confusions (L, 2 regions, 2 kinds, C, C) int64) from the row state."""
+    def layout_confusions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(layout indices (L,) sorted, confusions (L, 2 regions, 2 kinds, C, C) int64): each layout's strict
+        (kind 0) and relaxed (kind 1) confusions, summed over its samples; regions as ``keys.REGIONS``."""
         rows = self.layout_rows
         if isinstance(rows, list):
             rows = dim_zero_cat(rows) if rows else torch.zeros(0, dtype=torch.int64)
@@ -249,11 +217,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         keys, counts = bootstrap.group_rows(table[:, 0], table[:, 1:])
         c = self.num_classes
         return keys, counts.reshape(keys.size, len(REGIONS), 2, c, c)
-
-    def layout_confusions(self) -> tuple[np.ndarray, np.ndarray]:
-        """(layout indices (L,) sorted, confusions (L, 2 regions, 2 kinds, C, C)): each layout's strict
-        (kind 0) and relaxed (kind 1) confusions, summed over its samples; regions as ``keys.REGIONS``."""
-        return self._layout_table()
 
     def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask
                              ) -> tuple[Tensor, Tensor]:
@@ -304,7 +267,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         )
         return torch.from_numpy(pred), torch.from_numpy(np.stack([cm, cm_rel], axis=2))
 
-    # ------------------------------------------------------------------------------- compute
     def compute(self) -> dict[str, Tensor]:
         """The metric dict with the keys of :meth:`keys` (NaN where nothing was evaluated)."""
         st = {name: getattr(self, name).detach().cpu().numpy() for name in self._defaults
@@ -325,7 +287,7 @@ class ForesightMetrics(_FixedDtypeMetric):
 
     def intervals(self) -> dict[str, float]:
         """``<region>/<metric>_ci_low`` / ``_ci_high`` of ``keys.CI_METRICS``: bootstrap over layouts."""
-        _, counts = self._layout_table()
+        _, counts = self.layout_confusions()
         out: dict[str, float] = {}
         for r, region in enumerate(REGIONS):
             bounds = bootstrap.confusion_intervals(counts[:, r], CI_METRICS, self.bootstrap_draws,

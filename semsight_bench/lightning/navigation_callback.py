@@ -45,20 +45,10 @@ def _means(records: list[EpisodeResult]) -> dict[str, float]:
 class NavigationEvalCallback(Callback):
     """Log navigation metrics of the model under training every ``every_n`` validation runs."""
 
-    def __init__(
-        self,
-        every_n: int = 1,
-        episodes: int = 16,
-        layouts: int = 8,
-        max_steps: int = 200,
-        seed: int | None = None,
-        navigation: NavigationConfig | dict[str, Any] | None = None,
-        batch_size: int = 16,
-        data_dir: str | None = None,
-        procedural: dict[str, Any] | None = None,
-        procedural_seed: int = PROCEDURAL_SEED,
-        sim: dict[str, Any] | None = None,
-    ) -> None:
+    def __init__(self, every_n: int = 1, episodes: int = 16, layouts: int = 8, max_steps: int = 200,
+                 seed: int | None = None, navigation: NavigationConfig | dict[str, Any] | None = None,
+                 batch_size: int = 16, data_dir: str | None = None, procedural: dict[str, Any] | None = None,
+                 procedural_seed: int = PROCEDURAL_SEED, sim: dict[str, Any] | None = None) -> None:
         super().__init__()
         if every_n < 1 or episodes < 1 or layouts < 1 or max_steps < 1:
             raise ValueError("NavigationEvalCallback: every_n, episodes, layouts and max_steps must be >= 1")
@@ -84,7 +74,6 @@ class NavigationEvalCallback(Callback):
         self._frontier_records: list[EpisodeResult] | None = None
         self.last: dict[str, float] = {}
 
-    # ----------------------------------------------------------------------------- episode set
     def _prepare(self, trainer: Trainer) -> None:
         if self._episodes is not None:
             return
@@ -113,7 +102,6 @@ class NavigationEvalCallback(Callback):
     def _policy(self, name: str):
         return make_policy(name, self.config)
 
-    # ------------------------------------------------------------------------------------ hook
     def on_validation_epoch_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
         if trainer.sanity_checking:
             return

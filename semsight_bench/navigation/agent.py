@@ -61,7 +61,6 @@ class NavAgent:
         self._ratios: tuple[float, float] | None = None
         self._check_seen()
 
-    # ----------------------------------------------------------------------------- views
     @property
     def t(self) -> int:
         return self.state.step
@@ -78,7 +77,6 @@ class NavAgent:
         """(t+1, 2) float32 positions after steps 0..t."""
         return self.state.path
 
-    # ------------------------------------------------------------------------- goal choice
     def _choose(self, ctx: PlanningContext):
         if self.policy.target_mode and self.target_seen:
             hit = ctx.nearest(self.target_cells & ctx.state.explored & ctx.plan_mask)
@@ -99,7 +97,6 @@ class NavAgent:
         if self.policy.target_mode:
             self.explorer.request_replan()
 
-    # ------------------------------------------------------------------------------ stepping
     def prepare(self) -> bool:
         """True when the coming step chooses a goal with the policy and its P_q is missing or stale."""
         if self.done or not self.policy.uses_prediction or self.target_seen:
@@ -109,8 +106,7 @@ class NavAgent:
         return self.prob is None or self.t - self.pred_step >= self.policy.repredict_every
 
     def set_prediction(self, prob: np.ndarray, blocked: np.ndarray | None = None) -> None:
-        """Store a fresh P_q map (H,W float32 in [0,1]) and optionally P(wall or outside) for the coming goal
-        choice."""
+        """Store a fresh P_q map (H,W float32 in [0,1]), optionally P(wall or outside), for the next goal."""
         self.prob = prob
         self.blocked = blocked
         self.pred_step = self.t
@@ -149,21 +145,13 @@ class NavAgent:
         taken = path_length(self.trajectory())
         l_i = self.episode.shortest_path_px
         ratios = self._ratios or (inside_ratio(self.explored, self.maps.inside), float(self.explored.mean()))
-        return EpisodeResult(
-            episode=self.episode.index,
-            policy=self.policy.name,
-            target=self.q,
-            steps=self.seen_step if self.seen_step is not None else self.max_steps,
-            steps_to_reach=self.t if self.success else self.max_steps,
-            success=self.success,
-            spl=spl_value(self.success, l_i, taken),
-            path_length_px=taken,
-            shortest_path_px=l_i if np.isfinite(l_i) else None,
-            exploration_ratio=ratios[0],
-            exploration_ratio_canvas=ratios[1],
-            exploration_ratio_end=exploration_ratio(self.explored, self.labels),
-            discovered=self.seen_step is not None,
-            predictions=self.predictions,
-            end_reason=self.end_reason,
-        )
+        return EpisodeResult(episode=self.episode.index, policy=self.policy.name, target=self.q,
+                             steps=self.seen_step if self.seen_step is not None else self.max_steps,
+                             steps_to_reach=self.t if self.success else self.max_steps, success=self.success,
+                             spl=spl_value(self.success, l_i, taken), path_length_px=taken,
+                             shortest_path_px=l_i if np.isfinite(l_i) else None, exploration_ratio=ratios[0],
+                             exploration_ratio_canvas=ratios[1],
+                             exploration_ratio_end=exploration_ratio(self.explored, self.labels),
+                             discovered=self.seen_step is not None, predictions=self.predictions,
+                             end_reason=self.end_reason)
 

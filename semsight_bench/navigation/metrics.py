@@ -49,8 +49,7 @@ LAYOUT_METHOD, EPISODE_METHOD = "layout-bootstrap", "episode-bootstrap"
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """What one policy did on one episode: one JSON record (the keys of docs/navigation.md, plus
-    diagnostics)."""
+    """What one policy did on one episode: one JSON record (docs/navigation.md's keys, plus diagnostics)."""
 
     episode: int
     policy: str
@@ -94,17 +93,15 @@ def path_length(path: np.ndarray) -> float:
     return float(np.hypot(*np.diff(p, axis=0).T).sum())
 
 
-def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
-    """v1 ratio: explored traversable cells / all traversable cells of the true map."""
-    trav = sem.traversable_mask(labels)
-    total = int(trav.sum())
-    return float((explored & trav).sum()) / total if total else 0.0
-
-
 def inside_ratio(explored: np.ndarray, inside: np.ndarray) -> float:
     """Explored cells inside the building / cells inside the building."""
     total = int(inside.sum())
     return float((explored & inside).sum()) / total if total else 0.0
+
+
+def exploration_ratio(explored: np.ndarray, labels: np.ndarray) -> float:
+    """v1 ratio: explored traversable cells / all traversable cells of the true map."""
+    return inside_ratio(explored, sem.traversable_mask(labels))
 
 
 def _interval(values: Sequence[float], episodes: Sequence[int], layout_of: Mapping[int, int] | None,
@@ -206,10 +203,9 @@ def format_table(summary: dict, per_class: bool = True, baseline: str = "frontie
     for policy, d in summary.get("paired_vs_" + baseline, {}).items():
         parts = []
         for label, key in (("Steps", "steps"), ("Reach", "steps_to_reach"), ("SPL", "spl")):
-            s = d[f"{key}_difference"]
-            ci = "" if s["low"] is None else (f" [{s['low']:+.{3 if key == 'spl' else 1}f},"
-                                              f"{s['high']:+.{3 if key == 'spl' else 1}f}]")
-            parts.append(f"{label} {s['mean']:+.{3 if key == 'spl' else 1}f}{ci}")
+            s, digits = d[f"{key}_difference"], 3 if key == "spl" else 1
+            ci = "" if s["low"] is None else f" [{s['low']:+.{digits}f},{s['high']:+.{digits}f}]"
+            parts.append(f"{label} {s['mean']:+.{digits}f}{ci}")
         lines.append(f"{policy} - {baseline} (paired, {d['steps_difference']['n']} episodes): "
                      + "; ".join(parts))
     method = (summary.get("interval") or {}).get("method", LAYOUT_METHOD)

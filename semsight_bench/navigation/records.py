@@ -9,7 +9,6 @@ compared without the code that produced it.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,14 +39,9 @@ class NavResults:
         return summary_table(self.records, layout_of=layout_of)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "format": RESULTS_FORMAT,
-            "version": RESULTS_VERSION,
-            "config": self.config,
-            "episodes": self.episodes.to_json(),
-            "records": [r.to_json() for r in self.records],
-            "summary": self.summary,
-        }
+        return {"format": RESULTS_FORMAT, "version": RESULTS_VERSION, "config": self.config,
+                "episodes": self.episodes.to_json(), "records": [r.to_json() for r in self.records],
+                "summary": self.summary}
 
 
 def write_results(path: str | Path, results: NavResults) -> Path:
@@ -80,8 +74,3 @@ def read_results(path: str | Path) -> NavResults:
                 f"{path}: records[{i}].episode {rec.episode} outside the {len(episodes)} episodes")
         records.append(rec)
     return NavResults(episodes, records, dict(raw.get("config") or {}))
-
-
-def records_of(results: Sequence[EpisodeResult], policy: str) -> list[EpisodeResult]:
-    """The records of one policy, by episode index."""
-    return sorted((r for r in results if r.policy == policy), key=lambda r: r.episode)

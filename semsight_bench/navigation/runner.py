@@ -139,8 +139,7 @@ AgentPredictor = Callable[[Sequence[NavAgent]], list[Prediction]]
 def make_predictor(pq_source: str, model: Any = None, batch_size: int = _DEFAULTS.batch_size,
                    precision: str = _DEFAULTS.precision) -> AgentPredictor | None:
     """The agent-level P_q source: `TruthPredictor` for ``truth``, else ``model`` batched (None without a
-    model); ``precision`` (auto, 32-true, bf16-mixed) is resolved for the model's device
-    (`semsight_bench.precision`)."""
+    model); ``precision`` (auto, 32-true, bf16-mixed) is resolved per device (`semsight_bench.precision`)."""
     if pq_source == "truth":
         return TruthPredictor()
     if model is None:
@@ -158,15 +157,9 @@ def _maps_for(plan, sim_config, cache: dict, key: tuple) -> world.PlanMaps:
 
 
 def run_policy(
-    plans: Sequence,
-    episodes: EpisodeList,
-    policy: Policy,
-    sim_config,
-    predictor: AgentPredictor | None = None,
-    lockstep: int = _DEFAULTS.lockstep,
-    keep: set[int] | None = None,
-    stats: RunStats | None = None,
-    maps_cache: dict[tuple, world.PlanMaps] | None = None,
+    plans: Sequence, episodes: EpisodeList, policy: Policy, sim_config,
+    predictor: AgentPredictor | None = None, lockstep: int = _DEFAULTS.lockstep, keep: set[int] | None = None,
+    stats: RunStats | None = None, maps_cache: dict[tuple, world.PlanMaps] | None = None,
 ) -> tuple[list[EpisodeResult], dict[int, Trace]]:
     """Run every episode under ``policy``; returns records and the trajectories of episodes in ``keep``."""
     stats = stats if stats is not None else RunStats()
@@ -208,13 +201,8 @@ def run_policy(
 
 
 def run_policies(
-    plans: Sequence,
-    episodes: EpisodeList,
-    policies: Sequence[Policy],
-    sim_config,
-    predictor: AgentPredictor | None = None,
-    lockstep: int = _DEFAULTS.lockstep,
-    keep: set[int] | None = None,
+    plans: Sequence, episodes: EpisodeList, policies: Sequence[Policy], sim_config,
+    predictor: AgentPredictor | None = None, lockstep: int = _DEFAULTS.lockstep, keep: set[int] | None = None,
 ) -> tuple[list[EpisodeResult], dict[str, dict[int, Trace]], RunStats]:
     """Run all ``policies`` on the same ``episodes``; ``predictor`` (see `make_predictor`) steers semsight."""
     episodes.check_plans(plans)

@@ -86,8 +86,7 @@ def initial_view(labels: np.ndarray, start: tuple[int, int], sim_config,
 
 
 def _crop(bbox: tuple[int, int, int, int] | None, shape: tuple[int, int]) -> tuple[slice, slice]:
-    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see the
-    unknown)."""
+    """Slices of ``bbox`` (r0, c0, r1, c1) grown by one cell (so frontier tests at its rim see unknown)."""
     if bbox is None:
         return slice(0, shape[0]), slice(0, shape[1])
     r0, c0, r1, c1 = bbox
@@ -118,8 +117,3 @@ def frontier_clusters(explored: np.ndarray, traversable: np.ndarray, min_size: i
     labels = np.zeros(explored.shape, np.int32)
     labels[rs, cs] = remap[clusters.labels]
     return labels, int(valid.size)
-
-
-def is_frontier_cell(explored: np.ndarray, traversable: np.ndarray, cell: tuple[int, int] | None) -> bool:
-    """Whether ``cell`` is still a frontier cell (False for None)."""
-    return cell is not None and frontier.is_frontier(explored, traversable, cell)

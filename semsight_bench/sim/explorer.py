@@ -47,8 +47,7 @@ class PlanningContext:
 
     @property
     def frontier(self) -> np.ndarray:
-        """(H,W) bool valid frontier cells (clusters >= min size) inside ``plan_mask``, robot cell
-        excluded."""
+        """(H,W) bool valid frontier cells (clusters >= min size) in ``plan_mask``, robot cell excluded."""
         if self._frontier is None:
             st = self.state
             f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
@@ -100,8 +99,7 @@ GoalChooser = Callable[[PlanningContext], "tuple[int, int] | Route | None"]
 
 
 class Explorer:
-    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it returns
-    False."""
+    """Runs one exploration episode at a time: ``reset(plan, seed)``, then ``step()`` until it is False."""
 
     def __init__(self, config: SimConfig | None = None, goal_chooser: GoalChooser | None = None):
         self.config = (config or SimConfig()).validate()
@@ -111,7 +109,6 @@ class Explorer:
         self._frame_index = {s: k for k, s in enumerate(c.frame_steps)}
         self.state: ExplorationState | None = None
 
-    # ------------------------------------------------------------------ episode control
     def reset(self, plan: Floorplan, seed: int = 0, start: tuple[int, int] | None = None,
               heading: float | None = None) -> ExplorationState:
         """Start an episode on ``plan`` from ``start`` or a seeded random traversable cell with clearance."""
@@ -146,7 +143,6 @@ class Explorer:
         self._since_plan = 0
         self._force_replan = False
         self.last_sense = None
-        self.replans = 0
         self._path = np.zeros((c.max_steps + 1, 2), np.float32)
         self._frames = np.zeros((c.num_frames, *plan.shape), bool)
         self._frames_done = 0
@@ -197,7 +193,6 @@ class Explorer:
         return Episode(path=path, frame_steps=np.asarray(c.frame_steps, np.int16), explored=frames,
                        steps_taken=st.step, layout_id=self.plan.id, seed=self.seed)
 
-    # ------------------------------------------------------------------ goal choice (overridable)
     def planning_context(self, clearance: bool = True) -> PlanningContext:
         """Planning mask (known traversable, optionally kept clear of known obstacles) and frontier goals."""
         st = self._require_state()
@@ -210,7 +205,6 @@ class Explorer:
             return self.goal_chooser(ctx)
         return ctx.nearest_frontier()
 
-    # ------------------------------------------------------------------ internals
     def _require_state(self) -> ExplorationState:
         if self.state is None:
             raise RuntimeError("Explorer.reset(plan, seed) must be called first")
@@ -248,7 +242,6 @@ class Explorer:
     def _follow(self, goal: tuple[int, int], cells: np.ndarray) -> None:
         """Adopt a new plan: the polyline from the current position through the path cells to ``goal``."""
         st = self.state
-        self.replans += 1
         self._force_replan = False
         st.goal = goal
         self._goal_is_frontier = bool(fr.is_frontier(st.explored, st.traversable, goal))
@@ -347,13 +340,4 @@ def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int 
     return explorer.run()
 
 
-def explored_positions_valid(plan: Floorplan, path: np.ndarray) -> bool:
-    """Whether every position of ``path`` lies on a traversable cell (a cheap physical check)."""
-    cells = np.floor(np.asarray(path, dtype=np.float64) + 0.5).astype(np.int64)
-    h, w = plan.shape
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
-    return bool(inside.all() and plan.traversable[cells[:, 0], cells[:, 1]].all())
-
-
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start",
-           "explored_positions_valid", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "run_exploration"]
