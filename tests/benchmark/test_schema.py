@@ -126,8 +126,10 @@ def test_dry_run_prints_the_resolved_config_and_writes_nothing(tmp_path, capsys)
 @pytest.mark.parametrize("config", SHIPPED, ids=lambda p: p.name)
 def test_every_shipped_config_passes_dry_run(config, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
-    reads_r2v = load_raw(config)["data"].get("source") == "r2v"
-    extra = ["--set", f"data.r2v_dir={tmp_path}"] if reads_r2v else []  # the folder check
+    raw = load_raw(config)
+    sections = {"data": raw["data"], **{f"datasets.{k}": v for k, v in (raw.get("datasets") or {}).items()}}
+    extra = [item for key, d in sections.items() if d.get("source") == "r2v"
+             for item in ("--set", f"{key}.r2v_dir={tmp_path}")]  # the folder check
     assert main(["benchmark", "--config", str(config.relative_to(ROOT)), "--dry-run", *extra]) == 0
     resolved = yaml.safe_load(capsys.readouterr().out)
     assert resolved["models"] and all("class_path" in m and "like" not in m for m in resolved["models"])
