@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "centred = the footprint's box centred, as RPLAN and the paper place plans")
     p.add_argument("--canvas", type=int, default=None,
                    help="episode canvas side in px (default: FrameConfig's)")
+    p.add_argument("--jitter", type=int, default=0,
+                   help="robot frame: move each placement by a seeded uniform offset of up to this many px "
+                        "per axis (the placement-invariance check; default 0)")
     p.add_argument("--layouts-per-shard", type=int, default=50)
     p.add_argument("--freq-frames", type=int, default=10,
                    help="class frequencies use the unexplored pixels of this many first frames of train "
@@ -114,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     from semsight_bench.floorplans.frame import FrameConfig  # lazy: numba (~0.7 s)
 
     sim = sim_config_from_args(args)
-    frame = FrameConfig.from_dict({"kind": args.frame, **({"canvas": args.canvas} if args.canvas else {})})
+    frame = FrameConfig.from_dict({"kind": args.frame, **({"canvas": args.canvas} if args.canvas else {}),
+                                   **({"jitter": args.jitter} if args.jitter else {})})
     kwargs = dict(source=args.source, seed=args.seed, splits=_parse_splits(args.splits),
                   layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
                   frame=frame.to_dict())

@@ -122,6 +122,14 @@ def test_cli_generate_and_bad_input(tmp_path, capsys):
     assert rc == 2 and "step_px" in capsys.readouterr().err
     rc = main(["generate", "--source", "rplan", "--out", str(tmp_path / "f"), "--no-progress"])
     assert rc == 2 and "--rplan-dir" in capsys.readouterr().err
+    rc = main(["generate", "--layouts", "2", "--splits", "1,1,0", "--out", str(tmp_path / "j"), "--jitter",
+               "8", "--max-steps", "4", "--frame-every", "2", "--num-frames", "2", "--no-progress"])
+    assert rc == 0
+    assert json.loads((tmp_path / "j/manifest.json").read_text())["config"]["frame"] == {
+        "kind": "robot", "canvas": 512, "jitter": 8}
+    rc = main(["generate", "--layouts", "2", "--out", str(tmp_path / "k"), "--frame", "centred", "--jitter",
+               "8", "--no-progress"])
+    assert rc == 2 and "only the robot frame is jittered" in capsys.readouterr().err
 
 
 def test_rplan_source_reports_bad_files_by_name(tmp_path, capsys):
