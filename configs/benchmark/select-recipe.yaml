@@ -10,17 +10,16 @@ test: false
 trainer:
   max_steps: 2000
   val_check_interval: 1000
-drop_models: [ObservedOnly, CopyObserved, FrequencyPrior]
-models:
-  - name: PSPNet-lr4e-3      # twice quick.yaml's learning rate
-    like: PSPNet
-    init_args: {lr: 4.0e-3}
-  - name: PSPNet-bce         # the paper's BCE alone, no Dice term
-    like: PSPNet
-    init_args: {lambda_dice: 0.0}
+drop_models:
   - name: PSPNet-unweighted  # BCE without the inverse-square-root class-frequency weights
     like: PSPNet
     init_args: {class_weights: null}
+  - name: PSPNet-bce         # the paper's BCE alone, no Dice term
+    like: PSPNet
+    init_args: {lambda_dice: 0.0}
+  - name: PSPNet-lr4e-3      # twice quick.yaml's learning rate
+    like: PSPNet
+    init_args: {lr: 4.0e-3}
 navigation: null
 figures:
   enabled: false
