@@ -65,19 +65,32 @@ class FrameConfig:
         return cls(**data).validate()
 
 
-def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int]:
-    """(r0, c0, r1, c1), end-exclusive, of every cell that is not outside."""
+def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(r0, c0, r1, c1), end-exclusive, of every cell that is not outside; None when there is none."""
     inside = labels != sem.OUTSIDE
-    rows = np.flatnonzero(inside.any(axis=1))
-    cols = np.flatnonzero(inside.any(axis=0))
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
     if rows.size == 0:
-        raise UserError("frame: the plan has no cell inside the building")
+        return None
     return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def footprint_size(labels: np.ndarray) -> tuple[int, int]:
+    """(height, width) of the footprint's bounding box; (0, 0) when no cell is inside."""
+    box = footprint_box(labels)
+    return (0, 0) if box is None else (box[2] - box[0], box[3] - box[1])
+
+
+def footprint_extent(labels: np.ndarray) -> int:
+    """Max of height and width (px) of the footprint's bounding box; 0 when no cell is inside."""
+    return max(footprint_size(labels))
 
 
 def trim(plan: Floorplan) -> Floorplan:
     """The plan cut to its footprint's bounding box (outside beyond it carries no information)."""
-    r0, c0, r1, c1 = footprint_box(plan.labels)
+    box = footprint_box(plan.labels)
+    if box is None:
+        raise UserError("frame: the plan has no cell inside the building")
+    r0, c0, r1, c1 = box
     return Floorplan(np.ascontiguousarray(plan.labels[r0:r1, c0:c1]),
                      np.ascontiguousarray(plan.instances[r0:r1, c0:c1]), plan.source, plan.id,
                      dict(plan.meta))
@@ -113,12 +126,6 @@ def paste(plan: Floorplan, canvas: int, offset: tuple[int, int]) -> Floorplan:
     return Floorplan(labels, instances, plan.source, plan.id, dict(plan.meta))
 
 
-def centred_offset(plan: Floorplan, frame: FrameConfig) -> tuple[int, int]:
-    """Offset that centres the trimmed ``plan``'s box on the canvas."""
-    h, w = plan.shape
-    return (frame.canvas - h) // 2, (frame.canvas - w) // 2
-
-
 def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
     """Offset that moves cell ``start`` of a plan to the canvas centre."""
     cr, cc = frame.centre
@@ -148,7 +155,8 @@ def on_canvas(plan: Floorplan, frame: FrameConfig) -> Floorplan:
     re-place."""
     trimmed = trim(plan)
     check_fits(trimmed, frame)
-    return paste(trimmed, frame.canvas, centred_offset(trimmed, frame))
+    h, w = trimmed.shape
+    return paste(trimmed, frame.canvas, ((frame.canvas - h) // 2, (frame.canvas - w) // 2))
 
 
 def frame_of(config: dict[str, Any] | None, where: str = "manifest.json") -> FrameConfig:

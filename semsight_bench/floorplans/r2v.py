@@ -58,10 +58,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.frame import FrameConfig, footprint_extent
 from semsight_bench.floorplans.types import Floorplan
 
 #: R2V room category -> channel class (the labelling rules of docs/floorplans.md).
@@ -79,7 +80,6 @@ ROOM_MAP: dict[str, int] = {
 }
 ICONS = frozenset({"bathtub", "cooking_counter", "toilet", "washing_basin", "special", "stairs", "entrance",
                    "point"})
-SEGMENTS = frozenset({"wall", "door"})
 
 #: Median door width (px) a plan is scaled to: RPLAN's interior doors (the generator draws 12-16 px).
 DOOR_PX = 14.0
@@ -196,15 +196,6 @@ def check_max_extent(max_extent: int | None) -> None:
                         f"got {max_extent!r}")
 
 
-def footprint_extent(labels: np.ndarray) -> int:
-    """Max of height and width (px) of the bounding box of the pixels not outside; 0 when there are none."""
-    foot = labels != sem.OUTSIDE
-    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
-    if rows.size == 0:
-        return 0
-    return int(max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1)
-
-
 def _segment_polys(segs: np.ndarray, half_width: float, shrink: float = 0.0) -> list[np.ndarray]:
     """Rectangles (4 corners, fixed-point x16) around segments, optionally shortened at both ends."""
     p0, p1 = segs[:, :2], segs[:, 2:]
@@ -257,9 +248,13 @@ def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST
     return out
 
 
-def _components(mask: np.ndarray, connectivity: int = 4) -> tuple[int, np.ndarray]:
-    n, lab = cv2.connectedComponents(mask.astype(np.uint8), connectivity=connectivity)
-    return n, lab
+def _components(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    return cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
+
+
+def _grow(mask: np.ndarray, k: int) -> np.ndarray:
+    """Bool ``mask`` dilated by a ``k`` x ``k`` square."""
+    return cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
 
 
 def _border_ids(lab: np.ndarray) -> np.ndarray:
@@ -295,9 +290,7 @@ def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
     thin = draw_walls(walls, size)
     _, comp = _components(~thin)
     outside = np.isin(comp, _border_ids(comp)) & ~thin
-    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    exterior = thin & near_out
-    thick = thin | (cv2.dilate(exterior.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~outside)
+    thick = thin | (_grow(thin & _grow(outside, 5), 3) & ~outside)
     n, regions = _components(~thick & ~outside)
     return _Canvas(thick, outside, regions, n)
 
@@ -328,8 +321,8 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     """
     scale = door_scale(rows, path) if scale is None else scale
     offset, size = plan_transform(rows.walls, scale)
-    segs = rows.walls * scale + np.tile(offset, 2)
-    mask = draw_walls(segs, size)
+    off4 = np.tile(offset, 2)
+    mask = draw_walls(rows.walls * scale + off4, size)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     x, y, w, h = stats[1:, 0], stats[1:, 1], stats[1:, 2], stats[1:, 3]
     total = (x + w).max() - x.min(), (y + h).max() - y.min()
@@ -341,16 +334,13 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     if len(disjoint) < 2:
         return rows, 1
     floor_boxes = boxes[disjoint]
-    ent = rows.entrances * scale + np.tile(offset, 2)
-    holds = np.zeros(len(disjoint), bool)
-    if len(ent):
-        centres = (ent[:, :2] + ent[:, 2:]) / 2
-        holds = (_point_box_distance(centres, floor_boxes) <= 1.0).any(0)
+    ent = rows.entrances * scale + off4
+    holds = (_point_box_distance((ent[:, :2] + ent[:, 2:]) / 2, floor_boxes) <= 1.0).any(0)
     if holds.sum() != 1:
         raise UserError(f"{path}: multi-floor plan ({len(disjoint)} disjoint wall components) without one "
                         "entrance to choose the floor")
     grown = floor_boxes[int(np.argmax(holds))] + np.array([-2.0, -2.0, 2.0, 2.0])
-    keep = (grown - np.tile(offset, 2)) / scale
+    keep = (grown - off4) / scale
 
     def inside(b: np.ndarray) -> np.ndarray:
         c = (b[:, :2] + b[:, 2:]) / 2
@@ -371,7 +361,8 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int
     rows, floors = select_floor(rows, path, scale)
     offset, size = plan_transform(rows.walls, scale)
     off4 = np.tile(offset, 2)
-    canvas = _rasterise(rows.walls * scale + off4, size)
+    walls_px = rows.walls * scale + off4
+    canvas = _rasterise(walls_px, size)
     if canvas.n_regions <= 1:
         raise UserError(f"{path}: walls leak (no enclosed space: the outside floods everything)")
     boxes = rows.room_boxes * scale + off4
@@ -387,7 +378,6 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int
     unlabelled = _label_rooms(canvas, boxes, rows.room_classes, region_of, labels, instances)
     if not np.isin(labels, sem.ROOM_CLASSES).any():
         raise UserError(f"{path}: no room (nothing enclosed by the walls)")
-    walls_px = rows.walls * scale + off4
     door_ids = _cut_doors(snap_doors(rows.doors * scale + off4, walls_px), canvas.walls, size)
     labels[door_ids > 0] = sem.DOORWAY
     rule = _front_door(canvas, rows, scale, off4, labels, instances, door_ids, path)
@@ -414,12 +404,10 @@ def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region
     unlabelled: list[int] = []
     size = labels.shape[0]
     areas = np.bincount(canvas.regions.ravel(), minlength=canvas.n_regions)
-    objs = _region_slices(canvas.regions, canvas.n_regions)
+    objs = ndimage.find_objects(canvas.regions, canvas.n_regions - 1)
     next_id = 1
     for rid in range(1, canvas.n_regions):
-        sl = objs[rid]
-        if sl is None:
-            continue
+        sl = objs[rid - 1]  # never None: connected-component ids are contiguous
         here = canvas.regions[sl] == rid
         mine = np.nonzero(region_of == rid)[0]
         kinds = np.unique(classes[mine])
@@ -432,45 +420,26 @@ def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region
             unlabelled.append(next_id)
             next_id += 1
             continue
-        if kinds.size == 1:
-            lab[here], inst[here] = kinds[0], next_id
-            next_id += 1
-            continue
-        dist = np.empty((kinds.size, *here.shape), np.float32)
-        r0, c0 = sl[0].start, sl[1].start
-        for k, cls in enumerate(kinds):
-            seed = np.full(here.shape, 255, np.uint8)
-            for b in boxes[mine[classes[mine] == cls]]:
-                rs, cs = _box_pixels(b, size)
-                rows_in = slice(max(rs.start - r0, 0), max(rs.stop - r0, 0))
-                seed[rows_in, max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
-                cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
-                cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
-                seed[cy, cx] = 0
-            dist[k] = cv2.distanceTransform(seed, cv2.DIST_L2, 3)
-        owner = dist.argmin(0)
+        owner = np.zeros(here.shape, np.int64)
+        if kinds.size > 1:  # several classes: each pixel to the class of the nearest box
+            dist = np.empty((kinds.size, *here.shape), np.float32)
+            r0, c0 = sl[0].start, sl[1].start
+            for k, cls in enumerate(kinds):
+                seed = np.full(here.shape, 255, np.uint8)
+                for b in boxes[mine[classes[mine] == cls]]:
+                    rs, cs = _box_pixels(b, size)
+                    rows_in = slice(max(rs.start - r0, 0), max(rs.stop - r0, 0))
+                    seed[rows_in, max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
+                    cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
+                    cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
+                    seed[cy, cx] = 0
+                dist[k] = cv2.distanceTransform(seed, cv2.DIST_L2, 3)
+            owner = dist.argmin(0)
         for k, cls in enumerate(kinds):
             part = here & (owner == k)
             lab[part], inst[part] = cls, next_id
             next_id += 1
     return unlabelled
-
-
-def _region_slices(regions: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
-    """Bounding-box slices of region ids 0..n-1 (index 0 unused)."""
-    out: list[tuple[slice, slice] | None] = [None] * n
-    rr, cc = np.nonzero(regions)
-    ids = regions[rr, cc]
-    if ids.size == 0:
-        return out
-    rmin = np.full(n, regions.shape[0]); rmax = np.full(n, -1)  # noqa: E702
-    cmin = np.full(n, regions.shape[1]); cmax = np.full(n, -1)  # noqa: E702
-    np.minimum.at(rmin, ids, rr); np.maximum.at(rmax, ids, rr)  # noqa: E702
-    np.minimum.at(cmin, ids, cc); np.maximum.at(cmax, ids, cc)  # noqa: E702
-    for i in range(1, n):
-        if rmax[i] >= 0:
-            out[i] = (slice(int(rmin[i]), int(rmax[i]) + 1), slice(int(cmin[i]), int(cmax[i]) + 1))
-    return out
 
 
 def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
@@ -485,9 +454,7 @@ def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
 def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, labels: np.ndarray,
                 instances: np.ndarray, door_ids: np.ndarray, path: Path) -> str:
     """Mark the front door (entrance_door) by the module's rule; return the rule that chose it."""
-    near_out = cv2.dilate(canvas.outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    n_doors = len(rows.doors)
-    exterior = np.nonzero(np.bincount(door_ids[near_out & (door_ids > 0)], minlength=n_doors + 1)[1:] > 0)[0]
+    exterior = np.unique(door_ids[_grow(canvas.outside, 3) & (door_ids > 0)]).astype(np.int64) - 1  # 0-based
     mids = (rows.doors[:, :2] + rows.doors[:, 2:]) / 2 * scale + off4[:2]
     living = _largest_room(labels, instances, sem.LIVING_ROOM)
     if exterior.size and len(rows.entrances):
@@ -496,10 +463,9 @@ def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, 
         labels[door_ids == exterior[int(np.argmin(d))] + 1] = sem.ENTRANCE_DOOR
         return "entrance"
     if exterior.size:
-        ring = np.ones((5, 5), np.uint8)
         onto_living, onto_balcony = [], []
         for i in exterior:
-            around = cv2.dilate((door_ids == i + 1).astype(np.uint8), ring).astype(bool)
+            around = _grow(door_ids == i + 1, 5)
             onto_living.append(bool((labels[around] == sem.LIVING_ROOM).any()))
             onto_balcony.append(bool((labels[around] == sem.BALCONY).any()))
         living_doors = exterior[np.array(onto_living)]
@@ -511,19 +477,22 @@ def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, 
         return "exterior_door_onto_living" if living_doors.size else "exterior_door"
     if living is None:
         raise UserError(f"{path}: no front door (no exterior door and no living room to open one)")
-    big = np.ones((7, 7), np.uint8)
-    band = canvas.walls & cv2.dilate(living.astype(np.uint8), big).astype(bool) \
-        & cv2.dilate(canvas.outside.astype(np.uint8), big).astype(bool) & (labels == sem.WALL)
+    band = canvas.walls & _grow(living, 7) & _grow(canvas.outside, 7) & (labels == sem.WALL)
     rr, cc = np.nonzero(band)
     if rr.size == 0:
         raise UserError(f"{path}: no front door (no exterior door and the living room has no exterior wall)")
     cx, cy = _centre(living)
     k = int(np.argmin(np.hypot(cc - cx, rr - cy)))
+    _open_wall(labels, band, rr[k], cc[k], sem.ENTRANCE_DOOR)
+    return "exterior_wall_opening"
+
+
+def _open_wall(labels: np.ndarray, band: np.ndarray, r: int, c: int, cls: int) -> None:
+    """Paint ``cls`` on the ``band`` pixels of a ``FALLBACK_DOOR`` px square window at (r, c)."""
     half = FALLBACK_DOOR // 2
     window = np.zeros_like(band)
-    window[max(rr[k] - half, 0):rr[k] + half, max(cc[k] - half, 0):cc[k] + half] = True
-    labels[window & band] = sem.ENTRANCE_DOOR
-    return "exterior_wall_opening"
+    window[max(r - half, 0):r + half, max(c - half, 0):c + half] = True
+    labels[window & band] = cls
 
 
 def _largest_room(labels: np.ndarray, instances: np.ndarray, cls: int) -> np.ndarray | None:
@@ -565,24 +534,17 @@ def _infer_door(labels: np.ndarray, instances: np.ndarray, outside: np.ndarray) 
     """
     reach = _reachable(labels)
     room = instances > 0
-    cls = labels
-    unreached = room & ~reach & (cls != sem.STORAGE)
+    unreached = room & ~reach & (labels != sem.STORAGE)
     if not unreached.any():
         return False
-    k5 = np.ones((7, 7), np.uint8)
-    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    band = (labels == sem.WALL) & ~near_out & cv2.dilate(unreached.astype(np.uint8), k5).astype(bool) \
-        & cv2.dilate((room & reach).astype(np.uint8), k5).astype(bool)
+    band = (labels == sem.WALL) & ~_grow(outside, 3) & _grow(unreached, 7) & _grow(room & reach, 7)
     n, lab, stats, cents = cv2.connectedComponentsWithStats(band.astype(np.uint8), connectivity=8)
     if n <= 1:
         return False
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     rr, cc = np.nonzero(lab == k)
     j = int(np.argmin(np.hypot(cc - cents[k][0], rr - cents[k][1])))
-    half = FALLBACK_DOOR // 2
-    window = np.zeros_like(band)
-    window[max(rr[j] - half, 0):rr[j] + half, max(cc[j] - half, 0):cc[j] + half] = True
-    labels[window & band] = sem.DOORWAY
+    _open_wall(labels, band, rr[j], cc[j], sem.DOORWAY)
     return True
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from semsight_bench import semantics as sem
+from semsight_bench.floorplans.frame import footprint_box, footprint_size
 from semsight_bench.floorplans.types import Floorplan
 
 #: Classes whose area fraction (of the footprint) is reported: everything except outside.
@@ -157,29 +158,13 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
 
 
-def _footprint_bbox(labels: np.ndarray) -> tuple[int, int, int, int] | None:
-    """(row0, col0, row1, col1), end-exclusive, of the footprint's bounding box; None for an empty
-    footprint."""
-    foot = labels != sem.OUTSIDE
-    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
-    if rows.size == 0:
-        return None
-    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
-
-
-def _footprint_extent(labels: np.ndarray) -> tuple[int, int] | None:
-    """(height, width) of the footprint's bounding box; None for an empty footprint."""
-    box = _footprint_bbox(labels)
-    return None if box is None else (box[2] - box[0], box[3] - box[1])
-
-
 def footprint_offset(labels: np.ndarray) -> float:
     """Distance of the footprint bounding box's centre from the canvas centre, over the canvas's shorter side.
 
     0 for a centred plan (the R2V converter centres every plan); a plan placed at a random offset leaks no
     prior about where the building ends, a centred one does (the seen part tells where the rest lies).
     """
-    box = _footprint_bbox(labels)
+    box = footprint_box(labels)
     if box is None:
         return 0.0
     h, w = labels.shape
@@ -188,8 +173,8 @@ def footprint_offset(labels: np.ndarray) -> float:
 
 def footprint_aspect(labels: np.ndarray) -> float:
     """Long / short side of the footprint's bounding box (1 = square; real Japanese apartments are ~2)."""
-    extent = _footprint_extent(labels)
-    return float(max(extent) / min(extent)) if extent else 0.0
+    h, w = footprint_size(labels)
+    return float(max(h, w) / min(h, w)) if h else 0.0
 
 
 def front_distances(plan: Floorplan) -> dict[int, float]:
@@ -197,8 +182,8 @@ def front_distances(plan: Floorplan) -> dict[int, float]:
     door's, divided by the footprint bounding box's diagonal (0 = at the door, ~0.7 = the far end)."""
     lab, inst = plan.labels, plan.instances
     door = np.argwhere(lab == sem.ENTRANCE_DOOR)
-    extent = _footprint_extent(lab)
-    if door.size == 0 or extent is None:
+    extent = footprint_size(lab)
+    if door.size == 0 or not extent[0]:
         return {}
     diag = float(np.hypot(*extent))
     ids = inst.ravel()
