@@ -1,36 +1,21 @@
 """Seeded procedural generator of corridor apartments, with named presets of proportions (docs/floorplans.md).
 
-Each plan is built in a canonical frame:
+A plan is drawn in a canonical frame: a corridor from the front door on the top exterior wall down to
+the living band, one or two columns of rooms opening onto it (bedrooms with closets, a wet core,
+closets, with some presets the kitchen), and at the bottom a living band with the living room, the
+kitchen, sometimes a bedroom, and a balcony. A preset (``PRESETS``) is data: the room-size ranges and
+layout odds of one kind of apartment. Room sizes are px at RPLAN's scale whatever the drawing board, so
+a plan's size stays physical and a seed gives the same plan, trimmed, on every board.
 
-* a **corridor** (a living_room instance ~1.5 m wide, as real plans label hallways) running from
-  the front door on the top exterior wall down to the **living band**;
-* one or two **columns** of rooms beside the corridor, each room opening onto it: bedrooms (often
-  with a closet carved from a corner, which leaves an L-shaped bedroom), a **wet core** (toilet,
-  washroom, and a bath that opens onto the washroom, as in Japanese apartments), closets, and with
-  some presets the kitchen by the entrance;
-* the living band at the bottom: a living room with the kitchen at an end or in a corner (an
-  L-shaped living room), sometimes a bedroom opening onto it, and a balcony outside it;
-* a rectangular footprint with probability ``p_rect_footprint``; otherwise an entrance alcove, a
-  shorter column, a wider living band, a partial or side balcony give L/T/U/stepped outlines.
-
-A preset (``PRESETS``) is data: the room-size ranges and layout odds of one kind of apartment. Room
-sizes are px at RPLAN's scale (a 256 px canvas, ~0.07 m/px) whatever the drawing board, so a plan's
-pixel size stays physical; the board (``height`` x ``width``, at least 256 px a side) only holds it,
-with the footprint's bounding box centred on it. Trimmed to that box, a seed gives the same plan on
-every board.
-
-Rooms are lists of rectangles painted in order into an instance map (closets over bedrooms); walls
-are derived from instance boundaries with NumPy shifts and doors are placed on 1-D runs of a shared
-edge where both sides are open, so painting stays vectorised. A candidate is validated (one front
-door next to outside, 4-connected reachability, minimum room areas) and redrawn from the same random
-stream on failure, so a plan is a pure function of (seed, config).
+Rooms are rectangles painted in order into an instance map; walls and doors are derived with array
+operations, so painting stays vectorised. A candidate that fails validation (front door next to
+outside, 4-connected reachability, minimum room areas) is redrawn from the same random stream, so a
+plan is a pure function of (seed, config).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
-from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -42,7 +27,6 @@ from semsight_bench.floorplans.types import Floorplan
 Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, canonical frame
 Edge = tuple[str, int, int, int]  # ('h' | 'v', line, lo, hi): boundary line and its extent
 Counts = tuple[int, int, int, int]  # bedrooms, wet rooms, closets, balconies
-_T = TypeVar("_T")
 
 #: RPLAN's canvas side (px): room sizes are px at this scale, and every plan fits a square of this side.
 REFERENCE_SIDE = 256
@@ -189,8 +173,7 @@ class ProceduralConfig:
         unknown = sorted(set(data) - names)
         if unknown:
             raise UserError(f"ProceduralConfig: unknown field(s) {', '.join(unknown)}")
-        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**kwargs).validate()
+        return cls(**data).validate()  # lists become tuples in __post_init__
 
 
 DEFAULT_CONFIG = ProceduralConfig()
@@ -222,10 +205,6 @@ class _Draws:
         if hi < lo:
             raise ValueError(f"between({lo}, {hi}): empty range")
         return lo + int(self.random() * (hi - lo + 1)) if hi > lo else lo
-
-    def choice(self, items: Sequence[_T]) -> _T:
-        """One of ``items``, uniformly."""
-        return items[int(self.random() * len(items))]
 
 
 class _Plan:
@@ -259,13 +238,10 @@ def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: in
     """
     sizes = [h for _, h in slots]
     cum = np.round(np.cumsum(sizes) * ((y1 - y0) / sum(sizes))).astype(int)  # heights summing to y1 - y0
-    heights = np.diff(np.concatenate([[0], cum])).tolist()
+    edges = (y0 + np.concatenate([[0], cum])).tolist()
     line = x0 if inner_left else x1
     beds = []
-    y = y0
-    for (kind, _), h in zip(slots, heights, strict=True):
-        r0, r1 = y, y + h
-        y = r1
+    for (kind, _), r0, r1 in zip(slots, edges[:-1], edges[1:], strict=True):
         cor: Edge = ("v", line, r0, r1)
         if kind == "wet":
             wi = int(round((x1 - x0) * (0.45 + 0.15 * rng.random())))
@@ -279,7 +255,7 @@ def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: in
                 bath = p.room(sem.BATHROOM, (r0, ox0, r1, ox1))
                 p.door(bath, wash, ("v", ix1 if inner_left else ix0, r0, r1))
             else:  # toilet and washroom on the corridor, the bath behind the toilet opening onto the washroom
-                th = int(round(h * (0.4 + 0.1 * rng.random())))
+                th = int(round((r1 - r0) * (0.4 + 0.1 * rng.random())))
                 top_toilet = rng.random() < 0.5
                 tr = (r0, r0 + th) if top_toilet else (r1 - th, r1)
                 wr = (r0 + th, r1) if top_toilet else (r0, r1 - th)
@@ -459,7 +435,7 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, counts: Counts, s: float,
         side = [(i, r) for i, r in beds if (r[1] == 0 and ext_l == 0) or (r[3] == width and ext_r == 0)]
         side = [(i, r) for i, r in side if r[2] - r[0] >= int(40 * s) and r[0] >= max(off_l, off_r)]
         if side:
-            inst, (r0, c0, r1, c1) = rng.choice(side)
+            inst, (r0, c0, r1, c1) = side[int(rng.random() * len(side))]  # uniformly
             bd = int(round(rng.between(14, 20) * s))
             out = (r0, c0 - bd, r1, c0) if c0 == 0 else (r0, c1, r1, c1 + bd)
             balc2 = p.room(sem.BALCONY, out)
@@ -469,35 +445,25 @@ def _layout(rng: _Draws, cfg: ProceduralConfig, counts: Counts, s: float,
 
 def _walls(inst: np.ndarray, t: int) -> np.ndarray:
     """Interior walls: ``t`` px centred on every boundary between two different room instances."""
-    H, W = inst.shape
-    a0, a1 = -(t // 2), t - t // 2
-    wall = np.zeros((H, W), bool)
-    bv = np.zeros((H, W), bool)  # bv[r, c]: boundary between rows r-1 and r
+    a1 = t - t // 2  # the wall spans t // 2 px before the boundary and a1 from it on
+    bv = np.zeros(inst.shape, np.uint8)  # bv[r, c]: boundary between rows r-1 and r
     bv[1:] = (inst[1:] != inst[:-1]) & (inst[1:] > 0) & (inst[:-1] > 0)
-    bh = np.zeros((H, W), bool)
+    bh = np.zeros(inst.shape, np.uint8)
     bh[:, 1:] = (inst[:, 1:] != inst[:, :-1]) & (inst[:, 1:] > 0) & (inst[:, :-1] > 0)
-    for off in range(a0, a1):
-        if off < 0:
-            wall[:off] |= bv[-off:]
-            wall[:, :off] |= bh[:, -off:]
-        elif off > 0:
-            wall[off:] |= bv[:-off]
-            wall[:, off:] |= bh[:, :-off]
-        else:
-            wall |= bv | bh
-    return wall
+    return (cv2.dilate(bv, np.ones((t, 1), np.uint8), anchor=(0, a1 - 1))
+            | cv2.dilate(bh, np.ones((1, t), np.uint8), anchor=(a1 - 1, 0))).astype(bool)
 
 
-def _window(ok: np.ndarray, length: int, margin: int, rng: _Draws) -> int | None:
-    """Start of a random run of ``length`` cells inside ``ok`` keeping ``margin`` cells either side."""
-    span = length + 2 * margin
-    if ok.size < span:
-        return None
+def _door_run(ok: np.ndarray, widths: tuple[int, int], margin: int, rng: _Draws) -> tuple[int, int] | None:
+    """(start, width) of a random run of ``ok`` cells keeping ``margin`` cells either side; the width is drawn
+    from ``widths`` and narrowed 1 px at a time until a run fits; None when none does."""
     cs = np.concatenate([[0], np.cumsum(ok, dtype=np.int32)])
-    starts = np.nonzero(cs[span:] - cs[:-span] == span)[0]
-    if starts.size == 0:
-        return None
-    return int(starts[int(rng.random() * starts.size)]) + margin
+    for width in range(rng.between(*widths), widths[0] - 1, -1):
+        span = width + 2 * margin
+        starts = np.nonzero(cs[span:] - cs[:-span] == span)[0]  # both empty when span > ok.size
+        if starts.size:
+            return int(starts[int(rng.random() * starts.size)]) + margin, width
+    return None
 
 
 def _paint(p: _Plan, rng: _Draws, cfg: ProceduralConfig, board: tuple[int, int],
@@ -522,37 +488,23 @@ def _paint(p: _Plan, rng: _Draws, cfg: ProceduralConfig, board: tuple[int, int],
     t = cfg.interior_wall
     a0, a1 = -(t // 2), t - t // 2
     for a, b, (o, line, lo, hi) in p.doors:
-        line += dr if o == "h" else dc
-        lo, hi = (lo + dc, hi + dc) if o == "h" else (lo + dr, hi + dr)
-        if o == "h":
-            sa, sb = inst[line + a0 - 1, lo:hi], inst[line + a1, lo:hi]
-            mid = labels[line + a0:line + a1, lo:hi]
-        else:
-            sa, sb = inst[lo:hi, line + a0 - 1], inst[lo:hi, line + a1]
-            mid = labels[lo:hi, line + a0:line + a1].T
-        ok = (((sa == a) & (sb == b)) | ((sa == b) & (sb == a))) & (mid == sem.WALL).all(axis=0)
-        dw = rng.between(cfg.door_width[0], cfg.door_width[1])
-        pos = None
-        while pos is None and dw >= cfg.door_width[0]:
-            pos = _window(ok, dw, 2, rng)
-            dw -= 0 if pos is not None else 1
-        if pos is None:
+        # a vertical edge is a horizontal one of the transposed views (writes go through to labels)
+        lab, ins = (labels, inst) if o == "h" else (labels.T, inst.T)
+        line, lo, hi = (line + dr, lo + dc, hi + dc) if o == "h" else (line + dc, lo + dr, hi + dr)
+        sa, sb = ins[line + a0 - 1, lo:hi], ins[line + a1, lo:hi]
+        walled = (lab[line + a0:line + a1, lo:hi] == sem.WALL).all(axis=0)
+        ok = (((sa == a) & (sb == b)) | ((sa == b) & (sb == a))) & walled
+        run = _door_run(ok, cfg.door_width, 2, rng)
+        if run is None:
             return None
-        if o == "h":
-            labels[line + a0:line + a1, lo + pos:lo + pos + dw] = sem.DOORWAY
-        else:
-            labels[lo + pos:lo + pos + dw, line + a0:line + a1] = sem.DOORWAY
+        lab[line + a0:line + a1, lo + run[0]:lo + run[0] + run[1]] = sem.DOORWAY
     # front door: through the top exterior wall of the corridor, 1 px clear of its side walls
     row, lo, hi = p.front[0] + dr, p.front[1] + dc, p.front[2] + dc
     e = cfg.exterior_wall
-    ok = inst[row + e, lo:hi] == p.corridor
-    fw = rng.between(cfg.front_door_width[0], cfg.front_door_width[1])
-    pos = None
-    while pos is None and fw >= cfg.front_door_width[0]:
-        pos = _window(ok, fw, 1, rng)
-        fw -= 0 if pos is not None else 1
-    if pos is None or row < 1:
+    run = _door_run(inst[row + e, lo:hi] == p.corridor, cfg.front_door_width, 1, rng)
+    if run is None or row < 1:
         return None
+    pos, fw = run
     labels[row:row + e, lo + pos:lo + pos + fw] = sem.ENTRANCE_DOOR
     return labels, inst, (row, lo + pos, row + e, lo + pos + fw)
 

@@ -1,50 +1,18 @@
 """Raster-to-Vector (R2V) floorplan annotations -> `Floorplan` (docs/floorplans.md, "Real floorplans (R2V)").
 
-An R2V file is a text file of tab-separated rows ``x_min y_min x_max y_max category [d1 [d2]]`` in
-the pixel coordinates of the original image: ``wall`` and ``door`` rows are line segments, room
-rows are boxes lying somewhere inside a room, icon rows are furniture boxes (``entrance`` marks the
-entrance area, ``stairs`` a staircase). The conversion:
+An R2V file holds tab-separated rows ``x_min y_min x_max y_max category [d1 [d2]]`` in the original
+image's pixels: ``wall`` and ``door`` segments, room boxes, icon boxes (``entrance``, ``stairs``, ...).
+The conversion, each step's rules documented there:
 
-* **Scale rule (physical).** A robot knows how wide a door is, so the doors set the scale: canvas
-  px per file px is chosen so that the median length of the plan's usable ``door`` rows (at least
-  ``MIN_DOOR_ROW`` file px long) is ``DOOR_PX`` (14 px, the median of the 12-16 px interior doors
-  the procedural generator draws at RPLAN's scale). Nothing else of the plan (its extent, its wall
-  box) enters the scale, so a plan's size in px is what its doors say. All floors of a file share
-  the scale (one image). A file without a usable door row is refused. Wide balcony sliding doors
-  count as doors too, so openings measure 12-24 px (quartiles, median 14).
-* **Canvas.** The plan is drawn on its own square canvas: the scaled wall box's longer side plus
-  ``MARGIN`` px on each side, rounded up to a multiple of ``CANVAS_STEP``. Where the plan lies on
-  an episode canvas is not the converter's business (a frame trims each plan to its footprint and
-  places it).
-* **Extent.** A plan whose footprint (the pixels not outside) spans more than ``max_extent`` px
-  (max of height and width; default ``MAX_EXTENT``; the caller passes what its episode canvas
-  takes) is refused, as the last check, so these refusals count exactly the plans the limit costs.
-* **Walls.** Every wall segment is drawn ``INTERIOR_WALL`` (2) px thick; the outside is what
-  4-connected free space floods from the canvas border; wall pixels within 2 px of the outside are
-  the exterior wall and get one more pixel inwards (3 px, as RPLAN and the procedural generator).
-* **Rooms.** Free space not flooded from the border splits into 4-connected regions (doors still
-  closed). Each region takes the classes of the room boxes whose centre lies in it (a centre on a
-  wall pixel counts for the region covering most of the box), mapped by ``ROOM_MAP``. A region
-  with boxes of several classes (e.g. an open kitchen inside the living-dining room) is split
-  between them by the nearest box (Euclidean), so no annotated class is lost; boxes of one class
-  make one room. A region without a box is ``living_room``; a region smaller than
-  ``SLIVER_AREA`` px without a box (the gap between two nearly coincident walls) becomes wall.
-* **Doors.** Each door segment cuts the wall pixels of a band of ``DOOR_BAND`` px half-width
-  along it (no wall under it: no opening). Openings are ``doorway``.
-* **Front door.** Among the doors whose opening touches the outside, the one nearest an
-  ``entrance`` box. Without an entrance box: the exterior door that opens onto a living room
-  (living_room / corridor), else any exterior door not onto a balcony, nearest to the largest
-  living room's centre. Without an exterior door: a ``FALLBACK_DOOR`` px opening cut through the
-  exterior wall of the largest living room, at its wall point nearest the room's centre.
-* **Multi-floor.** Plans drawing two floors (e.g. a maisonette with ``stairs``) have several
-  disjoint wall components, each spanning at least ``FLOOR_SHARE`` of the wall box. The floor
-  whose box holds the ``entrance`` box is kept (and drawn on its own canvas); without exactly one
-  such floor the plan is refused as multi-floor.
-* **Validation.** Refused with a one-line `UserError`: malformed rows, no walls, no usable door
-  row, walls that leak (a non-balcony room box falls in the outside flood, or nothing is
-  enclosed), no room, no front door, rooms not reachable from the front door over 4-connected
-  traversable pixels (closets and pipe spaces (storage) that no door reaches are kept and exempt),
-  a footprint extent over ``max_extent``.
+* **Scale** from the doors alone (a robot knows how wide a door is): the median usable door row
+  becomes ``DOOR_PX`` px, on a square canvas of the plan's own (where it lies on an episode canvas is
+  the frame's business); a footprint extent over ``max_extent`` is refused, as the last check.
+* **Walls** ``INTERIOR_WALL`` px, the exterior ones one pixel thicker; the outside is what floods from
+  the border. **Rooms** are the enclosed regions, classed by the room boxes in them (several classes
+  split by the nearest box). **Doors** cut the wall under them; the **front door** is the exterior
+  door nearest the entrance box, with fallbacks. A two-**floor** file keeps the entrance's floor.
+* **Refusals** are one-line `UserError`s: malformed rows, no walls or usable door, leaking walls,
+  no room or front door, rooms unreachable from it (doorless storage exempt), too large a footprint.
 
 The layout id is the file path relative to the dataset root without ``.txt``.
 """
@@ -90,13 +58,13 @@ MARGIN = 8
 CANVAS_STEP = 8
 #: Largest footprint extent (px) accepted by default: the default frame's (half its canvas).
 MAX_EXTENT = FrameConfig().max_extent
-INTERIOR_WALL = 2
-DOOR_BAND = 2.6
-SLIVER_AREA = 24
-FALLBACK_DOOR = 14
-FLOOR_SHARE = 0.05
-SNAP_DIST = 4.0
-MAX_INFERRED_DOORS = 1
+INTERIOR_WALL = 2  # px per wall segment; exterior walls get one more pixel inwards (3 px, as RPLAN)
+DOOR_BAND = 2.6  # half-width (px) of the band along a door segment whose wall pixels it cuts
+SLIVER_AREA = 24  # px: a smaller region without a room box is the gap between two walls, painted wall
+FALLBACK_DOOR = 14  # side (px) of an opening cut where no annotated door serves
+FLOOR_SHARE = 0.05  # a disjoint wall component spanning this share of the wall box is a floor of its own
+SNAP_DIST = 4.0  # px: a door this close to a parallel, overlapping wall is moved onto its line
+MAX_INFERRED_DOORS = 1  # doorways opened per plan for rooms no annotated door reaches
 
 
 @dataclass
@@ -355,7 +323,7 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
 
 def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int = MAX_INFERRED_DOORS,
                 max_extent: int | None = MAX_EXTENT) -> Floorplan:
-    """Rasterise parsed rows into a validated Floorplan at physical scale (the module docstring's rules)."""
+    """Rasterise parsed rows into a validated Floorplan at physical scale (docs/floorplans.md's rules)."""
     check_max_extent(max_extent)
     scale = door_scale(rows, path)
     rows, floors = select_floor(rows, path, scale)
@@ -453,7 +421,12 @@ def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
 
 def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, labels: np.ndarray,
                 instances: np.ndarray, door_ids: np.ndarray, path: Path) -> str:
-    """Mark the front door (entrance_door) by the module's rule; return the rule that chose it."""
+    """Mark the front door (entrance_door); return the rule that chose it.
+
+    The exterior door (its opening touches the outside) nearest an entrance box; without one, the exterior
+    door onto a living room (else any not onto a balcony) nearest the largest living room's centre; without
+    an exterior door, a ``FALLBACK_DOOR`` px opening in that room's exterior wall nearest its centre.
+    """
     exterior = np.unique(door_ids[_grow(canvas.outside, 3) & (door_ids > 0)]).astype(np.int64) - 1  # 0-based
     mids = (rows.doors[:, :2] + rows.doors[:, 2:]) / 2 * scale + off4[:2]
     living = _largest_room(labels, instances, sem.LIVING_ROOM)
