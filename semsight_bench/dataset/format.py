@@ -45,6 +45,8 @@ class ShardInfo:
 
 @dataclass
 class Manifest:
+    """A dataset's manifest: generation config, shard list, class frequencies, any extra top-level keys."""
+
     config: dict[str, Any]
     shards: list[ShardInfo]
     class_frequencies: list[float] = field(default_factory=lambda: [0.0] * sem.NUM_CLASSES)
@@ -91,15 +93,8 @@ class ShardData:
         return unpack_explored(self.explored[layout, frame], self.width)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {
-            "labels": self.labels,
-            "path": self.path,
-            "frame_steps": self.frame_steps,
-            "explored": self.explored,
-            "layout_ids": self.layout_ids,
-            "seeds": self.seeds,
-            **self.extra,
-        }
+        """Every array by its stored name: the required ones, then ``extra``."""
+        return {**{name: getattr(self, name) for name in REQUIRED_ARRAYS}, **self.extra}
 
 
 def pack_explored(mask: np.ndarray) -> np.ndarray:

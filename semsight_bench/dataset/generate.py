@@ -13,6 +13,7 @@ config is refused unless ``overwrite`` is set.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import multiprocessing as mp
@@ -90,11 +91,7 @@ class GenerateConfig:
 
     def to_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
-        d["splits"] = list(self.splits)
-        # defaults spelt out: the manifest says the frame
-        d["frame"] = FrameConfig.from_dict(self.frame).to_dict()
-        d["rplan_files"] = list(self.rplan_files)
-        d["skipped_files"] = list(self.skipped_files)
+        d["frame"] = FrameConfig.from_dict(self.frame).to_dict()  # defaults spelt out: the manifest says it
         if self.source != "r2v":  # keep configs of the other sources (and their stored manifests) unchanged
             for key in ("r2v_dir", "r2v_files", "skip_reasons"):
                 d.pop(key)
@@ -173,26 +170,17 @@ def build_shard(config: GenerateConfig, task: ShardTask) -> fmt.ShardData:
     """Simulate every layout of ``task`` and assemble its arrays (pure function of config and task)."""
     sim_cfg = SimConfig.from_dict(config.sim)
     frame = FrameConfig.from_dict(config.frame)
-    labels, paths, steps, explored, ids, seeds, counts = [], [], [], [], [], [], []
+    rows = []
     for index in task.indices:
         plan, ep = explore_in_frame(load_layout(config, index), sim_cfg, frame, episode_seed(config, index))
-        cls_counts = unexplored_class_counts(plan.labels, ep.explored)
-        labels.append(plan.labels)
-        paths.append(ep.path.astype(np.float32))
-        steps.append(np.asarray(ep.frame_steps, dtype=np.int16))
-        explored.append(fmt.pack_explored(ep.explored))
-        ids.append(plan.id)
-        seeds.append(layout_seed(config, index))
-        counts.append(cls_counts)
-    return fmt.ShardData(
-        labels=np.stack(labels),
-        path=np.stack(paths),
-        frame_steps=np.stack(steps),
-        explored=np.stack(explored),
-        layout_ids=np.array(ids),
-        seeds=np.array(seeds, dtype=np.int64),
-        extra={COUNTS_ARRAY: np.stack(counts)},
-    )
+        rows.append((plan.labels, ep.path.astype(np.float32), np.asarray(ep.frame_steps, dtype=np.int16),
+                     fmt.pack_explored(ep.explored), plan.id,
+                     unexplored_class_counts(plan.labels, ep.explored)))
+    labels, paths, steps, explored, ids, counts = zip(*rows, strict=True)
+    return fmt.ShardData(labels=np.stack(labels), path=np.stack(paths), frame_steps=np.stack(steps),
+                         explored=np.stack(explored), layout_ids=np.array(ids),
+                         seeds=np.array([layout_seed(config, i) for i in task.indices], dtype=np.int64),
+                         extra={COUNTS_ARRAY: np.stack(counts)})
 
 
 def explore_in_frame(plan: Floorplan, sim_cfg, frame: FrameConfig, seed: int):
@@ -243,12 +231,6 @@ def _describe_diff(old: dict[str, Any], new: dict[str, Any]) -> str:
     return ", ".join(keys[:5]) or "(unknown)"
 
 
-def _remove_dataset_files(out: Path) -> None:
-    for p in list(out.glob("*.npz")) + [out / fmt.MANIFEST_NAME, out / PROGRESS_NAME]:
-        if p.exists():
-            p.unlink()
-
-
 def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str],
                       freq_frames: int) -> list[float]:
     """Class frequencies over unexplored pixels of the first ``freq_frames`` frames of train layouts."""
@@ -263,6 +245,8 @@ def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str
 
 @dataclass
 class GenerateReport:
+    """What `generate_dataset` did: shards in all, reused (checksum verified), written, and the time taken."""
+
     out: Path
     shards_total: int
     shards_reused: int
@@ -290,7 +274,8 @@ def generate_dataset(
     out.mkdir(parents=True, exist_ok=True)
     cfg_json = config.to_json()
     if overwrite:
-        _remove_dataset_files(out)
+        for p in [*out.glob("*.npz"), out / fmt.MANIFEST_NAME, out / PROGRESS_NAME]:
+            p.unlink(missing_ok=True)
     stored_cfg, recorded = _existing_record(out)
     if stored_cfg is not None and stored_cfg != cfg_json:
         raise UserError(
@@ -298,12 +283,8 @@ def generate_dataset(
             f"{_describe_diff(stored_cfg, cfg_json)}); use another --out or --overwrite to start again"
         )
     tasks = plan_shards(config)
-    done: dict[str, str] = {}
-    for task in tasks:
-        path = out / task.file
-        sha = recorded.get(task.file)
-        if sha and path.is_file() and fmt.sha256_file(path) == sha:
-            done[task.file] = sha
+    done = {t.file: recorded[t.file] for t in tasks if recorded.get(t.file) and (out / t.file).is_file()
+            and fmt.sha256_file(out / t.file) == recorded[t.file]}
     todo = [t for t in tasks if t.file not in done]
     reused = len(done)
 
@@ -317,39 +298,17 @@ def generate_dataset(
     if todo:
         # the dataset is incomplete until the manifest lands
         (out / fmt.MANIFEST_NAME).unlink(missing_ok=True)
-        record_args = [(config, t, str(out)) for t in todo]
-        bar = _progress_bar(len(tasks), reused, progress)
-        try:
-            if workers == 1:
-                for a in record_args:
-                    record(*_run_task(a))
-                    bar(1)
-            else:
-                ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-                with ctx.Pool(min(workers, len(todo))) as pool:
-                    for file, sha in pool.imap_unordered(_run_task, record_args):
-                        record(file, sha)
-                        bar(1)
-        finally:
-            bar(0, close=True)
+        args = [(config, t, str(out)) for t in todo]
+        ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+        with (tqdm(total=len(tasks), initial=reused, unit="shard", desc="generate", file=sys.stderr,
+                   disable=not progress) as bar,
+              ctx.Pool(min(workers, len(todo))) if workers > 1 else contextlib.nullcontext() as pool):
+            for file, sha in pool.imap_unordered(_run_task, args) if pool else map(_run_task, args):
+                record(file, sha)
+                bar.update(1)
     freqs = class_frequencies(out, tasks, done, config.freq_frames)
     shard_infos = [fmt.ShardInfo(t.file, t.split, len(t.indices), done[t.file]) for t in tasks]
     manifest = fmt.Manifest(config=cfg_json, shards=shard_infos, class_frequencies=freqs)
     fmt.write_manifest(out, manifest)
     (out / PROGRESS_NAME).unlink(missing_ok=True)
     return GenerateReport(out, len(tasks), reused, len(todo), time.perf_counter() - t0)
-
-
-def _progress_bar(total: int, initial: int, enabled: bool) -> Callable[..., None]:
-    """A tqdm bar over shards (stderr), or a no-op when disabled."""
-    if not enabled:
-        return lambda n, close=False: None
-    bar = tqdm(total=total, initial=initial, unit="shard", desc="generate", file=sys.stderr)
-
-    def update(n: int, close: bool = False) -> None:
-        if n:
-            bar.update(n)
-        if close:
-            bar.close()
-
-    return update
