@@ -1,17 +1,11 @@
 """The frame: where a plan lies on the episode canvas, chosen so the canvas says nothing about the building.
 
-Every source (procedural, R2V, RPLAN) produces a plan at physical scale on a drawing board of its own;
-the frame trims it to its footprint and places it on the episode canvas:
-
-* ``robot`` (the default): the plan is translated so that the episode's start cell lies at the canvas
-  centre, axis-aligned as the plans are. A robot's own map has exactly this origin, so a model learns
-  nothing from the canvas that the robot does not know. The canvas is at least twice the largest
-  footprint extent, so every start cell of every plan fits.
-* ``centred``: the footprint's bounding box is centred on the canvas, as RPLAN and the SemSight paper
-  place plans (kept for the comparison with the paper; a model can read the building's position from it).
-
-Navigation episodes are placed the same way: each episode's plan is translated so that its own start is
-at the centre (`episode_offset`).
+Every source draws its plans at physical scale on a board of its own; the frame trims each plan to its
+footprint and places it (docs/generate.md, "The frame"). ``robot`` (the default) puts the episode's start
+cell at the canvas centre, the origin a robot's own map has, so a model learns nothing from the canvas
+that the robot does not know; the canvas is at least twice the largest footprint extent, so every start
+fits. ``centred`` centres the footprint's box, as RPLAN and the SemSight paper do (kept for comparison; a
+model can read the building's position from it). Navigation episodes are placed the same way.
 """
 
 from __future__ import annotations

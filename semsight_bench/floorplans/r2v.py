@@ -77,7 +77,6 @@ class R2VRows:
     room_classes: np.ndarray  # channel class per room box
     room_names: list[str] = field(default_factory=list)
     entrances: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    stairs: int = 0
 
 
 def parse_r2v(path: str | Path) -> R2VRows:
@@ -89,7 +88,8 @@ def parse_r2v(path: str | Path) -> R2VRows:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise UserError(f"{path}: not a text file ({exc.reason})") from exc
-    walls, doors, boxes, classes, names, entrances, stairs = [], [], [], [], [], [], 0
+    by_cat: dict[str, list[list[float]]] = {"wall": [], "door": [], "entrance": []}
+    boxes, names = [], []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()
         if not parts:
@@ -105,28 +105,22 @@ def parse_r2v(path: str | Path) -> R2VRows:
         if not all(math.isfinite(v) for v in coords):
             raise UserError(f"{path}:{lineno}: coordinates must be finite numbers")
         cat = parts[4]
-        if cat == "wall":
-            walls.append(coords)
-        elif cat == "door":
-            doors.append(coords)
-        elif cat in ROOM_MAP:
+        if cat in ROOM_MAP:
             boxes.append(coords)
-            classes.append(ROOM_MAP[cat])
             names.append(cat)
-        elif cat == "entrance":
-            entrances.append(coords)
-        elif cat == "stairs":
-            stairs += 1
+        elif cat in by_cat:
+            by_cat[cat].append(coords)
         elif cat not in ICONS:
             raise UserError(f"{path}:{lineno}: unknown category {cat!r}")
-    if not walls:
+    if not by_cat["wall"]:
         raise UserError(f"{path}: no wall rows")
 
     def arr(rows: list) -> np.ndarray:
         return np.asarray(rows, np.float64).reshape(-1, 4)
 
-    return R2VRows(arr(walls), arr(doors), _sorted_boxes(arr(boxes)), np.asarray(classes, np.int64), names,
-                   _sorted_boxes(arr(entrances)), stairs)
+    return R2VRows(arr(by_cat["wall"]), arr(by_cat["door"]), _sorted_boxes(arr(boxes)),
+                   np.asarray([ROOM_MAP[n] for n in names], np.int64), names,
+                   _sorted_boxes(arr(by_cat["entrance"])))
 
 
 def _sorted_boxes(b: np.ndarray) -> np.ndarray:
@@ -317,7 +311,7 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     sel = inside(rows.room_boxes)
     kept = R2VRows(rows.walls[inside(rows.walls)], rows.doors[inside(rows.doors)], rows.room_boxes[sel],
                    rows.room_classes[sel], [nm for nm, s in zip(rows.room_names, sel, strict=True) if s],
-                   rows.entrances[inside(rows.entrances)], rows.stairs)
+                   rows.entrances[inside(rows.entrances)])
     return kept, len(disjoint)
 
 

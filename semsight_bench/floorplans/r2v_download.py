@@ -45,9 +45,7 @@ SOURCE_NAME = "SOURCE.json"
 DEFAULT_TIMEOUT_S = 60.0
 _CHUNK = 1 << 20
 
-_HEX2 = re.compile(r"[0-9a-f]{2}")
-_HEX28 = re.compile(r"[0-9a-f]{28}")
-_PLAN = re.compile(r"[0-9]{4}\.txt")
+_PLAN_PATH = re.compile(r"[0-9a-f]{2}/[0-9a-f]{2}/[0-9a-f]{28}/[0-9]{4}\.txt")
 
 
 @dataclass(frozen=True)
@@ -63,8 +61,7 @@ class DownloadResult:
 # ----------------------------------------------------------------------------------------- listing
 def is_plan_relpath(parts: tuple[str, ...]) -> bool:
     """True for the last four path parts of a plan file: ``<2 hex>/<2 hex>/<28 hex>/<NNNN>.txt``."""
-    return (len(parts) == 4 and bool(_HEX2.fullmatch(parts[0])) and bool(_HEX2.fullmatch(parts[1]))
-            and bool(_HEX28.fullmatch(parts[2])) and bool(_PLAN.fullmatch(parts[3])))
+    return len(parts) == 4 and bool(_PLAN_PATH.fullmatch("/".join(parts)))
 
 
 def listing_digest(hashes: dict[str, str]) -> str:

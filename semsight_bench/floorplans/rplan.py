@@ -73,10 +73,8 @@ def load_rplan(path: str | Path, size: tuple[int, int] | None = (256, 256)) -> F
         raise UserError(f"{path}: expected 4 channels (boundary, category, instance, inside), got {channels}")
     if size is not None and img.shape[:2] != tuple(size):
         raise UserError(f"{path}: expected size {size[0]}x{size[1]}, got {img.shape[0]}x{img.shape[1]}")
-    boundary = img[..., _PNG_TO_CV[BOUNDARY]]
-    category = img[..., _PNG_TO_CV[CATEGORY]]
-    instance = img[..., _PNG_TO_CV[INSTANCE]]
-    inside = img[..., _PNG_TO_CV[INSIDE]]
+    boundary, category, instance, inside = (img[..., _PNG_TO_CV[ch]]
+                                            for ch in (BOUNDARY, CATEGORY, INSTANCE, INSIDE))
     if int(category.max()) >= sem.NUM_RPLAN_CODES:
         bad = np.unique(category[category >= sem.NUM_RPLAN_CODES])
         raise UserError(f"{path}: category codes outside 0-17: {bad[:8].tolist()}")

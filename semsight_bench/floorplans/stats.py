@@ -36,15 +36,17 @@ def room_counts(plan: Floorplan) -> np.ndarray:
     counts = np.zeros(sem.NUM_ROOM_CLASSES, np.int64)
     room = lab < sem.NUM_ROOM_CLASSES
     with_id = room & (inst > 0)
-    if with_id.any():
-        keys = np.unique(lab[with_id].astype(np.int64) * (1 << 32) + inst[with_id].astype(np.int64))
-        counts += np.bincount((keys >> 32).astype(np.int64), minlength=sem.NUM_ROOM_CLASSES)
+    keys = np.unique(lab[with_id].astype(np.int64) * (1 << 32) + inst[with_id].astype(np.int64))
+    counts += np.bincount((keys >> 32).astype(np.int64), minlength=sem.NUM_ROOM_CLASSES)
     no_id = room & (inst == 0)
-    if no_id.any():
-        for cls in np.unique(lab[no_id]):
-            n, _ = cv2.connectedComponents(((lab == cls) & no_id).astype(np.uint8), connectivity=8)
-            counts[cls] += n - 1
+    for cls in np.unique(lab[no_id]):
+        counts[cls] += _components8((lab == cls) & no_id)[0] - 1
     return counts
+
+
+def _components8(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    """(count including the background, label map) of the 8-connected components of a bool mask."""
+    return cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
 
 
 def footprint_shape(labels: np.ndarray) -> tuple[int, float]:
@@ -80,9 +82,8 @@ def _door_sides(door_cc: np.ndarray, inst: np.ndarray) -> dict[int, set[int]]:
             k = door_cc[rr[ok], cc[ok]].astype(np.int64)
             keys.append((k << 32 | i)[i > 0])
     sides: dict[int, set[int]] = {}
-    if keys:
-        for key in np.unique(np.concatenate(keys)).tolist():
-            sides.setdefault(key >> 32, set()).add(key & 0xFFFFFFFF)
+    for key in np.unique(np.concatenate(keys)).tolist():
+        sides.setdefault(key >> 32, set()).add(key & 0xFFFFFFFF)
     return sides
 
 
@@ -95,22 +96,17 @@ def door_graph(plan: Floorplan) -> tuple[dict[int, set[int]], set[int]]:
     lab, inst = plan.labels, plan.instances
     ids = np.unique(inst[inst > 0]).tolist()
     adj: dict[int, set[int]] = {i: set() for i in ids}
-    n, door_cc = cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)
-    if n > 1:
-        for rooms in _door_sides(door_cc, inst).values():
-            for a in rooms:
-                adj[a] |= rooms - {a}
+    for rooms in _door_sides(_components8(lab == sem.DOORWAY)[1], inst).values():
+        for a in rooms:
+            adj[a] |= rooms - {a}
     for a, b in ((inst[:, :-1], inst[:, 1:]), (inst[:-1, :], inst[1:, :])):
         touch = (a != b) & (a > 0) & (b > 0)
-        if touch.any():
-            for x, y in np.unique(np.stack([a[touch], b[touch]], 1).astype(np.int64), axis=0).tolist():
-                adj[x].add(y)
-                adj[y].add(x)
-    n, front_cc = cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)
+        for x, y in np.unique(np.stack([a[touch], b[touch]], 1).astype(np.int64), axis=0).tolist():
+            adj[x].add(y)
+            adj[y].add(x)
     front: set[int] = set()
-    if n > 1:
-        for rooms in _door_sides(front_cc, inst).values():
-            front |= rooms
+    for rooms in _door_sides(_components8(lab == sem.ENTRANCE_DOOR)[1], inst).values():
+        front |= rooms
     return adj, front
 
 
@@ -256,9 +252,8 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         foot_frac.append(foot / lab.size)
         for c in AREA_CLASSES:
             area[c].append(hist[c] / foot if foot else 0.0)
-        doors.append(cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)[0] - 1)
-        front_doors.append(
-            cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)[0] - 1)
+        doors.append(_components8(lab == sem.DOORWAY)[0] - 1)
+        front_doors.append(_components8(lab == sem.ENTRANCE_DOOR)[0] - 1)
         k, d = footprint_shape(lab)
         corners.append(k)
         deficit.append(d)

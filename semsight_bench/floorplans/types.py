@@ -21,10 +21,6 @@ class Room:
     area: int
     bbox: tuple[int, int, int, int]
 
-    @property
-    def class_name(self) -> str:
-        return sem.CLASS_NAMES[self.cls]
-
 
 @dataclass(frozen=True)
 class Door:
