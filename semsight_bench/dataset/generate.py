@@ -226,11 +226,6 @@ def _existing_record(out: Path) -> tuple[dict[str, Any] | None, dict[str, str]]:
     return progress.get("config"), dict(progress.get("shards", {}))
 
 
-def _describe_diff(old: dict[str, Any], new: dict[str, Any]) -> str:
-    keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-    return ", ".join(keys[:5]) or "(unknown)"
-
-
 def class_frequencies(out: Path, tasks: Sequence[ShardTask], shas: dict[str, str],
                       freq_frames: int) -> list[float]:
     """Class frequencies over unexplored pixels of the first ``freq_frames`` frames of train layouts."""
@@ -278,10 +273,10 @@ def generate_dataset(
             p.unlink(missing_ok=True)
     stored_cfg, recorded = _existing_record(out)
     if stored_cfg is not None and stored_cfg != cfg_json:
-        raise UserError(
-            f"{out}: holds a dataset made with a different config (differs in: "
-            f"{_describe_diff(stored_cfg, cfg_json)}); use another --out or --overwrite to start again"
-        )
+        keys = sorted(k for k in set(stored_cfg) | set(cfg_json) if stored_cfg.get(k) != cfg_json.get(k))
+        raise UserError(f"{out}: holds a dataset made with a different config (differs in: "
+                        f"{', '.join(keys[:5]) or '(unknown)'}); use another --out or --overwrite to start "
+                        "again")
     tasks = plan_shards(config)
     done = {t.file: recorded[t.file] for t in tasks if recorded.get(t.file) and (out / t.file).is_file()
             and fmt.sha256_file(out / t.file) == recorded[t.file]}

@@ -1,7 +1,7 @@
 """Floorplans: the `Floorplan` type, the procedural generator, the RPLAN and R2V loaders, plan statistics."""
 
 from semsight_bench.floorplans.procedural import MIN_ROOM_AREA, PRESETS, ProceduralConfig, generate_floorplan
-from semsight_bench.floorplans.r2v import iter_r2v, iter_r2v_plans, list_r2v_files, load_r2v, parse_r2v
+from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files, load_r2v, parse_r2v
 from semsight_bench.floorplans.rplan import (
     floorplan_to_rplan,
     iter_rplan,
@@ -25,7 +25,6 @@ __all__ = [
     "format_stats_table",
     "generate_floorplan",
     "iter_r2v",
-    "iter_r2v_plans",
     "iter_rplan",
     "list_r2v_files",
     "list_rplan_files",

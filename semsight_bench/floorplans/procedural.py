@@ -15,7 +15,7 @@ plan is a pure function of (seed, config).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import cv2
 import numpy as np
@@ -84,11 +84,9 @@ CORRIDOR = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band
 #: The corridor proportions with the structure of the Japanese (LIFULL) apartments that R2V holds: elongated
 #: footprints (a single column beside the corridor), the kitchen by the entrance, one-room plans whose main
 #: room is the bedroom, bedroom counts weighted towards one, deeper full-width balconies.
-LIFULL = Proportions(bed_h=(60, 80), col_w=(58, 76), corridor_w=(18, 22), band_d=(42, 54), kitchen_w=(54, 68),
-                     kitchen_d=(40, 50), band_bed_w=(60, 72), p_band_bed=0.6, p_corner_kitchen=0.2,
-                     seed_stream=4, relax_every=12, balcony_d=(18, 26), p_full_balcony=0.6,
-                     p_kitchen_column=0.6, kitchen_col_h=(44, 56), p_single_sided=0.9, single_sided_max=240,
-                     p_studio=0.5, bed_odds=(0.5, 0.33, 0.17))
+LIFULL = replace(CORRIDOR, seed_stream=4, balcony_d=(18, 26), p_full_balcony=0.6, p_kitchen_column=0.6,
+                 kitchen_col_h=(44, 56), p_single_sided=0.9, single_sided_max=240, p_studio=0.5,
+                 bed_odds=(0.5, 0.33, 0.17))
 #: Selectable presets (ProceduralConfig.preset), the default first.
 PRESETS: dict[str, Proportions] = {"lifull": LIFULL, "corridor": CORRIDOR}
 DEFAULT_PRESET = "lifull"

@@ -128,7 +128,6 @@ def _sorted_boxes(b: np.ndarray) -> np.ndarray:
     return np.concatenate([np.minimum(b[:, :2], b[:, 2:]), np.maximum(b[:, :2], b[:, 2:])], axis=1)
 
 
-# ------------------------------------------------------------------------------------------ geometry
 def door_scale(rows: R2VRows, path: Path) -> float:
     """Canvas px per file px that gives the plan's median usable door row ``DOOR_PX`` px (the scale rule)."""
     d = rows.doors
@@ -237,7 +236,6 @@ def _point_box_distance(pts: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.hypot(dx, dy)
 
 
-# ------------------------------------------------------------------------------------------ pipeline
 @dataclass
 class _Canvas:
     """The rasterised walls of one plan: wall mask, outside mask, 4-connected regions inside."""
@@ -531,7 +529,6 @@ def _check_reachable(labels: np.ndarray, instances: np.ndarray, path: Path) -> N
         raise UserError(f"{path}: room(s) not reachable from the front door: {', '.join(sorted(set(bad)))}")
 
 
-# ------------------------------------------------------------------------------------------ public API
 def r2v_layout_id(path: Path, root: str | Path | None = None) -> str:
     """The layout id: the path relative to ``root`` without ``.txt`` (the file name alone without a root)."""
     path = Path(path)
@@ -593,14 +590,3 @@ def iter_r2v(root: str | Path, files: Sequence[str | Path] | None = None, *,
         except UserError as exc:
             yield p, str(exc)
 
-
-def iter_r2v_plans(root: str | Path, skip_bad: bool = True, *,
-                   max_extent: int | None = MAX_EXTENT) -> Iterator[Floorplan]:
-    """The accepted plans of a folder (or one file); with ``skip_bad=False`` the first refusal is raised."""
-    files, base = r2v_paths(root)
-    for _, result in iter_r2v(base, files, max_extent=max_extent):
-        if isinstance(result, str):
-            if not skip_bad:
-                raise UserError(result)
-            continue
-        yield result

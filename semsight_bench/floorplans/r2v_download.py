@@ -58,7 +58,6 @@ class DownloadResult:
     reused: bool
 
 
-# ----------------------------------------------------------------------------------------- listing
 def is_plan_relpath(parts: tuple[str, ...]) -> bool:
     """True for the last four path parts of a plan file: ``<2 hex>/<2 hex>/<28 hex>/<NNNN>.txt``."""
     return len(parts) == 4 and bool(_PLAN_PATH.fullmatch("/".join(parts)))
@@ -96,7 +95,6 @@ def is_verified_copy(folder: Path) -> bool:
     return len(hashes) == PLAN_COUNT and listing_digest(hashes) == LISTING_SHA256
 
 
-# ------------------------------------------------------------------------------- finding the plans
 def _is_junk(parts: tuple[str, ...]) -> bool:
     """macOS metadata and other hidden entries (``.DS_Store``, ``__MACOSX/``, ``._name``)."""
     return any(p.startswith(".") or p == "__MACOSX" for p in parts)
@@ -152,7 +150,6 @@ def _dir_plans(path: Path) -> Iterator[tuple[str, bytes]]:
         yield rel, (path / members[rel]).read_bytes()
 
 
-# ------------------------------------------------------------------------------------------- fetch
 def fetch(url: str, dest: Path, timeout: float = DEFAULT_TIMEOUT_S) -> Path:
     """Stream ``url`` into ``dest``; one-line `UserError` when the network or the server fails."""
     hint = f"or fetch {url} another way and pass it with --from FILE.zip"
@@ -173,7 +170,6 @@ def fetch(url: str, dest: Path, timeout: float = DEFAULT_TIMEOUT_S) -> Path:
     return dest
 
 
-# -------------------------------------------------------------------------------------------- main
 def _check_out(out: Path) -> bool:
     """True when ``out`` already holds the verified copy; error when it holds anything else."""
     if out.exists() and not out.is_dir():

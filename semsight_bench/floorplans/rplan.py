@@ -2,15 +2,10 @@
 
 An RPLAN file is a 4-channel 8-bit PNG: channel 0 boundary (127 exterior wall, 255 front door),
 channel 1 category (codes 0-17), channel 2 room instance (0 = not a room), channel 3 inside mask
-(255 inside). OpenCV returns 4-channel images as B,G,R,A, i.e. PNG channels 2,1,0,3; every access
-here goes through the PNG meaning (``_PNG_TO_CV``), never through OpenCV's index.
-
-Plans are kept exactly as the file draws them: at RPLAN's own scale (interior doors 12-16 px, the
-scale the R2V converter brings its doors to) and where they lie on the canvas, with no refitting
-and no re-centring. Nothing here assumes a centred footprint or an outside margin, so a plan that
-a frame has trimmed to its footprint (walls on the array border) converts and writes back the same.
-
-Everything read is validated; a bad file raises a one-line `UserError` naming the file and problem.
+(255 inside). OpenCV returns B,G,R,A, i.e. PNG channels 2,1,0,3, so every access goes through the PNG
+meaning (``_PNG_TO_CV``). Plans are kept exactly as the file draws them (RPLAN's scale and placement,
+no refitting or re-centring), and nothing assumes an outside margin, so a plan a frame trimmed to its
+footprint converts and writes back the same. A bad file raises a one-line `UserError` naming it.
 """
 
 from __future__ import annotations

@@ -230,16 +230,14 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
 
 
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
-    """Statistics of a set of plans (JSON-serialisable dict; see docs/sections/floorplans.md for keys)."""
+    """Statistics of a set of plans (JSON-serialisable dict; see docs/floorplans.md for keys)."""
     per_class: list[list[int]] = [[] for _ in sem.ROOM_CLASSES]
     area: list[list[float]] = [[] for _ in AREA_CLASSES]
     doors, front_doors, foot_frac, corners, deficit, totals = [], [], [], [], [], []
     structure: dict[str, list[float]] = {}
     digests = set()
-    n = 0
     sources: Counter[str] = Counter()
     for plan in plans:
-        n += 1
         sources[plan.source] += 1
         lab = plan.labels
         digests.add(hashlib.sha1(lab.tobytes() + str(lab.shape).encode()).hexdigest())
@@ -259,6 +257,7 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         deficit.append(d)
         for key, value in structure_stats(plan).items():
             structure.setdefault(key, []).append(value)
+    n = len(foot_frac)
     count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c]).items())}
                   for c in sem.ROOM_CLASSES}
     return {
