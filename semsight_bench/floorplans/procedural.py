@@ -516,10 +516,8 @@ def _is_valid(labels: np.ndarray, inst: np.ndarray, p: _Plan, front: Rect) -> bo
     if cv2.floodFill(trav.copy(), None, (int(c0), int(r0)), 2, flags=4)[0] != int(np.count_nonzero(trav)):
         return False
     area = np.bincount(inst.ravel(), minlength=len(p.cls) + 1)
-    for i, c in p.cls.items():
-        if area[i] < (_CORRIDOR_MIN_AREA if i == p.corridor else MIN_ROOM_AREA[c]):
-            return False
-    return True
+    return all(area[i] >= (_CORRIDOR_MIN_AREA if i == p.corridor else MIN_ROOM_AREA[c])
+               for i, c in p.cls.items())
 
 
 def _bbox(p: _Plan) -> Rect:

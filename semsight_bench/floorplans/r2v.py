@@ -196,8 +196,7 @@ def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST
         dd = d1 - d0
         du = dd / max(float(np.hypot(*dd)), 1e-6)
         parallel = np.abs(wu @ du) >= math.cos(math.radians(10))
-        t0, t1 = (d0 - w0) * wu, (d1 - w0) * wu
-        t0, t1 = t0.sum(1), t1.sum(1)
+        t0, t1 = ((d0 - w0) * wu).sum(1), ((d1 - w0) * wu).sum(1)
         overlap = (np.maximum(t0, t1) > 0) & (np.minimum(t0, t1) < wlen)
         mid = (d0 + d1) / 2 - w0
         dist = np.abs(mid[:, 0] * wu[:, 1] - mid[:, 1] * wu[:, 0])
@@ -216,11 +215,6 @@ def _components(mask: np.ndarray) -> tuple[int, np.ndarray]:
 def _grow(mask: np.ndarray, k: int) -> np.ndarray:
     """Bool ``mask`` dilated by a ``k`` x ``k`` square."""
     return cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
-
-
-def _border_ids(lab: np.ndarray) -> np.ndarray:
-    edge = np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]])
-    return np.unique(edge[edge > 0])
 
 
 def _box_pixels(box: np.ndarray, size: int) -> tuple[slice, slice]:
@@ -249,7 +243,8 @@ class _Canvas:
 def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
     thin = draw_walls(walls, size)
     _, comp = _components(~thin)
-    outside = np.isin(comp, _border_ids(comp)) & ~thin
+    edge = np.concatenate([comp[0], comp[-1], comp[:, 0], comp[:, -1]])
+    outside = np.isin(comp, edge[edge > 0]) & ~thin  # free components touching the border
     thick = thin | (_grow(thin & _grow(outside, 5), 3) & ~outside)
     n, regions = _components(~thick & ~outside)
     return _Canvas(thick, outside, regions, n)
@@ -428,14 +423,10 @@ def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, 
         labels[door_ids == exterior[int(np.argmin(d))] + 1] = sem.ENTRANCE_DOOR
         return "entrance"
     if exterior.size:
-        onto_living, onto_balcony = [], []
-        for i in exterior:
-            around = _grow(door_ids == i + 1, 5)
-            onto_living.append(bool((labels[around] == sem.LIVING_ROOM).any()))
-            onto_balcony.append(bool((labels[around] == sem.BALCONY).any()))
-        living_doors = exterior[np.array(onto_living)]
-        cands = living_doors if living_doors.size else exterior[~np.array(onto_balcony)]
-        cands = cands if cands.size else exterior
+        around = [labels[_grow(door_ids == i + 1, 5)] for i in exterior]  # the labels next to each door
+        living_doors = exterior[np.array([(a == sem.LIVING_ROOM).any() for a in around])]
+        not_balcony = exterior[~np.array([(a == sem.BALCONY).any() for a in around])]
+        cands = living_doors if living_doors.size else not_balcony if not_balcony.size else exterior
         centre = _centre(living if living is not None else ~canvas.outside)
         pick = cands[int(np.argmin(np.hypot(*(mids[cands] - centre).T)))]
         labels[door_ids == pick + 1] = sem.ENTRANCE_DOOR

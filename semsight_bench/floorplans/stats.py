@@ -285,10 +285,9 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
 def format_stats_table(stats: dict) -> str:
     """Human-readable table of `floorplan_stats` output."""
     lines = [f"plans: {stats['plans']} ({stats['distinct_plans']} distinct)  sources: "
-             + ", ".join(f"{k}={v}" for k, v in stats["sources"].items())]
-    lines.append("")
-    lines.append(f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  "
-                 "count histogram")
+             + ", ".join(f"{k}={v}" for k, v in stats["sources"].items()), "",
+             f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  "
+             "count histogram"]
     for name, s in stats["rooms_per_plan"].items():
         hist = " ".join(f"{k}:{v}" for k, v in stats["room_count_histogram"][name].items())
         lines.append(f"{name:<14}{s['mean']:>16.2f}{s['min']:>6.0f}{s['max']:>6.0f}  "
@@ -311,10 +310,9 @@ def format_stats_table(stats: dict) -> str:
     if "structure" in stats:
         lines.append("")
         for key, label in STRUCTURE_LABELS.items():
-            if key not in stats["structure"]:  # a class no plan has, or a JSON file from an older version
-                continue
-            s = stats["structure"][key]
-            lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
+            if key in stats["structure"]:  # absent: a class no plan has, or a JSON file from an older version
+                s = stats["structure"][key]
+                lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
         lines.append(f"{'plans with a corridor':<34} {100 * stats['plans_with_corridor']:.1f}%")
         hist = " ".join(f"{k}:{v}" for k, v in stats["depth_histogram"].items())
         lines.append(f"{'door-graph depth histogram':<34} {hist}")
