@@ -107,9 +107,8 @@ def unpack_explored(packed: np.ndarray, width: int) -> np.ndarray:
     return np.unpackbits(packed, axis=-1, count=width).astype(bool)
 
 
-def read_json_file(
-    path: str | os.PathLike, missing: str | None, error: type[Exception] = DatasetFormatError, hint: str = ""
-) -> Any:
+def read_json_file(path: str | os.PathLike, missing: str | None, error: type[Exception] = DatasetFormatError,
+                   hint: str = "") -> Any:
     """Parse a JSON file; a missing file raises ``error("{path}: {missing}")`` (or returns None when
     ``missing`` is None) and undecodable content raises ``error("{path}: not valid JSON (...){hint}")``."""
     path = Path(path)

@@ -249,14 +249,9 @@ class GenerateReport:
     seconds: float
 
 
-def generate_dataset(
-    config: GenerateConfig,
-    out: str | os.PathLike,
-    workers: int = 1,
-    overwrite: bool = False,
-    progress: bool = True,
-    on_shard: Callable[[str], None] | None = None,
-) -> GenerateReport:
+def generate_dataset(config: GenerateConfig, out: str | os.PathLike, workers: int = 1,
+                     overwrite: bool = False, progress: bool = True,
+                     on_shard: Callable[[str], None] | None = None) -> GenerateReport:
     """Generate (or finish, or verify) the dataset of ``config`` in ``out``; see the module docstring."""
     config.validate()
     if workers < 1:

@@ -45,6 +45,7 @@ SOURCE_NAME = "SOURCE.json"
 DEFAULT_TIMEOUT_S = 60.0
 _CHUNK = 1 << 20
 
+#: The last four path parts of a plan file.
 _PLAN_PATH = re.compile(r"[0-9a-f]{2}/[0-9a-f]{2}/[0-9a-f]{28}/[0-9]{4}\.txt")
 
 
@@ -56,11 +57,6 @@ class DownloadResult:
     count: int
     digest: str
     reused: bool
-
-
-def is_plan_relpath(parts: tuple[str, ...]) -> bool:
-    """True for the last four path parts of a plan file: ``<2 hex>/<2 hex>/<28 hex>/<NNNN>.txt``."""
-    return len(parts) == 4 and bool(_PLAN_PATH.fullmatch("/".join(parts)))
 
 
 def listing_digest(hashes: dict[str, str]) -> str:
@@ -111,7 +107,7 @@ def plan_root(paths: Iterable[str], where: str) -> tuple[str, dict[str, str]]:
     by_root: dict[str, dict[str, str]] = {}
     for name in paths:
         parts = PurePosixPath(name).parts
-        if len(parts) < 4 or _is_junk(parts) or not is_plan_relpath(parts[-4:]):
+        if len(parts) < 4 or _is_junk(parts) or not _PLAN_PATH.fullmatch("/".join(parts[-4:])):
             continue
         by_root.setdefault("/".join(parts[:-4]), {})["/".join(parts[-4:])] = name
     if not by_root:
