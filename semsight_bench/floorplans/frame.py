@@ -1,22 +1,14 @@
 """The frame: where a plan lies on the episode canvas, chosen so the canvas says nothing about the building.
 
-Every source (procedural, R2V, RPLAN) produces a plan at physical scale on a drawing board of its own;
-the frame trims it to its footprint and places it on the episode canvas:
-
-* ``robot`` (the default): the plan is translated so that the episode's start cell lies at the canvas
-  centre, axis-aligned as the plans are. A robot's own map has exactly this origin, so a model learns
-  nothing from the canvas that the robot does not know. The canvas is at least twice the largest
-  footprint extent, so every start cell of every plan fits.
-* ``centred``: the footprint's bounding box is centred on the canvas, as RPLAN and the SemSight paper
-  place plans (kept for the comparison with the paper; a model can read the building's position from it).
-
-``jitter`` (robot frame only, 0 by default) moves each data episode's placement by a seeded uniform
-integer offset in [-jitter, jitter] per axis, clipped so the footprint stays on the canvas: the same
-plans and episodes, translated, for the placement-invariance check of a trained model. Navigation refuses
-such a dataset (its episodes are placed with their start at the centre).
-
-Navigation episodes are placed the same way: each episode's plan is translated so that its own start is
-at the centre (`episode_offset`).
+Every source draws its plans at physical scale on a board of its own; the frame trims each plan to its
+footprint and places it (docs/generate.md, "The frame"). ``robot`` (the default) puts the episode's start
+cell at the canvas centre, the origin a robot's own map has, so a model learns nothing from the canvas
+that the robot does not know; the canvas is at least twice the largest footprint extent, so every start
+fits. ``centred`` centres the footprint's box, as RPLAN and the SemSight paper do (kept for comparison; a
+model can read the building's position from it). Navigation episodes are placed the same way.
+``jitter`` (robot frame only, default 0) moves each data episode's placement by a seeded uniform offset
+of up to that many px per axis, clipped to the canvas: the same episodes, translated, for the
+placement-invariance check (navigation refuses such a dataset).
 """
 
 from __future__ import annotations
@@ -79,19 +71,32 @@ class FrameConfig:
         return cls(**data).validate()
 
 
-def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int]:
-    """(r0, c0, r1, c1), end-exclusive, of every cell that is not outside."""
+def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(r0, c0, r1, c1), end-exclusive, of every cell that is not outside; None when there is none."""
     inside = labels != sem.OUTSIDE
-    rows = np.flatnonzero(inside.any(axis=1))
-    cols = np.flatnonzero(inside.any(axis=0))
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
     if rows.size == 0:
-        raise UserError("frame: the plan has no cell inside the building")
+        return None
     return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def footprint_size(labels: np.ndarray) -> tuple[int, int]:
+    """(height, width) of the footprint's bounding box; (0, 0) when no cell is inside."""
+    box = footprint_box(labels)
+    return (0, 0) if box is None else (box[2] - box[0], box[3] - box[1])
+
+
+def footprint_extent(labels: np.ndarray) -> int:
+    """Max of height and width (px) of the footprint's bounding box; 0 when no cell is inside."""
+    return max(footprint_size(labels))
 
 
 def trim(plan: Floorplan) -> Floorplan:
     """The plan cut to its footprint's bounding box (outside beyond it carries no information)."""
-    r0, c0, r1, c1 = footprint_box(plan.labels)
+    box = footprint_box(plan.labels)
+    if box is None:
+        raise UserError("frame: the plan has no cell inside the building")
+    r0, c0, r1, c1 = box
     return Floorplan(np.ascontiguousarray(plan.labels[r0:r1, c0:c1]),
                      np.ascontiguousarray(plan.instances[r0:r1, c0:c1]), plan.source, plan.id,
                      dict(plan.meta))
@@ -125,12 +130,6 @@ def paste(plan: Floorplan, canvas: int, offset: tuple[int, int]) -> Floorplan:
     if kept != int((plan.labels != sem.OUTSIDE).sum()):
         raise ValueError(f"plan {plan.id}: offset {offset} puts building cells off the {canvas} px canvas")
     return Floorplan(labels, instances, plan.source, plan.id, dict(plan.meta))
-
-
-def centred_offset(plan: Floorplan, frame: FrameConfig) -> tuple[int, int]:
-    """Offset that centres the trimmed ``plan``'s box on the canvas."""
-    h, w = plan.shape
-    return (frame.canvas - h) // 2, (frame.canvas - w) // 2
 
 
 def robot_offset(start: tuple[int, int], frame: FrameConfig) -> tuple[int, int]:
@@ -173,7 +172,8 @@ def on_canvas(plan: Floorplan, frame: FrameConfig) -> Floorplan:
     re-place."""
     trimmed = trim(plan)
     check_fits(trimmed, frame)
-    return paste(trimmed, frame.canvas, centred_offset(trimmed, frame))
+    h, w = trimmed.shape
+    return paste(trimmed, frame.canvas, ((frame.canvas - h) // 2, (frame.canvas - w) // 2))
 
 
 def frame_of(config: dict[str, Any] | None, where: str = "manifest.json") -> FrameConfig:

@@ -1,50 +1,18 @@
 """Raster-to-Vector (R2V) floorplan annotations -> `Floorplan` (docs/floorplans.md, "Real floorplans (R2V)").
 
-An R2V file is a text file of tab-separated rows ``x_min y_min x_max y_max category [d1 [d2]]`` in
-the pixel coordinates of the original image: ``wall`` and ``door`` rows are line segments, room
-rows are boxes lying somewhere inside a room, icon rows are furniture boxes (``entrance`` marks the
-entrance area, ``stairs`` a staircase). The conversion:
+An R2V file holds tab-separated rows ``x_min y_min x_max y_max category [d1 [d2]]`` in the original
+image's pixels: ``wall`` and ``door`` segments, room boxes, icon boxes (``entrance``, ``stairs``, ...).
+The conversion, each step's rules documented there:
 
-* **Scale rule (physical).** A robot knows how wide a door is, so the doors set the scale: canvas
-  px per file px is chosen so that the median length of the plan's usable ``door`` rows (at least
-  ``MIN_DOOR_ROW`` file px long) is ``DOOR_PX`` (14 px, the median of the 12-16 px interior doors
-  the procedural generator draws at RPLAN's scale). Nothing else of the plan (its extent, its wall
-  box) enters the scale, so a plan's size in px is what its doors say. All floors of a file share
-  the scale (one image). A file without a usable door row is refused. Wide balcony sliding doors
-  count as doors too, so openings measure 12-24 px (quartiles, median 14).
-* **Canvas.** The plan is drawn on its own square canvas: the scaled wall box's longer side plus
-  ``MARGIN`` px on each side, rounded up to a multiple of ``CANVAS_STEP``. Where the plan lies on
-  an episode canvas is not the converter's business (a frame trims each plan to its footprint and
-  places it).
-* **Extent.** A plan whose footprint (the pixels not outside) spans more than ``max_extent`` px
-  (max of height and width; default ``MAX_EXTENT``; the caller passes what its episode canvas
-  takes) is refused, as the last check, so these refusals count exactly the plans the limit costs.
-* **Walls.** Every wall segment is drawn ``INTERIOR_WALL`` (2) px thick; the outside is what
-  4-connected free space floods from the canvas border; wall pixels within 2 px of the outside are
-  the exterior wall and get one more pixel inwards (3 px, as RPLAN and the procedural generator).
-* **Rooms.** Free space not flooded from the border splits into 4-connected regions (doors still
-  closed). Each region takes the classes of the room boxes whose centre lies in it (a centre on a
-  wall pixel counts for the region covering most of the box), mapped by ``ROOM_MAP``. A region
-  with boxes of several classes (e.g. an open kitchen inside the living-dining room) is split
-  between them by the nearest box (Euclidean), so no annotated class is lost; boxes of one class
-  make one room. A region without a box is ``living_room``; a region smaller than
-  ``SLIVER_AREA`` px without a box (the gap between two nearly coincident walls) becomes wall.
-* **Doors.** Each door segment cuts the wall pixels of a band of ``DOOR_BAND`` px half-width
-  along it (no wall under it: no opening). Openings are ``doorway``.
-* **Front door.** Among the doors whose opening touches the outside, the one nearest an
-  ``entrance`` box. Without an entrance box: the exterior door that opens onto a living room
-  (living_room / corridor), else any exterior door not onto a balcony, nearest to the largest
-  living room's centre. Without an exterior door: a ``FALLBACK_DOOR`` px opening cut through the
-  exterior wall of the largest living room, at its wall point nearest the room's centre.
-* **Multi-floor.** Plans drawing two floors (e.g. a maisonette with ``stairs``) have several
-  disjoint wall components, each spanning at least ``FLOOR_SHARE`` of the wall box. The floor
-  whose box holds the ``entrance`` box is kept (and drawn on its own canvas); without exactly one
-  such floor the plan is refused as multi-floor.
-* **Validation.** Refused with a one-line `UserError`: malformed rows, no walls, no usable door
-  row, walls that leak (a non-balcony room box falls in the outside flood, or nothing is
-  enclosed), no room, no front door, rooms not reachable from the front door over 4-connected
-  traversable pixels (closets and pipe spaces (storage) that no door reaches are kept and exempt),
-  a footprint extent over ``max_extent``.
+* **Scale** from the doors alone (a robot knows how wide a door is): the median usable door row
+  becomes ``DOOR_PX`` px, on a square canvas of the plan's own (where it lies on an episode canvas is
+  the frame's business); a footprint extent over ``max_extent`` is refused, as the last check.
+* **Walls** ``INTERIOR_WALL`` px, the exterior ones one pixel thicker; the outside is what floods from
+  the border. **Rooms** are the enclosed regions, classed by the room boxes in them (several classes
+  split by the nearest box). **Doors** cut the wall under them; the **front door** is the exterior
+  door nearest the entrance box, with fallbacks. A two-**floor** file keeps the entrance's floor.
+* **Refusals** are one-line `UserError`s: malformed rows, no walls or usable door, leaking walls,
+  no room or front door, rooms unreachable from it (doorless storage exempt), too large a footprint.
 
 The layout id is the file path relative to the dataset root without ``.txt``.
 """
@@ -58,10 +26,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig
+from semsight_bench.floorplans.frame import FrameConfig, footprint_extent
 from semsight_bench.floorplans.types import Floorplan
 
 #: R2V room category -> channel class (the labelling rules of docs/floorplans.md).
@@ -79,7 +48,6 @@ ROOM_MAP: dict[str, int] = {
 }
 ICONS = frozenset({"bathtub", "cooking_counter", "toilet", "washing_basin", "special", "stairs", "entrance",
                    "point"})
-SEGMENTS = frozenset({"wall", "door"})
 
 #: Median door width (px) a plan is scaled to: RPLAN's interior doors (the generator draws 12-16 px).
 DOOR_PX = 14.0
@@ -90,13 +58,13 @@ MARGIN = 8
 CANVAS_STEP = 8
 #: Largest footprint extent (px) accepted by default: the default frame's (half its canvas).
 MAX_EXTENT = FrameConfig().max_extent
-INTERIOR_WALL = 2
-DOOR_BAND = 2.6
-SLIVER_AREA = 24
-FALLBACK_DOOR = 14
-FLOOR_SHARE = 0.05
-SNAP_DIST = 4.0
-MAX_INFERRED_DOORS = 1
+INTERIOR_WALL = 2  # px per wall segment; exterior walls get one more pixel inwards (3 px, as RPLAN)
+DOOR_BAND = 2.6  # half-width (px) of the band along a door segment whose wall pixels it cuts
+SLIVER_AREA = 24  # px: a smaller region without a room box is the gap between two walls, painted wall
+FALLBACK_DOOR = 14  # side (px) of an opening cut where no annotated door serves
+FLOOR_SHARE = 0.05  # a disjoint wall component spanning this share of the wall box is a floor of its own
+SNAP_DIST = 4.0  # px: a door this close to a parallel, overlapping wall is moved onto its line
+MAX_INFERRED_DOORS = 1  # doorways opened per plan for rooms no annotated door reaches
 
 
 @dataclass
@@ -109,7 +77,6 @@ class R2VRows:
     room_classes: np.ndarray  # channel class per room box
     room_names: list[str] = field(default_factory=list)
     entrances: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    stairs: int = 0
 
 
 def parse_r2v(path: str | Path) -> R2VRows:
@@ -121,7 +88,8 @@ def parse_r2v(path: str | Path) -> R2VRows:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise UserError(f"{path}: not a text file ({exc.reason})") from exc
-    walls, doors, boxes, classes, names, entrances, stairs = [], [], [], [], [], [], 0
+    by_cat: dict[str, list[list[float]]] = {"wall": [], "door": [], "entrance": []}
+    boxes, names = [], []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()
         if not parts:
@@ -137,28 +105,22 @@ def parse_r2v(path: str | Path) -> R2VRows:
         if not all(math.isfinite(v) for v in coords):
             raise UserError(f"{path}:{lineno}: coordinates must be finite numbers")
         cat = parts[4]
-        if cat == "wall":
-            walls.append(coords)
-        elif cat == "door":
-            doors.append(coords)
-        elif cat in ROOM_MAP:
+        if cat in ROOM_MAP:
             boxes.append(coords)
-            classes.append(ROOM_MAP[cat])
             names.append(cat)
-        elif cat == "entrance":
-            entrances.append(coords)
-        elif cat == "stairs":
-            stairs += 1
+        elif cat in by_cat:
+            by_cat[cat].append(coords)
         elif cat not in ICONS:
             raise UserError(f"{path}:{lineno}: unknown category {cat!r}")
-    if not walls:
+    if not by_cat["wall"]:
         raise UserError(f"{path}: no wall rows")
 
     def arr(rows: list) -> np.ndarray:
         return np.asarray(rows, np.float64).reshape(-1, 4)
 
-    return R2VRows(arr(walls), arr(doors), _sorted_boxes(arr(boxes)), np.asarray(classes, np.int64), names,
-                   _sorted_boxes(arr(entrances)), stairs)
+    return R2VRows(arr(by_cat["wall"]), arr(by_cat["door"]), _sorted_boxes(arr(boxes)),
+                   np.asarray([ROOM_MAP[n] for n in names], np.int64), names,
+                   _sorted_boxes(arr(by_cat["entrance"])))
 
 
 def _sorted_boxes(b: np.ndarray) -> np.ndarray:
@@ -166,7 +128,6 @@ def _sorted_boxes(b: np.ndarray) -> np.ndarray:
     return np.concatenate([np.minimum(b[:, :2], b[:, 2:]), np.maximum(b[:, :2], b[:, 2:])], axis=1)
 
 
-# ------------------------------------------------------------------------------------------ geometry
 def door_scale(rows: R2VRows, path: Path) -> float:
     """Canvas px per file px that gives the plan's median usable door row ``DOOR_PX`` px (the scale rule)."""
     d = rows.doors
@@ -194,15 +155,6 @@ def check_max_extent(max_extent: int | None) -> None:
     if isinstance(max_extent, bool) or not isinstance(max_extent, (int, np.integer)) or max_extent < 1:
         raise UserError("max_extent must be a positive whole number of px (or None for no limit), "
                         f"got {max_extent!r}")
-
-
-def footprint_extent(labels: np.ndarray) -> int:
-    """Max of height and width (px) of the bounding box of the pixels not outside; 0 when there are none."""
-    foot = labels != sem.OUTSIDE
-    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
-    if rows.size == 0:
-        return 0
-    return int(max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1)
 
 
 def _segment_polys(segs: np.ndarray, half_width: float, shrink: float = 0.0) -> list[np.ndarray]:
@@ -244,8 +196,7 @@ def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST
         dd = d1 - d0
         du = dd / max(float(np.hypot(*dd)), 1e-6)
         parallel = np.abs(wu @ du) >= math.cos(math.radians(10))
-        t0, t1 = (d0 - w0) * wu, (d1 - w0) * wu
-        t0, t1 = t0.sum(1), t1.sum(1)
+        t0, t1 = ((d0 - w0) * wu).sum(1), ((d1 - w0) * wu).sum(1)
         overlap = (np.maximum(t0, t1) > 0) & (np.minimum(t0, t1) < wlen)
         mid = (d0 + d1) / 2 - w0
         dist = np.abs(mid[:, 0] * wu[:, 1] - mid[:, 1] * wu[:, 0])
@@ -257,14 +208,13 @@ def snap_doors(doors: np.ndarray, walls: np.ndarray, max_dist: float = SNAP_DIST
     return out
 
 
-def _components(mask: np.ndarray, connectivity: int = 4) -> tuple[int, np.ndarray]:
-    n, lab = cv2.connectedComponents(mask.astype(np.uint8), connectivity=connectivity)
-    return n, lab
+def _components(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    return cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
 
 
-def _border_ids(lab: np.ndarray) -> np.ndarray:
-    edge = np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]])
-    return np.unique(edge[edge > 0])
+def _grow(mask: np.ndarray, k: int) -> np.ndarray:
+    """Bool ``mask`` dilated by a ``k`` x ``k`` square."""
+    return cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
 
 
 def _box_pixels(box: np.ndarray, size: int) -> tuple[slice, slice]:
@@ -280,7 +230,6 @@ def _point_box_distance(pts: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.hypot(dx, dy)
 
 
-# ------------------------------------------------------------------------------------------ pipeline
 @dataclass
 class _Canvas:
     """The rasterised walls of one plan: wall mask, outside mask, 4-connected regions inside."""
@@ -294,10 +243,9 @@ class _Canvas:
 def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
     thin = draw_walls(walls, size)
     _, comp = _components(~thin)
-    outside = np.isin(comp, _border_ids(comp)) & ~thin
-    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    exterior = thin & near_out
-    thick = thin | (cv2.dilate(exterior.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~outside)
+    edge = np.concatenate([comp[0], comp[-1], comp[:, 0], comp[:, -1]])
+    outside = np.isin(comp, edge[edge > 0]) & ~thin  # free components touching the border
+    thick = thin | (_grow(thin & _grow(outside, 5), 3) & ~outside)
     n, regions = _components(~thick & ~outside)
     return _Canvas(thick, outside, regions, n)
 
@@ -328,8 +276,8 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     """
     scale = door_scale(rows, path) if scale is None else scale
     offset, size = plan_transform(rows.walls, scale)
-    segs = rows.walls * scale + np.tile(offset, 2)
-    mask = draw_walls(segs, size)
+    off4 = np.tile(offset, 2)
+    mask = draw_walls(rows.walls * scale + off4, size)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     x, y, w, h = stats[1:, 0], stats[1:, 1], stats[1:, 2], stats[1:, 3]
     total = (x + w).max() - x.min(), (y + h).max() - y.min()
@@ -341,16 +289,13 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     if len(disjoint) < 2:
         return rows, 1
     floor_boxes = boxes[disjoint]
-    ent = rows.entrances * scale + np.tile(offset, 2)
-    holds = np.zeros(len(disjoint), bool)
-    if len(ent):
-        centres = (ent[:, :2] + ent[:, 2:]) / 2
-        holds = (_point_box_distance(centres, floor_boxes) <= 1.0).any(0)
+    ent = rows.entrances * scale + off4
+    holds = (_point_box_distance((ent[:, :2] + ent[:, 2:]) / 2, floor_boxes) <= 1.0).any(0)
     if holds.sum() != 1:
         raise UserError(f"{path}: multi-floor plan ({len(disjoint)} disjoint wall components) without one "
                         "entrance to choose the floor")
     grown = floor_boxes[int(np.argmax(holds))] + np.array([-2.0, -2.0, 2.0, 2.0])
-    keep = (grown - np.tile(offset, 2)) / scale
+    keep = (grown - off4) / scale
 
     def inside(b: np.ndarray) -> np.ndarray:
         c = (b[:, :2] + b[:, 2:]) / 2
@@ -359,19 +304,20 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     sel = inside(rows.room_boxes)
     kept = R2VRows(rows.walls[inside(rows.walls)], rows.doors[inside(rows.doors)], rows.room_boxes[sel],
                    rows.room_classes[sel], [nm for nm, s in zip(rows.room_names, sel, strict=True) if s],
-                   rows.entrances[inside(rows.entrances)], rows.stairs)
+                   rows.entrances[inside(rows.entrances)])
     return kept, len(disjoint)
 
 
 def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int = MAX_INFERRED_DOORS,
                 max_extent: int | None = MAX_EXTENT) -> Floorplan:
-    """Rasterise parsed rows into a validated Floorplan at physical scale (the module docstring's rules)."""
+    """Rasterise parsed rows into a validated Floorplan at physical scale (docs/floorplans.md's rules)."""
     check_max_extent(max_extent)
     scale = door_scale(rows, path)
     rows, floors = select_floor(rows, path, scale)
     offset, size = plan_transform(rows.walls, scale)
     off4 = np.tile(offset, 2)
-    canvas = _rasterise(rows.walls * scale + off4, size)
+    walls_px = rows.walls * scale + off4
+    canvas = _rasterise(walls_px, size)
     if canvas.n_regions <= 1:
         raise UserError(f"{path}: walls leak (no enclosed space: the outside floods everything)")
     boxes = rows.room_boxes * scale + off4
@@ -387,7 +333,6 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int
     unlabelled = _label_rooms(canvas, boxes, rows.room_classes, region_of, labels, instances)
     if not np.isin(labels, sem.ROOM_CLASSES).any():
         raise UserError(f"{path}: no room (nothing enclosed by the walls)")
-    walls_px = rows.walls * scale + off4
     door_ids = _cut_doors(snap_doors(rows.doors * scale + off4, walls_px), canvas.walls, size)
     labels[door_ids > 0] = sem.DOORWAY
     rule = _front_door(canvas, rows, scale, off4, labels, instances, door_ids, path)
@@ -414,12 +359,10 @@ def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region
     unlabelled: list[int] = []
     size = labels.shape[0]
     areas = np.bincount(canvas.regions.ravel(), minlength=canvas.n_regions)
-    objs = _region_slices(canvas.regions, canvas.n_regions)
+    objs = ndimage.find_objects(canvas.regions, canvas.n_regions - 1)
     next_id = 1
     for rid in range(1, canvas.n_regions):
-        sl = objs[rid]
-        if sl is None:
-            continue
+        sl = objs[rid - 1]  # never None: connected-component ids are contiguous
         here = canvas.regions[sl] == rid
         mine = np.nonzero(region_of == rid)[0]
         kinds = np.unique(classes[mine])
@@ -432,45 +375,26 @@ def _label_rooms(canvas: _Canvas, boxes: np.ndarray, classes: np.ndarray, region
             unlabelled.append(next_id)
             next_id += 1
             continue
-        if kinds.size == 1:
-            lab[here], inst[here] = kinds[0], next_id
-            next_id += 1
-            continue
-        dist = np.empty((kinds.size, *here.shape), np.float32)
-        r0, c0 = sl[0].start, sl[1].start
-        for k, cls in enumerate(kinds):
-            seed = np.full(here.shape, 255, np.uint8)
-            for b in boxes[mine[classes[mine] == cls]]:
-                rs, cs = _box_pixels(b, size)
-                rows_in = slice(max(rs.start - r0, 0), max(rs.stop - r0, 0))
-                seed[rows_in, max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
-                cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
-                cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
-                seed[cy, cx] = 0
-            dist[k] = cv2.distanceTransform(seed, cv2.DIST_L2, 3)
-        owner = dist.argmin(0)
+        owner = np.zeros(here.shape, np.int64)
+        if kinds.size > 1:  # several classes: each pixel to the class of the nearest box
+            dist = np.empty((kinds.size, *here.shape), np.float32)
+            r0, c0 = sl[0].start, sl[1].start
+            for k, cls in enumerate(kinds):
+                seed = np.full(here.shape, 255, np.uint8)
+                for b in boxes[mine[classes[mine] == cls]]:
+                    rs, cs = _box_pixels(b, size)
+                    rows_in = slice(max(rs.start - r0, 0), max(rs.stop - r0, 0))
+                    seed[rows_in, max(cs.start - c0, 0):max(cs.stop - c0, 0)] = 0
+                    cy = min(max(int((b[1] + b[3]) / 2) - r0, 0), here.shape[0] - 1)
+                    cx = min(max(int((b[0] + b[2]) / 2) - c0, 0), here.shape[1] - 1)
+                    seed[cy, cx] = 0
+                dist[k] = cv2.distanceTransform(seed, cv2.DIST_L2, 3)
+            owner = dist.argmin(0)
         for k, cls in enumerate(kinds):
             part = here & (owner == k)
             lab[part], inst[part] = cls, next_id
             next_id += 1
     return unlabelled
-
-
-def _region_slices(regions: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
-    """Bounding-box slices of region ids 0..n-1 (index 0 unused)."""
-    out: list[tuple[slice, slice] | None] = [None] * n
-    rr, cc = np.nonzero(regions)
-    ids = regions[rr, cc]
-    if ids.size == 0:
-        return out
-    rmin = np.full(n, regions.shape[0]); rmax = np.full(n, -1)  # noqa: E702
-    cmin = np.full(n, regions.shape[1]); cmax = np.full(n, -1)  # noqa: E702
-    np.minimum.at(rmin, ids, rr); np.maximum.at(rmax, ids, rr)  # noqa: E702
-    np.minimum.at(cmin, ids, cc); np.maximum.at(cmax, ids, cc)  # noqa: E702
-    for i in range(1, n):
-        if rmax[i] >= 0:
-            out[i] = (slice(int(rmin[i]), int(rmax[i]) + 1), slice(int(cmin[i]), int(cmax[i]) + 1))
-    return out
 
 
 def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
@@ -484,10 +408,13 @@ def _cut_doors(doors: np.ndarray, walls: np.ndarray, size: int) -> np.ndarray:
 
 def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, labels: np.ndarray,
                 instances: np.ndarray, door_ids: np.ndarray, path: Path) -> str:
-    """Mark the front door (entrance_door) by the module's rule; return the rule that chose it."""
-    near_out = cv2.dilate(canvas.outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    n_doors = len(rows.doors)
-    exterior = np.nonzero(np.bincount(door_ids[near_out & (door_ids > 0)], minlength=n_doors + 1)[1:] > 0)[0]
+    """Mark the front door (entrance_door); return the rule that chose it.
+
+    The exterior door (its opening touches the outside) nearest an entrance box; without one, the exterior
+    door onto a living room (else any not onto a balcony) nearest the largest living room's centre; without
+    an exterior door, a ``FALLBACK_DOOR`` px opening in that room's exterior wall nearest its centre.
+    """
+    exterior = np.unique(door_ids[_grow(canvas.outside, 3) & (door_ids > 0)]).astype(np.int64) - 1  # 0-based
     mids = (rows.doors[:, :2] + rows.doors[:, 2:]) / 2 * scale + off4[:2]
     living = _largest_room(labels, instances, sem.LIVING_ROOM)
     if exterior.size and len(rows.entrances):
@@ -496,34 +423,32 @@ def _front_door(canvas: _Canvas, rows: R2VRows, scale: float, off4: np.ndarray, 
         labels[door_ids == exterior[int(np.argmin(d))] + 1] = sem.ENTRANCE_DOOR
         return "entrance"
     if exterior.size:
-        ring = np.ones((5, 5), np.uint8)
-        onto_living, onto_balcony = [], []
-        for i in exterior:
-            around = cv2.dilate((door_ids == i + 1).astype(np.uint8), ring).astype(bool)
-            onto_living.append(bool((labels[around] == sem.LIVING_ROOM).any()))
-            onto_balcony.append(bool((labels[around] == sem.BALCONY).any()))
-        living_doors = exterior[np.array(onto_living)]
-        cands = living_doors if living_doors.size else exterior[~np.array(onto_balcony)]
-        cands = cands if cands.size else exterior
+        around = [labels[_grow(door_ids == i + 1, 5)] for i in exterior]  # the labels next to each door
+        living_doors = exterior[np.array([(a == sem.LIVING_ROOM).any() for a in around])]
+        not_balcony = exterior[~np.array([(a == sem.BALCONY).any() for a in around])]
+        cands = living_doors if living_doors.size else not_balcony if not_balcony.size else exterior
         centre = _centre(living if living is not None else ~canvas.outside)
         pick = cands[int(np.argmin(np.hypot(*(mids[cands] - centre).T)))]
         labels[door_ids == pick + 1] = sem.ENTRANCE_DOOR
         return "exterior_door_onto_living" if living_doors.size else "exterior_door"
     if living is None:
         raise UserError(f"{path}: no front door (no exterior door and no living room to open one)")
-    big = np.ones((7, 7), np.uint8)
-    band = canvas.walls & cv2.dilate(living.astype(np.uint8), big).astype(bool) \
-        & cv2.dilate(canvas.outside.astype(np.uint8), big).astype(bool) & (labels == sem.WALL)
+    band = canvas.walls & _grow(living, 7) & _grow(canvas.outside, 7) & (labels == sem.WALL)
     rr, cc = np.nonzero(band)
     if rr.size == 0:
         raise UserError(f"{path}: no front door (no exterior door and the living room has no exterior wall)")
     cx, cy = _centre(living)
     k = int(np.argmin(np.hypot(cc - cx, rr - cy)))
+    _open_wall(labels, band, rr[k], cc[k], sem.ENTRANCE_DOOR)
+    return "exterior_wall_opening"
+
+
+def _open_wall(labels: np.ndarray, band: np.ndarray, r: int, c: int, cls: int) -> None:
+    """Paint ``cls`` on the ``band`` pixels of a ``FALLBACK_DOOR`` px square window at (r, c)."""
     half = FALLBACK_DOOR // 2
     window = np.zeros_like(band)
-    window[max(rr[k] - half, 0):rr[k] + half, max(cc[k] - half, 0):cc[k] + half] = True
-    labels[window & band] = sem.ENTRANCE_DOOR
-    return "exterior_wall_opening"
+    window[max(r - half, 0):r + half, max(c - half, 0):c + half] = True
+    labels[window & band] = cls
 
 
 def _largest_room(labels: np.ndarray, instances: np.ndarray, cls: int) -> np.ndarray | None:
@@ -565,24 +490,17 @@ def _infer_door(labels: np.ndarray, instances: np.ndarray, outside: np.ndarray) 
     """
     reach = _reachable(labels)
     room = instances > 0
-    cls = labels
-    unreached = room & ~reach & (cls != sem.STORAGE)
+    unreached = room & ~reach & (labels != sem.STORAGE)
     if not unreached.any():
         return False
-    k5 = np.ones((7, 7), np.uint8)
-    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    band = (labels == sem.WALL) & ~near_out & cv2.dilate(unreached.astype(np.uint8), k5).astype(bool) \
-        & cv2.dilate((room & reach).astype(np.uint8), k5).astype(bool)
+    band = (labels == sem.WALL) & ~_grow(outside, 3) & _grow(unreached, 7) & _grow(room & reach, 7)
     n, lab, stats, cents = cv2.connectedComponentsWithStats(band.astype(np.uint8), connectivity=8)
     if n <= 1:
         return False
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     rr, cc = np.nonzero(lab == k)
     j = int(np.argmin(np.hypot(cc - cents[k][0], rr - cents[k][1])))
-    half = FALLBACK_DOOR // 2
-    window = np.zeros_like(band)
-    window[max(rr[j] - half, 0):rr[j] + half, max(cc[j] - half, 0):cc[j] + half] = True
-    labels[window & band] = sem.DOORWAY
+    _open_wall(labels, band, rr[j], cc[j], sem.DOORWAY)
     return True
 
 
@@ -602,7 +520,6 @@ def _check_reachable(labels: np.ndarray, instances: np.ndarray, path: Path) -> N
         raise UserError(f"{path}: room(s) not reachable from the front door: {', '.join(sorted(set(bad)))}")
 
 
-# ------------------------------------------------------------------------------------------ public API
 def r2v_layout_id(path: Path, root: str | Path | None = None) -> str:
     """The layout id: the path relative to ``root`` without ``.txt`` (the file name alone without a root)."""
     path = Path(path)
@@ -664,14 +581,3 @@ def iter_r2v(root: str | Path, files: Sequence[str | Path] | None = None, *,
         except UserError as exc:
             yield p, str(exc)
 
-
-def iter_r2v_plans(root: str | Path, skip_bad: bool = True, *,
-                   max_extent: int | None = MAX_EXTENT) -> Iterator[Floorplan]:
-    """The accepted plans of a folder (or one file); with ``skip_bad=False`` the first refusal is raised."""
-    files, base = r2v_paths(root)
-    for _, result in iter_r2v(base, files, max_extent=max_extent):
-        if isinstance(result, str):
-            if not skip_bad:
-                raise UserError(result)
-            continue
-        yield result

@@ -45,9 +45,8 @@ SOURCE_NAME = "SOURCE.json"
 DEFAULT_TIMEOUT_S = 60.0
 _CHUNK = 1 << 20
 
-_HEX2 = re.compile(r"[0-9a-f]{2}")
-_HEX28 = re.compile(r"[0-9a-f]{28}")
-_PLAN = re.compile(r"[0-9]{4}\.txt")
+#: The last four path parts of a plan file.
+_PLAN_PATH = re.compile(r"[0-9a-f]{2}/[0-9a-f]{2}/[0-9a-f]{28}/[0-9]{4}\.txt")
 
 
 @dataclass(frozen=True)
@@ -58,13 +57,6 @@ class DownloadResult:
     count: int
     digest: str
     reused: bool
-
-
-# ----------------------------------------------------------------------------------------- listing
-def is_plan_relpath(parts: tuple[str, ...]) -> bool:
-    """True for the last four path parts of a plan file: ``<2 hex>/<2 hex>/<28 hex>/<NNNN>.txt``."""
-    return (len(parts) == 4 and bool(_HEX2.fullmatch(parts[0])) and bool(_HEX2.fullmatch(parts[1]))
-            and bool(_HEX28.fullmatch(parts[2])) and bool(_PLAN.fullmatch(parts[3])))
 
 
 def listing_digest(hashes: dict[str, str]) -> str:
@@ -99,7 +91,6 @@ def is_verified_copy(folder: Path) -> bool:
     return len(hashes) == PLAN_COUNT and listing_digest(hashes) == LISTING_SHA256
 
 
-# ------------------------------------------------------------------------------- finding the plans
 def _is_junk(parts: tuple[str, ...]) -> bool:
     """macOS metadata and other hidden entries (``.DS_Store``, ``__MACOSX/``, ``._name``)."""
     return any(p.startswith(".") or p == "__MACOSX" for p in parts)
@@ -116,7 +107,7 @@ def plan_root(paths: Iterable[str], where: str) -> tuple[str, dict[str, str]]:
     by_root: dict[str, dict[str, str]] = {}
     for name in paths:
         parts = PurePosixPath(name).parts
-        if len(parts) < 4 or _is_junk(parts) or not is_plan_relpath(parts[-4:]):
+        if len(parts) < 4 or _is_junk(parts) or not _PLAN_PATH.fullmatch("/".join(parts[-4:])):
             continue
         by_root.setdefault("/".join(parts[:-4]), {})["/".join(parts[-4:])] = name
     if not by_root:
@@ -155,7 +146,6 @@ def _dir_plans(path: Path) -> Iterator[tuple[str, bytes]]:
         yield rel, (path / members[rel]).read_bytes()
 
 
-# ------------------------------------------------------------------------------------------- fetch
 def fetch(url: str, dest: Path, timeout: float = DEFAULT_TIMEOUT_S) -> Path:
     """Stream ``url`` into ``dest``; one-line `UserError` when the network or the server fails."""
     hint = f"or fetch {url} another way and pass it with --from FILE.zip"
@@ -176,7 +166,6 @@ def fetch(url: str, dest: Path, timeout: float = DEFAULT_TIMEOUT_S) -> Path:
     return dest
 
 
-# -------------------------------------------------------------------------------------------- main
 def _check_out(out: Path) -> bool:
     """True when ``out`` already holds the verified copy; error when it holds anything else."""
     if out.exists() and not out.is_dir():

@@ -2,15 +2,10 @@
 
 An RPLAN file is a 4-channel 8-bit PNG: channel 0 boundary (127 exterior wall, 255 front door),
 channel 1 category (codes 0-17), channel 2 room instance (0 = not a room), channel 3 inside mask
-(255 inside). OpenCV returns 4-channel images as B,G,R,A, i.e. PNG channels 2,1,0,3; every access
-here goes through the PNG meaning (``_PNG_TO_CV``), never through OpenCV's index.
-
-Plans are kept exactly as the file draws them: at RPLAN's own scale (interior doors 12-16 px, the
-scale the R2V converter brings its doors to) and where they lie on the canvas, with no refitting
-and no re-centring. Nothing here assumes a centred footprint or an outside margin, so a plan that
-a frame has trimmed to its footprint (walls on the array border) converts and writes back the same.
-
-Everything read is validated; a bad file raises a one-line `UserError` naming the file and problem.
+(255 inside). OpenCV returns B,G,R,A, i.e. PNG channels 2,1,0,3, so every access goes through the PNG
+meaning (``_PNG_TO_CV``). Plans are kept exactly as the file draws them (RPLAN's scale and placement,
+no refitting or re-centring), and nothing assumes an outside margin, so a plan a frame trimmed to its
+footprint converts and writes back the same. A bad file raises a one-line `UserError` naming it.
 """
 
 from __future__ import annotations
@@ -73,10 +68,8 @@ def load_rplan(path: str | Path, size: tuple[int, int] | None = (256, 256)) -> F
         raise UserError(f"{path}: expected 4 channels (boundary, category, instance, inside), got {channels}")
     if size is not None and img.shape[:2] != tuple(size):
         raise UserError(f"{path}: expected size {size[0]}x{size[1]}, got {img.shape[0]}x{img.shape[1]}")
-    boundary = img[..., _PNG_TO_CV[BOUNDARY]]
-    category = img[..., _PNG_TO_CV[CATEGORY]]
-    instance = img[..., _PNG_TO_CV[INSTANCE]]
-    inside = img[..., _PNG_TO_CV[INSIDE]]
+    boundary, category, instance, inside = (img[..., _PNG_TO_CV[ch]]
+                                            for ch in (BOUNDARY, CATEGORY, INSTANCE, INSIDE))
     if int(category.max()) >= sem.NUM_RPLAN_CODES:
         bad = np.unique(category[category >= sem.NUM_RPLAN_CODES])
         raise UserError(f"{path}: category codes outside 0-17: {bad[:8].tolist()}")

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from semsight_bench import semantics as sem
+from semsight_bench.floorplans.frame import footprint_box, footprint_size
 from semsight_bench.floorplans.types import Floorplan
 
 #: Classes whose area fraction (of the footprint) is reported: everything except outside.
@@ -35,15 +36,17 @@ def room_counts(plan: Floorplan) -> np.ndarray:
     counts = np.zeros(sem.NUM_ROOM_CLASSES, np.int64)
     room = lab < sem.NUM_ROOM_CLASSES
     with_id = room & (inst > 0)
-    if with_id.any():
-        keys = np.unique(lab[with_id].astype(np.int64) * (1 << 32) + inst[with_id].astype(np.int64))
-        counts += np.bincount((keys >> 32).astype(np.int64), minlength=sem.NUM_ROOM_CLASSES)
+    keys = np.unique(lab[with_id].astype(np.int64) * (1 << 32) + inst[with_id].astype(np.int64))
+    counts += np.bincount((keys >> 32).astype(np.int64), minlength=sem.NUM_ROOM_CLASSES)
     no_id = room & (inst == 0)
-    if no_id.any():
-        for cls in np.unique(lab[no_id]):
-            n, _ = cv2.connectedComponents(((lab == cls) & no_id).astype(np.uint8), connectivity=8)
-            counts[cls] += n - 1
+    for cls in np.unique(lab[no_id]):
+        counts[cls] += _components8((lab == cls) & no_id)[0] - 1
     return counts
+
+
+def _components8(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    """(count including the background, label map) of the 8-connected components of a bool mask."""
+    return cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
 
 
 def footprint_shape(labels: np.ndarray) -> tuple[int, float]:
@@ -79,9 +82,8 @@ def _door_sides(door_cc: np.ndarray, inst: np.ndarray) -> dict[int, set[int]]:
             k = door_cc[rr[ok], cc[ok]].astype(np.int64)
             keys.append((k << 32 | i)[i > 0])
     sides: dict[int, set[int]] = {}
-    if keys:
-        for key in np.unique(np.concatenate(keys)).tolist():
-            sides.setdefault(key >> 32, set()).add(key & 0xFFFFFFFF)
+    for key in np.unique(np.concatenate(keys)).tolist():
+        sides.setdefault(key >> 32, set()).add(key & 0xFFFFFFFF)
     return sides
 
 
@@ -94,22 +96,17 @@ def door_graph(plan: Floorplan) -> tuple[dict[int, set[int]], set[int]]:
     lab, inst = plan.labels, plan.instances
     ids = np.unique(inst[inst > 0]).tolist()
     adj: dict[int, set[int]] = {i: set() for i in ids}
-    n, door_cc = cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)
-    if n > 1:
-        for rooms in _door_sides(door_cc, inst).values():
-            for a in rooms:
-                adj[a] |= rooms - {a}
+    for rooms in _door_sides(_components8(lab == sem.DOORWAY)[1], inst).values():
+        for a in rooms:
+            adj[a] |= rooms - {a}
     for a, b in ((inst[:, :-1], inst[:, 1:]), (inst[:-1, :], inst[1:, :])):
         touch = (a != b) & (a > 0) & (b > 0)
-        if touch.any():
-            for x, y in np.unique(np.stack([a[touch], b[touch]], 1).astype(np.int64), axis=0).tolist():
-                adj[x].add(y)
-                adj[y].add(x)
-    n, front_cc = cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)
+        for x, y in np.unique(np.stack([a[touch], b[touch]], 1).astype(np.int64), axis=0).tolist():
+            adj[x].add(y)
+            adj[y].add(x)
     front: set[int] = set()
-    if n > 1:
-        for rooms in _door_sides(front_cc, inst).values():
-            front |= rooms
+    for rooms in _door_sides(_components8(lab == sem.ENTRANCE_DOOR)[1], inst).values():
+        front |= rooms
     return adj, front
 
 
@@ -157,29 +154,13 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 FRONT_DISTANCE_CLASSES = (sem.BEDROOM, sem.KITCHEN, sem.BATHROOM, sem.BALCONY)
 
 
-def _footprint_bbox(labels: np.ndarray) -> tuple[int, int, int, int] | None:
-    """(row0, col0, row1, col1), end-exclusive, of the footprint's bounding box; None for an empty
-    footprint."""
-    foot = labels != sem.OUTSIDE
-    rows, cols = np.flatnonzero(foot.any(axis=1)), np.flatnonzero(foot.any(axis=0))
-    if rows.size == 0:
-        return None
-    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
-
-
-def _footprint_extent(labels: np.ndarray) -> tuple[int, int] | None:
-    """(height, width) of the footprint's bounding box; None for an empty footprint."""
-    box = _footprint_bbox(labels)
-    return None if box is None else (box[2] - box[0], box[3] - box[1])
-
-
 def footprint_offset(labels: np.ndarray) -> float:
     """Distance of the footprint bounding box's centre from the canvas centre, over the canvas's shorter side.
 
     0 for a centred plan (the R2V converter centres every plan); a plan placed at a random offset leaks no
     prior about where the building ends, a centred one does (the seen part tells where the rest lies).
     """
-    box = _footprint_bbox(labels)
+    box = footprint_box(labels)
     if box is None:
         return 0.0
     h, w = labels.shape
@@ -188,8 +169,8 @@ def footprint_offset(labels: np.ndarray) -> float:
 
 def footprint_aspect(labels: np.ndarray) -> float:
     """Long / short side of the footprint's bounding box (1 = square; real Japanese apartments are ~2)."""
-    extent = _footprint_extent(labels)
-    return float(max(extent) / min(extent)) if extent else 0.0
+    h, w = footprint_size(labels)
+    return float(max(h, w) / min(h, w)) if h else 0.0
 
 
 def front_distances(plan: Floorplan) -> dict[int, float]:
@@ -197,8 +178,8 @@ def front_distances(plan: Floorplan) -> dict[int, float]:
     door's, divided by the footprint bounding box's diagonal (0 = at the door, ~0.7 = the far end)."""
     lab, inst = plan.labels, plan.instances
     door = np.argwhere(lab == sem.ENTRANCE_DOOR)
-    extent = _footprint_extent(lab)
-    if door.size == 0 or extent is None:
+    extent = footprint_size(lab)
+    if door.size == 0 or not extent[0]:
         return {}
     diag = float(np.hypot(*extent))
     ids = inst.ravel()
@@ -249,16 +230,14 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
 
 
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
-    """Statistics of a set of plans (JSON-serialisable dict; see docs/sections/floorplans.md for keys)."""
+    """Statistics of a set of plans (JSON-serialisable dict; see docs/floorplans.md for keys)."""
     per_class: list[list[int]] = [[] for _ in sem.ROOM_CLASSES]
     area: list[list[float]] = [[] for _ in AREA_CLASSES]
     doors, front_doors, foot_frac, corners, deficit, totals = [], [], [], [], [], []
     structure: dict[str, list[float]] = {}
     digests = set()
-    n = 0
     sources: Counter[str] = Counter()
     for plan in plans:
-        n += 1
         sources[plan.source] += 1
         lab = plan.labels
         digests.add(hashlib.sha1(lab.tobytes() + str(lab.shape).encode()).hexdigest())
@@ -271,14 +250,14 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         foot_frac.append(foot / lab.size)
         for c in AREA_CLASSES:
             area[c].append(hist[c] / foot if foot else 0.0)
-        doors.append(cv2.connectedComponents((lab == sem.DOORWAY).astype(np.uint8), connectivity=8)[0] - 1)
-        front_doors.append(
-            cv2.connectedComponents((lab == sem.ENTRANCE_DOOR).astype(np.uint8), connectivity=8)[0] - 1)
+        doors.append(_components8(lab == sem.DOORWAY)[0] - 1)
+        front_doors.append(_components8(lab == sem.ENTRANCE_DOOR)[0] - 1)
         k, d = footprint_shape(lab)
         corners.append(k)
         deficit.append(d)
         for key, value in structure_stats(plan).items():
             structure.setdefault(key, []).append(value)
+    n = len(foot_frac)
     count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c]).items())}
                   for c in sem.ROOM_CLASSES}
     return {
@@ -306,10 +285,9 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
 def format_stats_table(stats: dict) -> str:
     """Human-readable table of `floorplan_stats` output."""
     lines = [f"plans: {stats['plans']} ({stats['distinct_plans']} distinct)  sources: "
-             + ", ".join(f"{k}={v}" for k, v in stats["sources"].items())]
-    lines.append("")
-    lines.append(f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  "
-                 "count histogram")
+             + ", ".join(f"{k}={v}" for k, v in stats["sources"].items()), "",
+             f"{'room class':<14}{'rooms/plan mean':>16}{'min':>6}{'max':>6}  {'area % footprint':>16}  "
+             "count histogram"]
     for name, s in stats["rooms_per_plan"].items():
         hist = " ".join(f"{k}:{v}" for k, v in stats["room_count_histogram"][name].items())
         lines.append(f"{name:<14}{s['mean']:>16.2f}{s['min']:>6.0f}{s['max']:>6.0f}  "
@@ -332,10 +310,9 @@ def format_stats_table(stats: dict) -> str:
     if "structure" in stats:
         lines.append("")
         for key, label in STRUCTURE_LABELS.items():
-            if key not in stats["structure"]:  # a class no plan has, or a JSON file from an older version
-                continue
-            s = stats["structure"][key]
-            lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
+            if key in stats["structure"]:  # absent: a class no plan has, or a JSON file from an older version
+                s = stats["structure"][key]
+                lines.append(f"{label:<34} mean {s['mean']:7.3f}  min {s['min']:7.3f}  max {s['max']:7.3f}")
         lines.append(f"{'plans with a corridor':<34} {100 * stats['plans_with_corridor']:.1f}%")
         hist = " ".join(f"{k}:{v}" for k, v in stats["depth_histogram"].items())
         lines.append(f"{'door-graph depth histogram':<34} {hist}")
