@@ -1,11 +1,12 @@
 """The tables of docs/results*.md, regenerated from the small result files committed under docs/runs/.
 
-``collect`` copies what a benchmark output folder holds of each run (result.json with its paths made
-relative to the folder, the training log metrics.csv) and the summaries of its navigation JSONs (not the
-per-episode records) into a folder under docs/runs/; ``table`` prints the prediction table of such a folder
-(every run's metrics on one split, in %, with the layout-bootstrap 95% CI of the headline) and, when there
-are navigation summaries, the navigation table. Every number in the docs' result tables is printed by this
-script from a committed file, so a reader can check it and a rerun can refresh it.
+``collect`` copies what a benchmark output folder holds of each run (result.json and its cross-source
+rows cross-<dataset>.json, with their paths made relative to the folder, the training log metrics.csv)
+and the summaries of its navigation JSONs (not the per-episode records) into a folder under docs/runs/;
+``table`` prints the prediction table of such a folder (every run's metrics on one split, in %, with the
+layout-bootstrap 95% CI of the headline) and, when there are navigation summaries, the navigation table.
+Every number in the docs' result tables is printed by this script from a committed file, so a reader can
+check it and a rerun can refresh it.
 
     python benchmarks/results_tables.py collect OUT docs/runs/NAME
     python benchmarks/results_tables.py nav RESULT.json... --dest docs/runs/NAME
@@ -52,8 +53,10 @@ def collect(out: Path, dest: Path) -> int:
         raise SystemExit(f"{out}/runs: no result.json found")
     dest.mkdir(parents=True, exist_ok=True)
     for path in runs:
-        result = {k: _relative(v, out) for k, v in json.loads(path.read_text()).items()}
-        (dest / f"{path.parent.name}.json").write_text(json.dumps(result, indent=1) + "\n")
+        for scored in (path, *sorted(path.parent.glob("cross-*.json"))):  # its own split, then cross-source
+            result = {k: _relative(v, out) for k, v in json.loads(scored.read_text()).items()}
+            suffix = "" if scored == path else "." + scored.stem
+            (dest / f"{path.parent.name}{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
         log = path.parent / "logs" / "metrics.csv"
         if log.is_file():
             shutil.copyfile(log, dest / f"{path.parent.name}.metrics.csv")
@@ -97,7 +100,7 @@ def prediction_rows(folder: Path, split: str) -> list[list[str]]:
     """One row per run of ``folder``: the PREDICTION_COLUMNS on ``split`` (val or test)."""
     prefix = "val_" if split == "val" else ""
     rows = []
-    for path in sorted(folder.glob("*.json")):
+    for path in sorted(folder.glob("*.json"), key=lambda p: (p.name.split(".")[0], ".cross-" in p.name)):
         if path.name.startswith("navigation-"):
             continue
         result = json.loads(path.read_text())
