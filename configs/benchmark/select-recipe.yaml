@@ -10,7 +10,8 @@ test: false
 trainer:
   max_steps: 2000
   val_check_interval: 1000
-drop_models:
+drop_models: [ObservedOnly, CopyObserved, FrequencyPrior, LayoutPrior]  # floors: select-input.yaml
+models:
   - name: PSPNet-unweighted  # BCE without the inverse-square-root class-frequency weights
     like: PSPNet
     init_args: {class_weights: null}
