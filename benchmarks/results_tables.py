@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -38,10 +39,26 @@ PREDICTION_COLUMNS = (
 )
 
 
-def _relative(value: Any, out: Path) -> Any:
-    """A path inside ``out`` written relative to it (no folder of the measuring machine in the docs)."""
-    if isinstance(value, str) and value.startswith(str(out) + "/"):
-        return value[len(str(out)) + 1:]
+#: An absolute path in free text (results.md, results.csv): a slash-led run of path characters.
+_ABSOLUTE = re.compile(r"(?<![\w.:/])/[\w.@+-]+(?:/[\w.@+-]+)*")
+
+
+def _portable_path(text: str, out: Path | None = None) -> str:
+    """An absolute path without the measuring machine's folders: relative to the benchmark output ``out``
+    when inside it, else from its first ``runs/`` component on, else its last component."""
+    if out is not None and (text == str(out) or text.startswith(str(out) + "/")):
+        return text[len(str(out)) + 1:] or "."
+    return text[text.index("/runs/") + 1:] if "/runs/" in text else Path(text).name
+
+
+def _portable(value: Any, out: Path | None = None) -> Any:
+    """``value`` (a JSON value, recursively) with every absolute path made portable (`_portable_path`)."""
+    if isinstance(value, dict):
+        return {k: _portable(v, out) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_portable(v, out) for v in value]
+    if isinstance(value, str) and value.startswith("/"):
+        return _portable_path(value, out)
     return value
 
 
@@ -54,7 +71,7 @@ def collect(out: Path, dest: Path) -> int:
     dest.mkdir(parents=True, exist_ok=True)
     for path in runs:
         for scored in (path, *sorted(path.parent.glob("cross-*.json"))):  # its own split, then cross-source
-            result = {k: _relative(v, out) for k, v in json.loads(scored.read_text()).items()}
+            result = _portable(json.loads(scored.read_text()), out)
             suffix = "" if scored == path else "." + scored.stem
             (dest / f"{path.parent.name}{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
         log = path.parent / "logs" / "metrics.csv"
@@ -64,20 +81,9 @@ def collect(out: Path, dest: Path) -> int:
     collect_navigation([n for n in navs if not n.name.endswith(".key.json")], dest)
     for name in ("results.csv", "results.md"):
         if (out / name).is_file():
-            shutil.copyfile(out / name, dest / name)
+            text = _ABSOLUTE.sub(lambda m: _portable_path(m.group(0), out), (out / name).read_text())
+            (dest / name).write_text(text)
     return len(runs)
-
-
-def _portable(value: Any) -> Any:
-    """Absolute paths in a navigation config, without the measuring machine's folders: from their first
-    ``runs/`` component on, else the file name."""
-    if isinstance(value, dict):
-        return {k: _portable(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_portable(v) for v in value]
-    if isinstance(value, str) and value.startswith("/"):
-        return value[value.index("/runs/") + 1:] if "/runs/" in value else Path(value).name
-    return value
 
 
 def collect_navigation(files: list[Path], dest: Path) -> None:

@@ -189,8 +189,10 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
               "val_canvas_miou": 0.25, "val_canvas_miou_ci_low": 0.2, "val_canvas_miou_ci_high": 0.3,
               "val_inside_pa_relaxed": 0.5, "val_inside_relaxed_dropped": 0.3, "canvas_miou": 0.21}
     (run / "result.json").write_text(json.dumps(result))
-    crossed = {**result, "name": "PSP (trained on main, tested on real)", "val_canvas_miou": 0.125}
+    crossed = {**result, "name": "PSP (trained on main, tested on real)", "val_canvas_miou": 0.125,
+               "key": {"test_data": "/elsewhere/plans/real-data"}}
     (run / "cross-real.json").write_text(json.dumps(crossed))
+    (out / "results.md").write_text(f"- command: `benchmark --out {out} --set data.r2v_dir=/mnt/r2v`, 1/2\n")
     (out / "navigation").mkdir()
     steps = {"mean": 40.0, "low": 35.0, "high": 45.0}
     summary = {"policies": {"frontier": {"overall": {"steps": steps}},
@@ -213,7 +215,9 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
     (head, rows), (nav_head, nav_rows) = _tables(capsys.readouterr().out)
     assert rows[0][:3] == ["PSP", "12", "25.0 [20.0, 30.0]"] and "50.0 (30.0)" in rows[0]
     assert rows[1][0] == "PSP (trained on main, tested on real)" and rows[1][2].startswith("12.5 ")
-    assert json.loads((dest / "PSP-seed0.cross-real.json").read_text())["checkpoint"].startswith("runs/")
+    kept_cross = json.loads((dest / "PSP-seed0.cross-real.json").read_text())
+    assert kept_cross["checkpoint"].startswith("runs/") and kept_cross["key"]["test_data"] == "real-data"
+    assert (dest / "results.md").read_text() == "- command: `benchmark --out . --set data.r2v_dir=r2v`, 1/2\n"
     assert nav_rows[1][1:5] == ["semsight", "30.0 [35.0, 45.0]", "-10.0 [-14.0, -6.0]", "50.0 [40.0, 60.0]"]
     assert tables.main(["table", str(dest), "--split", "test"]) == 0  # the test metrics are there too
     assert tables.main(["table", str(tmp_path / "docs"), "--split", "val"]) == 1
