@@ -481,7 +481,8 @@ def _data_text(d: dict[str, Any], data_dir: Path) -> str:
     return (f"{sum(counts.values())} {d['source']}{f' ({gen})' if gen else ''} layouts "
             f"({counts['train']} train / {counts['val']} val / {counts['test']} test, seed {d['seed']}), "
             f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, "
-            f"{frame.kind} frame on a {frame.canvas} px canvas")
+            f"{frame.kind} frame on a {frame.canvas} px canvas"
+            + (f", placements jittered by up to {frame.jitter} px" if frame.jitter else ""))
 
 
 def _device_text() -> str:

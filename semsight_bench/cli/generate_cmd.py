@@ -117,8 +117,8 @@ def run(args: argparse.Namespace) -> int:
     from semsight_bench.floorplans.frame import FrameConfig  # lazy: numba (~0.7 s)
 
     sim = sim_config_from_args(args)
-    frame = FrameConfig.from_dict({"kind": args.frame, **({"canvas": args.canvas} if args.canvas else {}),
-                                   **({"jitter": args.jitter} if args.jitter else {})})
+    frame = FrameConfig.from_dict({"kind": args.frame, "jitter": args.jitter,
+                                   **({"canvas": args.canvas} if args.canvas else {})})
     kwargs = dict(source=args.source, seed=args.seed, splits=_parse_splits(args.splits),
                   layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
                   frame=frame.to_dict())
