@@ -1,16 +1,9 @@
-"""torch helpers and single-purpose torchmetrics classes for the unexplored-pixel metrics.
+"""torch helpers of `ForesightMetrics` (`lightning.foresight_metrics`), the unexplored-pixel metric.
 
-The protocol-v3 umbrella metric (both regions, layout-bootstrap intervals) is
-``semsight_bench.lightning.foresight_metrics.ForesightMetrics``; it reuses the helpers here. The
-component classes below score the pixels they are given (unexplored, optionally restricted by
-``mask``: pass ``labels != outside`` for the ``inside`` region).
-
-Every state of these classes is reduced by sum, so the metrics are correct under DDP (and mergeable
-with ``Metric.merge_state``): confusion matrices (int64), SC sum/count, calibration bin sums. Torch
-paths avoid weighted ``bincount``/``scatter_add`` on accelerators (non-deterministic there). SC
-moves the argmax maps to CPU and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
-Final values are derived from the summed states with the functional NumPy forms. Sum states of
-probabilities are float64 (not supported on Apple MPS).
+Each helper computes a sum state (confusion matrices, calibration bins, P_q histograms) so that the
+metric is correct under DDP and mergeable with ``Metric.merge_state``. Torch paths avoid weighted
+``bincount``/``scatter_add`` on accelerators (non-deterministic there). SC moves the argmax maps to CPU
+and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
 """
 
 from __future__ import annotations
@@ -22,11 +15,10 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from semsight_bench.metrics import functional as fn
-from semsight_bench.semantics import NUM_CLASSES, ROOM_CLASSES
+from semsight_bench.semantics import ROOM_CLASSES
 
-__all__ = ["ConfusionMatrixMetric", "StructuralConsistencyMetric", "TargetCalibrationMetric",
-           "boundary_mask_torch", "calibration_sums_torch", "confusion_matrix_torch",
-           "per_sample_confusion_torch", "pq_histogram_torch"]
+__all__ = ["boundary_mask_torch", "calibration_sums_torch", "per_sample_confusion_torch",
+           "pq_histogram_torch", "target_logits_2d"]
 
 
 # ----------------------------------------------------------------------------- torch helpers
@@ -94,14 +86,6 @@ def boundary_mask_torch(labels: Tensor, tolerance: int, use_pool: bool | None = 
     hi = F.max_pool2d(x, k, stride=1, padding=tolerance)
     lo = -F.max_pool2d(-x, k, stride=1, padding=tolerance)
     return (hi != lo).squeeze(1)
-
-
-def confusion_matrix_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_classes: int) -> Tensor:
-    """(C,C) int64 ``cm[gt, pred]`` over ``valid`` pixels (unweighted bincount: deterministic)."""
-    code = labels.long() * num_classes + pred.long()
-    code = torch.where(valid, code, torch.full_like(code, num_classes * num_classes))
-    counts = torch.bincount(code.reshape(-1), minlength=num_classes * num_classes + 1)
-    return counts[: num_classes * num_classes].reshape(num_classes, num_classes)
 
 
 def per_sample_confusion_torch(pred: Tensor, labels: Tensor, valid: Tensor, num_classes: int) -> Tensor:
@@ -190,22 +174,7 @@ def _sc_sum(pred: Tensor, labels: Tensor, explored: Tensor, min_area: int, adjac
     return float(np.sum(fn.structural_consistency(p, g, e, min_area, adjacency_px)))
 
 
-def _as_tensor(value: float, like: Tensor) -> Tensor:
-    return torch.tensor(value, dtype=torch.float32, device=like.device)
-
-
-def _pixel_results(cm: Tensor, cm_relaxed: Tensor | None, classes=ROOM_CLASSES) -> dict[str, Tensor]:
-    cm_np = cm.detach().cpu().numpy()
-    out = {"pa": fn.pixel_accuracy(cm_np), "fwiou": fn.fwiou(cm_np)}
-    if cm_relaxed is not None:
-        rel = cm_relaxed.detach().cpu().numpy()
-        out["pa_relaxed"] = fn.pixel_accuracy(rel)
-        out["fwiou_relaxed"] = fn.fwiou(rel)
-    out.update(fn.per_class_scores(cm_np, classes))
-    return {k: _as_tensor(v, cm) for k, v in out.items()}
-
-
-# ----------------------------------------------------------------------------- metrics
+# ----------------------------------------------------------------------------- base class
 class _FixedDtypeMetric(Metric):
     """Metric whose states keep the dtype they were declared with.
 
@@ -227,111 +196,3 @@ class _FixedDtypeMetric(Metric):
                     this._defaults[name] = this._defaults[name].to(dtype)
                     setattr(this, name, getattr(this, name).to(dtype))
         return this
-
-
-class ConfusionMatrixMetric(_FixedDtypeMetric):
-    """Unexplored-pixel confusion matrices, strict and relaxed; computes PA, FWIoU and per-class P/R/F1."""
-
-    is_differentiable = False
-    higher_is_better = True
-    full_state_update = False
-
-    def __init__(
-        self, num_classes: int = NUM_CLASSES, tolerance: int = 2, validate_args: bool = True, **kwargs
-    ):
-        super().__init__(**kwargs)
-        if tolerance < 0:
-            raise ValueError(f"tolerance must be >= 0, got {tolerance}")
-        self.num_classes = num_classes
-        self.tolerance = tolerance
-        self.validate_args = validate_args
-        zeros = torch.zeros(num_classes, num_classes, dtype=torch.int64)
-        self.add_state("cm", default=zeros.clone(), dist_reduce_fx="sum")
-        self.add_state("cm_relaxed", default=zeros.clone(), dist_reduce_fx="sum")
-
-    def update(self, pred: Tensor, labels: Tensor, explored: Tensor, mask: Tensor | None = None) -> None:
-        """pred: (B,C,H,W) logits or (B,H,W) classes; labels (B,H,W); explored (B,H,W); optional mask."""
-        _check_maps(labels, explored, mask)
-        labels = labels.to(self.cm.device).long()
-        pred = _pred_labels(pred.to(self.cm.device), labels, self.num_classes)
-        if self.validate_args:
-            _check_values(labels, self.num_classes)
-            _check_values(pred, self.num_classes)
-        valid = _valid_mask(explored.to(labels.device), None if mask is None else mask.to(labels.device))
-        self.cm += confusion_matrix_torch(pred, labels, valid, self.num_classes)
-        relaxed = valid & ~boundary_mask_torch(labels, self.tolerance)
-        self.cm_relaxed += confusion_matrix_torch(pred, labels, relaxed, self.num_classes)
-
-    def compute(self) -> dict[str, Tensor]:
-        """pa, fwiou, pa_relaxed, fwiou_relaxed, precision_/recall_/f1_<room class>."""
-        return _pixel_results(self.cm, self.cm_relaxed)
-
-
-class StructuralConsistencyMetric(_FixedDtypeMetric):
-    """Mean per-sample SC (typed room-adjacency multiset Jaccard) of the completed maps."""
-
-    is_differentiable = False
-    higher_is_better = True
-    full_state_update = False
-
-    def __init__(self, min_area: int = 16, adjacency_px: int = 4, num_classes: int = NUM_CLASSES, **kwargs):
-        super().__init__(**kwargs)
-        if min_area < 1 or adjacency_px < 0:
-            raise ValueError(f"need min_area >= 1 and adjacency_px >= 0, got {min_area}, {adjacency_px}")
-        self.min_area = min_area
-        self.adjacency_px = adjacency_px
-        self.num_classes = num_classes
-        self.add_state("sc_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("sc_count", default=torch.tensor(0, dtype=torch.int64), dist_reduce_fx="sum")
-
-    def update(self, pred: Tensor, labels: Tensor, explored: Tensor) -> None:
-        """pred: (B,C,H,W) logits or (B,H,W) classes; labels (B,H,W); explored (B,H,W)."""
-        _check_maps(labels, explored, None)
-        pred = _pred_labels(pred, labels.to(pred.device), self.num_classes)
-        self.sc_sum += _sc_sum(pred, labels, explored, self.min_area, self.adjacency_px)
-        self.sc_count += labels.shape[0]
-
-    def compute(self) -> Tensor:
-        """Mean SC over all samples seen (NaN before any update)."""
-        n = int(self.sc_count)
-        return _as_tensor(float(self.sc_sum) / n if n else float("nan"), self.sc_sum)
-
-
-class TargetCalibrationMetric(_FixedDtypeMetric):
-    """Binary ECE (equal-width bins) and Brier score of sigmoid(target logits) on unexplored pixels."""
-
-    is_differentiable = False
-    higher_is_better = False
-    full_state_update = False
-
-    def __init__(self, bins: int = 15, **kwargs):
-        super().__init__(**kwargs)
-        if bins < 1:
-            raise ValueError(f"bins must be >= 1, got {bins}")
-        self.bins = bins
-        self.add_state("bin_count", default=torch.zeros(bins, dtype=torch.int64), dist_reduce_fx="sum")
-        self.add_state("bin_prob", default=torch.zeros(bins, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("bin_target", default=torch.zeros(bins, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("brier_sum", default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
-
-    def update(self, target_logits: Tensor, labels: Tensor, explored: Tensor, query: Tensor,
-               mask: Tensor | None = None) -> None:
-        """target_logits (B,1,H,W) or (B,H,W); labels (B,H,W); explored (B,H,W); query (B,); optional mask."""
-        _check_maps(labels, explored, mask)
-        dev = self.bin_count.device
-        labels = labels.to(dev)
-        prob, target = _target_inputs(target_logits.to(dev), labels, query.to(dev))
-        valid = _valid_mask(explored.to(dev), None if mask is None else mask.to(dev))
-        count, sum_p, sum_y, brier = calibration_sums_torch(prob, target, valid, self.bins)
-        self.bin_count += count
-        self.bin_prob += sum_p
-        self.bin_target += sum_y
-        self.brier_sum += brier
-
-    def compute(self) -> dict[str, Tensor]:
-        """ece, brier (NaN before any evaluated pixel)."""
-        count = self.bin_count.detach().cpu().numpy()
-        ece = fn.calibration_from_bins(count, self.bin_prob.cpu().numpy(), self.bin_target.cpu().numpy())
-        n = int(count.sum())
-        brier = float(self.brier_sum) / n if n else float("nan")
-        return {"ece": _as_tensor(ece, self.bin_prob), "brier": _as_tensor(brier, self.bin_prob)}

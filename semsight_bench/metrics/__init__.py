@@ -1,7 +1,7 @@
 """Evaluation metrics (docs/metrics.md): the functional NumPy forms, the layout bootstrap and the key names
 (``canvas/<metric>``, ``inside/<metric>``, ``explored_pq_mean``, ``<region>/<metric>_ci_low``). The
-torchmetrics classes that accumulate them over a split are in the Lightning layer,
-`semsight_bench.lightning.foresight_metrics` and `semsight_bench.lightning.torch_metrics`."""
+torchmetrics class that accumulates them over a split is in the Lightning layer,
+`semsight_bench.lightning.foresight_metrics.ForesightMetrics`."""
 
 from semsight_bench.metrics import bootstrap, functional
 from semsight_bench.metrics.keys import (

@@ -1,7 +1,7 @@
 """Functional (NumPy/OpenCV) forms of the unexplored-region metrics (docs/metrics.md).
 
-These functions are the reference semantics: the torchmetrics classes in
-``semsight_bench.lightning.torch_metrics`` accumulate exactly these quantities (the pixel metrics
+These functions are the reference semantics: the torchmetrics class ``ForesightMetrics``
+(``semsight_bench.lightning``) accumulates exactly these quantities (the pixel metrics
 and the calibration sums in torch, SC through :func:`structural_consistency` on CPU).
 
 Conventions

@@ -11,9 +11,6 @@ from torchmetrics.utilities.data import dim_zero_cat, dim_zero_sum
 from semsight_bench.errors import UserError
 from semsight_bench.lightning.foresight_metrics import ForesightMetrics
 from semsight_bench.lightning.torch_metrics import (
-    ConfusionMatrixMetric,
-    StructuralConsistencyMetric,
-    TargetCalibrationMetric,
     _argmax_channels,
     boundary_mask_torch,
     calibration_sums_torch,
@@ -36,12 +33,6 @@ CI_KEYS = [f"{r}/{m}_{s}" for r in ("inside", "canvas")
            for s in ("ci_low", "ci_high")]
 EXPECTED_KEYS = [f"{r}/{k}" for r in ("inside", "canvas") for k in REGION_KEYS] + ["explored_pq_mean"]
 EXPECTED_KEYS += CI_KEYS
-#: v1 key -> v2 canvas key (the canvas numbers are the version-1 numbers)
-V1_KEYS = ["pa", "fwiou", "pa_relaxed", "fwiou_relaxed", "sc", "ece", "brier"] + [
-    f"{k}_{CLASS_NAMES[c]}" for c in ROOM_CLASSES for k in ("precision", "recall", "f1")
-]
-V1_TO_CANVAS = {k: "canvas/" + {"ece": "pq_ece", "brier": "pq_brier"}.get(k, k) for k in V1_KEYS}
-
 
 def make_batch(seed: int, b: int = 3, size: int = 48, block: int = 8):
     """Random room-like labels (about a third outside), logits that mostly agree, explored masks, queries."""
@@ -178,22 +169,20 @@ def test_foresight_matches_numpy_reference(seed):
         assert 0.0 <= bounds[region] < 5e-3
 
 
-def test_canvas_is_version_1_and_inside_ignores_outside_pixels():
-    """canvas = the v1 computation (all unexplored pixels); inside = v1 restricted by
-    ``labels != outside``."""
+def test_inside_is_canvas_restricted_and_ignores_outside_pixels():
+    """canvas = all unexplored pixels; inside = the canvas computation restricted by ``labels != outside``."""
     batch = make_batch(9)
     gl, tl, labels, explored, query = batch
     m = ForesightMetrics()
     m.update(*batch)
     out = m.compute()
-    for mask, region in ((None, "canvas"), (labels != OUTSIDE, "inside")):
-        cmm, cal = ConfusionMatrixMetric(), TargetCalibrationMetric()
-        cmm.update(gl, labels, explored, mask=mask)
-        cal.update(tl, labels, explored, query, mask=mask)
-        v1 = {**cmm.compute(), **cal.compute()}
-        for k in v1:
-            key = f"{region}/" + {"ece": "pq_ece", "brier": "pq_brier"}.get(k, k)
-            assert float(out[key]) == pytest.approx(float(v1[k]), abs=1e-6, nan_ok=True), key
+    inside = ForesightMetrics()
+    inside.update(*batch, mask=labels != OUTSIDE)
+    restricted = inside.compute()
+    for k in REGION_KEYS:  # inside = canvas restricted to labels != outside (SC: whole maps)
+        if k != "sc":
+            assert float(out[f"inside/{k}"]) == pytest.approx(float(restricted[f"canvas/{k}"]), abs=1e-6,
+                                                               nan_ok=True), k
     # predictions at unexplored *outside* pixels change canvas scores but no inside score
     gl2, tl2 = gl.clone(), tl.clone()
     out_px = (labels == OUTSIDE) & ~explored
@@ -246,24 +235,6 @@ def test_ranking_accuracy_on_a_larger_pooled_split():
         ref = np_region_reference(gl, tl, labels, explored, query, region)
         for k in ("pq_auc", "pq_ap"):
             assert float(out[f"{region}/{k}"]) == pytest.approx(ref[f"{region}/{k}"], abs=1e-3), (region, k)
-
-
-def test_component_metrics_agree_with_umbrella():
-    batch = make_batch(3)
-    gl, tl, labels, explored, query = batch
-    full = ForesightMetrics()
-    full.update(*batch)
-    ref = full.compute()
-    cmm, scm, cal = ConfusionMatrixMetric(), StructuralConsistencyMetric(), TargetCalibrationMetric()
-    cmm.update(gl, labels, explored)
-    scm.update(gl, labels, explored)
-    cal.update(tl[:, 0], labels, explored, query)  # (B,H,W) target logits are accepted too
-    parts = {**cmm.compute(), "sc": scm.compute(), **cal.compute()}
-    for k in V1_KEYS:  # component metrics use the torch path, the umbrella the fused CPU pass
-        assert float(parts[k]) == pytest.approx(float(ref[V1_TO_CANVAS[k]]), abs=1e-6, nan_ok=True), k
-    cmm2 = ConfusionMatrixMetric()
-    cmm2.update(gl.argmax(1), labels, explored)  # class maps instead of logits
-    assert torch.equal(cmm2.cm, cmm.cm)
 
 
 def test_perfect_and_all_wrong():
@@ -378,16 +349,9 @@ def test_sum_reduction_two_ranks():
     for k in EXPECTED_KEYS:
         assert float(merged[k]) == pytest.approx(float(ref[k]), abs=1e-6), k
         assert float(out_summed[k]) == pytest.approx(float(ref[k]), abs=1e-6), k
-    for metric in (
-        ForesightMetrics(),
-        ConfusionMatrixMetric(),
-        StructuralConsistencyMetric(),
-        TargetCalibrationMetric(),
-    ):
-        reductions = dict(metric._reductions)
-        if isinstance(metric, ForesightMetrics):  # the per-layout rows are concatenated, the rest summed
-            assert reductions.pop("layout_rows") is dim_zero_cat
-        assert reductions and all(fx is dim_zero_sum for fx in reductions.values())
+    reductions = dict(ForesightMetrics()._reductions)
+    assert reductions.pop("layout_rows") is dim_zero_cat  # per-layout rows concatenated, the rest summed
+    assert reductions and all(fx is dim_zero_sum for fx in reductions.values())
 
 
 def test_reset_and_empty():
