@@ -161,27 +161,40 @@ def _region_table(agg: Mapping[str, Mapping[str, tuple[float, float, int]]], nam
     return markdown_table(head, body)
 
 
-def prediction_tables(rows: Sequence[Mapping[str, Any]]) -> str:
+def _val_view(row: Mapping[str, Any]) -> dict[str, Any]:
+    """The row with its whole-validation-split scores as its metric keys (``val_x`` -> ``x``)."""
+    scores = {k.removeprefix("val_"): v for k, v in row.items() if k.startswith("val_")}
+    return {"name": row["name"], "model": row.get("model", ""), "train_seconds": row.get("train_seconds"),
+            **scores}
+
+
+def prediction_tables(rows: Sequence[Mapping[str, Any]], split: str = "test") -> str:
     """Markdown: the canvas headline (mIoU and F1 per room class, 95% CIs), the inside diagnostics, inside F1
-    per room class, then the other canvas scores; every table has a row per predictor, floors included."""
-    tables = (HEADLINE_COLUMNS, INSIDE_COLUMNS, INSIDE_F1_COLUMNS, CANVAS_COLUMNS)
+    per room class, then the other canvas scores; every table has a row per predictor, floors included.
+    ``split="val"`` tables the whole-validation-split scores (a selection run, whose test split is unread)."""
+    headline = HEADLINE_COLUMNS
+    if split == "val":
+        rows = [_val_view(r) for r in rows]
+        headline = tuple(c for c in HEADLINE_COLUMNS if not c[0].startswith("val_"))
+    where = {"test": "test split", "val": "validation split"}[split]
+    tables = (headline, INSIDE_COLUMNS, INSIDE_F1_COLUMNS, CANVAS_COLUMNS)
     agg = aggregate(rows, [k for cols in tables for k in _keys_of(cols)] + ["train_seconds"])
     names = list(dict.fromkeys(str(r["name"]) for r in rows))
+    val_note = " val mIoU: the whole validation split." if split == "test" else ""
     return "\n".join([
-        "### Headline: every unexplored pixel (canvas), room mIoU and F1 per room class (test split)", "",
+        f"### Headline: every unexplored pixel (canvas), room mIoU and F1 per room class ({where})", "",
         "A room predicted where the ground truth is outside counts as a false positive. [95% CI]: "
-        "bootstrap over test layouts (a layout's frames resampled together); with several seeds, ± is "
-        "the std over seeds and the bounds are the seeds' mean bounds. val mIoU: the whole validation "
-        "split. " + _floors_note(rows), "",
-        _region_table(agg, names, HEADLINE_COLUMNS, extra_time=True), "",
-        "### Inside the building: unexplored pixels with ground truth != outside (diagnostics, test split)",
+        f"bootstrap over {split} layouts (a layout's frames resampled together); with several seeds, ± is "
+        f"the std over seeds and the bounds are the seeds' mean bounds.{val_note} " + _floors_note(rows), "",
+        _region_table(agg, names, headline, extra_time=True), "",
+        f"### Inside the building: unexplored pixels with ground truth != outside (diagnostics, {where})",
         "",
         "PA relaxed is the figure compared with the paper; relaxed dropped is the share of inside pixels the "
         "2 px boundary relaxation leaves out of it.", "",
         _region_table(agg, names, INSIDE_COLUMNS, extra_time=False), "",
-        "### Inside the building: F1 per room class (test split)", "",
+        f"### Inside the building: F1 per room class ({where})", "",
         _region_table(agg, names, INSIDE_F1_COLUMNS, extra_time=False), "",
-        "### Whole canvas: the other scores (most unexplored pixels are outside; test split)", "",
+        f"### Whole canvas: the other scores (most unexplored pixels are outside; {where})", "",
         _region_table(agg, names, CANVAS_COLUMNS, extra_time=False), "",
     ])
 

@@ -438,6 +438,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
         _say("figures")
         figs = figures_fn(cfg, data_dir, paths, main_results)
     csv_rows = [{k: v for k, v in r.items() if k not in ("fingerprint", "key")} for r in results + crossed]
+    split = "test" if cfg.test else "val"
+    split_name = {"test": "test split", "val": "validation split"}[split]
     write_csv(paths.out / "results.csv", csv_rows)
     md = [f"# Benchmark results: {cfg.name}", "",
           f"- command: `semsight-bench benchmark --config {cfg.source_path} --out {paths.out}"
@@ -448,14 +450,16 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
           f"{_device_text()}",
           f"- precision: {precision_line}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
-          f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: the test "
-          "split in the tables, the whole validation split in the val_ columns of results.csv; 95% CIs by "
-          f"bootstrap over test layouts ({bootstrap.DRAWS} draws, seed {bootstrap.SEED}); ± = std over seeds",
-          "",
-          prediction_tables([_in_source_row(r) for r in results])]
+          f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: "
+          + ("the test split in the tables, the whole validation split in the val_ columns of results.csv"
+             if cfg.test else "a selection run: the whole validation split in the tables (the test split "
+             "is unread)")
+          + f"; 95% CIs by bootstrap over layouts ({bootstrap.DRAWS} draws, seed {bootstrap.SEED}); ± = std "
+          "over seeds", "",
+          prediction_tables([_in_source_row(r) for r in results], split)]
     if crossed:
-        md += ["## Cross-source: each model tested on the other datasets' test splits", "",
-               prediction_tables(crossed)]
+        md += [f"## Cross-source: each model scored on the other datasets' {split_name}s", "",
+               prediction_tables(crossed, split)]
     if nav:
         md.append(navigation_table(nav))
     if figs:

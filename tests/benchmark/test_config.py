@@ -144,6 +144,9 @@ def test_aggregate_and_tables(tmp_path):
     assert "| B | 1 | 10.0 | 20.0 | – |" in inside and "relaxed dropped %" in inside
     assert all("| LayoutPrior |" in t for t in (head, inside, inside_f1, canvas))  # the floor: every table
     assert "| A | 2 | – | – | – | 80.0 ± 14.1 |" in canvas and "| B | 1 | – | – | – | 30.0 |" in canvas
+    val_md = prediction_tables(rows, split="val")  # a selection run: the val_ scores are the tables
+    assert "(validation split)" in val_md and "test split" not in val_md and "val mIoU" not in val_md
+    assert "| A | 2 | 55.0 ± 7.1 | – | – | – | – | – | – | 11 ± 1 |" in val_md
     nav = navigation_table({"frontier": {"steps": {"mean": 50, "low": 40, "high": 60, "n": 3}}})
     assert "50.0 [40.0, 60.0]" in nav and "bootstrap over layouts" in nav
     p = write_csv(tmp_path / "r.csv", rows)

@@ -177,6 +177,9 @@ def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
     for run_dir in (tmp_path / "out" / "runs").iterdir():
         result = json.loads((run_dir / "result.json").read_text())
         assert "val_canvas_miou" in result and "canvas_miou" not in result
+    md = (tmp_path / "out" / "results.md").read_text()  # its tables hold the validation scores
+    assert "(validation split)" in md and "(test split)" not in md and "the test split is unread" in md
+    assert not any(line.split(" | ")[2:3] == ["–"] for line in md.splitlines() if line.startswith("| PSP"))
     bad = {**cfg, "navigation": TINY["navigation"]}
     path.write_text(yaml.safe_dump(bad))
     assert main(["benchmark", "--config", str(path), "--out", str(tmp_path / "out2")]) == 2
