@@ -419,8 +419,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
     paths.out.mkdir(parents=True, exist_ok=True)
     precision_line = f"{choice.value} ({choice.reason}); {machine_precision.detect_machine().describe()}"
     _say(f"precision: {precision_line}")
-    _write_yaml(paths.out / "config.yaml", cfg.resolved())
     data_dirs = prepare_all_data(cfg, paths)
+    _write_yaml(paths.out / "config.yaml", cfg.resolved())  # after the data stage: a failed one writes none
     data_dir = data_dirs[MAIN_DATA]
     runs = cfg.runs()
     results, crossed = [], []

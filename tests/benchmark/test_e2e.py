@@ -100,6 +100,14 @@ def test_benchmark_bad_config_is_one_line_error(tmp_path, capsys):
     unknown.write_text(yaml.safe_dump({**TINY, "models": [{"class_path": "NoSuchNet"}]}))
     assert main(["benchmark", "--config", str(unknown), "--out", str(tmp_path / "o2")]) == 2
     assert "NoSuchNet" in capsys.readouterr().err
+    # a config that passes validation but fails at the data stage (a folder without any R2V plan)
+    (tmp_path / "empty").mkdir()
+    no_plans = tmp_path / "no_plans.yaml"
+    no_plans.write_text(yaml.safe_dump({**TINY, "data": {"source": "r2v", "r2v_dir": str(tmp_path / "empty"),
+                                                         "splits": [0.8, 0.1, 0.1]}}))
+    assert main(["benchmark", "--config", str(no_plans), "--out", str(tmp_path / "o3")]) == 2
+    assert "no .txt plan files" in capsys.readouterr().err
+    assert not (tmp_path / "o3" / "config.yaml").exists()  # the config of outputs that were not made
 
 
 @pytest.mark.parametrize("kinds", ["fig3"])
