@@ -311,14 +311,16 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
     path = paths.run_dir(run) / f"cross-{test_name}.json"
     key = {"run": result["fingerprint"], "test_data": str(test_dir.resolve()),
            "metrics_version": PROTOCOL_VERSION, "test": cfg.test}
+    name = f"{run.name} (trained on {_dataset_label(cfg, run.train_data)}, tested on " \
+           f"{_dataset_label(cfg, test_name)})"
     if path.is_file():
         old = json.loads(path.read_text())
         if old.get("key") == key:
-            return old
+            return {**old, "name": name}
     _say(f"{run.run_id}: scoring on the {test_name} validation split"
          + (" and test split" if cfg.test else "") + f" (trained on {run.train_data})")
     scores = _score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"], paths.run_dir(run))
-    row = {"name": f"{run.name} (trained on {run.train_data}, tested on {test_name})", "run_id": run.run_id,
+    row = {"name": name, "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
            "checkpoint": result["checkpoint"], "key": key, **scores}
@@ -467,6 +469,11 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
     atomic_write_bytes(paths.out / "results.md", "\n".join(md).encode())
     _say(f"done: {paths.out / 'results.md'}")
     return paths.out / "results.md"
+
+
+def _dataset_label(cfg: BenchmarkConfig, name: str) -> str:
+    """A dataset as the tables name it: ``main`` (the ``data`` section) with its source, others by name."""
+    return f"{MAIN_DATA} ({cfg.data['source']})" if name == MAIN_DATA else name
 
 
 def _in_source_row(result: dict[str, Any]) -> dict[str, Any]:

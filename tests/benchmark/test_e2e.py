@@ -153,8 +153,9 @@ def test_benchmark_cross_source_rows(tmp_path, monkeypatch):
     assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
     md = (out / "results.md").read_text()
     assert "(corridor) layouts" in md and "(lifull) layouts" in md
-    for row in ("PSP (trained on main, tested on old)", "PSP-old (trained on old, tested on main)",
-                "LayoutPrior (trained on main, tested on old)", "PSP-old (trained and tested on old)"):
+    src = "main (procedural)"  # the data section, named with its source
+    for row in (f"PSP (trained on {src}, tested on old)", f"PSP-old (trained on old, tested on {src})",
+                f"LayoutPrior (trained on {src}, tested on old)", "PSP-old (trained and tested on old)"):
         assert f"| {row} |" in md
     old = json.loads((out / "runs/PSP-old-seed0/result.json").read_text())
     assert old["train_data"] == "old" and "data-old" in yaml.safe_load(
