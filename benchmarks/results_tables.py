@@ -133,16 +133,20 @@ def _ci(d: dict[str, Any] | None, scale: float = 1.0) -> str:
     return f"{d['mean'] * scale:.1f}" + ("" if low is None else f" [{low * scale:.1f}, {high * scale:.1f}]")
 
 
+NAV_HEADER = ["job", "split", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"]
+
+
 def navigation_rows(folder: Path) -> list[list[str]]:
-    """One row per (job, policy) of the navigation summaries in ``folder``."""
+    """One row per (job, policy) of the navigation summaries in ``folder``, with its episodes' split."""
     rows = []
     for path in sorted(folder.glob("navigation-*.json")):
-        summary = json.loads(path.read_text())["summary"]
+        record = json.loads(path.read_text())
+        summary, split = record["summary"], record.get("config", {}).get("split", "-")
         paired = summary.get("paired_vs_frontier", {})
         for policy, s in summary["policies"].items():
             overall = s["overall"]
             diff = (paired.get(policy) or {}).get("steps_difference")
-            rows.append([path.stem.removeprefix("navigation-"), policy, _ci(overall.get("steps")),
+            rows.append([path.stem.removeprefix("navigation-"), split, policy, _ci(overall.get("steps")),
                          _ci(diff), _ci(overall.get("spl"), 100.0), _ci(overall.get("steps_to_reach"))])
     return rows
 
@@ -171,8 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     nav = navigation_rows(args.folder)
     if not rows and nav:
         print("navigation (mean [95% CI by bootstrap over layouts])\n")
-        print(markdown(["job", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"], nav,
-                       [False, False, True, True, True, True]))
+        print(markdown(NAV_HEADER, nav, [False, False, False, True, True, True, True]))
         return 0
     if not rows:
         print(f"{args.folder}: no run scored on {args.split}", file=sys.stderr)
@@ -182,8 +185,7 @@ def main(argv: list[str] | None = None) -> int:
                    [False] + [True] * (len(PREDICTION_COLUMNS) + 1)))
     if nav:
         print("\nnavigation (mean [95% CI by bootstrap over layouts])\n")
-        print(markdown(["job", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"], nav,
-                       [False, False, True, True, True, True]))
+        print(markdown(NAV_HEADER, nav, [False, False, False, True, True, True, True]))
     return 0
 
 

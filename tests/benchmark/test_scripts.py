@@ -200,7 +200,8 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
                                                      "spl": {"mean": 0.5, "low": 0.4, "high": 0.6}}}},
                "paired_vs_frontier": {"semsight": {"steps_difference": {"mean": -10.0, "low": -14.0,
                                                                         "high": -6.0}}}}
-    (out / "navigation" / "PSP-target.json").write_text(json.dumps({"summary": summary, "records": [1] * 9}))
+    (out / "navigation" / "PSP-target.json").write_text(json.dumps({"summary": summary, "records": [1] * 9,
+                                                                    "config": {"split": "test"}}))
     (out / "navigation" / "PSP-target.key.json").write_text("{}")
     dest = tmp_path / "docs" / "runs" / "x"
     tables = _load("results_tables")
@@ -218,11 +219,12 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
     kept_cross = json.loads((dest / "PSP-seed0.cross-real.json").read_text())
     assert kept_cross["checkpoint"].startswith("runs/") and kept_cross["key"]["test_data"] == "real-data"
     assert (dest / "results.md").read_text() == "- command: `benchmark --out . --set data.r2v_dir=r2v`, 1/2\n"
-    assert nav_rows[1][1:5] == ["semsight", "30.0 [35.0, 45.0]", "-10.0 [-14.0, -6.0]", "50.0 [40.0, 60.0]"]
+    assert nav_rows[1][1:6] == ["test", "semsight", "30.0 [35.0, 45.0]", "-10.0 [-14.0, -6.0]",
+                                "50.0 [40.0, 60.0]"]  # each navigation row names its episodes' split
     assert tables.main(["table", str(dest), "--split", "test"]) == 0  # the test metrics are there too
     assert tables.main(["table", str(tmp_path / "docs"), "--split", "val"]) == 1
     only_nav = tmp_path / "nav"
     assert tables.main(["nav", str(out / "navigation" / "PSP-target.json"), "--dest", str(only_nav)]) == 0
     capsys.readouterr()
     assert tables.main(["table", str(only_nav)]) == 0
-    assert [r[1] for r in _tables(capsys.readouterr().out)[0][1]] == ["frontier", "semsight"]
+    assert [r[2] for r in _tables(capsys.readouterr().out)[0][1]] == ["frontier", "semsight"]
