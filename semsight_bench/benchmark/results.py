@@ -199,9 +199,10 @@ def prediction_tables(rows: Sequence[Mapping[str, Any]], split: str = "test") ->
     ])
 
 
-def navigation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
-    """Markdown of navigation summaries (protocol v2): {policy: {steps: {mean, low, high, n}, steps_to_reach,
-    success, spl, exploration_ratio, exploration_ratio_canvas, paired_steps}}; Steps (to discovery) first."""
+def navigation_table(summaries: Mapping[str, Mapping[str, Any]], split: str = "test") -> str:
+    """Markdown of navigation summaries (navigation protocol 2) of ``split``'s episodes: {policy: {steps:
+    {mean, low, high, n}, steps_to_reach, success, spl, exploration_ratio, exploration_ratio_canvas,
+    paired_steps}}; Steps (to discovery) first."""
     def iv(d: Mapping[str, Any] | None, pct: bool = False, digits: int = 1) -> str:
         if not d:
             return "–"
@@ -222,8 +223,9 @@ def navigation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
     note = ("Steps = the first step at which a target cell is seen (the paper's headline; failures count the "
             "budget); exploration ratios at discovery. 95% CIs of the means and of the paired differences: "
             "bootstrap over layouts (the episodes of a layout resampled together).")
-    return "\n".join(["### Closed-loop navigation (protocol v2)", "", markdown_table(head, body), "", note,
-                      ""])
+    where = {"test": "test", "val": "validation"}.get(split, split)
+    return "\n".join([f"### Closed-loop navigation ({where} episodes; navigation protocol 2)", "",
+                      markdown_table(head, body), "", note, ""])
 
 
 def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:

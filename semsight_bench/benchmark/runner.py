@@ -463,7 +463,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
         md += [f"## Cross-source: each model scored on the other datasets' {split_name}s", "",
                prediction_tables(crossed, split)]
     if nav:
-        md.append(navigation_table(nav))
+        md.append(navigation_table(nav, cfg.navigation["split"]))
     if figs:
         md += ["### Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figs] + [""]
     atomic_write_bytes(paths.out / "results.md", "\n".join(md).encode())
