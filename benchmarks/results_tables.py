@@ -134,6 +134,7 @@ def _ci(d: dict[str, Any] | None, scale: float = 1.0) -> str:
 
 
 NAV_HEADER = ["job", "split", "policy", "Steps", "paired vs frontier", "SPL %", "steps to reach"]
+NAV_RIGHT = [False, False, False, True, True, True, True]  # right-aligned columns
 
 
 def navigation_rows(folder: Path) -> list[list[str]]:
@@ -175,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     nav = navigation_rows(args.folder)
     if not rows and nav:
         print("navigation (mean [95% CI by bootstrap over layouts])\n")
-        print(markdown(NAV_HEADER, nav, [False, False, False, True, True, True, True]))
+        print(markdown(NAV_HEADER, nav, NAV_RIGHT))
         return 0
     if not rows:
         print(f"{args.folder}: no run scored on {args.split}", file=sys.stderr)
@@ -185,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
                    [False] + [True] * (len(PREDICTION_COLUMNS) + 1)))
     if nav:
         print("\nnavigation (mean [95% CI by bootstrap over layouts])\n")
-        print(markdown(NAV_HEADER, nav, [False, False, False, True, True, True, True]))
+        print(markdown(NAV_HEADER, nav, NAV_RIGHT))
     return 0
 
 

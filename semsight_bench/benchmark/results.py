@@ -65,6 +65,8 @@ CANVAS_COLUMNS: tuple[Column, ...] = (
     ("canvas_pq_ece", "ECE", False, 3, False),
     ("canvas_pq_brier", "Brier", False, 3, False),
 )
+#: How the reports name a split (``val`` -> "validation").
+SPLIT_NAMES = {"test": "test", "val": "validation"}
 #: The non-learned floors every table keeps, so a learned row is always read against them.
 FLOORS = ("CopyObserved", "FrequencyPrior", "LayoutPrior")
 
@@ -176,7 +178,7 @@ def prediction_tables(rows: Sequence[Mapping[str, Any]], split: str = "test") ->
     if split == "val":
         rows = [_val_view(r) for r in rows]
         headline = tuple(c for c in HEADLINE_COLUMNS if not c[0].startswith("val_"))
-    where = {"test": "test split", "val": "validation split"}[split]
+    where = f"{SPLIT_NAMES[split]} split"
     tables = (headline, INSIDE_COLUMNS, INSIDE_F1_COLUMNS, CANVAS_COLUMNS)
     agg = aggregate(rows, [k for cols in tables for k in _keys_of(cols)] + ["train_seconds"])
     names = list(dict.fromkeys(str(r["name"]) for r in rows))
@@ -223,7 +225,7 @@ def navigation_table(summaries: Mapping[str, Mapping[str, Any]], split: str = "t
     note = ("Steps = the first step at which a target cell is seen (the paper's headline; failures count the "
             "budget); exploration ratios at discovery. 95% CIs of the means and of the paired differences: "
             "bootstrap over layouts (the episodes of a layout resampled together).")
-    where = {"test": "test", "val": "validation"}.get(split, split)
+    where = SPLIT_NAMES.get(split, split)
     return "\n".join([f"### Closed-loop navigation ({where} episodes; navigation protocol 2)", "",
                       markdown_table(head, body), "", note, ""])
 

@@ -53,6 +53,7 @@ from semsight_bench.benchmark.config import (
     check_data_paths,
 )
 from semsight_bench.benchmark.results import (
+    SPLIT_NAMES,
     flat_test_metrics,
     flat_val_metrics,
     navigation_table,
@@ -441,7 +442,6 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
         figs = figures_fn(cfg, data_dir, paths, main_results)
     csv_rows = [{k: v for k, v in r.items() if k not in ("fingerprint", "key")} for r in results + crossed]
     split = "test" if cfg.test else "val"
-    split_name = {"test": "test split", "val": "validation split"}[split]
     write_csv(paths.out / "results.csv", csv_rows)
     md = [f"# Benchmark results: {cfg.name}", "",
           f"- command: `semsight-bench benchmark --config {cfg.source_path} --out {paths.out}"
@@ -460,7 +460,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
           "over seeds", "",
           prediction_tables([_in_source_row(r) for r in results], split)]
     if crossed:
-        md += [f"## Cross-source: each model scored on the other datasets' {split_name}s", "",
+        md += [f"## Cross-source: each model scored on the other datasets' {SPLIT_NAMES[split]} splits", "",
                prediction_tables(crossed, split)]
     if nav:
         md.append(navigation_table(nav, cfg.navigation["split"]))
