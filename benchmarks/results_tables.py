@@ -103,16 +103,20 @@ def _pct(result: dict[str, Any], key: str) -> float | None:
 
 
 def prediction_rows(folder: Path, split: str) -> list[list[str]]:
-    """One row per run of ``folder``: the PREDICTION_COLUMNS on ``split`` (val or test)."""
+    """One row per run of ``folder``: the PREDICTION_COLUMNS on ``split`` (val or test); a name trained with
+    several seeds in the folder carries its seed."""
     prefix = "val_" if split == "val" else ""
+    paths = sorted(folder.glob("*.json"), key=lambda p: (p.name.split(".")[0], ".cross-" in p.name))
+    results = [json.loads(p.read_text()) for p in paths if not p.name.startswith("navigation-")]
+    results = [r for r in results if f"{prefix}canvas_miou" in r]
+    seeds: dict[str, set[int]] = {}
+    for result in results:
+        seeds.setdefault(str(result["name"]), set()).add(int(result.get("seed") or 0))
     rows = []
-    for path in sorted(folder.glob("*.json"), key=lambda p: (p.name.split(".")[0], ".cross-" in p.name)):
-        if path.name.startswith("navigation-"):
-            continue
-        result = json.loads(path.read_text())
-        if f"{prefix}canvas_miou" not in result:
-            continue
-        cells = [str(result["name"]), f"{result.get('train_seconds') or 0:.0f}"]
+    for result in results:
+        name = str(result["name"])
+        label = name + (f", seed {result.get('seed') or 0}" if len(seeds[name]) > 1 else "")
+        cells = [label, f"{result.get('train_seconds') or 0:.0f}"]
         for _, key, with_ci in PREDICTION_COLUMNS:
             value = _pct(result, prefix + key)
             text = "-" if value is None else f"{value:.1f}"

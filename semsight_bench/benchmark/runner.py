@@ -359,10 +359,10 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
         or [(None, "target")]
     per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
     options = {k: v for k, v in nav.items() if k not in per_job}
-    # resolved here, so the job key (and the JSON) hold the precision the forward pass really used
-    options["precision"] = resolve_precision(options.get("precision", AUTO),
-                                             cfg.trainer.get("accelerator", AUTO),
-                                             where="navigation.precision").value
+    # the job runs with the precision as written (its JSON then says why auto resolved as it did); the key
+    # holds the resolved value, so a job run on a machine that resolves auto otherwise is not reused
+    resolved = resolve_precision(options.get("precision", AUTO), cfg.trainer.get("accelerator", AUTO),
+                                 where="navigation.precision").value
     first_out: Path | None = None
     for i, (pred, pq_source) in enumerate(jobs):
         steered = pred is not None or pq_source == "truth"
@@ -378,7 +378,8 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
             "policies": policies, "pq_source": pq_source, "render": nav["render"] if i == 0 else 0, **options,
         }, "navigation")
         # the resolved config (defaults included), so a changed default re-runs the job
-        key = {"protocol": 2, "split": nav["split"], "config": config.to_flat_dict(),
+        flat = {**config.to_flat_dict(), "precision": resolved}
+        key = {"protocol": 2, "split": nav["split"], "config": flat,
                "ckpt_fingerprint": run["fingerprint"] if run else None}
         stamp = paths.navigation / f"{label}.key.json"
         if not (out.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == key):

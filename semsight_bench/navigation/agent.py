@@ -23,12 +23,12 @@ from semsight_bench.navigation.metrics import (
     EpisodeResult,
     exploration_ratio,
     inside_ratio,
-    path_length,
     spl_value,
 )
 from semsight_bench.navigation.policies import Observation, Policy
 from semsight_bench.seeding import rng_for
 from semsight_bench.sim.explorer import Explorer, PlanningContext
+from semsight_bench.sim.planning import path_length
 
 
 class NavAgent:

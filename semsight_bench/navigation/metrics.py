@@ -85,14 +85,6 @@ def spl_value(success: bool, shortest_px: float | None, taken_px: float) -> floa
     return 1.0 if denom <= 0.0 else float(shortest_px) / denom
 
 
-def path_length(path: np.ndarray) -> float:
-    """Euclidean length (px) of a (N,2) polyline of positions."""
-    p = np.asarray(path, dtype=np.float64)
-    if len(p) < 2:
-        return 0.0
-    return float(np.hypot(*np.diff(p, axis=0).T).sum())
-
-
 def inside_ratio(explored: np.ndarray, inside: np.ndarray) -> float:
     """Explored cells inside the building / cells inside the building."""
     total = int(inside.sum())

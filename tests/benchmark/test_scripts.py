@@ -192,6 +192,10 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
     crossed = {**result, "name": "PSP (trained on main, tested on real)", "val_canvas_miou": 0.125,
                "key": {"test_data": "/elsewhere/plans/real-data"}}
     (run / "cross-real.json").write_text(json.dumps(crossed))
+    for seed in (1, 2):
+        (out / "runs" / f"Other-seed{seed}").mkdir(parents=True)
+        (out / "runs" / f"Other-seed{seed}" / "result.json").write_text(
+            json.dumps({**result, "name": "Other", "seed": seed}))
     (out / "results.md").write_text(f"- command: `benchmark --out {out} --set data.r2v_dir=/mnt/r2v`, 1/2\n")
     (out / "navigation").mkdir()
     steps = {"mean": 40.0, "low": 35.0, "high": 45.0}
@@ -214,6 +218,8 @@ def test_results_tables_collects_small_files_and_prints_them(tmp_path, capsys):
     capsys.readouterr()
     assert tables.main(["table", str(dest), "--split", "val"]) == 0
     (head, rows), (nav_head, nav_rows) = _tables(capsys.readouterr().out)
+    assert [r[0] for r in rows[:2]] == ["Other, seed 1", "Other, seed 2"]  # several seeds: each names its own
+    rows = rows[2:]
     assert rows[0][:3] == ["PSP", "12", "25.0 [20.0, 30.0]"] and "50.0 (30.0)" in rows[0]
     assert rows[1][0] == "PSP (trained on main, tested on real)" and rows[1][2].startswith("12.5 ")
     kept_cross = json.loads((dest / "PSP-seed0.cross-real.json").read_text())

@@ -24,13 +24,14 @@ from semsight_bench.navigation.episodes import (
     make_episodes,
     save_episodes,
 )
-from semsight_bench.navigation.metrics import EpisodeResult, path_length, spl_value, summary_table
+from semsight_bench.navigation.metrics import EpisodeResult, spl_value, summary_table
 from semsight_bench.navigation.policies import make_policy, parse_policies
 from semsight_bench.navigation.records import NavResults, read_results, write_results
 from semsight_bench.navigation.runner import BatchedPredictor, TruthPredictor, run_policies, run_policy
 from semsight_bench.navigation.scoring import cluster_scores, window_mean_unknown
 from semsight_bench.navigation.stats import paired_difference, t_interval, wilson_interval
 from semsight_bench.sim import SimConfig
+from semsight_bench.sim.planning import path_length
 
 SIM = SimConfig(range_px=16)
 

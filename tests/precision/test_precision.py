@@ -131,5 +131,7 @@ def test_benchmark_stores_the_resolved_precision_and_the_machine(fake_machine, t
     assert f"--out {out} --set navigation.max_steps=12`" in md  # the command line as it was given
     assert "- precision: 32-true (float32: the CPU has no avx512_bf16/amx_bf16" in md
     nav = json.loads((out / "navigation/PSPNet-target.json").read_text())
-    assert nav["config"]["navigation"]["precision"] == "32-true"
+    assert nav["config"]["navigation"]["precision"] == "auto"  # as written; resolved beside it, with why
+    assert nav["config"]["precision"]["precision"] == "32-true"
+    assert "avx512_bf16" in nav["config"]["precision"]["precision_reason"]
     assert np.isfinite(result["inside_pa"])
