@@ -14,8 +14,7 @@ test, covers recorded frames 0-9.
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from lightning.pytorch.callbacks import BasePredictionWriter
 
 from semsight_bench import render
 from semsight_bench import semantics as sem
+from semsight_bench.files import atomic_write_bytes
 
 
 def _observed_labels(x: np.ndarray) -> np.ndarray:
@@ -34,14 +34,10 @@ def _observed_labels(x: np.ndarray) -> np.ndarray:
 
 
 def _save_npz(path: Path, **arrays: np.ndarray) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """A compressed .npz, written atomically (a crash leaves no half-written file), mode as umask gives."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 class PredictionWriter(BasePredictionWriter):

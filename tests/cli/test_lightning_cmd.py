@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,10 @@ def test_predict_writes_arrays_and_pngs(fitted, dataset, tmp_path):
     npz = sorted(out.glob("*.npz"))
     pngs = sorted(out.glob("*.png"))
     assert len(npz) == 1 and len(pngs) == 1  # 1 test layout x eval frame [1]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert npz[0].stat().st_mode & 0o777 == 0o666 & ~umask  # written atomically, not left at mkstemp's 0600
+    assert not list(out.glob("*.tmp"))
     with np.load(npz[0]) as d:
         assert d["completed"].shape == (128, 128) and d["completed"].dtype == np.uint8
         assert d["labels"].shape == (128, 128) and d["target_prob"].dtype == np.float32
