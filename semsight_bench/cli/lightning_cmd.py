@@ -11,6 +11,7 @@ Imported only when a Lightning subcommand runs (the dispatcher keeps other comma
 
 from __future__ import annotations
 
+import copy
 import re
 import sys
 import warnings
@@ -79,7 +80,19 @@ def _make_trainer_class() -> type:
     return Trainer
 
 
-def _make_cli_class() -> type:
+def explicit_model_keys(argv: list[str]) -> set[str]:
+    """The model arguments given as flags on the command line: ``--model.tta true``,
+    ``--model.init_args.lr=1e-3`` -> {"tta", "lr"} (not ``--model`` itself, nor ``--model.help``)."""
+    keys = set()
+    for token in argv:
+        if token.startswith("--model."):
+            key = token[len("--model."):].partition("=")[0].removeprefix("init_args.").split(".")[0]
+            if key and key != "help":
+                keys.add(key)
+    return keys
+
+
+def _make_cli_class(argv: list[str]) -> type:
     from lightning.pytorch.cli import LightningArgumentParser, LightningCLI  # lazy: Lightning (~12 s)
 
     from predictors.writer import PredictionWriter  # lazy: torch and Lightning (~14 s)
@@ -101,6 +114,19 @@ def _make_cli_class() -> type:
                 parser.set_defaults({"return_predictions": False})
             return parser
 
+        def _parse_ckpt_path(self) -> None:
+            """Lightning applies a ``--ckpt_path`` checkpoint's hyperparameters over the config and every
+            flag; an explicit ``--model.<arg>`` flag on the command line is put back over them
+            (``--model.tta true`` then means what it says). A config file's values stay overridden."""
+            subcommand = self.config.get("subcommand")
+            before = copy.deepcopy(self.config[subcommand].get("model")) if subcommand else None
+            super()._parse_ckpt_path()
+            after = self.config[subcommand].get("model") if subcommand else None
+            if before is None or after is None or before.get("class_path") != after.get("class_path"):
+                return
+            for key in explicit_model_keys(argv) & set(vars(before.init_args)):
+                after.init_args[key] = before.init_args[key]
+
     return SemSightCLI
 
 
@@ -117,7 +143,7 @@ def run_lightning(argv: list[str]) -> int:
     import predictors  # lazy: torch and Lightning (~14 s)
 
     argv = list(argv)
-    cli_class = _make_cli_class()
+    cli_class = _make_cli_class(argv)
     kwargs: dict[str, Any] = dict(
         model_class=predictors.ForesightPredictor,
         trainer_class=_make_trainer_class(),

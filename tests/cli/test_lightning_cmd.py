@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from semsight_bench.cli import main
-from semsight_bench.cli.lightning_cmd import condense_error
+from semsight_bench.cli.lightning_cmd import condense_error, explicit_model_keys
 from semsight_bench.precision import MachineInfo
 
 TINY_MODEL = ["--model", "PSPNet", "--model.encoder_name", "resnet18", "--model.encoder_depth", "3",
@@ -140,6 +140,33 @@ def test_checkpoint_from_another_channel_count_fails_clearly(fitted, capsys):
     err = capsys.readouterr().err
     assert rc == 2
     assert "in_channels=14" in err and "in_channels=12" in err
+
+
+def test_explicit_model_flags_win_over_the_checkpoint(fitted, dataset, monkeypatch):
+    """``--ckpt_path``: the checkpoint's hyperparameters win over the config, not over ``--model.*`` flags."""
+    import lightning as L
+
+    root, ckpt = fitted
+    seen: list[dict] = []
+
+    @functools.wraps(L.Trainer.validate)  # LightningCLI reads the subcommand's arguments from its signature
+    def spy(self, model=None, *a, **k):
+        seen.append(dict(model.hparams))
+        return []
+
+    monkeypatch.setattr(L.Trainer, "validate", spy)
+    common = [*_data(dataset), *QUIET, "--trainer.logger", "false", "--trainer.default_root_dir", str(root),
+              "--ckpt_path", str(ckpt)]
+    assert main(["validate", *TINY_MODEL, "--model.tta", "true", "--model.metric_tolerance=1", *common]) == 0
+    assert main(["validate", *TINY_MODEL, *common]) == 0
+    assert (seen[0]["tta"], seen[0]["metric_tolerance"]) == (True, 1)
+    assert (seen[1]["tta"], seen[1]["metric_tolerance"]) == (False, 2)  # the checkpoint's values
+
+
+def test_explicit_model_keys_reads_both_flag_forms():
+    argv = ["--model", "PSPNet", "--model.tta", "true", "--model.init_args.lr=1e-3", "--model.help",
+            "--data.x"]
+    assert explicit_model_keys(argv) == {"tta", "lr"}
 
 
 def test_condense_error_keeps_the_specific_line():
