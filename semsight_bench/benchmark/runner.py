@@ -213,27 +213,39 @@ def _eval_trainer(run: RunSpec, cfg: BenchmarkConfig, root: Path):
                      default_root_dir=str(root), **tcfg)
 
 
-def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True) -> dict[str, float]:
+def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True, val: bool = True) -> dict[str, float]:
     """Score a finished model: the WHOLE validation split first (``val_<metric>`` keys, for selection;
-    ``limit_val_batches`` only thins the monitoring during training), then the test split, last
-    (``<metric>`` keys, with the layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is
-    false: a selection run leaves the test split unread)."""
-    loggers, limit = trainer.loggers, trainer.limit_val_batches
-    trainer.loggers, trainer.limit_val_batches = [], 1.0  # the training curves keep only monitoring points
-    try:
-        val = (trainer.validate(model, datamodule=dm, verbose=False) or [{}])[0]  # [] without val batches
-    finally:
-        trainer.loggers, trainer.limit_val_batches = loggers, limit
-    scores = flat_test_metrics(trainer.test(model, datamodule=dm, verbose=False)[0]) if test else {}
-    return {"metrics_version": PROTOCOL_VERSION, **flat_val_metrics(val), **scores}
+    ``limit_val_batches`` only thins the monitoring during training; skipped when ``val`` is false, for a
+    result whose validation scores are reused), then the test split, last (``<metric>`` keys, with the
+    layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is false: a selection run leaves
+    the test split unread)."""
+    scores: dict[str, float] = {}
+    if val:
+        loggers, limit = trainer.loggers, trainer.limit_val_batches
+        trainer.loggers, trainer.limit_val_batches = [], 1.0  # the curves keep only monitoring points
+        try:
+            scores = flat_val_metrics((trainer.validate(model, datamodule=dm, verbose=False) or [{}])[0])
+        finally:
+            trainer.loggers, trainer.limit_val_batches = loggers, limit
+    if test:
+        scores.update(flat_test_metrics(trainer.test(model, datamodule=dm, verbose=False)[0]))
+    return {"metrics_version": PROTOCOL_VERSION, **scores}
+
+
+def reusable_val_scores(result: dict[str, Any]) -> dict[str, Any]:
+    """The whole-validation (``val_``) scores of a result scored under the current metrics, else {}: a
+    selection run's scores, which the final run of the same config completes with the test split."""
+    if result.get("metrics_version") != PROTOCOL_VERSION or f"val_{flat_metric_name(HEADLINE)}" not in result:
+        return {}
+    return {k: v for k, v in result.items() if k.startswith("val_")}
 
 
 def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: str, model_class: str,
-                      root: Path) -> dict[str, float]:
+                      root: Path, val: bool = True) -> dict[str, float]:
     """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining)."""
     dm = _datamodule(run, cfg, data_dir)
     model = load_predictor(checkpoint, model_class, device="cpu")
-    return evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test)
+    return evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test, val)
 
 
 def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
@@ -254,10 +266,12 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
                 _say(f"{run.run_id}: finished earlier, reusing {result_path}")
                 return old
             if Path(str(old.get("checkpoint", ""))).is_file():
-                _say(f"{run.run_id}: trained earlier, scoring it again (its result predates the metrics)")
-                result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(),
+                reused = reusable_val_scores(old)  # a selection run's: only the test split is missing
+                _say(f"{run.run_id}: trained earlier, " + ("scoring its test split (its validation scores "
+                     "reused)" if reused else "scoring it again (its result predates the metrics)"))
+                result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(), **reused,
                           **_score_checkpoint(run, cfg, data_dir, old["checkpoint"],
-                                              old.get("model", run.model_class), run_dir)}
+                                              old.get("model", run.model_class), run_dir, val=not reused)}
                 _write_json(result_path, result)
                 return result
         _say(f"{run.run_id}: config changed since the last run, starting it again")
@@ -314,13 +328,18 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
            "metrics_version": PROTOCOL_VERSION, "test": cfg.test}
     name = f"{run.name} (trained on {_dataset_label(cfg, run.train_data)}, tested on " \
            f"{_dataset_label(cfg, test_name)})"
+    reused: dict[str, Any] = {}
     if path.is_file():
         old = json.loads(path.read_text())
         if old.get("key") == key:
             return {**old, "name": name}
-    _say(f"{run.run_id}: scoring on the {test_name} validation split"
-         + (" and test split" if cfg.test else "") + f" (trained on {run.train_data})")
-    scores = _score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"], paths.run_dir(run))
+        if cfg.test and old.get("key") == {**key, "test": False}:  # a selection run's row: add the test split
+            reused = reusable_val_scores(old)
+    splits = "test split (validation scores reused)" if reused else \
+        "validation split" + (" and test split" if cfg.test else "")
+    _say(f"{run.run_id}: scoring on the {test_name} {splits} (trained on {run.train_data})")
+    scores = {**reused, **_score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"],
+                                            paths.run_dir(run), val=not reused)}
     row = {"name": name, "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),

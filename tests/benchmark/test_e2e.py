@@ -130,6 +130,10 @@ def _no_test(*a, **k):
     raise AssertionError("a selection run read the test split")
 
 
+def _no_validate(*a, **k):
+    raise AssertionError("the validation split was scored again")
+
+
 def test_benchmark_cross_source_rows(tmp_path, monkeypatch):
     """Two datasets, a model trained on each, every model tested on the other's validation and test splits;
     as a selection run (test: false), on the other's validation split only."""
@@ -171,6 +175,13 @@ def test_benchmark_cross_source_rows(tmp_path, monkeypatch):
     assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
     crossed = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
     assert "val_canvas_miou" in crossed and "canvas_miou" not in crossed and crossed["key"]["test"] is False
+    # back to the final config: the cross rows get their test split, their validation scores reused
+    path.write_text(yaml.safe_dump(cfg))
+    monkeypatch.undo()
+    monkeypatch.setattr(pl.Trainer, "validate", _no_validate)
+    assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
+    final = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
+    assert final["val_canvas_miou"] == crossed["val_canvas_miou"] and "canvas_miou" in final
 
 
 def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
@@ -189,6 +200,17 @@ def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
     md = (tmp_path / "out" / "results.md").read_text()  # its tables hold the validation scores
     assert "(validation split)" in md and "(test split)" not in md and "the test split is unread" in md
     assert not any(line.split(" | ")[2:3] == ["–"] for line in md.splitlines() if line.startswith("| PSP"))
+    # the final run of the same config adds the test split and keeps the validation scores (not re-read)
+    selected = {d.name: json.loads((d / "result.json").read_text())
+                for d in (tmp_path / "out/runs").iterdir()}
+    monkeypatch.undo()
+    monkeypatch.setattr(pl.Trainer, "validate", _no_validate)
+    path.write_text(yaml.safe_dump({**cfg, "test": True}))
+    assert main(["benchmark", "--config", str(path), "--out", str(tmp_path / "out")]) == 0
+    for name, before in selected.items():
+        after = json.loads((tmp_path / "out/runs" / name / "result.json").read_text())
+        assert after["val_canvas_miou"] == before["val_canvas_miou"] and "canvas_miou_ci_low" in after
+    path.write_text(yaml.safe_dump(cfg))
     bad = {**cfg, "navigation": TINY["navigation"]}
     path.write_text(yaml.safe_dump(bad))
     assert main(["benchmark", "--config", str(path), "--out", str(tmp_path / "out2")]) == 2
