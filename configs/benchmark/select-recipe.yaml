@@ -1,9 +1,9 @@
 # A selection run (validation only: `test: false` leaves the test split unread): quick.yaml's recipe
 # re-made on the whole validation split. Each PSPNet below is quick.yaml's with one knob changed (the
-# learning rate, the Dice term, the class weights of the BCE term), all trained for 2,000 iterations, a
-# quarter of quick.yaml's schedule: what this run ranks is the recipes at 2,000 iterations (the time a
-# 2-core CPU allows for four of them), not at 8,000. The choice and its validation numbers are in
-# docs/results.md ("Choices made on validation").
+# learning rate, the Dice term, the class weights of the BCE term, the width of the pyramid-pooling head),
+# all trained for 2,000 iterations, a quarter of quick.yaml's schedule: what this run ranks is the recipes
+# at 2,000 iterations (the time a 2-core CPU allows for six of them), not at 8,000. The choices and their
+# validation numbers are in docs/results.md ("Choices made on validation").
 extends: quick.yaml
 name: select-recipe
 test: false
@@ -21,6 +21,12 @@ models:
   - name: PSPNet-lr4e-3      # twice quick.yaml's learning rate
     like: PSPNet
     init_args: {lr: 4.0e-3}
+  - name: PSPNet-head64      # half quick.yaml's 128-channel head
+    like: PSPNet
+    init_args: {psp_out_channels: 64}
+  - name: PSPNet-head256     # twice quick.yaml's head
+    like: PSPNet
+    init_args: {psp_out_channels: 256}
 navigation: null
 figures:
   enabled: false
