@@ -30,6 +30,7 @@ models:
   - name: PSPNet-procedural-corridor
     like: PSPNet
     train_data: procedural_corridor
-navigation:
+navigation:               # on R2V test episodes: the R2V-trained and the procedural-trained model steer
   episodes: 100
+  predictors: [PSPNet, PSPNet-procedural]
   pq_sources: [target, truth]

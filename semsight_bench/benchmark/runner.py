@@ -373,7 +373,10 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
         return {}
     paths.navigation.mkdir(parents=True, exist_ok=True)
     summaries: dict[str, Any] = {}
-    predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"][:1]
+    # a listed predictor may be trained on any dataset (cross-source navigation); the default is the first
+    # model trained on the main dataset with the paper's supervision
+    predictors = nav["predictors"] or [r["name"] for r in results if r.get("supervision") == "unexplored"
+                                       and r.get("train_data", MAIN_DATA) == MAIN_DATA][:1]
     jobs = [(p, src) for src in nav["pq_sources"] for p in ([None] if src == "truth" else predictors)] \
         or [(None, "target")]
     per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
@@ -455,7 +458,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
             crossed += [cross_test(result, run, cfg, name, d, paths) for name, d in data_dirs.items()
                         if name != run.train_data]
     main_results = [r for r in results if r.get("train_data", MAIN_DATA) == MAIN_DATA]
-    nav = navigate(cfg, data_dir, paths, main_results)
+    nav = navigate(cfg, data_dir, paths, results)
     figs: list[Path] = []
     if cfg.figures.get("enabled", True) and figures_fn is not None:
         _say("figures")

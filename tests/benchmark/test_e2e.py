@@ -175,13 +175,18 @@ def test_benchmark_cross_source_rows(tmp_path, monkeypatch):
     assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
     crossed = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
     assert "val_canvas_miou" in crossed and "canvas_miou" not in crossed and crossed["key"]["test"] is False
-    # back to the final config: the cross rows get their test split, their validation scores reused
-    path.write_text(yaml.safe_dump(cfg))
+    # back to the final config: the cross rows get their test split, their validation scores reused; the
+    # model trained on the other dataset navigates the main dataset's episodes beside the main one
+    nav = {"episodes": 2, "max_steps": 20, "predictors": ["PSP", "PSP-old"], "render": 0, "batch_size": 4}
+    path.write_text(yaml.safe_dump({**cfg, "navigation": nav}))
     monkeypatch.undo()
     monkeypatch.setattr(pl.Trainer, "validate", _no_validate)
     assert main(["benchmark", "--config", str(path), "--out", str(out)]) == 0
     final = json.loads((out / "runs/PSP-old-seed0/cross-main.json").read_text())
     assert final["val_canvas_miou"] == crossed["val_canvas_miou"] and "canvas_miou" in final
+    steered = json.loads((out / "navigation/PSP-old-target.json").read_text())
+    assert steered["summary"]["policies"]["semsight"]["overall"]["steps"]["n"] == 2
+    assert "| semsight (PSP-old, P_q: target head) |" in (out / "results.md").read_text()
 
 
 def test_selection_run_scores_validation_only(tmp_path, monkeypatch):
