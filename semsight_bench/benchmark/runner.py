@@ -200,8 +200,7 @@ def evaluation_complete(result: dict[str, Any], test: bool = True) -> bool:
     split unless ``test`` is false); one that was not is scored again from its checkpoint, not reused."""
     head = flat_metric_name(HEADLINE)
     tested = head in result and f"{head}_ci_low" in result
-    return (result.get("metrics_version") == PROTOCOL_VERSION and f"val_{head}" in result
-            and (tested or not test))
+    return bool(reusable_val_scores(result)) and (tested or not test)
 
 
 def _eval_trainer(run: RunSpec, cfg: BenchmarkConfig, root: Path):
@@ -241,11 +240,12 @@ def reusable_val_scores(result: dict[str, Any]) -> dict[str, Any]:
 
 
 def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: str, model_class: str,
-                      root: Path, val: bool = True) -> dict[str, float]:
-    """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining)."""
+                      root: Path, reused: dict[str, Any]) -> dict[str, Any]:
+    """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining); with
+    ``reused`` validation scores (`reusable_val_scores`), only the test split is read and they are kept."""
     dm = _datamodule(run, cfg, data_dir)
     model = load_predictor(checkpoint, model_class, device="cpu")
-    return evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test, val)
+    return {**reused, **evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test, val=not reused)}
 
 
 def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
@@ -269,9 +269,9 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
                 reused = reusable_val_scores(old)  # a selection run's: only the test split is missing
                 _say(f"{run.run_id}: trained earlier, " + ("scoring its test split (its validation scores "
                      "reused)" if reused else "scoring it again (its result predates the metrics)"))
-                result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(), **reused,
+                result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(),
                           **_score_checkpoint(run, cfg, data_dir, old["checkpoint"],
-                                              old.get("model", run.model_class), run_dir, val=not reused)}
+                                              old.get("model", run.model_class), run_dir, reused)}
                 _write_json(result_path, result)
                 return result
         _say(f"{run.run_id}: config changed since the last run, starting it again")
@@ -338,8 +338,8 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
     splits = "test split (validation scores reused)" if reused else \
         "validation split" + (" and test split" if cfg.test else "")
     _say(f"{run.run_id}: scoring on the {test_name} {splits} (trained on {run.train_data})")
-    scores = {**reused, **_score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"],
-                                            paths.run_dir(run), val=not reused)}
+    scores = _score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"], paths.run_dir(run),
+                               reused)
     row = {"name": name, "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
