@@ -136,6 +136,9 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
         self.tta = bool(tta)
+        #: Whether validation/test also compute and log the loss (``val/loss``): on for the monitoring
+        #: during training, off in the benchmark's final scoring, where it cost a third of the time.
+        self.eval_loss = True
 
         self.val_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
         self.test_metrics = ForesightMetrics(tolerance=int(metric_tolerance))
@@ -149,8 +152,9 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         return self._net_forward(x, query)
 
     def _net_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        """One pass of ``self.net``; its outputs' shapes are checked on the first call."""
-        if self.channels_last:
+        """One pass of ``self.net``; its outputs' shapes are checked on the first call. A net whose
+        ``channels_last`` attribute is true converts its input itself (after its own pooling)."""
+        if self.channels_last and not getattr(self.net, "channels_last", False):
             x = x.contiguous(memory_format=torch.channels_last)
         out = self.net(x, query)
         if not self._outputs_checked:  # once: the contract holds for every later batch of the same net
@@ -193,11 +197,14 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                 f"in_channels={self.in_channels}"
             )
 
-    def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+    def _forward_batch(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         x = batch["x"]
         if x.shape[1] != self.in_channels:
             self._check_channels(x.shape[1], "batch x")
-        global_logits, target_logits = self(x, batch["query"])
+        return self(x, batch["query"])
+
+    def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        global_logits, target_logits = self._forward_batch(batch)
         losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
                                    batch["target"], bce_dice=loss_kernel(self.loss_kernel, global_logits))
         return global_logits, target_logits, losses
@@ -230,9 +237,12 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         return losses["loss"]
 
     def _eval_step(self, batch: dict[str, Tensor], stage: str) -> None:
-        global_logits, target_logits, losses = self._step(batch)
-        self.log(f"{stage}/loss", losses["loss"], on_step=False, on_epoch=True, prog_bar=stage == "val",
-                 batch_size=batch["x"].shape[0], sync_dist=True)
+        if self.eval_loss:
+            global_logits, target_logits, losses = self._step(batch)
+            self.log(f"{stage}/loss", losses["loss"], on_step=False, on_epoch=True, prog_bar=stage == "val",
+                     batch_size=batch["x"].shape[0], sync_dist=True)
+        else:
+            global_logits, target_logits = self._forward_batch(batch)
         metrics = self.val_metrics if stage == "val" else self.test_metrics
         metrics.update(global_logits.float(), target_logits.float(), batch["labels"], batch["explored"],
                        batch["query"], layout=batch.get("layout_index"))  # layouts: for the bootstrap CIs

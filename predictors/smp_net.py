@@ -59,8 +59,11 @@ class SMPForesightNet(nn.Module):
                  query_mode: str = "film", encoder_output_stride: int | None = None,
                  psp_out_channels: int = 512, psp_dropout: float = 0.2,
                  decoder_channels: Sequence[int] | None = None, input_downsample: int = 1,
-                 resize_kernel: str = "auto") -> None:
+                 resize_kernel: str = "auto", channels_last: bool = False) -> None:
         super().__init__()
+        #: Convert the input to channels-last after the ``input_downsample`` pooling, not before: pooling
+        #: the contiguous input and converting the small result is ~2x faster at 512 px (bench_score.py).
+        self.channels_last = bool(channels_last)
         self.resize_kernel = check_kernel(str(resize_kernel), RESIZE_KERNELS, "resize_kernel")
         if int(input_downsample) < 1:
             raise UserError(f"input_downsample: must be an integer >= 1, got {input_downsample}")
@@ -140,6 +143,8 @@ class SMPForesightNet(nn.Module):
             raise ValueError(f"input x: height and width must be divisible by {divisor}, got {h}x{w}")
         if self.input_downsample > 1:
             x = F.avg_pool2d(x, self.input_downsample)
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         features = self.decoder(self.encoder(x))
         global_logits = self.global_head(features)
         if global_logits.shape[-2:] != (h, w):

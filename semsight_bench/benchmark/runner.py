@@ -217,17 +217,22 @@ def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True, val: bool = T
     ``limit_val_batches`` only thins the monitoring during training; skipped when ``val`` is false, for a
     result whose validation scores are reused), then the test split, last (``<metric>`` keys, with the
     layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is false: a selection run leaves
-    the test split unread)."""
+    the test split unread). The loss is not computed here (``eval_loss`` off: it cost a third of the
+    scoring time and no result reads it); the monitoring validations during training log it."""
     scores: dict[str, float] = {}
-    if val:
-        loggers, limit = trainer.loggers, trainer.limit_val_batches
-        trainer.loggers, trainer.limit_val_batches = [], 1.0  # the curves keep only monitoring points
-        try:
-            scores = flat_val_metrics((trainer.validate(model, datamodule=dm, verbose=False) or [{}])[0])
-        finally:
-            trainer.loggers, trainer.limit_val_batches = loggers, limit
-    if test:
-        scores.update(flat_test_metrics(trainer.test(model, datamodule=dm, verbose=False)[0]))
+    eval_loss, model.eval_loss = getattr(model, "eval_loss", True), False
+    try:
+        if val:
+            loggers, limit = trainer.loggers, trainer.limit_val_batches
+            trainer.loggers, trainer.limit_val_batches = [], 1.0  # the curves keep only monitoring points
+            try:
+                scores = flat_val_metrics((trainer.validate(model, datamodule=dm, verbose=False) or [{}])[0])
+            finally:
+                trainer.loggers, trainer.limit_val_batches = loggers, limit
+        if test:
+            scores.update(flat_test_metrics(trainer.test(model, datamodule=dm, verbose=False)[0]))
+    finally:
+        model.eval_loss = eval_loss
     return {"metrics_version": PROTOCOL_VERSION, **scores}
 
 

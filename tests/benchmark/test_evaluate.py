@@ -68,3 +68,23 @@ def test_evaluation_complete_needs_current_version_val_and_intervals():
     for drop in full:
         assert not runner.evaluation_complete({k: v for k, v in full.items() if k != drop}), drop
     assert not runner.evaluation_complete({**full, "metrics_version": PROTOCOL_VERSION - 1})
+
+
+def test_scoring_skips_the_loss_and_keeps_every_metric(tmp_path):
+    from predictors import PSPNet
+    from tests.helpers import TINY_PSP, SyntheticDataModule
+
+    def trainer() -> L.Trainer:
+        return L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                         enable_model_summary=False, accelerator="cpu", default_root_dir=str(tmp_path))
+
+    torch.manual_seed(0)
+    model, dm = PSPNet(**TINY_PSP).eval(), SyntheticDataModule(num_samples=6, batch_size=3)
+    with_loss = trainer().validate(model, datamodule=dm, verbose=False)[0]
+    scores = runner.evaluate(trainer(), model, dm)
+    assert model.eval_loss  # the monitoring default is restored
+    assert "val/loss" in with_loss and "val_loss" not in scores and "loss" not in scores
+    for key, value in with_loss.items():
+        if key != "val/loss":
+            name = "val_" + key.removeprefix("val/").replace("/", "_")
+            assert scores[name] == value, name

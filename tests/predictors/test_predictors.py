@@ -232,6 +232,21 @@ def test_input_downsample_keeps_the_output_size_and_refuses_bad_values():
         PSPNet(encoder_name="resnet18", encoder_depth=3, input_downsample=0)
 
 
+def test_channels_last_after_pooling_gives_the_same_logits_as_before_it():
+    batch = synthetic_batch(2, 64)
+    for cls, kw in ((PSPNet, TINY_PSP), (UNet, {"encoder_name": "resnet18", "encoder_depth": 3,
+                                                "decoder_channels": [16, 8, 8]})):
+        torch.manual_seed(0)
+        model = cls(**kw, input_downsample=2, channels_last=True).eval().to(memory_format=torch.channels_last)
+        assert model.net.channels_last  # the net converts its own pooled input
+        with torch.no_grad():
+            after = model(batch["x"], batch["query"])
+            model.net.channels_last = False  # the base converts the full-size input, the net pools it
+            before = model(batch["x"], batch["query"])
+        for a, b in zip(after, before):
+            assert torch.equal(a, b), cls.__name__
+
+
 def test_all_queries_supervises_every_present_room_class():
     from predictors import PSPNet
 

@@ -1,0 +1,103 @@
+"""The benchmark's scoring of one batch (``validation_step``: forward pass, metric update) of the quick
+PSPNet at the robot frame's 512 px: with the loss computed as the monitoring validations during training
+do (``eval_loss`` on) and without it, as the benchmark's final scoring does (``eval_loss`` off); and with
+the input converted to channels-last before the ``input_downsample`` pooling (the naive order) or after
+it (the network's order). Float32, no gradients, an untrained model (the cost does not depend on the weights
+except through the room-graph metric, which sees the predicted rooms), on the validation batches of a
+small quick-config dataset generated into a temporary folder (the robot frame, 512 px; or ``--data DIR``),
+expanded to the network input as the datamodule does after transfer (the expansion is timed on its own
+row). The variants alternate ``--repeats`` times; the table gives ms per frame and the speed-up.
+
+    python benchmarks/bench_score.py [--data DIR] [--batch 8] [--batches 4] [--repeats 2] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import tempfile
+import warnings
+from pathlib import Path
+
+import torch
+from harness import Table, Timing, header, set_threads, time_call
+
+from datamodules import ExplorationDataModule
+from predictors import PSPNet
+from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+
+QUICK_RECIPE = dict(encoder_name="resnet18", encoder_depth=3, psp_out_channels=128, psp_dropout=0.1, lr=2e-3,
+                    input_downsample=4, channels_last=True, lambda_dice=1.0)
+
+
+def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first: bool, rounds: int) -> Timing:
+    """Seconds per batch of ``validation_step`` over ``rounds`` batches (after one warm-up batch); with
+    ``pool_first`` false the input is converted to channels-last before the ``input_downsample`` pooling."""
+    model.eval_loss, model.net.channels_last = eval_loss, pool_first
+    cycle = itertools.cycle(batches)
+
+    def one_batch() -> None:
+        with torch.no_grad():
+            model.validation_step(next(cycle), 0)
+
+    return time_call(one_batch, repeats=rounds, warmup=1)
+
+
+def validation_batches(data_dir: Path, batch: int, count: int) -> list[dict]:
+    """The first ``count`` compact validation batches of the dataset in ``data_dir``."""
+    dm = ExplorationDataModule(str(data_dir), batch_size=batch, num_workers=0, augment=False)
+    dm.setup("validate")
+    return list(itertools.islice(iter(dm.val_dataloader()), count))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--data", type=Path, default=None,
+                    help="a generated dataset (default: 4 quick-config layouts in a temporary folder)")
+    ap.add_argument("--batches", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    set_threads(args.threads)
+    print(header(f"scoring one batch (validation_step), quick PSPNet (input_downsample 4), float32, batch "
+                 f"{args.batch}; median of {args.batches} batches, best of {args.repeats} alternating "
+                 f"repeats"), flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        data = args.data
+        if data is None:
+            data = Path(tmp) / "data"
+            generate_dataset(GenerateConfig(layouts=4, layouts_per_shard=4, splits=(0.25, 0.5, 0.25),
+                                            procedural={"preset": "lifull"}), data, progress=False)
+        compact = validation_batches(data, args.batch, 2)
+    batches = [ExplorationDataModule.expand(b) for b in compact]
+    size = batches[0]["x"].shape[-1]
+    torch.manual_seed(0)
+    model = PSPNet(**QUICK_RECIPE).eval().to(memory_format=torch.channels_last)
+    variants = {"loss, channels-last before pooling (the naive path)": (True, False),
+                "no loss, channels-last before pooling": (False, False),
+                "loss, pooling before channels-last (the monitoring)": (True, True),
+                "no loss, pooling before channels-last (the final scoring)": (False, True)}
+    runs: dict[str, list[Timing]] = {name: [] for name in variants}
+    expansion: list[Timing] = []
+    cycle = itertools.cycle(compact)
+    with warnings.catch_warnings():  # self.log outside a Trainer warns once per call
+        warnings.simplefilter("ignore")
+        for _ in range(args.repeats):
+            for name, (eval_loss, pool_first) in variants.items():
+                runs[name].append(time_scoring(model, batches, eval_loss, pool_first, args.batches))
+            expansion.append(time_call(lambda: ExplorationDataModule.expand(next(cycle)), repeats=args.batches))
+    print(f"{size} px frames", flush=True)
+    table = Table("validation step")
+    base = next(iter(variants))
+    for name, timings in runs.items():
+        table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
+                         baseline=None if name == base else base)
+    table.add_timing("input expansion of the batch (both variants)", min(expansion, key=lambda t: t.median),
+                     units=args.batch)
+    table.print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
