@@ -30,7 +30,8 @@ QUICK_RECIPE = dict(encoder_name="resnet18", encoder_depth=3, psp_out_channels=1
                     input_downsample=4, channels_last=True, lambda_dice=1.0)
 
 
-def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first: bool, rounds: int) -> Timing:
+def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first: bool,
+                 rounds: int) -> Timing:
     """Seconds per batch of ``validation_step`` over ``rounds`` batches (after one warm-up batch); with
     ``pool_first`` false the input is converted to channels-last before the ``input_downsample`` pooling."""
     model.eval_loss, model.net.channels_last = eval_loss, pool_first
@@ -86,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeats):
             for name, (eval_loss, pool_first) in variants.items():
                 runs[name].append(time_scoring(model, batches, eval_loss, pool_first, args.batches))
-            expansion.append(time_call(lambda: ExplorationDataModule.expand(next(cycle)), repeats=args.batches))
+            expansion.append(time_call(lambda: ExplorationDataModule.expand(next(cycle)),
+                                       repeats=args.batches))
     print(f"{size} px frames", flush=True)
     table = Table("validation step")
     base = next(iter(variants))

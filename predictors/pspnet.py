@@ -26,5 +26,6 @@ resized to the input (see ``SMPForesightNet``).
         self.net = SMPForesightNet(arch="pspnet", encoder_name=encoder_name, encoder_depth=encoder_depth,
                                    encoder_weights=encoder_weights, in_channels=self.in_channels,
                                    query_mode=query_mode, input_downsample=input_downsample,
-                                   resize_kernel=resize_kernel, channels_last=self.channels_last, encoder_output_stride=encoder_output_stride,
+                                   resize_kernel=resize_kernel, channels_last=self.channels_last,
+                                   encoder_output_stride=encoder_output_stride,
                                    psp_out_channels=psp_out_channels, psp_dropout=psp_dropout)

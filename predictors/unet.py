@@ -21,4 +21,5 @@ class UNet(ForesightPredictor):
         self.net = SMPForesightNet(arch="unet", encoder_name=encoder_name, encoder_depth=encoder_depth,
                                    encoder_weights=encoder_weights, in_channels=self.in_channels,
                                    query_mode=query_mode, input_downsample=input_downsample,
-                                   resize_kernel=resize_kernel, channels_last=self.channels_last, decoder_channels=decoder_channels)
+                                   resize_kernel=resize_kernel, channels_last=self.channels_last,
+                                   decoder_channels=decoder_channels)

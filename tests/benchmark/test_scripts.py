@@ -69,6 +69,14 @@ def test_kernel_benchmarks_compare_every_row(name, argv, capsys):
     _check_report(capsys.readouterr().out, every_row_compared=True)
 
 
+def test_scoring_benchmark_compares_every_row(navigation_dataset, capsys):
+    argv = ["--data", str(navigation_dataset), "--batch", "1", "--batches", "1", "--repeats", "1",
+            "--threads", "1"]
+    assert _load("bench_score").main(argv) == 0
+    rows = _check_report(capsys.readouterr().out)
+    assert len(rows) == 5 and sum(1 for r in rows if r[-1].strip()) == 4  # the expansion row stands alone
+
+
 def _r2v_plans(folder: Path) -> Path:
     """Two R2V files: a 400x300 apartment with three rooms and doors, and the same less its bedroom door."""
     walls = [(0, 0, 400, 0), (0, 300, 400, 300), (0, 0, 0, 300), (400, 0, 400, 300),

@@ -243,7 +243,7 @@ def test_channels_last_after_pooling_gives_the_same_logits_as_before_it():
             after = model(batch["x"], batch["query"])
             model.net.channels_last = False  # the base converts the full-size input, the net pools it
             before = model(batch["x"], batch["query"])
-        for a, b in zip(after, before):
+        for a, b in zip(after, before, strict=True):
             assert torch.equal(a, b), cls.__name__
 
 
