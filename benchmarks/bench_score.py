@@ -20,14 +20,11 @@ import warnings
 from pathlib import Path
 
 import torch
-from harness import Table, Timing, header, set_threads, time_call
+from harness import Table, Timing, header, quick_recipe, recipe_text, set_threads, time_call
 
 from datamodules import ExplorationDataModule
 from predictors import PSPNet
 from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
-
-QUICK_RECIPE = dict(encoder_name="resnet18", encoder_depth=3, psp_out_channels=128, psp_dropout=0.1, lr=2e-3,
-                    input_downsample=4, channels_last=True, lambda_dice=1.0)
 
 
 def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first: bool,
@@ -61,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     set_threads(args.threads)
-    print(header(f"scoring one batch (validation_step), quick PSPNet (input_downsample 4), float32, batch "
+    print(header(f"scoring one batch (validation_step), quick.yaml's PSPNet ({recipe_text(quick_recipe())}), "
+                 f"float32, batch "
                  f"{args.batch}; median of {args.batches} batches, best of {args.repeats} alternating "
                  f"repeats"), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -74,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     batches = [ExplorationDataModule.expand(b) for b in compact]
     size = batches[0]["x"].shape[-1]
     torch.manual_seed(0)
-    model = PSPNet(**QUICK_RECIPE).eval().to(memory_format=torch.channels_last)
+    model = PSPNet(**quick_recipe()).eval().to(memory_format=torch.channels_last)
     variants = {"loss, channels-last before pooling (the naive path)": (True, False),
                 "no loss, channels-last before pooling": (False, False),
                 "loss, pooling before channels-last (the monitoring)": (True, True),

@@ -19,12 +19,20 @@ import argparse
 import itertools
 
 import torch
-from harness import Table, Timing, autocast, header, set_threads, synthetic_batches, time_call
+from harness import (
+    Table,
+    Timing,
+    autocast,
+    header,
+    quick_recipe,
+    recipe_text,
+    set_threads,
+    synthetic_batches,
+    time_call,
+)
 
 from predictors import PSPNet
 
-QUICK_RECIPE = dict(encoder_name="resnet18", encoder_depth=3, psp_out_channels=128, psp_dropout=0.1, lr=2e-3,
-                    input_downsample=2, channels_last=True, lambda_dice=1.0, max_steps=1000)
 KERNELS = (("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "matmul"), ("fused", "matmul"))
 PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 
@@ -32,7 +40,8 @@ PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 def time_variant(batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str, steps: int) -> Timing:
     """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) with these kernels."""
     torch.manual_seed(0)
-    model = PSPNet(loss_kernel=loss_kernel, resize_kernel=resize_kernel, **QUICK_RECIPE)
+    model = PSPNet(**{**quick_recipe(), "loss_kernel": loss_kernel, "resize_kernel": resize_kernel,
+                      "max_steps": 1000})
     model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), 2e-3)
     cycle = itertools.cycle(batches)
@@ -60,8 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     set_threads(args.threads)
     wanted = [p for p in PRECISIONS if p in {w.strip() for w in args.precisions.split(",")}]
-    print(header(f"training iteration, quick recipe (PSPNet-R18/3, 128-channel head, input_downsample 2, "
-                 f"channels-last, Dice), batch {args.batch}, {args.size} px; median of {args.steps} "
+    print(header(f"training iteration, quick.yaml's PSPNet ({recipe_text(quick_recipe())}), batch "
+                 f"{args.batch}, {args.size} px; median of {args.steps} "
                  f"iterations, best of {args.repeats} alternating repeats"), flush=True)
     batches = synthetic_batches(4, args.batch, args.size, seed=0)
     variants = [(PRECISIONS[p], loss, resize) for p in wanted for loss, resize in KERNELS]

@@ -16,10 +16,12 @@ import statistics
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
 from semsight_bench.precision import detect_machine
 
@@ -290,6 +292,21 @@ def check_agreement(what: str, fast: Callable[[torch.Tensor], torch.Tensor],
 
 
 # ----------------------------------------------------------------------------- shared data
+QUICK_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "benchmark" / "quick.yaml"
+
+
+def quick_recipe() -> dict[str, Any]:
+    """The ``init_args`` of quick.yaml's first model, the PSPNet the main job trains (read from the file, so
+    a timing follows the shipped recipe)."""
+    first = yaml.safe_load(QUICK_CONFIG.read_text())["models"][0]
+    return dict(first["init_args"])
+
+
+def recipe_text(recipe: dict[str, Any]) -> str:
+    """``key=value`` pairs of a recipe, for a table's header."""
+    return ", ".join(f"{k}={v}" for k, v in recipe.items())
+
+
 def synthetic_batches(n: int, batch: int, size: int, seed: int = 0) -> list[dict[str, torch.Tensor]]:
     """``n`` training batches in the datamodule's batch contract: blocky label maps (8 px blocks), a
     left part explored, the 14-channel input of that state, a query room class and its target mask."""
