@@ -13,7 +13,6 @@ its YAML path and the closest known key.
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import inspect
 import json
@@ -34,6 +33,7 @@ from semsight_bench.figure_data import write_figures
 from semsight_bench.floorplans.frame import FrameConfig
 from semsight_bench.floorplans.procedural import ProceduralConfig
 from semsight_bench.navigation.config import NavigationConfig
+from semsight_bench.params import unknown_key
 from semsight_bench.precision import AUTO, resolve_precision
 from semsight_bench.sim import SimConfig
 
@@ -358,18 +358,6 @@ def load_raw(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------- validation
-def unknown_key(where: str, key: Any, allowed: Collection[str], what: str | None = None) -> UserError:
-    """The one-line error of an unknown key: its path, and the closest known key (or what is known)."""
-    close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-    if close:
-        hint = f"; did you mean {close[0]!r}?"
-    elif what and len(allowed) > 20:
-        hint = f"; see the parameters of {what}"
-    else:
-        hint = f"; known: {', '.join(sorted(allowed))}"
-    return UserError(f"{where}: unknown key {str(key)!r}{hint}")
-
-
 def _check_keys(section: dict[Any, Any], allowed: Collection[str], where: str,
                 what: str | None = None) -> None:
     unknown = sorted(str(k) for k in section if k not in allowed)

@@ -14,8 +14,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from semsight_bench import params
 from semsight_bench.errors import UserError
-from semsight_bench.navigation import params
 from semsight_bench.navigation.config import DEFAULT_RULE, RULES, NavigationConfig
 
 #: Namespace prefix of the generated flags: ``cfg__<field>`` (protocol), ``rule__<parameter>`` (rules).

@@ -21,6 +21,7 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.types import Floorplan
+from semsight_bench.params import build
 
 FRAMES = ("robot", "centred")
 
@@ -63,12 +64,8 @@ class FrameConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> FrameConfig:
-        """Build from a config dict; unknown keys are a UserError naming them."""
-        data = dict(data or {})
-        unknown = sorted(set(data) - {"kind", "canvas", "jitter"})
-        if unknown:
-            raise UserError(f"frame: unknown key(s) {', '.join(unknown)} (known: kind, canvas, jitter)")
-        return cls(**data).validate()
+        """Build from a config dict; an unknown key is a UserError naming it."""
+        return build(cls, data or {}, "frame").validate()
 
 
 def footprint_box(labels: np.ndarray) -> tuple[int, int, int, int] | None:

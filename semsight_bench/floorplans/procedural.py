@@ -23,6 +23,7 @@ import numpy as np
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.types import Floorplan
+from semsight_bench.params import build
 
 Rect = tuple[int, int, int, int]  # (r0, c0, r1, c1), end-exclusive, canonical frame
 Edge = tuple[str, int, int, int]  # ('h' | 'v', line, lo, hi): boundary line and its extent
@@ -166,12 +167,8 @@ class ProceduralConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> ProceduralConfig:
-        """Build from a dict (e.g. a manifest's config); unknown keys are a UserError."""
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise UserError(f"ProceduralConfig: unknown field(s) {', '.join(unknown)}")
-        return cls(**data).validate()  # lists become tuples in __post_init__
+        """Build from a dict (e.g. a manifest's config); an unknown key is a UserError naming it."""
+        return build(cls, data, "ProceduralConfig").validate()  # lists become tuples in __post_init__
 
 
 DEFAULT_CONFIG = ProceduralConfig()

@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 from semsight_bench.errors import UserError
-from semsight_bench.navigation.params import build, coerce_fields, field_names, param, validate_fields
+from semsight_bench.params import build, coerce_fields, field_names, param, validate_fields
 from semsight_bench.precision import AUTO, NAVIGATION_PRECISIONS, check_navigation_precision
 
 POLICY_NAMES = ("frontier", "semsight", "oracle")

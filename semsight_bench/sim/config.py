@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from semsight_bench.errors import UserError
+from semsight_bench.params import build
 
 
 @dataclass(frozen=True)
@@ -77,17 +78,9 @@ class SimConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SimConfig:
-        """Build and validate a config; unknown keys and wrong types raise `UserError` naming the key."""
-        if not isinstance(data, dict):
-            raise UserError(f"sim config: expected a mapping, got {type(data).__name__}")
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise UserError(f"sim config: unknown field(s) {', '.join(map(str, unknown))}; "
-                            f"known fields: {', '.join(known)}")
-        kwargs: dict[str, Any] = {}
-        for key, value in data.items():
-            if known[key].type in ("float", float) and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            kwargs[key] = value
-        return cls(**kwargs).validate()
+        """Build and validate a config (integers of float fields become floats); an unknown key or a wrong
+        type raises `UserError` naming the key."""
+        floats = {f.name for f in fields(cls) if f.type in ("float", float)}
+        if isinstance(data, dict):
+            data = {k: float(v) if k in floats and type(v) is int else v for k, v in data.items()}
+        return build(cls, data, "sim config").validate()

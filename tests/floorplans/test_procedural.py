@@ -302,5 +302,5 @@ def test_config_is_configurable_and_validated():
     assert ProceduralConfig.from_dict(cfg.to_dict()) == cfg
     from_json = ProceduralConfig(**json.loads(json.dumps(dataclasses.asdict(cfg))))  # lists become tuples
     assert from_json == cfg and hash(from_json) == hash(cfg)
-    with pytest.raises(UserError, match="unknown field"):
+    with pytest.raises(UserError, match="unknown key"):
         ProceduralConfig.from_dict({"rooms": 3})

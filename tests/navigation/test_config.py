@@ -10,18 +10,18 @@ import re
 
 import pytest
 
+from semsight_bench import params
 from semsight_bench.cli import main, navigate_cmd
 from semsight_bench.errors import UserError
 from semsight_bench.navigation import config as navconfig
-from semsight_bench.navigation import params
 from semsight_bench.navigation.config import (
     RULES,
     FrontierRankRule,
     MassPerCostRule,
     NavigationConfig,
 )
-from semsight_bench.navigation.params import param
 from semsight_bench.navigation.policies import FrontierRankPolicy, MassPerCostPolicy, make_policy, rule_policy
+from semsight_bench.params import param
 
 #: The flags `semsight-bench navigate` had before its navigation flags were generated: each must still parse.
 OLD_FLAGS = ("--data", "--split", "--episodes", "--episodes-file", "--policies", "--ckpt", "--model",

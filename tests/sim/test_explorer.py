@@ -152,7 +152,7 @@ def test_config_validation_and_dict_roundtrip():
         SimConfig(frame_every=50, num_frames=5).validate()
     with pytest.raises(UserError, match="robot_radius"):
         SimConfig(robot_radius=1.5).validate()
-    with pytest.raises(UserError, match="unknown field.*stepsize"):
+    with pytest.raises(UserError, match="unknown key .stepsize."):
         SimConfig.from_dict({"stepsize": 3})
     with pytest.raises(UserError, match="sensor_drop"):
         SimConfig.from_dict({"sensor_drop": 1.0})

@@ -1,4 +1,5 @@
-"""Config fields that describe themselves: default, help and constraints in one `dataclasses.field`.
+"""Config fields that describe themselves: default, help and constraints in one `dataclasses.field`;
+and `build`, the one way a config dataclass is made from a mapping (unknown keys refused by name).
 
 A navigation parameter is declared once, as a dataclass field made by `param` (default, help text,
 bounds, choices, a custom check). Everything else reads that declaration: `validate_fields` (the one
@@ -17,10 +18,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import math
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from functools import cache
 from typing import Any
 
@@ -145,7 +147,7 @@ def check_field(f: dataclasses.Field, tp: Any, value: Any) -> None:
 
 
 def validate_fields(obj: Any) -> None:
-    """Validate every field of a dataclass instance by its metadata (the one validator of navigation)."""
+    """Validate every field of a dataclass instance by its metadata."""
     types_ = field_types(type(obj))
     for f in dataclasses.fields(obj):
         check_field(f, types_[f.name], getattr(obj, f.name))
@@ -155,13 +157,27 @@ def field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
 
+def unknown_key(where: str, key: Any, allowed: Collection[str], what: str | None = None) -> UserError:
+    """The one-line error of an unknown key: its path, and the closest known key (or what is known)."""
+    close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+    if close:
+        hint = f"; did you mean {close[0]!r}?"
+    elif what and len(allowed) > 20:
+        hint = f"; see the parameters of {what}"
+    else:
+        hint = f"; known: {', '.join(sorted(allowed))}"
+    return UserError(f"{where}: unknown key {str(key)!r}{hint}")
+
+
 def build(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """``cls(**data)`` with unknown keys refused (`UserError` naming ``where`` and the key); values are
-    coerced by the class's ``__post_init__`` (`coerce_fields`)."""
+    """``cls(**data)`` with an unknown key refused (`unknown_key`, naming ``where``); values are coerced by
+    the class's ``__post_init__`` where it has one (`coerce_fields`)."""
+    if not isinstance(data, Mapping):
+        raise UserError(f"{where}: expected a mapping, got {type(data).__name__}")
     known = field_names(cls)
-    unknown = sorted(set(data) - set(known))
+    unknown = sorted(str(k) for k in data if k not in known)
     if unknown:
-        raise UserError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        raise unknown_key(where, unknown[0], known)
     return cls(**data)
 
 
