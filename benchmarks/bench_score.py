@@ -58,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     set_threads(args.threads)
-    print(header(f"scoring one batch (validation_step), quick.yaml's PSPNet ({recipe_text(quick_recipe())}), "
+    recipe = quick_recipe()
+    print(header(f"scoring one batch (validation_step), quick.yaml's PSPNet ({recipe_text(recipe)}), "
                  f"float32, batch "
                  f"{args.batch}; median of {args.batches} batches, best of {args.repeats} alternating "
                  f"repeats"), flush=True)
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     batches = [ExplorationDataModule.expand(b) for b in compact]
     size = batches[0]["x"].shape[-1]
     torch.manual_seed(0)
-    model = PSPNet(**quick_recipe()).eval().to(memory_format=torch.channels_last)
+    model = PSPNet(**recipe).eval().to(memory_format=torch.channels_last)
     variants = {"loss, channels-last before pooling (the naive path)": (True, False),
                 "no loss, channels-last before pooling": (False, False),
                 "loss, pooling before channels-last (the monitoring)": (True, True),

@@ -37,11 +37,12 @@ KERNELS = (("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "
 PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 
 
-def time_variant(batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str, steps: int) -> Timing:
-    """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) with these kernels."""
+def time_variant(recipe: dict, batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str,
+                 steps: int) -> Timing:
+    """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) of ``recipe``'s PSPNet with
+    these kernels."""
     torch.manual_seed(0)
-    model = PSPNet(**{**quick_recipe(), "loss_kernel": loss_kernel, "resize_kernel": resize_kernel,
-                      "max_steps": 1000})
+    model = PSPNet(**recipe, loss_kernel=loss_kernel, resize_kernel=resize_kernel, max_steps=1000)
     model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), 2e-3)
     cycle = itertools.cycle(batches)
@@ -69,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     set_threads(args.threads)
     wanted = [p for p in PRECISIONS if p in {w.strip() for w in args.precisions.split(",")}]
-    print(header(f"training iteration, quick.yaml's PSPNet ({recipe_text(quick_recipe())}), batch "
+    recipe = quick_recipe()
+    print(header(f"training iteration, quick.yaml's PSPNet ({recipe_text(recipe)}), batch "
                  f"{args.batch}, {args.size} px; median of {args.steps} "
                  f"iterations, best of {args.repeats} alternating repeats"), flush=True)
     batches = synthetic_batches(4, args.batch, args.size, seed=0)
@@ -77,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[tuple[str, str, str], list[Timing]] = {v: [] for v in variants}
     for _ in range(args.repeats):
         for v in variants:
-            runs[v].append(time_variant(batches, v[0] != "float32", v[1], v[2], args.steps))
+            runs[v].append(time_variant(recipe, batches, v[0] != "float32", v[1], v[2], args.steps))
     table = Table("precision, loss + resize kernels")
     for (label, loss, resize), timings in runs.items():
         base = f"{label}, autograd + interpolate"

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
+from semsight_bench.benchmark.config import load_raw
 from semsight_bench.precision import detect_machine
 
 
@@ -296,10 +296,9 @@ QUICK_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "benchmark" 
 
 
 def quick_recipe() -> dict[str, Any]:
-    """The ``init_args`` of quick.yaml's first model, the PSPNet the main job trains (read from the file, so
-    a timing follows the shipped recipe)."""
-    first = yaml.safe_load(QUICK_CONFIG.read_text())["models"][0]
-    return dict(first["init_args"])
+    """The ``init_args`` of quick.yaml's first model, the PSPNet the main job trains (read from the file by
+    the benchmark's own loader, so a timing follows the shipped recipe)."""
+    return dict(load_raw(QUICK_CONFIG)["models"][0]["init_args"])
 
 
 def recipe_text(recipe: dict[str, Any]) -> str:

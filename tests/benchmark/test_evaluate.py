@@ -7,6 +7,7 @@ import torch
 from torch.utils.data import DataLoader, TensorDataset
 
 from semsight_bench.benchmark import runner
+from semsight_bench.benchmark.results import flat_val_metrics
 from semsight_bench.metrics.keys import PROTOCOL_VERSION
 
 
@@ -84,7 +85,6 @@ def test_scoring_skips_the_loss_and_keeps_every_metric(tmp_path):
     scores = runner.evaluate(trainer(), model, dm)
     assert model.eval_loss  # the monitoring default is restored
     assert "val/loss" in with_loss and "val_loss" not in scores and "loss" not in scores
-    for key, value in with_loss.items():
-        if key != "val/loss":
-            name = "val_" + key.removeprefix("val/").replace("/", "_")
-            assert scores[name] == value, name
+    expected = flat_val_metrics({k: v for k, v in with_loss.items() if k != "val/loss"})
+    for name, value in expected.items():
+        assert scores[name] == value, name
