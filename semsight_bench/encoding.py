@@ -15,8 +15,8 @@ Input x has 14 channels, float32 values in {0, 1}:
 Positions are (row, col) floats; "rounded" means ``floor(v + 0.5)`` (round half up, unlike
 NumPy's round-half-even), so the same pose always lands on the same pixel.
 
-This module is on the data-loading hot path: the semantic planes are written in one compiled
-pass (numba) straight into the output buffer, which may be a slot of a preallocated batch.
+This module is on the data-loading hot path: every input is written from a `pack_state` plane in one
+compiled pass (numba) straight into the output buffer, which may be a slot of a preallocated batch.
 
 Targets: ``labels`` (ground-truth channel codes), ``explored``, a query q (a room class 0-5) and
 the target mask Y_q = 1[labels == q]. Query rules:
@@ -50,52 +50,21 @@ def round_px(v: np.ndarray) -> np.ndarray:
     return np.floor(np.asarray(v, dtype=np.float64) + 0.5).astype(np.int32)
 
 
-def rasterise_pose(path: np.ndarray, step: int, shape: tuple[int, int], out_robot: np.ndarray | None = None,
-                   out_traj: np.ndarray | None = None, value: float = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Draw channel 0 (robot disk at path[step]) and channel 1 (polyline of path[:step+1]).
-
-    ``out_robot``/``out_traj`` (H,W) uint8 or float32 buffers are zeroed and drawn into in place
-    (cv2 draws on both dtypes); by default new uint8 planes are returned.
-    """
+def rasterise_pose(path: np.ndarray, step: int, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Channels 0 (robot disk at path[step]) and 1 (polyline of path[:step+1]) as (H,W) uint8 planes."""
     path = np.asarray(path)
     if path.ndim != 2 or path.shape[1] != 2:
         raise ValueError(f"path must be (S+1, 2) (row, col), got shape {path.shape}")
     if not 0 <= step < path.shape[0]:
         raise ValueError(f"step {step} outside 0..{path.shape[0] - 1} of the path")
-    h, w = shape
-    robot = np.zeros((h, w), np.uint8) if out_robot is None else out_robot
-    traj = np.zeros((h, w), np.uint8) if out_traj is None else out_traj
-    if out_robot is not None:
-        robot.fill(0)
-    if out_traj is not None:
-        traj.fill(0)
+    robot = np.zeros(shape, np.uint8)
+    traj = np.zeros(shape, np.uint8)
     pts = round_px(path[: step + 1])[:, ::-1]  # (x=col, y=row) for OpenCV
     if pts.shape[0] == 1:
         pts = np.concatenate([pts, pts])  # cv2.polylines draws nothing for a single point
-    cv2.polylines(traj, [np.ascontiguousarray(pts).reshape(-1, 1, 2)], False, value, 1, cv2.LINE_8)
-    x, y = int(pts[-1, 0]), int(pts[-1, 1])
-    cv2.circle(robot, (x, y), ROBOT_RADIUS_PX, value, -1, cv2.LINE_8)
+    cv2.polylines(traj, [np.ascontiguousarray(pts).reshape(-1, 1, 2)], False, 1, 1, cv2.LINE_8)
+    cv2.circle(robot, (int(pts[-1, 0]), int(pts[-1, 1])), ROBOT_RADIUS_PX, 1, -1, cv2.LINE_8)
     return robot, traj
-
-
-@njit(cache=True, nogil=True)
-def _fill_map_planes(labels, explored, out):  # pragma: no cover - compiled
-    """Write channels 2-13 of ``out`` (14,H,W) float32 from labels (H,W) uint8 and explored (H,W) uint8.
-
-    Row by row, one output plane at a time (see `_fill_from_planes`).
-    """
-    h, w = labels.shape
-    fe = np.empty(w, np.float32)
-    for i in range(h):
-        for j in range(w):
-            fe[j] = np.float32(explored[i, j] != 0)
-        for j in range(w):
-            out[2, i, j] = fe[j] * np.float32(labels[i, j] == 7)
-        for j in range(w):
-            out[3, i, j] = fe[j]
-        for c in range(10):
-            for j in range(w):
-                out[4 + c, i, j] = fe[j] * np.float32(labels[i, j] == c)
 
 
 #: Bits of a packed sample byte: labels in bits 0-3, then explored, robot disk, trajectory.
@@ -172,11 +141,6 @@ def _u8(mask: np.ndarray) -> np.ndarray:
     return mask.view(np.uint8) if mask.dtype == np.bool_ else mask
 
 
-def fill_map_planes(labels: np.ndarray, explored: np.ndarray, out: np.ndarray) -> None:
-    """Channels 2-13 (obstacles, explored, local semantic map) into ``out`` (14,H,W) float32, in place."""
-    _fill_map_planes(labels, _u8(explored), out)
-
-
 def _check_state(labels: np.ndarray, explored: np.ndarray) -> None:
     if labels.ndim != 2 or labels.dtype != np.uint8:
         raise ValueError(f"labels must be (H,W) uint8 channel codes, got {labels.dtype} {labels.shape}")
@@ -202,8 +166,8 @@ def encode_input(labels: np.ndarray, path: np.ndarray, step: int, explored: np.n
     elif out.shape != (NUM_CHANNELS, h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
         raise ValueError(
             f"out must be a C-contiguous (14,{h},{w}) float32 array, got {out.dtype} {out.shape}")
-    rasterise_pose(path, int(step), (h, w), out_robot=out[CH_ROBOT], out_traj=out[CH_TRAJECTORY], value=1.0)
-    fill_map_planes(labels, explored, out)
+    robot, traj = rasterise_pose(path, int(step), (h, w))
+    _fill_from_packed(pack_state(labels, explored, robot, traj), out)
     return out
 
 
@@ -251,15 +215,3 @@ def eval_query(labels: np.ndarray, explored: np.ndarray, layout_id: str, frame: 
     """Evaluation query, deterministic per (layout id, frame): cycles through `query_candidates`."""
     return pick_eval_query(query_candidates(labels, explored), layout_id, frame)
 
-
-def target_mask(labels: np.ndarray, query: int) -> np.ndarray:
-    """Y_q = 1[labels == q] as (H,W) float32."""
-    if query not in sem.ROOM_CLASSES:
-        raise ValueError(f"query {query} is not a room class (0-{sem.NUM_ROOM_CLASSES - 1})")
-    return (labels == query).astype(np.float32)
-
-
-def encode_targets(labels: np.ndarray, explored: np.ndarray, query: int) -> dict[str, np.ndarray]:
-    """A sample's targets: one-hot ground truth (10,H,W), labels int64, explored bool, query, target mask."""
-    return {"onehot": sem.one_hot(labels), "labels": labels.astype(np.int64),
-            "explored": explored.astype(bool), "query": np.int64(query), "target": target_mask(labels, query)}

@@ -64,18 +64,11 @@ PALETTE: Final[np.ndarray] = np.array([
 
 _TRAVERSABLE_LUT = np.zeros(256, dtype=bool)
 _TRAVERSABLE_LUT[list(TRAVERSABLE_CLASSES)] = True
-_BLOCKING_LUT = np.zeros(256, dtype=bool)
-_BLOCKING_LUT[list(BLOCKING_CLASSES)] = True
 
 
 def traversable_mask(labels: np.ndarray) -> np.ndarray:
     """Boolean mask of cells a robot may occupy (classes 0-6 and 8)."""
     return _TRAVERSABLE_LUT[labels]
-
-
-def blocking_mask(labels: np.ndarray) -> np.ndarray:
-    """Boolean mask of cells that stop sensor rays (walls)."""
-    return _BLOCKING_LUT[labels]
 
 
 def rplan_to_channels(codes: np.ndarray) -> np.ndarray:
@@ -103,10 +96,3 @@ def one_hot(labels: np.ndarray, num_classes: int = NUM_CLASSES) -> np.ndarray:
     """(C,H,W) float32 one-hot encoding of a (H,W) channel-code map."""
     return (labels[None, ...] == np.arange(num_classes, dtype=labels.dtype)[:, None, None]).astype(np.float32)
 
-
-def class_index(name: str) -> int:
-    """Channel index of a class name (accepts 'living_room' or 'living room'); clear error otherwise."""
-    key = name.strip().lower().replace(" ", "_").replace("-", "_")
-    if key not in CLASS_NAMES:
-        raise ValueError(f"unknown class name {name!r}; expected one of {', '.join(CLASS_NAMES)}")
-    return CLASS_NAMES.index(key)

@@ -92,15 +92,6 @@ def test_eval_query_is_deterministic_and_cycles():
     assert set(qs) == {sem.BEDROOM, sem.KITCHEN} and qs[0] != qs[1]
 
 
-def test_targets():
-    labels, _, explored = _episode()
-    t = enc.encode_targets(labels, explored, sem.KITCHEN)
-    np.testing.assert_array_equal(t["target"], (labels == sem.KITCHEN).astype(np.float32))
-    assert t["onehot"].shape == (10, 16, 16) and t["labels"].dtype == np.int64 and t["explored"].dtype == bool
-    with pytest.raises(ValueError, match="room class"):
-        enc.target_mask(labels, sem.WALL)
-
-
 def test_class_counts():
     labels, _, explored = _episode()
     counts = enc.class_counts(labels, explored)

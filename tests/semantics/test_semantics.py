@@ -27,7 +27,6 @@ def test_rplan_mapping_rejects_unknown_codes():
 def test_traversability():
     labels = np.arange(10, dtype=np.uint8)
     assert sem.traversable_mask(labels).tolist() == [True] * 7 + [False, True, False]
-    assert sem.blocking_mask(labels).tolist() == [False] * 7 + [True, False, False]
 
 
 def test_one_hot_and_colorize():
@@ -38,8 +37,3 @@ def test_one_hot_and_colorize():
     assert rgb.shape == (2, 2, 3) and tuple(rgb[0, 1]) == (120, 120, 120)
     assert len({tuple(c) for c in sem.PALETTE}) == sem.NUM_CLASSES
 
-
-def test_class_index():
-    assert sem.class_index("living room") == 1
-    with pytest.raises(ValueError, match="unknown class"):
-        sem.class_index("garage")
