@@ -161,13 +161,10 @@ class MaskedLossMixin:
     def _init_loss(self, supervision: str = "unexplored", lambda_global: float = 1.0,
                    lambda_area: float = 1.0, class_weights: Sequence[float] | Tensor | None = None,
                    target_supervision: str = "unobserved", lambda_dice: float = 0.0) -> None:
-        if supervision not in SUPERVISION_MODES:
-            raise UserError(
-                f"supervision: unknown mode {supervision!r}; expected one of {', '.join(SUPERVISION_MODES)}"
-            )
-        if target_supervision not in TARGET_SUPERVISION_MODES:
-            raise UserError(f"target_supervision: unknown mode {target_supervision!r}; expected one of "
-                            f"{', '.join(TARGET_SUPERVISION_MODES)}")
+        for name, mode, modes in (("supervision", supervision, SUPERVISION_MODES),
+                                  ("target_supervision", target_supervision, TARGET_SUPERVISION_MODES)):
+            if mode not in modes:
+                raise UserError(f"{name}: unknown mode {mode!r}; expected one of {', '.join(modes)}")
         self.target_supervision = target_supervision
         for name, value in (("lambda_global", lambda_global), ("lambda_area", lambda_area),
                             ("lambda_dice", lambda_dice)):
@@ -180,10 +177,6 @@ class MaskedLossMixin:
         self.lambda_area = float(lambda_area)
         self.lambda_dice = float(lambda_dice)
         self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
-
-    def set_class_weights(self, class_weights: Sequence[float] | Tensor | None) -> None:
-        """Replace the class weights (keeps the buffer's device)."""
-        self.class_weights.copy_(_as_weights(class_weights).to(self.class_weights.device))
 
     def compute_loss(
         self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor, target: Tensor,
