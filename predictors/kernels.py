@@ -70,19 +70,17 @@ def rule_for(device_type: str, autocast_bf16: bool) -> tuple[str, str]:
     return KERNEL_RULE.get(key, KERNEL_RULE.get(("cpu", key[1]), KERNEL_RULE[("cpu", "float32")]))
 
 
-def _autocast_bf16(device_type: str) -> bool:
-    return torch.is_autocast_enabled(device_type) and torch.get_autocast_dtype(device_type) == torch.bfloat16
+def _auto_rule(like: Tensor) -> tuple[str, str]:
+    """`rule_for` on ``like``'s device and the autocast active there: (loss, resize) kernel names."""
+    dev = like.device.type
+    return rule_for(dev, torch.is_autocast_enabled(dev) and torch.get_autocast_dtype(dev) == torch.bfloat16)
 
 
 def loss_kernel(name: str, like: Tensor) -> LossKernel:
     """The loss kernel ``name`` (``auto``: by the rule for ``like``'s device and the active autocast)."""
-    if name == AUTO:
-        name = rule_for(like.device.type, _autocast_bf16(like.device.type))[0]
-    return _LOSS[name]
+    return _LOSS[_auto_rule(like)[0] if name == AUTO else name]
 
 
 def resize_kernel(name: str, like: Tensor) -> ResizeKernel:
     """The resize kernel ``name`` (``auto``: by the rule for ``like``'s device and the active autocast)."""
-    if name == AUTO:
-        name = rule_for(like.device.type, _autocast_bf16(like.device.type))[1]
-    return _RESIZE[name]
+    return _RESIZE[_auto_rule(like)[1] if name == AUTO else name]
