@@ -164,10 +164,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def _check_channels(self, channels: int, where: str) -> None:
         if int(channels) != self.in_channels:
-            raise UserError(
-                f"{where}: has {channels} input channels but the model was built for "
-                f"in_channels={self.in_channels}; use a checkpoint/model made for this data"
-            )
+            raise UserError(f"{where}: has {channels} input channels but the model was built for "
+                            f"in_channels={self.in_channels}; use a checkpoint/model made for this data")
 
     def setup(self, stage: str) -> None:
         """Check the datamodule's channel count and apply channels_last."""
@@ -178,24 +176,16 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             self.to(memory_format=torch.channels_last)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Record the predictor's class (``predictor_class`` and LightningCLI's
-        ``hyper_parameters._class_path``).
-
-        LightningCLI rebuilds the model of ``--ckpt_path`` from ``hyper_parameters``: with ``_class_path``
-        it instantiates that class with the stored arguments; without it, it would read them as options of
-        the base class and refuse them. Models built by LightningCLI carry it already; models built in
-        Python (the benchmark, tests, user scripts) get it here.
-        """
+        """Record the predictor's class (`stamp_class`): without ``_class_path`` LightningCLI would read the
+        stored arguments of ``--ckpt_path`` as options of the base class and refuse them."""
         stamp_class(checkpoint, type(self))
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Refuse a checkpoint trained for another channel count with a clear message."""
         hp = checkpoint.get("hyper_parameters") or {}
         if "in_channels" in hp and int(hp["in_channels"]) != self.in_channels:
-            raise UserError(
-                f"checkpoint: trained with in_channels={hp['in_channels']} but this model/data has "
-                f"in_channels={self.in_channels}"
-            )
+            raise UserError(f"checkpoint: trained with in_channels={hp['in_channels']} but this model/data "
+                            f"has in_channels={self.in_channels}")
 
     def _forward_batch(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         x = batch["x"]
@@ -249,9 +239,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def _log_metrics(self, stage: str) -> None:
         metrics = self.val_metrics if stage == "val" else self.test_metrics
-        # ForesightMetrics reduces its (sum) states across processes in compute(), so every rank holds the
-        # same values; sync_dist (a mean of equal numbers, once per epoch) only silences Lightning's DDP
-        # warning.
+        # compute() reduces the sum states across processes, so every rank holds the same values;
+        # sync_dist (a mean of equal numbers) only silences Lightning's DDP warning
         values = {f"{stage}/{k}": v.float() for k, v in metrics.compute().items()}
         self.log_dict(values, prog_bar=False, sync_dist=True)
         metrics.reset()
@@ -296,8 +285,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         total = self.schedule_steps()
         lr, min_lr, power = float(hp.lr), float(hp.min_lr), float(hp.poly_power)
         scheduler = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, lambda step: poly_lr_factor(step, total, lr, min_lr, power)
-        )
+            optimizer, lambda step: poly_lr_factor(step, total, lr, min_lr, power))
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step",
                                                          "frequency": 1}}
 
@@ -345,7 +333,6 @@ class NonLearnedPredictor(ForesightPredictor):
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         self.trainer.should_stop = True
-        return None
 
     def configure_optimizers(self) -> None:
         return None
