@@ -30,12 +30,9 @@ from torchmetrics.utilities.data import dim_zero_cat
 
 from semsight_bench.errors import UserError
 from semsight_bench.lightning.torch_metrics import (
-    _check_maps,
-    _check_values,
+    _argmax_channels,
     _FixedDtypeMetric,
-    _pred_labels,
     _sc_sum,
-    _target_inputs,
     _valid_mask,
     boundary_mask_torch,
     calibration_sums_torch,
@@ -124,11 +121,6 @@ class ForesightMetrics(_FixedDtypeMetric):
         # rows [layout index, strict and relaxed confusions of both regions] flattened into 1-D int64 tensors
         self.add_state("layout_rows", default=[], dist_reduce_fx="cat")
 
-    @property
-    def _row_width(self) -> int:
-        """Length of one per-layout row: the layout index, then (2 regions, 2 kinds, C, C) counts."""
-        return 1 + len(REGIONS) * 2 * self.num_classes * self.num_classes
-
     @staticmethod
     def keys() -> list[str]:
         """The stable names ``compute()`` returns (logged as ``val/<key>``, ``test/<key>``)."""
@@ -140,7 +132,12 @@ class ForesightMetrics(_FixedDtypeMetric):
         explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
         the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps); optional
         layout (B,) int >= 0, the sample's layout index (the batch's ``layout_index``), for the intervals."""
-        _check_maps(labels, explored, mask)
+        if labels.ndim != 3:
+            raise ValueError(f"labels must be (B,H,W), got shape {tuple(labels.shape)}")
+        for name, other in (("explored", explored), ("mask", mask)):
+            if other is not None and other.shape != labels.shape:
+                raise ValueError(f"{name} shape {tuple(other.shape)} does not match labels "
+                                 f"{tuple(labels.shape)}")
         if (
             global_logits.ndim != 4
             or global_logits.shape[1] != NUM_CLASSES
@@ -164,8 +161,9 @@ class ForesightMetrics(_FixedDtypeMetric):
         mask = None if mask is None else mask.to(dev).bool()
         query = query.to(dev).long()
         fused = dev.type == "cpu" and self.fused_cpu
-        if self.validate_args or fused:  # the compiled pass indexes by label: always checked there
-            _check_values(labels, self.num_classes)
+        if (self.validate_args or fused) and labels.numel():  # the compiled pass indexes by label
+            if int(labels.min()) < 0 or int(labels.max()) >= self.num_classes:
+                raise ValueError(f"labels must hold class codes 0-{self.num_classes - 1}")
         if fused:
             pred, cms = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
         else:
@@ -213,19 +211,20 @@ class ForesightMetrics(_FixedDtypeMetric):
             rows = dim_zero_cat(rows) if rows else torch.zeros(0, dtype=torch.int64)
         # a process that saw no sample contributes an empty float tensor; the counts are integers
         flat = rows.detach().cpu().reshape(-1).to(torch.float64).round().to(torch.int64).numpy()
-        table = flat.reshape(-1, self._row_width)
-        keys, counts = bootstrap.group_rows(table[:, 0], table[:, 1:])
         c = self.num_classes
+        table = flat.reshape(-1, 1 + len(REGIONS) * 2 * c * c)  # layout index, (2 regions, 2 kinds, C, C)
+        keys, counts = bootstrap.group_rows(table[:, 0], table[:, 1:])
         return keys, counts.reshape(keys.size, len(REGIONS), 2, c, c)
 
     def _update_pixels_torch(self, global_logits, target_logits, labels, explored, query, mask
                              ) -> tuple[Tensor, Tensor]:
         """Pixel states with torch ops on the metric's device; returns the argmax map and the per-sample
         confusions (B, 2 regions, 2 kinds, C, C), which the caller adds."""
-        pred = _pred_labels(global_logits, labels, self.num_classes)
+        pred = _argmax_channels(global_logits)
         canvas = _valid_mask(explored, mask)
         near = boundary_mask_torch(labels, self.tolerance)
-        prob, target = _target_inputs(target_logits, labels, query)
+        prob = torch.sigmoid(target_logits.to(torch.float32))
+        target = labels == query.view(-1, 1, 1)
         per_region = []
         for r, valid in enumerate((canvas & (labels != OUTSIDE), canvas)):
             per_region.append(torch.stack([per_sample_confusion_torch(pred, labels, valid, self.num_classes),

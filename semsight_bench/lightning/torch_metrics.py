@@ -22,17 +22,6 @@ __all__ = ["boundary_mask_torch", "calibration_sums_torch", "per_sample_confusio
 
 
 # ----------------------------------------------------------------------------- torch helpers
-def _check_maps(labels: Tensor, explored: Tensor, mask: Tensor | None) -> None:
-    if labels.ndim != 3:
-        raise ValueError(f"labels must be (B,H,W), got shape {tuple(labels.shape)}")
-    if explored.shape != labels.shape:
-        raise ValueError(
-            f"explored shape {tuple(explored.shape)} does not match labels {tuple(labels.shape)}"
-        )
-    if mask is not None and mask.shape != labels.shape:
-        raise ValueError(f"mask shape {tuple(mask.shape)} does not match labels {tuple(labels.shape)}")
-
-
 def _argmax_channels(logits: Tensor) -> Tensor:
     """argmax over dim 1 (first maximum wins, as ``torch.argmax``); a channel loop on CPU, where
     ``torch.argmax`` over a strided channel axis is several times slower."""
@@ -47,25 +36,9 @@ def _argmax_channels(logits: Tensor) -> Tensor:
     return idx
 
 
-def _pred_labels(pred: Tensor, labels: Tensor, num_classes: int) -> Tensor:
-    """Accept (B,C,H,W) logits (argmax over C) or (B,H,W) class maps; returns (B,H,W) int64."""
-    if pred.ndim == 4:
-        if pred.shape[1] != num_classes:
-            raise ValueError(f"global logits must have {num_classes} channels, got {pred.shape[1]}")
-        pred = _argmax_channels(pred)
-    if pred.shape != labels.shape:
-        raise ValueError(f"prediction shape {tuple(pred.shape)} does not match labels {tuple(labels.shape)}")
-    return pred.long()
-
-
 def _valid_mask(explored: Tensor, mask: Tensor | None) -> Tensor:
     valid = ~explored.bool()
     return valid & mask.bool() if mask is not None else valid
-
-
-def _check_values(labels: Tensor, num_classes: int) -> None:
-    if labels.numel() and (int(labels.min()) < 0 or int(labels.max()) >= num_classes):
-        raise ValueError(f"labels must hold class codes 0-{num_classes - 1}")
 
 
 def boundary_mask_torch(labels: Tensor, tolerance: int, use_pool: bool | None = None) -> Tensor:
@@ -154,16 +127,6 @@ def target_logits_2d(target_logits: Tensor, labels: Tensor) -> Tensor:
             f"target logits shape {tuple(target_logits.shape)} does not match labels {tuple(labels.shape)}"
         )
     return target_logits
-
-
-def _target_inputs(target_logits: Tensor, labels: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-    target_logits = target_logits_2d(target_logits, labels)
-    query = query.reshape(-1).to(labels.device)
-    if query.numel() != labels.shape[0]:
-        raise ValueError(f"query must have one entry per sample ({labels.shape[0]}), got {query.numel()}")
-    prob = torch.sigmoid(target_logits.to(torch.float32))
-    target = labels.long() == query.long().view(-1, 1, 1)
-    return prob, target
 
 
 def _sc_sum(pred: Tensor, labels: Tensor, explored: Tensor, min_area: int, adjacency_px: int) -> float:
