@@ -22,11 +22,6 @@ from semsight_bench.errors import UserError
 EXPECTED_CHANNELS = 14
 
 
-def resolve_class(name: str, where: str = "--model") -> type:
-    """A predictor class from a built-in name or a dotted path (the project's one resolver)."""
-    return resolve_predictor_class(name, where)
-
-
 def _read_checkpoint(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise UserError(f"{path}: checkpoint not found")
@@ -43,18 +38,9 @@ def _read_checkpoint(path: Path) -> dict[str, Any]:
     return ckpt
 
 
-def check_channels(model: Any, where: str, expected: int = EXPECTED_CHANNELS) -> None:
-    """Refuse a model built for another input channel count."""
-    channels = getattr(model, "in_channels", None)
-    if channels is not None and int(channels) != expected:
-        raise UserError(
-            f"{where}: the predictor takes {channels} input channels, navigation feeds {expected}")
-
-
 def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
                    data_dir: str | Path | None = None, device: str = "auto") -> Any:
     """A predictor in eval mode on ``device`` ("cpu", "cuda" or "auto": cuda when available)."""
-
     if ckpt is None and model is None:
         raise UserError("semsight policy: needs a predictor: pass --ckpt model.ckpt and/or --model NAME")
     if ckpt is not None:
@@ -62,11 +48,11 @@ def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
         raw = _read_checkpoint(path)
         stored = raw.get("predictor_class")
         if stored:
-            cls = resolve_class(str(stored), f"{path}: predictor_class")
-            if model is not None and resolve_class(model) is not cls:
+            cls = resolve_predictor_class(str(stored), f"{path}: predictor_class")
+            if model is not None and resolve_predictor_class(model) is not cls:
                 raise UserError(f"--model {model}: the checkpoint {path} holds a {stored}")
         elif model is not None:
-            cls = resolve_class(model)
+            cls = resolve_predictor_class(model)
         else:
             raise UserError(f"{path}: checkpoint has no 'predictor_class' entry; name its class with --model "
                             "NAME")
@@ -82,7 +68,7 @@ def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
             raise UserError(f"{path}: cannot load into {cls.__name__} ({type(exc).__name__}: "
                             f"{str(exc).splitlines()[0]})") from exc
     else:
-        cls = resolve_class(model)  # type: ignore[arg-type]
+        cls = resolve_predictor_class(model)  # type: ignore[arg-type]
         if getattr(cls, "learned", True):
             raise UserError(f"--model {model}: a learned predictor needs its trained weights: pass --ckpt "
                             "model.ckpt")
@@ -92,7 +78,10 @@ def load_predictor(ckpt: str | Path | None = None, model: str | None = None,
                 raise UserError(f"--model {model}: must be fitted: pass --data DIR (fits on its train split) "
                                 "or --ckpt")
             net.fit_baseline(ExplorationDataModule(data_dir=str(data_dir)))
-    check_channels(net, f"predictor {cls.__name__}")
+    channels = getattr(net, "in_channels", None)
+    if channels is not None and int(channels) != EXPECTED_CHANNELS:
+        raise UserError(f"predictor {cls.__name__}: the predictor takes {channels} input channels, "
+                        f"navigation feeds {EXPECTED_CHANNELS}")
     return net.to(select_device(device)).eval()
 
 

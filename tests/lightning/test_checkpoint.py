@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from semsight_bench.errors import UserError
-from semsight_bench.lightning.checkpoint import load_predictor, resolve_class
+from semsight_bench.lightning.checkpoint import load_predictor
 from tests.helpers import tiny_unet
 
 
@@ -41,4 +41,3 @@ def test_checkpoint_loading(tmp_path):
     _save_ckpt(wrong, tmp_path / "w.ckpt", "predictors.unet.UNet")
     with pytest.raises(UserError, match="in_channels=9"):
         load_predictor(tmp_path / "w.ckpt")
-    assert resolve_class("CopyObserved").__name__ == "CopyObserved"
