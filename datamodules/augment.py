@@ -100,11 +100,6 @@ def affine_matrix(shape: tuple[int, int], params: AugmentParams) -> np.ndarray:
     return m
 
 
-def is_identity(shape: tuple[int, int], params: AugmentParams, crop_size: int) -> bool:
-    return (params.angle == 0.0 and not params.flip and params.offset == (0, 0)
-            and shape == (crop_size, crop_size))
-
-
 def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: float = 0.0,
                dst: np.ndarray | None = None) -> np.ndarray:
     """Warp one (H,W) plane (uint8 or float32) to (crop,crop) with nearest sampling and ``fill`` outside.
@@ -113,7 +108,7 @@ def warp_plane(plane: np.ndarray, params: AugmentParams, crop_size: int, fill: f
     result in place.
     """
     shape = plane.shape[:2]
-    if is_identity(shape, params, crop_size):
+    if params.angle == 0.0 and not params.flip and params.offset == (0, 0) and shape == (crop_size,) * 2:
         if dst is None:
             return plane.copy()
         dst[...] = plane
