@@ -44,10 +44,6 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
             "layout_index": _empty((n,), torch.int64, shared), "frame": _empty((n,), torch.int64, shared)}
 
 
-def is_compact(batch: dict[str, torch.Tensor]) -> bool:
-    return "packed" in batch and "x" not in batch
-
-
 def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -> dict[str, torch.Tensor]:
     """Full contract batch from a compact one, on the batch's device (full batches pass through).
 
@@ -56,7 +52,7 @@ def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -
     full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
     accelerators (for tests).
     """
-    if not is_compact(batch):
+    if "packed" not in batch or "x" in batch:
         return batch
     packed = batch["packed"]
     n, h, w = packed.shape
@@ -76,10 +72,8 @@ def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -
         classes = torch.arange(sem.NUM_CLASSES, device=packed.device).view(1, -1, 1, 1)
         x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
     out = {k: v for k, v in batch.items() if k != "packed"}
-    out["x"] = x
-    out["labels"] = labels
-    out["explored"] = explored
-    out["target"] = (labels == batch["query"].view(-1, 1, 1)).float()
+    out.update(x=x, labels=labels, explored=explored,
+               target=(labels == batch["query"].view(-1, 1, 1)).float())
     return out
 
 
@@ -129,10 +123,10 @@ class SampleWriter:
         step = store.step_of(layout, k)
         h, w = store.shape
         counts = store.class_counts[layout, k]
-        labels, explored = store.labels[layout], None
+        labels = store.labels[layout]
         if self.train and self.early_states > 0 and rng is not None and rng.random() < self.early_states:
             step, explored, counts = self._early_state(store, layout, step, rng)
-        if explored is None:
+        else:
             explored = store.explored_mask(layout, k)
         robot, traj = enc.rasterise_pose(store.path[layout], step, (h, w))
         if self.augment is not None:
