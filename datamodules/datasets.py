@@ -43,13 +43,6 @@ def passthrough_collate(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tenso
     return batch
 
 
-def _worker_rng(seed: int, purpose: str) -> np.random.Generator:
-    """A generator for this process, from torch's per-worker seed (reproducible with a seeded loader)."""
-    info = get_worker_info()
-    torch_seed = (info.seed if info is not None else torch.initial_seed()) & 0xFFFFFFFF
-    return rng_for(seed, purpose, torch_seed)
-
-
 class FrameDataset(Dataset):
     """The frames of an `EpisodeStore` as samples; training draws augmentation and queries at random.
 
@@ -70,10 +63,13 @@ class FrameDataset(Dataset):
         return len(self.store)
 
     def _rng_here(self) -> np.random.Generator | None:
+        """This process's generator, from torch's per-worker seed (reproducible with a seeded loader)."""
         if self.writer.augment is None and not self.writer.train:
             return None
         if self._rng is None or self._rng_pid != os.getpid():
-            self._rng, self._rng_pid = _worker_rng(self.seed, "frames"), os.getpid()
+            info = get_worker_info()
+            torch_seed = (info.seed if info is not None else torch.initial_seed()) & 0xFFFFFFFF
+            self._rng, self._rng_pid = rng_for(self.seed, "frames", torch_seed), os.getpid()
         return self._rng
 
     def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
