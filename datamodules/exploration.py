@@ -18,7 +18,6 @@ through `SampleWriter` from the same compact arrays.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -75,12 +74,6 @@ def class_weights_from_frequencies(freqs: list[float] | np.ndarray) -> torch.Ten
     w[ok] = 1.0 / np.sqrt(f[ok] / f[ok].sum())
     w[~ok] = w[ok].max()
     return torch.from_numpy((w / w.mean()).astype(np.float32))
-
-
-def _current_rank() -> tuple[int, int]:
-    if torch.distributed.is_available() and torch.distributed.is_initialized():
-        return torch.distributed.get_rank(), torch.distributed.get_world_size()
-    return 0, 1
 
 
 class ExplorationDataModule(pl.LightningDataModule):
@@ -314,7 +307,9 @@ class ExplorationDataModule(pl.LightningDataModule):
         trainer = getattr(self, "trainer", None)
         if trainer is not None:
             return int(trainer.global_rank), int(trainer.world_size)
-        return _current_rank()
+        if torch.distributed.is_available() and torch.distributed.is_initialized():
+            return torch.distributed.get_rank(), torch.distributed.get_world_size()
+        return 0, 1
 
     def _generator(self, purpose: str) -> torch.Generator:
         rank, _ = self._rank()
@@ -381,19 +376,11 @@ class ExplorationDataModule(pl.LightningDataModule):
         without augmentation. Cached: the stored train split. Streaming: the layouts of epoch 0,
         each simulated here (slow: pass ``limit``). ``limit`` caps the number of samples.
         """
-        n = math.inf if limit is None else int(limit)
-        if n <= 0:
-            return
-        count = 0
-        for store in self._train_sample_stores():
-            for li in range(store.num_layouts):
-                for k in range(int(store.frames.size)):
-                    x = encode_input(store.labels[li], store.path[li], store.step_of(li, k),
-                                     store.explored_mask(li, k) == 1)
-                    yield x, store.labels[li]
-                    count += 1
-                    if count >= n:
-                        return
+        samples = ((encode_input(store.labels[li], store.path[li], store.step_of(li, k),
+                                 store.explored_mask(li, k) == 1), store.labels[li])
+                   for store in self._train_sample_stores() for li in range(store.num_layouts)
+                   for k in range(int(store.frames.size)))
+        yield from itertools.islice(samples, None if limit is None else max(0, int(limit)))
 
     def _train_sample_stores(self) -> Iterator[EpisodeStore]:
         """The stored train split (cached), or one simulated store per epoch-0 streaming layout."""
