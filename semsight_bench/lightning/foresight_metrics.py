@@ -138,16 +138,9 @@ class ForesightMetrics(_FixedDtypeMetric):
             if other is not None and other.shape != labels.shape:
                 raise ValueError(f"{name} shape {tuple(other.shape)} does not match labels "
                                  f"{tuple(labels.shape)}")
-        if (
-            global_logits.ndim != 4
-            or global_logits.shape[1] != NUM_CLASSES
-            or global_logits.shape[0] != labels.shape[0]
-            or global_logits.shape[2:] != labels.shape[1:]
-        ):
-            raise ValueError(
-                f"global logits must be (B,{NUM_CLASSES},H,W) matching labels {tuple(labels.shape)}, "
-                f"got {tuple(global_logits.shape)}"
-            )
+        if global_logits.shape != (labels.shape[0], NUM_CLASSES, *labels.shape[1:]):
+            raise ValueError(f"global logits must be (B,{NUM_CLASSES},H,W) matching labels "
+                             f"{tuple(labels.shape)}, got {tuple(global_logits.shape)}")
         target_logits = target_logits_2d(target_logits, labels)
         query = query.reshape(-1)
         if query.numel() != labels.shape[0]:
