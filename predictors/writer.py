@@ -28,11 +28,6 @@ from semsight_bench import semantics as sem
 from semsight_bench.files import atomic_write_bytes
 
 
-def _observed_labels(x: np.ndarray) -> np.ndarray:
-    """(H,W) uint8 argmax of the local semantic channels 4-13 of one input (14,H,W)."""
-    return x[4 : 4 + sem.NUM_CLASSES].argmax(axis=0).astype(np.uint8)
-
-
 def _save_npz(path: Path, **arrays: np.ndarray) -> None:
     """A compressed .npz, written atomically (a crash leaves no half-written file), mode as umask gives."""
     buf = io.BytesIO()
@@ -67,7 +62,7 @@ class PredictionWriter(BasePredictionWriter):
                 name = f"layout{int(batch['layout_index'][i]):06d}_frame{int(batch['frame'][i]):02d}_q{q}"
             else:
                 name = f"batch{batch_idx:05d}_{i:02d}_rank{trainer.global_rank}"
-            observed = _observed_labels(x[i])
+            observed = x[i, 4 : 4 + sem.NUM_CLASSES].argmax(axis=0).astype(np.uint8)  # the observed map
             completed = np.where(explored[i], observed, pred[i]).astype(np.uint8)
             arrays = {"completed": completed, "predicted": pred[i].astype(np.uint8), "target_prob": prob[i],
                       "explored": explored[i], "query": np.int64(q)}
