@@ -152,9 +152,6 @@ class StreamingTrainDataset(IterableDataset):
         self.loader_epochs = 0  # incremented in the main process by `EpochDataLoader`
         self._local_iters = 0  # incremented by every __iter__ on this copy
 
-    def set_rank(self, rank: int, world_size: int) -> None:
-        self.rank, self.world_size = rank, world_size
-
     def current_epoch(self) -> int:
         """Epoch of the iteration being started (same whether workers are persistent or not)."""
         if get_worker_info() is None:

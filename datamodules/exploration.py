@@ -322,7 +322,7 @@ class ExplorationDataModule(pl.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         if self.mode == "streaming":
             ds = self._train_stream_dataset()
-            ds.set_rank(*self._rank())
+            ds.rank, ds.world_size = self._rank()
             return EpochDataLoader(ds, batch_size=None, generator=self._generator("loader-train"),
                                    **self._loader_kwargs())
         ds = FrameDataset(self.store("train"), self.augment_or_none(), train=True, seed=self.seed,
