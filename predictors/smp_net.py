@@ -62,7 +62,7 @@ class SMPForesightNet(nn.Module):
                  resize_kernel: str = "auto", channels_last: bool = False) -> None:
         super().__init__()
         #: Convert the input to channels-last after the ``input_downsample`` pooling, not before: pooling
-        #: the contiguous input and converting the small result is ~2x faster at 512 px (bench_score.py).
+        #: the contiguous input and converting the small result is faster (bench_score.py).
         self.channels_last = bool(channels_last)
         self.resize_kernel = check_kernel(str(resize_kernel), RESIZE_KERNELS, "resize_kernel")
         if int(input_downsample) < 1:
@@ -103,9 +103,8 @@ class SMPForesightNet(nn.Module):
         self.arch = arch
         self.query_mode = query_mode
         self.in_channels = int(in_channels)
-        self.divisor = (2 ** int(encoder_depth) if encoder_output_stride is None else min(
-            2 ** int(encoder_depth), int(encoder_output_stride)
-        ))
+        stride = 2 ** int(encoder_depth)
+        self.divisor = stride if encoder_output_stride is None else min(stride, int(encoder_output_stride))
         self.encoder = model.encoder
         self.decoder = model.decoder
         self.global_head = model.segmentation_head
