@@ -17,17 +17,14 @@ import torch
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
+from semsight_bench.encoding import CH_SEMANTIC
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
-
-#: Input channel of the first local semantic channel and of the explored mask (semsight_bench.encoding).
-SEMANTIC_START = 4
-EXPLORED_CHANNEL = 3
 
 
 def observed_onehot(x: Tensor) -> Tensor:
     """(B,10,H,W) one-hot of the observed labels; pixels with no observed class are set to ``outside``."""
-    local = (x[:, SEMANTIC_START : SEMANTIC_START + NUM_CLASSES] > 0.5).to(x.dtype)
+    local = (x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5).to(x.dtype)
     empty = local.sum(dim=1) == 0
     local[:, OUTSIDE] = torch.where(empty, torch.ones_like(local[:, OUTSIDE]), local[:, OUTSIDE])
     return local
@@ -56,6 +53,6 @@ class CopyObserved(NonLearnedPredictor):
         super().__init__(**kwargs)
         if not 0.5 < float(confidence) < 1.0:
             raise UserError(f"confidence: must be in (0.5, 1), got {confidence}")
-        if self.in_channels < SEMANTIC_START + NUM_CLASSES:
+        if self.in_channels < CH_SEMANTIC + NUM_CLASSES:
             raise UserError(f"in_channels: CopyObserved needs the 14-channel input, got {self.in_channels}")
         self.net = CopyObservedNet(float(confidence))

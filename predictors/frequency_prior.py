@@ -22,7 +22,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import EXPLORED_CHANNEL, observed_onehot
+from predictors.copy_observed import observed_onehot
+from semsight_bench.encoding import CH_EXPLORED
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES
 
@@ -90,7 +91,7 @@ class FrequencyPriorNet(nn.Module):
         p = prior.clamp(1e-6, 1 - 1e-6).expand(x.shape[0], -1, -1, -1)
         global_logits = torch.log(p) - torch.log1p(-p)
         if self.keep_observed:
-            explored = (x[:, EXPLORED_CHANNEL : EXPLORED_CHANNEL + 1] > 0.5)
+            explored = (x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5)
             copied = (2.0 * observed_onehot(x) - 1.0) * self.observed_logit
             global_logits = torch.where(explored, copied, global_logits)
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)

@@ -32,7 +32,7 @@ import torch
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import EXPLORED_CHANNEL, SEMANTIC_START, observed_onehot
+from predictors.copy_observed import observed_onehot
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
@@ -65,8 +65,8 @@ def layout_features(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ``x`` is a (14,H,W) input; only channels 3 (explored) and 4-13 (observed one-hot) are read.
     Explored pixels get the cell of distance 0, which the tables never use.
     """
-    explored = x[EXPLORED_CHANNEL] > 0.5
-    sem_planes = x[SEMANTIC_START : SEMANTIC_START + NUM_CLASSES] > 0.5
+    explored = x[enc.CH_EXPLORED] > 0.5
+    sem_planes = x[enc.CH_SEMANTIC : enc.CH_SEMANTIC + NUM_CLASSES] > 0.5
     observed = np.where(sem_planes.any(axis=0), sem_planes.argmax(axis=0), OUTSIDE).astype(np.uint8)
     h, w = explored.shape
     if not explored.any():
@@ -124,11 +124,9 @@ class LayoutPriorNet(nn.Module):
             n += 1
         if n == 0:
             raise UserError("LayoutPrior: no training samples to fit the tables from")
-        self.class_counts.copy_(torch.from_numpy(counts.reshape(NUM_CELLS, NUM_CLASSES).astype(np.float64)))
-        self.target_total.copy_(
-            torch.from_numpy(total.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
-        self.target_positive.copy_(
-            torch.from_numpy(positive.reshape(NUM_ROOM_CLASSES, 2, NUM_CELLS).astype(np.float64)))
+        for table, arr in ((self.class_counts, counts), (self.target_total, total),
+                           (self.target_positive, positive)):
+            table.copy_(torch.from_numpy(arr.reshape(table.shape).astype(np.float64)))
         self.num_samples.fill_(n)
         return n
 
