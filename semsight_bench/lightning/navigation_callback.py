@@ -78,15 +78,15 @@ class NavigationEvalCallback(Callback):
         if self._episodes is not None:
             return
         dm = getattr(trainer, "datamodule", None)
-        data_dir = self.data_dir or (getattr(dm, "data_dir", None) if dm is not None else None)
+        data_dir = self.data_dir or getattr(dm, "data_dir", None)
         if data_dir is not None and (Path(data_dir) / "manifest.json").is_file():
             plans, sim_config, manifest = load_split_plans(data_dir, "val", self.num_layouts)
             frame = frame_of(manifest.config, f"{data_dir}/manifest.json")
             source = {"data": str(data_dir), "split": "val"}
         else:
-            hp = getattr(dm, "hparams", {}) if dm is not None else {}
-            proc = self.procedural if self.procedural is not None else (hp.get("procedural") if hp else None)
-            sim = self.sim if self.sim is not None else (hp.get("sim") if hp else None)
+            hp = getattr(dm, "hparams", None) or {}
+            proc = self.procedural if self.procedural is not None else hp.get("procedural")
+            sim = self.sim if self.sim is not None else hp.get("sim")
             pcfg = ProceduralConfig(**proc) if proc else None
             frame = FrameConfig()
             plans = [on_canvas(generate_floorplan(self.procedural_seed + i, pcfg), frame)
