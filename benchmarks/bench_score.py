@@ -7,6 +7,9 @@ except through the room-graph metric, which sees the predicted rooms), on the va
 small quick-config dataset generated into a temporary folder (the robot frame, 512 px; or ``--data DIR``),
 expanded to the network input as the datamodule does after transfer (the expansion is timed on its own
 row). The variants alternate ``--repeats`` times; the table gives ms per frame and the speed-up.
+A second table times the copy of the observed map that the three non-learned baselines score with
+(`predictors.copy_observed.observed_logits`: one comparison and one select) against the arithmetic
+one-hot it replaced (``(2 * onehot - 1) * L``, the naive form; the same values, bit for bit).
 
     python benchmarks/bench_score.py [--data DIR] [--batch 8] [--batches 4] [--repeats 2] [--threads 2]
 """
@@ -24,7 +27,10 @@ from harness import Table, Timing, header, quick_recipe, recipe_text, set_thread
 
 from datamodules import ExplorationDataModule
 from predictors import PSPNet
+from predictors.copy_observed import observed_logits
 from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
+from semsight_bench.encoding import CH_SEMANTIC
+from semsight_bench.semantics import OUTSIDE
 
 
 def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first: bool,
@@ -39,6 +45,14 @@ def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first
             model.validation_step(next(cycle), 0)
 
     return time_call(one_batch, repeats=rounds, warmup=1)
+
+
+def naive_observed_logits(x: torch.Tensor, logit: float) -> torch.Tensor:
+    """The observed map's logits through an arithmetic one-hot: `observed_logits`' values, in more passes."""
+    local = (x[:, CH_SEMANTIC:] > 0.5).to(x.dtype)
+    none_seen = local.sum(dim=1) == 0
+    local[:, OUTSIDE] = torch.where(none_seen, torch.ones_like(local[:, OUTSIDE]), local[:, OUTSIDE])
+    return (2.0 * local - 1.0) * logit
 
 
 def validation_batches(data_dir: Path, batch: int, count: int) -> list[dict]:
@@ -97,6 +111,19 @@ def main(argv: list[str] | None = None) -> int:
     table.add_timing("input expansion of the batch (both variants)", min(expansion, key=lambda t: t.median),
                      units=args.batch)
     table.print()
+    x = batches[0]["x"]
+    copies = {"arithmetic one-hot (2 * onehot - 1) * L (naive)": naive_observed_logits,
+              "compare + select (observed_logits)": observed_logits}
+    copy_runs: dict[str, list[Timing]] = {name: [] for name in copies}
+    for _ in range(args.repeats):
+        for name, fn in copies.items():
+            copy_runs[name].append(time_call(lambda fn=fn: fn(x, 4.6), repeats=args.batches))
+    copy_table = Table("baselines' copy of the observed map")
+    first = next(iter(copies))
+    for name, timings in copy_runs.items():
+        copy_table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
+                              baseline=None if name == first else first)
+    copy_table.print()
     return 0
 
 

@@ -22,12 +22,13 @@ from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
 
 
-def observed_onehot(x: Tensor) -> Tensor:
-    """(B,10,H,W) one-hot of the observed labels; pixels with no observed class are set to ``outside``."""
-    local = (x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5).to(x.dtype)
-    empty = local.sum(dim=1) == 0
-    local[:, OUTSIDE] = torch.where(empty, torch.ones_like(local[:, OUTSIDE]), local[:, OUTSIDE])
-    return local
+def observed_logits(x: Tensor, logit: float) -> Tensor:
+    """(B,10,H,W) copy of the observed map: ``+logit`` for each pixel's observed class (``outside`` where
+    none was observed), ``-logit`` for the others, in ``x``'s dtype. One comparison and one select (the
+    baselines score 512 px canvases: an arithmetic one-hot per pixel costs several passes more)."""
+    local = x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5
+    local[:, OUTSIDE] |= ~local.any(dim=1)
+    return torch.where(local, x.new_tensor(logit), x.new_tensor(-logit))
 
 
 class CopyObservedNet(nn.Module):
@@ -38,8 +39,7 @@ class CopyObservedNet(nn.Module):
         self.logit = math.log(confidence / (1.0 - confidence))
 
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        onehot = observed_onehot(x)
-        global_logits = (2.0 * onehot - 1.0) * self.logit
+        global_logits = observed_logits(x, self.logit)
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, *x.shape[-2:])
         target_logits = torch.gather(global_logits, 1, q)
         # the q channel of an unexplored pixel is -L already (only `outside` is +L there)

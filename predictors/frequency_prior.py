@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_onehot
+from predictors.copy_observed import observed_logits
 from semsight_bench.encoding import CH_EXPLORED
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES
@@ -88,11 +88,11 @@ class FrequencyPriorNet(nn.Module):
         prior = self.prior.to(x.dtype)[None]
         if prior.shape[-2:] != (h, w):
             prior = F.interpolate(prior, size=(h, w), mode="bilinear", align_corners=False)
-        p = prior.clamp(1e-6, 1 - 1e-6).expand(x.shape[0], -1, -1, -1)
-        global_logits = torch.log(p) - torch.log1p(-p)
+        p = prior.clamp(1e-6, 1 - 1e-6)  # one map for the batch: its logit is computed once, then expanded
+        global_logits = (torch.log(p) - torch.log1p(-p)).expand(x.shape[0], -1, -1, -1).contiguous()
         if self.keep_observed:
             explored = (x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5)
-            copied = (2.0 * observed_onehot(x) - 1.0) * self.observed_logit
+            copied = observed_logits(x, self.observed_logit)
             global_logits = torch.where(explored, copied, global_logits)
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)
         return global_logits, torch.gather(global_logits, 1, q)

@@ -32,7 +32,7 @@ import torch
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_onehot
+from predictors.copy_observed import observed_logits
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
@@ -169,7 +169,7 @@ class LayoutPriorNet(nn.Module):
         q_t, s_t = torch.from_numpy(qs), torch.tensor(seen_q, dtype=torch.long)
         target = logit_target[q_t.view(-1, 1, 1), s_t.view(-1, 1, 1), cell_t].unsqueeze(1)
         ex_t = torch.from_numpy(np.stack(explored)).unsqueeze(1)
-        copied = (2.0 * observed_onehot(x.detach().float().cpu()) - 1.0) * self.observed_logit
+        copied = observed_logits(x.detach().float().cpu(), self.observed_logit)
         global_logits = torch.where(ex_t, copied, global_logits)
         target = torch.where(ex_t, torch.full_like(target, EXPLORED_TARGET_LOGIT), target)
         return global_logits.to(x.device, x.dtype), target.to(x.device, x.dtype)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -271,3 +273,22 @@ def test_all_queries_supervises_every_present_room_class():
     assert seen == [[0, 3, 2]]  # one row per (sample, present room class)
     assert torch.isfinite(losses["loss"]) and losses["loss"] > 0
     losses["loss"].backward()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_observed_logits_equal_the_arithmetic_one_hot(dtype):
+    """The baselines' copy of the observed map: +L on each pixel's observed class (outside where nothing
+    was observed), -L elsewhere — bit for bit what (2 * onehot - 1) * L gives, in the input's dtype."""
+    from predictors.copy_observed import observed_logits
+
+    gen = torch.Generator().manual_seed(0)
+    x = (torch.rand(3, 14, 19, 23, generator=gen) > 0.6).to(dtype)
+    x[:, 4:] *= (torch.rand(3, 10, 19, 23, generator=gen) > 0.5).to(dtype)
+    logit = math.log(0.99 / 0.01)
+    onehot = (x[:, 4:] > 0.5).to(dtype)
+    onehot[:, OUTSIDE] = torch.where(onehot.sum(dim=1) == 0, 1.0, onehot[:, OUTSIDE]).to(dtype)
+    got = observed_logits(x, logit)
+    assert got.dtype == dtype and torch.equal(got, (2.0 * onehot - 1.0) * logit)
+    nothing_seen = (x[:, 4:] <= 0.5).all(dim=1)
+    assert nothing_seen.any() and (got[:, OUTSIDE] > 0)[nothing_seen].all()
+    assert ((got > 0).sum(dim=1) == 1)[nothing_seen].all()
