@@ -318,20 +318,16 @@ def resolve_likes(models: Any, where: str) -> Any:
     return [resolve(m, ()) if isinstance(m, dict) else m for m in models]
 
 
-def _read_yaml(path: Path) -> Any:
-    if not path.is_file():
-        raise UserError(f"{path}: benchmark config not found")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise UserError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
-
-
 def load_raw(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """A config file as one mapping, not yet validated: its ``extends`` chain merged (each parent resolved
     first; a path relative to the extending file's folder), ``drop_models`` applied, ``like`` resolved."""
     path = Path(path)
-    raw = _read_yaml(path)
+    if not path.is_file():
+        raise UserError(f"{path}: benchmark config not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
     if not isinstance(raw, dict):
         raise UserError(f"{path}: top level must be a mapping")
     raw = dict(raw)
@@ -407,8 +403,7 @@ def check_trainer(section: dict[Any, Any], where: str) -> None:
     _check_init_args(section, Trainer, where)
     if "max_steps" in section:
         _positive_int(section["max_steps"], f"{where}.max_steps")
-    if "precision" in section:
-        _check_precision(section["precision"], f"{where}.precision")
+    _check_precision(section.get("precision"), f"{where}.precision")
 
 
 def nav_keys() -> set[str]:
@@ -445,6 +440,12 @@ def _checked(where: str, make: Callable[[], Any]) -> Any:
         raise UserError(f"{where}: {exc}") from None
 
 
+def _fill(section: dict[str, Any], defaults: dict[str, Any]) -> None:
+    """Set each absent key of ``section`` to its default (a tuple default as a list, as YAML writes it)."""
+    for key, value in defaults.items():
+        section.setdefault(key, list(value) if isinstance(value, tuple) else value)
+
+
 def _int_list(value: Any, where: str) -> list[int]:
     if not isinstance(value, list) or not value or not all(isinstance(s, int) and not isinstance(s, bool)
                                                            for s in value):
@@ -459,24 +460,20 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
         raise UserError(f"{where}: must be a mapping")
     data = dict(section or {})
     _check_keys(data, DATA_KEYS, where)
-    data.setdefault("source", "procedural")
-    if data["source"] not in DATA_SOURCES:
-        raise UserError(f"{where}.source must be one of {', '.join(DATA_SOURCES)}, got {data['source']!r}")
-    for src in ("rplan", "r2v"):
-        if data["source"] == src and not data.get(f"{src}_dir"):
-            raise UserError(f"{where}.{src}_dir is required when data.source is {src}")
-    generate = GenerateConfig()
-    if data["source"] == "r2v":
+    src = data.setdefault("source", "procedural")
+    if src not in DATA_SOURCES:
+        raise UserError(f"{where}.source must be one of {', '.join(DATA_SOURCES)}, got {src!r}")
+    if src != "procedural" and not data.get(f"{src}_dir"):
+        raise UserError(f"{where}.{src}_dir is required when data.source is {src}")
+    if src == "r2v":
         data.setdefault("layouts", None)  # None: every accepted R2V plan (refused files are skipped)
-    for key in DATA_GENERATE_KEYS:
-        default = getattr(generate, key)
-        data.setdefault(key, list(default) if isinstance(default, tuple) else default)
+    generate = GenerateConfig()
+    _fill(data, {**{key: getattr(generate, key) for key in DATA_GENERATE_KEYS}, "workers": DATA_WORKERS})
     if data["layouts"] is not None:
         _positive_int(data["layouts"], f"{where}.layouts")
     elif any(isinstance(x, int) and not isinstance(x, bool) and x > 1 for x in data["splits"]):
         raise UserError(f"{where}.splits: layout counts {data['splits']} need a layouts count; with layouts: "
                         "null (every accepted plan) give fractions, e.g. [0.8, 0.1, 0.1]")
-    data.setdefault("workers", DATA_WORKERS)
     _positive_int(data["workers"], f"{where}.workers")
     sim = _mapping(data.setdefault("sim", {}), f"{where}.sim must be a mapping of SimConfig fields")
     _check_keys(sim, {f.name for f in fields(SimConfig)}, f"{where}.sim")
@@ -487,7 +484,7 @@ def parse_data(section: Any, where: str) -> dict[str, Any]:
     procedural = _mapping(data.setdefault("procedural", {}), f"{where}.procedural must be a mapping of "
                           "ProceduralConfig fields (e.g. preset: corridor)")
     _check_keys(procedural, {f.name for f in fields(ProceduralConfig)}, f"{where}.procedural")
-    if data["source"] == "procedural":
+    if src == "procedural":
         _checked(f"{where}.procedural",
                  lambda: ProceduralConfig.from_dict({**asdict(ProceduralConfig()), **procedural}))
     return data
@@ -530,19 +527,14 @@ def parse_navigation(section: Any, where: str) -> dict[str, Any]:
     if not nav:
         return nav
     defaults = NavigationConfig()
-    for key in NAV_JOB_KEYS:
-        value = getattr(defaults, key)
-        nav.setdefault(key, list(value) if isinstance(value, tuple) else value)
+    _fill(nav, {**{key: getattr(defaults, key) for key in NAV_JOB_KEYS}, "split": "test", "predictors": [],
+                "pq_sources": ["target"]})
     _positive_int(nav["episodes"], f"{where}.episodes")
-    nav.setdefault("split", "test")
-    nav.setdefault("predictors", [])
-    nav.setdefault("pq_sources", ["target"])
     if not isinstance(nav["pq_sources"], list) or not set(nav["pq_sources"]) <= set(NAV_PQ_SOURCES) \
             or not nav["pq_sources"]:
         raise UserError(f"{where}.pq_sources must be a non-empty list of target/global/truth, "
                         f"got {nav['pq_sources']!r}")
-    if "precision" in nav:
-        _check_precision(nav["precision"], f"{where}.precision")
+    _check_precision(nav.get("precision"), f"{where}.precision")
     NavigationConfig.from_dict({k: nav[k] for k in nav if k not in NAV_OWN_KEYS}, where)
     return nav
 

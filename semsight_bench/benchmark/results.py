@@ -150,11 +150,10 @@ def _floors_note(rows: Sequence[Mapping[str, Any]]) -> str:
 
 def _region_table(agg: Mapping[str, Mapping[str, tuple[float, float, int]]], names: Sequence[str],
                   columns: Sequence[Column], extra_time: bool) -> str:
-    seeds = {n: max((s[2] for s in agg[n].values()), default=0) for n in names}
     head = ["predictor", "seeds", *(c[1] for c in columns)] + (["train time s"] if extra_time else [])
     body = []
     for n in names:
-        row = [n, str(seeds[n])]
+        row = [n, str(max((s[2] for s in agg[n].values()), default=0))]  # the seeds of its most-seeded key
         row += [_ci_cell(agg[n], k, pct, d) if ci else _cell(agg[n].get(k), pct=pct, digits=d)
                 for k, _, pct, d, ci in columns]
         if extra_time:

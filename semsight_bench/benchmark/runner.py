@@ -46,6 +46,7 @@ from predictors.registry import class_path, resolve_predictor_class
 from semsight_bench import precision as machine_precision
 from semsight_bench.benchmark.config import (
     MAIN_DATA,
+    NAV_JOB_KEYS,
     NAV_OWN_KEYS,
     BenchmarkConfig,
     PlainDumper,
@@ -75,16 +76,10 @@ from semsight_bench.navigation.records import read_results
 from semsight_bench.precision import AUTO, PrecisionChoice, resolve_precision
 from semsight_bench.sim import SimConfig
 
-RESULT_NAME = "result.json"
-
 
 @dataclass
 class BenchmarkPaths:
     out: Path
-
-    @property
-    def data(self) -> Path:
-        return self.out / "data"
 
     def run_dir(self, run: RunSpec) -> Path:
         return self.out / "runs" / run.run_id
@@ -111,16 +106,11 @@ def _write_json(path: Path, data: Any) -> None:
 
 
 # ------------------------------------------------------------------------------------------- data
-def prepare_all_data(cfg: BenchmarkConfig, paths: BenchmarkPaths) -> dict[str, Path]:
-    """Every dataset of the benchmark by name (``main`` = the ``data`` section in ``DIR/data``, others in
-    ``DIR/data-<name>``), generated or verified and reused."""
-    return {name: prepare_data(cfg, paths, name) for name in cfg.all_data()}
-
-
 def prepare_data(cfg: BenchmarkConfig, paths: BenchmarkPaths, name: str = MAIN_DATA) -> Path:
-    """Generate one dataset, or verify and reuse an existing one with the same config."""
+    """Generate one dataset (``main`` = the ``data`` section in ``DIR/data``, others in ``DIR/data-<name>``,
+    unless its ``dir`` says otherwise), or verify and reuse an existing one with the same config."""
     d = cfg.all_data()[name]
-    default_dir = paths.data if name == MAIN_DATA else paths.out / f"data-{name}"
+    default_dir = paths.out / ("data" if name == MAIN_DATA else f"data-{name}")
     data_dir = Path(d["dir"]) if d.get("dir") else default_dir
     sim = SimConfig.from_dict({**SimConfig().to_dict(), **d["sim"]})
     kwargs: dict[str, Any] = dict(source=d["source"], layouts=d["layouts"], seed=d["seed"],
@@ -157,14 +147,6 @@ def _datamodule(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path) -> Explorati
     return ExplorationDataModule(data_dir=str(data_dir), seed=run.seed, **cfg.datamodule)
 
 
-def _build(run: RunSpec, cls: type, cfg: BenchmarkConfig, data_dir: Path):
-    dm = _datamodule(run, cfg, data_dir)
-    init = {"in_channels": dm.num_channels, **run.init_args}
-    if getattr(cls, "learned", True) and "class_weights" not in init:
-        init["class_weights"] = [float(w) for w in dm.class_weights]
-    return cls(**init), dm
-
-
 def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
     callbacks = []
     kwargs = dict(trainer_cfg)
@@ -180,12 +162,11 @@ def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
                      callbacks=callbacks, **kwargs)
 
 
-def resolve_trainer(trainer_cfg: dict[str, Any],
-                    where: str = "trainer") -> tuple[dict[str, Any], PrecisionChoice]:
+def resolve_trainer(trainer_cfg: dict[str, Any]) -> tuple[dict[str, Any], PrecisionChoice]:
     """The trainer section with ``precision`` (default ``auto``) resolved into a Lightning value for this
     machine (`semsight_bench.precision`), and the choice with its reason."""
     choice = resolve_precision(trainer_cfg.get("precision", AUTO), trainer_cfg.get("accelerator", AUTO),
-                               where=f"{where}.precision")
+                               where="trainer.precision")
     return {**trainer_cfg, "precision": choice.value}, choice
 
 
@@ -203,22 +184,12 @@ def evaluation_complete(result: dict[str, Any], test: bool = True) -> bool:
     return bool(reusable_val_scores(result)) and (tested or not test)
 
 
-def _eval_trainer(run: RunSpec, cfg: BenchmarkConfig, root: Path):
-    """A logger-free Trainer for scoring a saved checkpoint: the run's device, precision and test limits."""
-    resolved, _ = resolve_trainer(run.trainer_config(cfg.trainer))
-    tcfg = {k: v for k, v in resolved.items() if k.startswith("limit_test") or k in (
-        "accelerator", "devices", "precision", "enable_progress_bar")}
-    return L.Trainer(logger=False, enable_checkpointing=False, enable_model_summary=False,
-                     default_root_dir=str(root), **tcfg)
-
-
 def evaluate(trainer: Any, model: Any, dm: Any, test: bool = True, val: bool = True) -> dict[str, float]:
     """Score a finished model: the WHOLE validation split first (``val_<metric>`` keys, for selection;
-    ``limit_val_batches`` only thins the monitoring during training; skipped when ``val`` is false, for a
-    result whose validation scores are reused), then the test split, last (``<metric>`` keys, with the
-    layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is false: a selection run leaves
-    the test split unread). The loss is not computed here (``eval_loss`` off: it cost a third of the
-    scoring time and no result reads it); the monitoring validations during training log it."""
+    skipped when ``val`` is false, for a result whose validation scores are reused), then the test split
+    (``<metric>`` keys with the layout-bootstrap ``_ci_low``/``_ci_high`` bounds; skipped when ``test`` is
+    false: a selection run leaves it unread). ``limit_val_batches`` only thins the monitoring during
+    training. The loss is not computed (``eval_loss`` off: costly, and no result reads it)."""
     scores: dict[str, float] = {}
     eval_loss, model.eval_loss = getattr(model, "eval_loss", True), False
     try:
@@ -247,10 +218,15 @@ def reusable_val_scores(result: dict[str, Any]) -> dict[str, Any]:
 def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: str, model_class: str,
                       root: Path, reused: dict[str, Any]) -> dict[str, Any]:
     """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining); with
-    ``reused`` validation scores (`reusable_val_scores`), only the test split is read and they are kept."""
-    dm = _datamodule(run, cfg, data_dir)
+    ``reused`` validation scores (`reusable_val_scores`), only the test split is read and they are kept.
+    The Trainer is logger-free, with the run's device, precision and test limits."""
+    resolved, _ = resolve_trainer(run.trainer_config(cfg.trainer))
+    tcfg = {k: v for k, v in resolved.items() if k.startswith("limit_test") or k in (
+        "accelerator", "devices", "precision", "enable_progress_bar")}
+    trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_model_summary=False,
+                        default_root_dir=str(root), **tcfg)
     model = load_predictor(checkpoint, model_class, device="cpu")
-    return {**reused, **evaluate(_eval_trainer(run, cfg, root), model, dm, cfg.test, val=not reused)}
+    return {**reused, **evaluate(trainer, model, _datamodule(run, cfg, data_dir), cfg.test, val=not reused)}
 
 
 def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
@@ -263,7 +239,7 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     # the resolved precision, not "auto", over both the trainer section and the run's own override
     resolved_run = dataclasses.replace(run, trainer={**run.trainer, "precision": choice.value})
     fingerprint = resolved_run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
-    result_path = run_dir / RESULT_NAME
+    result_path = run_dir / "result.json"
     if result_path.is_file():
         old = json.loads(result_path.read_text())
         if old.get("fingerprint") == fingerprint:
@@ -283,14 +259,17 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class_path")
-    model_path = class_path(cls)
-    _write_yaml(run_dir / "run.yaml", {"model": {"class_path": model_path, "init_args": run.init_args},
+    _write_yaml(run_dir / "run.yaml", {"model": {"class_path": class_path(cls), "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
                                                 "init_args": {"data_dir": str(data_dir), "seed": run.seed,
                                                               **cfg.datamodule}},
                                        "trainer": trainer_cfg, "seed_everything": run.seed})
     L.seed_everything(run.seed, workers=True, verbose=False)
-    model, dm = _build(run, cls, cfg, data_dir)
+    dm = _datamodule(run, cfg, data_dir)
+    init = {"in_channels": dm.num_channels, **run.init_args}
+    if getattr(cls, "learned", True) and "class_weights" not in init:
+        init["class_weights"] = [float(w) for w in dm.class_weights]
+    model = cls(**init)
     learned = bool(getattr(model, "learned", True)) and run.train
     trainer = _trainer(run_dir, trainer_cfg, learned)
     t0 = time.perf_counter()
@@ -384,8 +363,7 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
                                        and r.get("train_data", MAIN_DATA) == MAIN_DATA][:1]
     jobs = [(p, src) for src in nav["pq_sources"] for p in ([None] if src == "truth" else predictors)] \
         or [(None, "target")]
-    per_job = {"episodes", "max_steps", "seed", "policies", "render", *NAV_OWN_KEYS}  # set below for each job
-    options = {k: v for k, v in nav.items() if k not in per_job}
+    options = {k: v for k, v in nav.items() if k not in (*NAV_JOB_KEYS, *NAV_OWN_KEYS)}  # job keys: set below
     # the job runs with the precision as written (its JSON then says why auto resolved as it did); the key
     # holds the resolved value, so a job run on a machine that resolves auto otherwise is not reused
     resolved = resolve_precision(options.get("precision", AUTO), cfg.trainer.get("accelerator", AUTO),
@@ -421,12 +399,10 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
         first_out = first_out or out
         res = read_results(out)
         paired = res.summary.get("paired_vs_frontier", {})
+        semsight = "semsight (P_q: truth)" if pq_source == "truth" else \
+            f"semsight ({pred}, P_q: {pq_source} head)"
         for policy, summary in res.summary["policies"].items():
-            if policy == "semsight":
-                name = ("semsight (P_q: truth)" if pq_source == "truth"
-                        else f"semsight ({pred}, P_q: {pq_source} head)")
-            else:
-                name = policy
+            name = semsight if policy == "semsight" else policy
             diffs = paired.get(policy) or {}
             summaries.setdefault(name, {**summary["overall"],
                                         "paired_steps": diffs.get("steps_difference"),
@@ -450,7 +426,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
     paths.out.mkdir(parents=True, exist_ok=True)
     precision_line = f"{choice.value} ({choice.reason}); {machine_precision.detect_machine().describe()}"
     _say(f"precision: {precision_line}")
-    data_dirs = prepare_all_data(cfg, paths)
+    data_dirs = {name: prepare_data(cfg, paths, name) for name in cfg.all_data()}
     _write_yaml(paths.out / "config.yaml", cfg.resolved())  # after the data stage: a failed one writes none
     data_dir = data_dirs[MAIN_DATA]
     runs = cfg.runs()
@@ -477,7 +453,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
           f"- finished: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; this invocation took "
           f"{time.perf_counter() - t0:.0f} s (stages finished by an earlier invocation were reused)",
           f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
-          f"{_device_text()}",
+          f"GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available()
+          else f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}",
           f"- precision: {precision_line}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
           f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: "
@@ -522,9 +499,3 @@ def _data_text(d: dict[str, Any], data_dir: Path) -> str:
             f"sensor range {manifest.config.get('sim', {}).get('range_px')} px, "
             f"{frame.kind} frame on a {frame.canvas} px canvas"
             + (f", placements jittered by up to {frame.jitter} px" if frame.jitter else ""))
-
-
-def _device_text() -> str:
-    if torch.cuda.is_available():
-        return f"GPU {torch.cuda.get_device_name(0)}"
-    return f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}"

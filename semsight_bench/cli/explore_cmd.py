@@ -58,30 +58,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def render_frame(labels, explored, path, step: int, scale: int = 2):
-    """RGB image of one state: observed labels in colour, unknown grey, trajectory (blue) and robot (red)."""
+def render_episode(plan, episode, frames: int = 5, scale: int = 2, columns: int = 0):
+    """A grid of ``frames`` evenly spread recorded frames, the full plan and the legend."""
     import cv2  # lazy: OpenCV (~0.2 s)
     import numpy as np  # lazy: NumPy (~0.15 s)
 
     from semsight_bench import render  # lazy: NumPy/OpenCV (~0.3 s)
     from semsight_bench import semantics as sem  # lazy: NumPy (~0.15 s)
 
-    img = render.upscale(sem.colorize(labels, unknown=~explored), scale)
-    pts = (np.asarray(path[: step + 1], np.float64) * scale + (scale - 1) / 2.0)[:, ::-1]
-    if len(pts) > 1:
-        cv2.polylines(img, [np.round(pts).astype(np.int32).reshape(-1, 1, 2)], False, (20, 60, 220), 1,
-                      cv2.LINE_AA)
-    x, y = np.round(pts[-1]).astype(int)
-    cv2.circle(img, (int(x), int(y)), max(2, 2 * scale), (220, 20, 20), -1, cv2.LINE_AA)
-    return img
-
-
-def render_episode(plan, episode, frames: int = 5, scale: int = 2, columns: int = 0):
-    """A grid of ``frames`` evenly spread recorded frames, the full plan and the legend."""
-    import numpy as np  # lazy: NumPy (~0.15 s)
-
-    from semsight_bench import render  # lazy: NumPy/OpenCV (~0.3 s)
-    from semsight_bench import semantics as sem  # lazy: NumPy (~0.15 s)
+    def frame(explored, step: int):
+        """One state: observed labels in colour, unknown grey, trajectory (blue) and robot (red)."""
+        img = render.upscale(sem.colorize(plan.labels, unknown=~explored), scale)
+        pts = (np.asarray(episode.path[: step + 1], np.float64) * scale + (scale - 1) / 2.0)[:, ::-1]
+        if len(pts) > 1:
+            cv2.polylines(img, [np.round(pts).astype(np.int32).reshape(-1, 1, 2)], False, (20, 60, 220), 1,
+                          cv2.LINE_AA)
+        x, y = np.round(pts[-1]).astype(int)
+        cv2.circle(img, (int(x), int(y)), max(2, 2 * scale), (220, 20, 20), -1, cv2.LINE_AA)
+        return img
 
     trav = plan.traversable
     idx = np.unique(
@@ -91,15 +85,11 @@ def render_episode(plan, episode, frames: int = 5, scale: int = 2, columns: int 
         step = int(episode.frame_steps[k])
         e = episode.explored[k]
         pct = 100.0 * float((e & trav).sum()) / max(1, int(trav.sum()))
-        tiles.append(render.titled(render_frame(plan.labels, e, episode.path, step, scale),
-                                   f"step {step}: {pct:.0f}% explored"))
-    full = render.titled(render_frame(plan.labels, np.ones_like(trav), episode.path,
-                                      int(episode.frame_steps[-1]), scale),
-                         f"{plan.id}, {episode.steps_taken} steps")
-    tiles.append(full)
+        tiles.append(render.titled(frame(e, step), f"step {step}: {pct:.0f}% explored"))
+    tiles.append(render.titled(frame(np.ones_like(trav), int(episode.frame_steps[-1])),
+                               f"{plan.id}, {episode.steps_taken} steps"))
     cols = columns if columns > 0 else len(tiles)
-    rows = [render.hstack(tiles[i:i + cols]) for i in range(0, len(tiles), cols)]
-    grid = render.vstack(rows)
+    grid = render.vstack([render.hstack(tiles[i:i + cols]) for i in range(0, len(tiles), cols)])
     extra = [(render.UNKNOWN_LABEL, (120, 120, 120)), ("trajectory", (20, 60, 220)), ("robot", (220, 20, 20))]
     key = render.legend(min(grid.shape[0], 300), tuple(range(sem.NUM_CLASSES)), 180, extra)
     return render.hstack([grid, key])
