@@ -590,14 +590,12 @@ def parse_config(raw: Any, where: str = "config") -> BenchmarkConfig:
                         f"got {overrides!r}")
     figs = _mapping(raw.get("figures") or {}, f"{where}: figures must be a mapping")
     _check_keys(figs, FIG_KEYS, f"{where}: figures")
-    figs.setdefault("enabled", True)
-    figs.setdefault("samples", inspect.signature(write_figures).parameters["samples"].default)
+    _fill(figs, {"enabled": True, "samples": inspect.signature(write_figures).parameters["samples"].default})
     _positive_int(figs["samples"], f"{where}: figures.samples")
     cfg = BenchmarkConfig(name=str(raw.get("name", "benchmark")), data=data, datamodule=dm, trainer=trainer,
                           seeds=seeds, models=copy.deepcopy(models), navigation=nav, figures=figs,
                           datasets=datasets, cross_test=cross_test, test=test, overrides=list(overrides))
-    runs = cfg.runs()
-    known = {r.name for r in runs}
+    known = {r.name for r in cfg.runs()}
     for p in nav.get("predictors", []):
         if p not in known:
             raise UserError(f"{where}: navigation.predictors names {p!r}, not a model run "

@@ -57,12 +57,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _parse_splits(text: str) -> tuple[float, float, float]:
     try:
-        parts = tuple(float(x) for x in text.split(","))
+        train, val, test = (float(x) for x in text.split(","))  # a count other than three: ValueError
     except ValueError as exc:
         raise UserError(f"--splits: expected three comma-separated numbers, got {text!r}") from exc
-    if len(parts) != 3:
-        raise UserError(f"--splits: expected three comma-separated numbers, got {text!r}")
-    return parts  # type: ignore[return-value]
+    return train, val, test
 
 
 def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
