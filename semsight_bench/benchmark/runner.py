@@ -149,13 +149,11 @@ def _datamodule(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path) -> Explorati
 
 def _trainer(run_dir: Path, trainer_cfg: dict[str, Any], learned: bool):
     callbacks = []
-    kwargs = dict(trainer_cfg)
+    kwargs = {"enable_model_summary": False, "num_sanity_val_steps": 0, **trainer_cfg}
     if learned:
         every = max(1, int(kwargs.get("max_steps", 1000)) // 4)
         callbacks.append(ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True, save_top_k=0,
                                          every_n_train_steps=every))
-    kwargs.setdefault("enable_model_summary", False)
-    kwargs.setdefault("num_sanity_val_steps", 0)
     return L.Trainer(default_root_dir=str(run_dir),
                      logger=[CSVLogger(str(run_dir), name="logs", version=""),
                              TensorBoardLogger(str(run_dir), name="tb", version="")],

@@ -77,20 +77,17 @@ def load_plan_from_args(args: argparse.Namespace):
         if args.path is not None:
             raise UserError("--path: only used with --source rplan or r2v")
         return generate_floorplan(args.seed)
+    kind = ".txt plan file" if args.source == "r2v" else "PNG file"
+    if args.path is None:
+        raise UserError(f"--path: required with --source {args.source} (an {args.source.upper()} {kind})")
+    if args.path.is_dir():
+        raise UserError(f"--path {args.path}: expected one {kind}, got a directory")
     if args.source == "r2v":
         from semsight_bench.floorplans.r2v import load_r2v  # lazy: numba (~0.7 s)
 
-        if args.path is None:
-            raise UserError("--path: required with --source r2v (an R2V .txt plan file)")
-        if args.path.is_dir():
-            raise UserError(f"--path {args.path}: expected one .txt plan file, got a directory")
         return load_r2v(args.path, root=getattr(args, "r2v_dir", None))
     from semsight_bench.floorplans.rplan import load_rplan  # lazy: numba (~0.7 s)
 
-    if args.path is None:
-        raise UserError("--path: required with --source rplan (an RPLAN PNG file)")
-    if args.path.is_dir():
-        raise UserError(f"--path {args.path}: expected one PNG file, got a directory")
     return load_rplan(args.path)
 
 

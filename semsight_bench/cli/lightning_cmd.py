@@ -83,13 +83,9 @@ def _make_trainer_class() -> type:
 def explicit_model_keys(argv: list[str]) -> set[str]:
     """The model arguments given as flags on the command line: ``--model.tta true``,
     ``--model.init_args.lr=1e-3`` -> {"tta", "lr"} (not ``--model`` itself, nor ``--model.help``)."""
-    keys = set()
-    for token in argv:
-        if token.startswith("--model."):
-            key = token[len("--model."):].partition("=")[0].removeprefix("init_args.").split(".")[0]
-            if key and key != "help":
-                keys.add(key)
-    return keys
+    keys = {token.removeprefix("--model.").partition("=")[0].removeprefix("init_args.").split(".")[0]
+            for token in argv if token.startswith("--model.")}
+    return keys - {"", "help"}
 
 
 def _make_cli_class(argv: list[str]) -> type:
