@@ -133,33 +133,26 @@ def run_lightning(argv: list[str]) -> int:
     (``UserError`` from an ``__init__``, or raised while running) propagates to the dispatcher,
     which prints it as one line and exits 2.
     """
+    from jsonargparse import ArgumentError  # lazy: jsonargparse (~0.15 s)
     from lightning.pytorch import LightningDataModule  # lazy: Lightning (~12 s)
 
     import datamodules  # noqa: F401  (lazy, ~14 s: so jsonargparse finds the built-in datamodules by name)
     import predictors  # lazy: torch and Lightning (~14 s)
 
     argv = list(argv)
-    cli_class = _make_cli_class(argv)
     kwargs: dict[str, Any] = dict(
-        model_class=predictors.ForesightPredictor,
-        trainer_class=_make_trainer_class(),
-        subclass_mode_model=True,
-        datamodule_class=LightningDataModule,
-        subclass_mode_data=True,
-        save_config_kwargs={"overwrite": True},
-        seed_everything_default=0,
+        model_class=predictors.ForesightPredictor, trainer_class=_make_trainer_class(),
+        subclass_mode_model=True, datamodule_class=LightningDataModule, subclass_mode_data=True,
+        save_config_kwargs={"overwrite": True}, seed_everything_default=0,
         parser_kwargs={"prog": "semsight-bench", "exit_on_error": False},
-        # the console script passes sys.argv[1:] itself: let LightningCLI read it (avoids its args+argv
-        # warning)
+        # the console script passes sys.argv[1:] itself: let LightningCLI read it (no args+argv warning)
         args=None if argv == sys.argv[1:] else argv,
     )
-    from jsonargparse import ArgumentError  # lazy: jsonargparse (~0.15 s)
-
     try:
         with warnings.catch_warnings():
-            # called from Python (tests, the benchmark command) with argv != sys.argv: intended here
+            # called from Python (the tests) with argv != sys.argv: intended here
             warnings.filterwarnings("ignore", message="LightningCLI's args parameter")
-            cli_class(**kwargs)
+            _make_cli_class(argv)(**kwargs)
     except SystemExit as exc:  # --help, --print_config (0)
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else _EXIT_BAD_INPUT)
