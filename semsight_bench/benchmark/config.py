@@ -26,6 +26,7 @@ import yaml
 from lightning.pytorch import Trainer
 
 from datamodules import ExplorationDataModule
+from predictors.loss import SUPERVISION_MODES
 from predictors.registry import resolve_predictor_class
 from semsight_bench.dataset.generate import GenerateConfig
 from semsight_bench.errors import UserError
@@ -37,7 +38,6 @@ from semsight_bench.params import unknown_key
 from semsight_bench.precision import AUTO, resolve_precision
 from semsight_bench.sim import SimConfig
 
-SUPERVISION_MODES = ("unexplored", "observed", "all")
 TOP_KEYS = {"name", "data", "datamodule", "trainer", "seeds", "models", "navigation", "figures", "datasets",
             "cross_test", "test", "overrides"}
 #: Keys a config file may use beside TOP_KEYS; `load_raw` consumes them, so a parsed mapping never has them.
