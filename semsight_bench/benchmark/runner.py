@@ -451,8 +451,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | Path,
           f"- finished: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; this invocation took "
           f"{time.perf_counter() - t0:.0f} s (stages finished by an earlier invocation were reused)",
           f"- machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
-          f"GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available()
-          else f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}",
+          + (f"GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available()
+             else f"CPU only, {os.cpu_count()} cores, torch {torch.__version__}"),
           f"- precision: {precision_line}",
           *[f"- data `{name}`: {_data_text(cfg.all_data()[name], d)}" for name, d in data_dirs.items()],
           f"- metrics (version {PROTOCOL_VERSION}) on the first 10 recorded frames of each split: "
