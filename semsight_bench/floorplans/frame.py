@@ -83,11 +83,6 @@ def footprint_size(labels: np.ndarray) -> tuple[int, int]:
     return (0, 0) if box is None else (box[2] - box[0], box[3] - box[1])
 
 
-def footprint_extent(labels: np.ndarray) -> int:
-    """Max of height and width (px) of the footprint's bounding box; 0 when no cell is inside."""
-    return max(footprint_size(labels))
-
-
 def trim(plan: Floorplan) -> Floorplan:
     """The plan cut to its footprint's bounding box (outside beyond it carries no information)."""
     box = footprint_box(plan.labels)

@@ -30,7 +30,7 @@ from scipy import ndimage
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.floorplans.frame import FrameConfig, footprint_extent
+from semsight_bench.floorplans.frame import FrameConfig, footprint_size
 from semsight_bench.floorplans.types import Floorplan
 
 #: R2V room category -> channel class (the labelling rules of docs/floorplans.md).
@@ -341,7 +341,7 @@ def convert_r2v(rows: R2VRows, path: Path, plan_id: str, max_inferred_doors: int
     while inferred < max_inferred_doors and _infer_door(labels, instances, canvas.outside):
         inferred += 1
     _check_reachable(labels, instances, path)
-    extent = footprint_extent(labels)
+    extent = max(footprint_size(labels))
     if max_extent is not None and extent > max_extent:
         raise UserError(f"{path}: extent {extent} px at physical scale exceeds max_extent {max_extent}")
     meta = {"path": str(path), "scale": float(scale), "footprint_extent": extent, "front_door_rule": rule,

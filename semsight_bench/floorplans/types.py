@@ -93,8 +93,3 @@ class Floorplan:
                 doors.append(Door(cls, int(area), (int(y), int(x), int(y + h), int(x + w)),
                                   (float(cents[k][1]), float(cents[k][0]))))
         return doors
-
-    def room_classes_present(self) -> list[int]:
-        """Sorted room classes (0-5) with at least one labelled pixel."""
-        present = np.bincount(self.labels.ravel(), minlength=sem.NUM_CLASSES) > 0
-        return [c for c in sem.ROOM_CLASSES if present[c]]

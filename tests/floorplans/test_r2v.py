@@ -12,11 +12,11 @@ import pytest
 from semsight_bench import semantics as sem
 from semsight_bench.cli import main
 from semsight_bench.errors import UserError
+from semsight_bench.floorplans.frame import footprint_size
 from semsight_bench.floorplans.r2v import (
     CANVAS_STEP,
     DOOR_PX,
     MAX_EXTENT,
-    footprint_extent,
     iter_r2v,
     list_r2v_files,
     load_r2v,
@@ -50,8 +50,12 @@ def write_plan(path: Path, walls=WALLS, doors=DOORS, rooms=ROOMS, icons=ENTRANCE
     return path
 
 
+def room_classes(plan) -> set[int]:
+    return set(np.unique(plan.labels).tolist()) & set(sem.ROOM_CLASSES)
+
+
 def classes_of(plan) -> set[str]:
-    return {sem.CLASS_NAMES[c] for c in plan.room_classes_present()}
+    return {sem.CLASS_NAMES[c] for c in room_classes(plan)}
 
 
 def px(plan, x: float, y: float) -> tuple[int, int]:
@@ -107,7 +111,7 @@ def test_scale_rule_doors_set_the_scale(tmp_path):
     w = inside[1].max() - inside[1].min() + 1
     assert abs(w / h - 4 / 3) < 0.05
     assert abs(w - 400 * SCALE) <= 3
-    assert plan.meta["footprint_extent"] == max(h, w) == footprint_extent(plan.labels)
+    assert plan.meta["footprint_extent"] == max(h, w) == max(footprint_size(plan.labels))
     assert inside[0].min() >= 5 and inside[1].min() >= 5  # outside all round, so the border floods
     assert plan.shape[0] == CANVAS_STEP * -(-(400 * SCALE + 16) // CANVAS_STEP)  # extent + 2 x 8, rounded up
     # the image's own resolution does not matter: the same plan drawn twice as large converts the same
@@ -293,7 +297,7 @@ def test_real_sample_classes_match_the_annotation():
         accepted += 1
         rows, _ = select_floor(parse_r2v(path), path)
         mapped = set(rows.room_classes.tolist())
-        present = set(result.room_classes_present())
+        present = room_classes(result)
         assert present <= mapped | {sem.LIVING_ROOM}, path  # living_room: the default of unlabelled regions
         if mapped:
             assert len(mapped & present) >= 0.9 * len(mapped), path
@@ -313,7 +317,7 @@ def test_real_sample_at_physical_scale():
             assert limited[path] == result
             continue
         extent = result.meta["footprint_extent"]
-        assert extent == footprint_extent(result.labels) and result.shape[0] >= extent + 8
+        assert extent == max(footprint_size(result.labels)) and result.shape[0] >= extent + 8
         if extent > MAX_EXTENT:
             assert limited[path] == (f"{path}: extent {extent} px at physical scale exceeds "
                                      f"max_extent {MAX_EXTENT}")

@@ -152,7 +152,7 @@ def test_visible_target_is_excluded_from_the_episode_list():
     for e in eps.episodes:
         view = world.initial_view(plan.labels, e.start, SIM)
         assert not view[plan.labels == e.target].any(), e
-        assert e.target in plan.room_classes_present()
+        assert (plan.labels == e.target).any()
         assert plan.traversable[e.start]
     assert len({e.target for e in eps.episodes}) >= 2
 
