@@ -22,7 +22,7 @@ from semsight_bench.floorplans.types import Floorplan
 AREA_CLASSES = tuple(range(sem.NUM_CLASSES - 1))
 
 
-def _summary(values: list[float]) -> dict[str, float]:
+def _summary(values: list[float] | np.ndarray) -> dict[str, float]:
     arr = np.asarray(values, np.float64)
     if arr.size == 0:
         return {"mean": 0.0, "min": 0.0, "max": 0.0}
@@ -130,23 +130,18 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 
     The inscribed width (2 x the largest distance to a non-room cell) tells corridors from rooms.
     """
-    lab, inst = plan.labels, plan.instances
-    ids = np.unique(inst[inst > 0])
-    if ids.size == 0:
+    inst, rooms = plan.instances, plan.rooms
+    if not rooms:
         return {}
     inner = inst > 0  # open connections (two instances touching without a wall) count as room edges too
     inner[:, :-1] &= ~((inst[:, :-1] != inst[:, 1:]) & (inst[:, 1:] > 0))
     inner[:-1, :] &= ~((inst[:-1, :] != inst[1:, :]) & (inst[1:, :] > 0))
     dt = cv2.distanceTransform(inner.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    width = ndimage.maximum(dt, inst, ids) * 2.0
+    width = ndimage.maximum(dt, inst, np.array([r.instance for r in rooms])) * 2.0
     out = {}
-    objs = ndimage.find_objects(inst.astype(np.int32))
-    area = np.bincount(inst.ravel().astype(np.int64))
-    for i, w in zip(ids.tolist(), np.atleast_1d(width).tolist(), strict=True):
-        sl = objs[i - 1]
-        h, wd = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
-        cls = int(np.bincount(lab[sl][inst[sl] == i], minlength=sem.NUM_CLASSES).argmax())
-        out[i] = (cls, int(area[i]), max(h, wd) / max(min(h, wd), 1), float(w), int(area[i]) / (h * wd))
+    for r, w in zip(rooms, np.atleast_1d(width).tolist(), strict=True):
+        h, wd = r.bbox[2] - r.bbox[0], r.bbox[3] - r.bbox[1]
+        out[r.instance] = (r.cls, r.area, max(h, wd) / max(min(h, wd), 1), float(w), r.area / (h * wd))
     return out
 
 
@@ -231,9 +226,9 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
 
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
     """Statistics of a set of plans (JSON-serialisable dict; see docs/floorplans.md for keys)."""
-    per_class: list[list[int]] = [[] for _ in sem.ROOM_CLASSES]
-    area: list[list[float]] = [[] for _ in AREA_CLASSES]
-    doors, front_doors, foot_frac, corners, deficit, totals = [], [], [], [], [], []
+    counts: list[np.ndarray] = []  # rooms per class, one row per plan
+    area: list[np.ndarray] = []  # area fraction of the footprint per AREA_CLASSES class, one row per plan
+    doors, front_doors, foot_frac, corners, deficit = [], [], [], [], []
     structure: dict[str, list[float]] = {}
     digests = set()
     sources: Counter[str] = Counter()
@@ -241,15 +236,11 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         sources[plan.source] += 1
         lab = plan.labels
         digests.add(hashlib.sha1(lab.tobytes() + str(lab.shape).encode()).hexdigest())
-        counts = room_counts(plan)
-        for c in sem.ROOM_CLASSES:
-            per_class[c].append(int(counts[c]))
-        totals.append(int(counts.sum()))
-        hist = np.bincount(lab.ravel(), minlength=sem.NUM_CLASSES)
-        foot = int(hist[:sem.OUTSIDE].sum())
+        counts.append(room_counts(plan))
+        hist = np.bincount(lab.ravel(), minlength=sem.NUM_CLASSES)[:sem.OUTSIDE]  # = AREA_CLASSES
+        foot = int(hist.sum())
         foot_frac.append(foot / lab.size)
-        for c in AREA_CLASSES:
-            area[c].append(hist[c] / foot if foot else 0.0)
+        area.append(hist / foot if foot else np.zeros(len(AREA_CLASSES)))
         doors.append(_components8(lab == sem.DOORWAY)[0] - 1)
         front_doors.append(_components8(lab == sem.ENTRANCE_DOOR)[0] - 1)
         k, d = footprint_shape(lab)
@@ -258,16 +249,18 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         for key, value in structure_stats(plan).items():
             structure.setdefault(key, []).append(value)
     n = len(foot_frac)
-    count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c]).items())}
+    per_class = np.reshape(counts, (n, sem.NUM_ROOM_CLASSES)).T
+    area_of = np.reshape(area, (n, len(AREA_CLASSES))).T
+    count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c].tolist()).items())}
                   for c in sem.ROOM_CLASSES}
     return {
         "plans": n,
         "distinct_plans": len(digests),
         "sources": dict(sources),
         "rooms_per_plan": {sem.CLASS_NAMES[c]: _summary(per_class[c]) for c in sem.ROOM_CLASSES},
-        "rooms_total": _summary(totals),
+        "rooms_total": _summary(per_class.sum(0)),
         "room_count_histogram": count_hist,
-        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area[c])) if n else 0.0
+        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area_of[c])) if n else 0.0
                                        for c in AREA_CLASSES},
         "interior_doors_per_plan": _summary(doors),
         "front_doors_per_plan": _summary(front_doors),
