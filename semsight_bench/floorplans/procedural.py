@@ -175,12 +175,8 @@ DEFAULT_CONFIG = ProceduralConfig()
 
 
 class _Draws:
-    """Uniform draws taken from a NumPy Generator in blocks of 256.
-
-    A plan makes ~100 small random choices; one ``Generator.integers`` call costs microseconds, a
-    list pop well under one, which keeps layout drawing cheap. Deterministic in the wrapped
-    generator's seed.
-    """
+    """Uniform draws taken from a NumPy Generator in blocks of 256: a plan makes ~100 small random choices,
+    and a list pop is much cheaper than a Generator call. Deterministic in the generator's seed."""
 
     __slots__ = ("_gen", "_buf")
 
@@ -195,8 +191,8 @@ class _Draws:
         return self._buf.pop()
 
     def between(self, lo: int, hi: int) -> int:
-        """An int in [lo, hi], both ends included (unlike NumPy's ``integers``); ``lo``, drawing nothing, when
-        ``hi == lo``. Every range of this module (presets, config counts, door widths) is inclusive."""
+        """An int in [lo, hi], both ends included like every range of this module; ``lo``, drawing nothing,
+        when ``hi == lo``."""
         if hi < lo:
             raise ValueError(f"between({lo}, {hi}): empty range")
         return lo + int(self.random() * (hi - lo + 1)) if hi > lo else lo
@@ -260,10 +256,9 @@ def _column(p: _Plan, rng: _Draws, slots: list[tuple[str, int]], x0: int, x1: in
                 p.door(wash, p.corridor, ("v", line, wr[0], wr[1]))
                 bath = p.room(sem.BATHROOM, (tr[0], ox0, tr[1], ox1))
                 p.door(bath, wash, ("h", tr[1] if top_toilet else tr[0], ox0, ox1))
-        elif kind == "storage":
-            p.door(p.room(sem.STORAGE, (r0, x0, r1, x1)), p.corridor, cor)
-        elif kind == "kitchen":
-            p.door(p.room(sem.KITCHEN, (r0, x0, r1, x1)), p.corridor, cor)
+        elif kind in ("storage", "kitchen"):
+            cls = sem.STORAGE if kind == "storage" else sem.KITCHEN
+            p.door(p.room(cls, (r0, x0, r1, x1)), p.corridor, cor)
         else:
             bed = p.room(sem.BEDROOM, (r0, x0, r1, x1))
             beds.append((bed, (r0, x0, r1, x1)))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -75,8 +75,8 @@ class R2VRows:
     doors: np.ndarray
     room_boxes: np.ndarray
     room_classes: np.ndarray  # channel class per room box
-    room_names: list[str] = field(default_factory=list)
-    entrances: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    room_names: list[str]
+    entrances: np.ndarray
 
 
 def parse_r2v(path: str | Path) -> R2VRows:
@@ -251,10 +251,7 @@ def _rasterise(walls: np.ndarray, size: int) -> _Canvas:
 
 
 def _box_region(canvas: _Canvas, box: np.ndarray, size: int) -> int:
-    """Region id of a room box: the one at its centre, else the one covering most of it.
-
-    -1 = outside, 0 = none.
-    """
+    """Region id of a room box (-1 outside, 0 none): the one at its centre, else the one covering most."""
     cx, cy = (box[:2] + box[2:]) / 2.0
     r, c = min(max(int(cy), 0), size - 1), min(max(int(cx), 0), size - 1)
     if canvas.regions[r, c] > 0:
@@ -283,9 +280,11 @@ def select_floor(rows: R2VRows, path: Path, scale: float | None = None) -> tuple
     total = (x + w).max() - x.min(), (y + h).max() - y.min()
     big = np.nonzero(w * h >= FLOOR_SHARE * total[0] * total[1])[0]
     boxes = np.stack([x[big], y[big], x[big] + w[big], y[big] + h[big]], 1).astype(np.float64)
-    disjoint = [i for i in range(len(big)) if not any(
-        j != i and boxes[i, 0] < boxes[j, 2] and boxes[j, 0] < boxes[i, 2] and boxes[i, 1] < boxes[j, 3]
-        and boxes[j, 1] < boxes[i, 3] for j in range(len(big)))]
+    b0, b1 = boxes[:, None], boxes[None, :]  # every pair of boxes
+    overlap = ((b0[..., 0] < b1[..., 2]) & (b1[..., 0] < b0[..., 2]) & (b0[..., 1] < b1[..., 3])
+               & (b1[..., 1] < b0[..., 3]))
+    np.fill_diagonal(overlap, False)
+    disjoint = np.flatnonzero(~overlap.any(1))
     if len(disjoint) < 2:
         return rows, 1
     floor_boxes = boxes[disjoint]
