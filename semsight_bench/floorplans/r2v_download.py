@@ -71,13 +71,6 @@ def folder_hashes(root: Path) -> dict[str, str]:
             for p in root.rglob("*.txt") if p.is_file()}
 
 
-def source_record() -> dict[str, object]:
-    """The content of ``SOURCE.json``: what a verified copy is a copy of."""
-    return {"repository": REPOSITORY, "commit": COMMIT, "folder": FOLDER, "url": ARCHIVE_URL,
-            "license": LICENSE, "count": PLAN_COUNT, "digest": LISTING_SHA256,
-            "digest_rule": "sha256 of the sorted lines 'relative/path<TAB>sha256 of the file bytes<LF>'"}
-
-
 def is_verified_copy(folder: Path) -> bool:
     """True when ``folder`` holds a ``SOURCE.json`` of the pinned commit and exactly the pinned plan files."""
     try:
@@ -216,7 +209,10 @@ def download_r2v(out: str | Path, source: str | Path | None = None,
         staged = tmp / "plans"
         staged.mkdir()
         _write_plans(plans, staged, where)
-        (staged / SOURCE_NAME).write_text(json.dumps(source_record(), indent=2) + "\n")
+        record = {"repository": REPOSITORY, "commit": COMMIT, "folder": FOLDER, "url": ARCHIVE_URL,
+                  "license": LICENSE, "count": PLAN_COUNT, "digest": LISTING_SHA256, "digest_rule":
+                  "sha256 of the sorted lines 'relative/path<TAB>sha256 of the file bytes<LF>'"}
+        (staged / SOURCE_NAME).write_text(json.dumps(record, indent=2) + "\n")  # what the copy is a copy of
         if out.is_dir():
             out.rmdir()  # empty (checked above); a non-empty folder is never replaced
         os.rename(staged, out)
