@@ -29,6 +29,11 @@ def _summary(values: list[float] | np.ndarray) -> dict[str, float]:
     return {"mean": float(arr.mean()), "min": float(arr.min()), "max": float(arr.max())}
 
 
+def _mean(values: list | np.ndarray) -> float:
+    """Mean of ``values`` (a share when they are bools); 0 when there are none."""
+    return float(np.mean(values)) if len(values) else 0.0
+
+
 def room_counts(plan: Floorplan) -> np.ndarray:
     """Rooms per room class (6,): distinct instance ids per class; 8-connected components where ids are
     missing."""
@@ -209,14 +214,12 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "living_degree": float(len(adj[main])) if main is not None else 0.0,
         "main_living_share": shapes[main][1] / foot if main is not None and foot else 0.0,
         "depth_max": float(max(depth.values(), default=0)),
-        "depth_mean": float(np.mean(list(depth.values()))) if depth else 0.0,
-        "off_living_share": float(np.mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i])
-                                           for i in others]))
-        if others else 0.0,
+        "depth_mean": _mean(list(depth.values())),
+        "off_living_share": _mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i]) for i in others]),
         "corridors": float(len(corridors)),
-        "leaf_share": float(np.mean([len(adj[i]) == 1 for i in rooms])) if rooms else 0.0,
-        "aspect_mean": float(np.mean([shapes[i][2] for i in rooms])) if rooms else 0.0,
-        "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
+        "leaf_share": _mean([len(adj[i]) == 1 for i in rooms]),
+        "aspect_mean": _mean([shapes[i][2] for i in rooms]),
+        "non_rect_room_share": _mean([shapes[i][4] < RECT_FILL for i in rooms]),
         "unreached_rooms": float(len([i for i in shapes if i not in depth])),
         "footprint_aspect": footprint_aspect(plan.labels),
         "footprint_offset": footprint_offset(plan.labels),
@@ -260,16 +263,15 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         "rooms_per_plan": {sem.CLASS_NAMES[c]: _summary(per_class[c]) for c in sem.ROOM_CLASSES},
         "rooms_total": _summary(per_class.sum(0)),
         "room_count_histogram": count_hist,
-        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area_of[c])) if n else 0.0
-                                       for c in AREA_CLASSES},
+        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: _mean(area_of[c]) for c in AREA_CLASSES},
         "interior_doors_per_plan": _summary(doors),
         "front_doors_per_plan": _summary(front_doors),
         "footprint_fraction": _summary(foot_frac),
         "footprint_corners_histogram": {str(k): v for k, v in sorted(Counter(corners).items())},
-        "non_rectangular_share": float(np.mean([k > 4 for k in corners])) if n else 0.0,
+        "non_rectangular_share": _mean([k > 4 for k in corners]),
         "hull_deficit": _summary(deficit),
         "structure": {k: _summary(v) for k, v in structure.items()},
-        "plans_with_corridor": float(np.mean([c > 0 for c in structure.get("corridors", [])])) if n else 0.0,
+        "plans_with_corridor": _mean([c > 0 for c in structure.get("corridors", [])]),
         "depth_histogram": {str(k): v for k, v in
                             sorted(Counter(int(d) for d in structure.get("depth_max", [])).items())},
     }
