@@ -464,9 +464,8 @@ def _paint(p: _Plan, rng: _Draws, cfg: ProceduralConfig, board: tuple[int, int],
     inst = np.zeros((H, W), np.int32)
     for (r0, c0, r1, c1), i in p.paint:
         inst[r0 + dr:r1 + dr, c0 + dc:c1 + dc] = i
-    lut = np.full(len(p.cls) + 1, sem.OUTSIDE, np.uint8)
-    for i, c in p.cls.items():
-        lut[i] = c
+    lut = np.full(len(p.cls) + 1, sem.OUTSIDE, np.uint8)  # instance -> class
+    lut[list(p.cls)] = list(p.cls.values())
     labels = lut[inst]
     k = 2 * cfg.exterior_wall + 1
     foot = (inst > 0).astype(np.uint8)
@@ -510,11 +509,6 @@ def _is_valid(labels: np.ndarray, inst: np.ndarray, p: _Plan, front: Rect) -> bo
     area = np.bincount(inst.ravel(), minlength=len(p.cls) + 1)
     return all(area[i] >= (_CORRIDOR_MIN_AREA if i == p.corridor else MIN_ROOM_AREA[c])
                for i, c in p.cls.items())
-
-
-def _bbox(p: _Plan) -> Rect:
-    rs = [r for r, _ in p.paint]
-    return min(r[0] for r in rs), min(r[1] for r in rs), max(r[2] for r in rs), max(r[3] for r in rs)
 
 
 def _relaxed(counts: Counts, cfg: ProceduralConfig, step: int) -> Counts:
@@ -561,9 +555,11 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
         p = _layout(rng, cfg, counts, scale, pr)
         if p is None:
             continue
-        r0, c0, r1, c1 = _bbox(p)
+        rects = [r for r, _ in p.paint]
+        r0, c0 = min(r[0] for r in rects), min(r[1] for r in rects)  # the candidate's bounding box
+        r1, c1 = max(r[2] for r in rects), max(r[3] for r in rects)
         foot = np.zeros((r1 - r0, c1 - c0), bool)
-        for (a, b, c, d), _ in p.paint:
+        for a, b, c, d in rects:
             foot[a - r0:c - r0, b - c0:d - c0] = True
         frac = int(foot.sum()) / (ref * ref)
         if r1 - r0 + 2 * m > ref or c1 - c0 + 2 * m > ref or frac > cfg.footprint_fraction[1]:
