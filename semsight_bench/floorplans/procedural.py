@@ -511,6 +511,11 @@ def _is_valid(labels: np.ndarray, inst: np.ndarray, p: _Plan, front: Rect) -> bo
                for i, c in p.cls.items())
 
 
+def _bbox(p: _Plan) -> Rect:
+    rs = [r for r, _ in p.paint]
+    return min(r[0] for r in rs), min(r[1] for r in rs), max(r[2] for r in rs), max(r[3] for r in rs)
+
+
 def _relaxed(counts: Counts, cfg: ProceduralConfig, step: int) -> Counts:
     """``counts`` (bedrooms, wet rooms, closets, balconies) with one closet (odd steps) or bedroom (even)
     fewer."""
@@ -555,11 +560,9 @@ def generate_floorplan(seed: int, config: ProceduralConfig | None = None) -> Flo
         p = _layout(rng, cfg, counts, scale, pr)
         if p is None:
             continue
-        rects = [r for r, _ in p.paint]
-        r0, c0 = min(r[0] for r in rects), min(r[1] for r in rects)  # the candidate's bounding box
-        r1, c1 = max(r[2] for r in rects), max(r[3] for r in rects)
+        r0, c0, r1, c1 = _bbox(p)
         foot = np.zeros((r1 - r0, c1 - c0), bool)
-        for a, b, c, d in rects:
+        for (a, b, c, d), _ in p.paint:
             foot[a - r0:c - r0, b - c0:d - c0] = True
         frac = int(foot.sum()) / (ref * ref)
         if r1 - r0 + 2 * m > ref or c1 - c0 + 2 * m > ref or frac > cfg.footprint_fraction[1]:
