@@ -22,11 +22,16 @@ from semsight_bench.floorplans.types import Floorplan
 AREA_CLASSES = tuple(range(sem.NUM_CLASSES - 1))
 
 
-def _summary(values: list[float]) -> dict[str, float]:
+def _summary(values: list[float] | np.ndarray) -> dict[str, float]:
     arr = np.asarray(values, np.float64)
     if arr.size == 0:
         return {"mean": 0.0, "min": 0.0, "max": 0.0}
     return {"mean": float(arr.mean()), "min": float(arr.min()), "max": float(arr.max())}
+
+
+def _mean(values: list | np.ndarray) -> float:
+    """Mean of ``values`` (a share when they are bools); 0 when there are none."""
+    return float(np.mean(values)) if len(values) else 0.0
 
 
 def room_counts(plan: Floorplan) -> np.ndarray:
@@ -130,23 +135,18 @@ def room_shapes(plan: Floorplan) -> dict[int, tuple[int, int, float, float, floa
 
     The inscribed width (2 x the largest distance to a non-room cell) tells corridors from rooms.
     """
-    lab, inst = plan.labels, plan.instances
-    ids = np.unique(inst[inst > 0])
-    if ids.size == 0:
+    inst, rooms = plan.instances, plan.rooms
+    if not rooms:
         return {}
     inner = inst > 0  # open connections (two instances touching without a wall) count as room edges too
     inner[:, :-1] &= ~((inst[:, :-1] != inst[:, 1:]) & (inst[:, 1:] > 0))
     inner[:-1, :] &= ~((inst[:-1, :] != inst[1:, :]) & (inst[1:, :] > 0))
     dt = cv2.distanceTransform(inner.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    width = ndimage.maximum(dt, inst, ids) * 2.0
+    width = ndimage.maximum(dt, inst, np.array([r.instance for r in rooms])) * 2.0
     out = {}
-    objs = ndimage.find_objects(inst.astype(np.int32))
-    area = np.bincount(inst.ravel().astype(np.int64))
-    for i, w in zip(ids.tolist(), np.atleast_1d(width).tolist(), strict=True):
-        sl = objs[i - 1]
-        h, wd = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
-        cls = int(np.bincount(lab[sl][inst[sl] == i], minlength=sem.NUM_CLASSES).argmax())
-        out[i] = (cls, int(area[i]), max(h, wd) / max(min(h, wd), 1), float(w), int(area[i]) / (h * wd))
+    for r, w in zip(rooms, np.atleast_1d(width).tolist(), strict=True):
+        h, wd = r.bbox[2] - r.bbox[0], r.bbox[3] - r.bbox[1]
+        out[r.instance] = (r.cls, r.area, max(h, wd) / max(min(h, wd), 1), float(w), r.area / (h * wd))
     return out
 
 
@@ -214,14 +214,12 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
         "living_degree": float(len(adj[main])) if main is not None else 0.0,
         "main_living_share": shapes[main][1] / foot if main is not None and foot else 0.0,
         "depth_max": float(max(depth.values(), default=0)),
-        "depth_mean": float(np.mean(list(depth.values()))) if depth else 0.0,
-        "off_living_share": float(np.mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i])
-                                           for i in others]))
-        if others else 0.0,
+        "depth_mean": _mean(list(depth.values())),
+        "off_living_share": _mean([not any(shapes[o][0] == sem.LIVING_ROOM for o in adj[i]) for i in others]),
         "corridors": float(len(corridors)),
-        "leaf_share": float(np.mean([len(adj[i]) == 1 for i in rooms])) if rooms else 0.0,
-        "aspect_mean": float(np.mean([shapes[i][2] for i in rooms])) if rooms else 0.0,
-        "non_rect_room_share": float(np.mean([shapes[i][4] < RECT_FILL for i in rooms])) if rooms else 0.0,
+        "leaf_share": _mean([len(adj[i]) == 1 for i in rooms]),
+        "aspect_mean": _mean([shapes[i][2] for i in rooms]),
+        "non_rect_room_share": _mean([shapes[i][4] < RECT_FILL for i in rooms]),
         "unreached_rooms": float(len([i for i in shapes if i not in depth])),
         "footprint_aspect": footprint_aspect(plan.labels),
         "footprint_offset": footprint_offset(plan.labels),
@@ -231,9 +229,9 @@ def structure_stats(plan: Floorplan) -> dict[str, float]:
 
 def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
     """Statistics of a set of plans (JSON-serialisable dict; see docs/floorplans.md for keys)."""
-    per_class: list[list[int]] = [[] for _ in sem.ROOM_CLASSES]
-    area: list[list[float]] = [[] for _ in AREA_CLASSES]
-    doors, front_doors, foot_frac, corners, deficit, totals = [], [], [], [], [], []
+    counts: list[np.ndarray] = []  # rooms per class, one row per plan
+    area: list[np.ndarray] = []  # area fraction of the footprint per AREA_CLASSES class, one row per plan
+    doors, front_doors, foot_frac, corners, deficit = [], [], [], [], []
     structure: dict[str, list[float]] = {}
     digests = set()
     sources: Counter[str] = Counter()
@@ -241,15 +239,11 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         sources[plan.source] += 1
         lab = plan.labels
         digests.add(hashlib.sha1(lab.tobytes() + str(lab.shape).encode()).hexdigest())
-        counts = room_counts(plan)
-        for c in sem.ROOM_CLASSES:
-            per_class[c].append(int(counts[c]))
-        totals.append(int(counts.sum()))
-        hist = np.bincount(lab.ravel(), minlength=sem.NUM_CLASSES)
-        foot = int(hist[:sem.OUTSIDE].sum())
+        counts.append(room_counts(plan))
+        hist = np.bincount(lab.ravel(), minlength=sem.NUM_CLASSES)[:sem.OUTSIDE]  # = AREA_CLASSES
+        foot = int(hist.sum())
         foot_frac.append(foot / lab.size)
-        for c in AREA_CLASSES:
-            area[c].append(hist[c] / foot if foot else 0.0)
+        area.append(hist / foot if foot else np.zeros(len(AREA_CLASSES)))
         doors.append(_components8(lab == sem.DOORWAY)[0] - 1)
         front_doors.append(_components8(lab == sem.ENTRANCE_DOOR)[0] - 1)
         k, d = footprint_shape(lab)
@@ -258,25 +252,26 @@ def floorplan_stats(plans: Iterable[Floorplan]) -> dict:
         for key, value in structure_stats(plan).items():
             structure.setdefault(key, []).append(value)
     n = len(foot_frac)
-    count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c]).items())}
+    per_class = np.reshape(counts, (n, sem.NUM_ROOM_CLASSES)).T
+    area_of = np.reshape(area, (n, len(AREA_CLASSES))).T
+    count_hist = {sem.CLASS_NAMES[c]: {str(k): v for k, v in sorted(Counter(per_class[c].tolist()).items())}
                   for c in sem.ROOM_CLASSES}
     return {
         "plans": n,
         "distinct_plans": len(digests),
         "sources": dict(sources),
         "rooms_per_plan": {sem.CLASS_NAMES[c]: _summary(per_class[c]) for c in sem.ROOM_CLASSES},
-        "rooms_total": _summary(totals),
+        "rooms_total": _summary(per_class.sum(0)),
         "room_count_histogram": count_hist,
-        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: float(np.mean(area[c])) if n else 0.0
-                                       for c in AREA_CLASSES},
+        "area_fraction_of_footprint": {sem.CLASS_NAMES[c]: _mean(area_of[c]) for c in AREA_CLASSES},
         "interior_doors_per_plan": _summary(doors),
         "front_doors_per_plan": _summary(front_doors),
         "footprint_fraction": _summary(foot_frac),
         "footprint_corners_histogram": {str(k): v for k, v in sorted(Counter(corners).items())},
-        "non_rectangular_share": float(np.mean([k > 4 for k in corners])) if n else 0.0,
+        "non_rectangular_share": _mean([k > 4 for k in corners]),
         "hull_deficit": _summary(deficit),
         "structure": {k: _summary(v) for k, v in structure.items()},
-        "plans_with_corridor": float(np.mean([c > 0 for c in structure.get("corridors", [])])) if n else 0.0,
+        "plans_with_corridor": _mean([c > 0 for c in structure.get("corridors", [])]),
         "depth_histogram": {str(k): v for k, v in
                             sorted(Counter(int(d) for d in structure.get("depth_max", [])).items())},
     }
