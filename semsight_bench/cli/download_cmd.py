@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from semsight_bench.floorplans.r2v_download import COMMIT, download_r2v  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.r2v_download import COMMIT, download_r2v  # lazy: cv2/scipy ~1 s
 
     result = download_r2v(args.out, args.source, timeout=args.timeout)
     if result.reused:

@@ -72,7 +72,7 @@ def check_suffix(path: Path, suffix: str, option: str) -> None:
 def load_plan_from_args(args: argparse.Namespace):
     """The one Floorplan named by --source/--seed/--path (shared by `floorplan` and `explore`)."""
     if args.source == "procedural":
-        from semsight_bench.floorplans.procedural import generate_floorplan  # lazy: numba (~0.7 s)
+        from semsight_bench.floorplans.procedural import generate_floorplan  # lazy: cv2/scipy ~1 s
 
         if args.path is not None:
             raise UserError("--path: only used with --source rplan or r2v")
@@ -83,10 +83,10 @@ def load_plan_from_args(args: argparse.Namespace):
     if args.path.is_dir():
         raise UserError(f"--path {args.path}: expected one {kind}, got a directory")
     if args.source == "r2v":
-        from semsight_bench.floorplans.r2v import load_r2v  # lazy: numba (~0.7 s)
+        from semsight_bench.floorplans.r2v import load_r2v  # lazy: cv2/scipy ~1 s
 
         return load_r2v(args.path, root=getattr(args, "r2v_dir", None))
-    from semsight_bench.floorplans.rplan import load_rplan  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.rplan import load_rplan  # lazy: cv2/scipy ~1 s
 
     return load_rplan(args.path)
 
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _r2v_plans(args: argparse.Namespace):
     """Accepted R2V plans of --r2v-dir (or --path); each refused file is counted and summarised on stderr."""
-    from semsight_bench.floorplans.r2v import iter_r2v, r2v_paths  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.r2v import iter_r2v, r2v_paths  # lazy: cv2/scipy ~1 s
 
     if args.split is not None:
         raise UserError("--split: only used with --source rplan")
@@ -149,7 +149,7 @@ def _r2v_plans(args: argparse.Namespace):
 
 def _procedural_plans(args: argparse.Namespace, preset: str | None) -> Iterator[Floorplan]:
     """Plans of ``preset`` (None: the default) for seeds --seed .. --seed + --count - 1."""
-    from semsight_bench.floorplans import procedural  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans import procedural  # lazy: cv2/scipy ~1 s
 
     preset = procedural.DEFAULT_PRESET if preset is None else preset
     if preset not in procedural.PRESETS:
@@ -164,9 +164,9 @@ def _compare(args: argparse.Namespace) -> int:
     """`floorplan-stats --compare SPEC...`: one column per source, the statistics of docs/floorplans.md's
     comparison table."""
     from semsight_bench.dataset.format import atomic_write_bytes, read_json_file  # lazy: NumPy (~0.2 s)
-    from semsight_bench.floorplans.procedural import PRESETS  # lazy: numba (~0.7 s)
-    from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: numba (~0.7 s)
-    from semsight_bench.floorplans.stats import floorplan_stats, format_comparison  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.procedural import PRESETS  # lazy: cv2/scipy ~1 s
+    from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: cv2/scipy ~1 s
+    from semsight_bench.floorplans.stats import floorplan_stats, format_comparison  # lazy: cv2/scipy ~1 s
 
     procedural_specs = [f"procedural-{p}" for p in PRESETS]
     named = {}
@@ -195,7 +195,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 def run_stats(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.format import atomic_write_bytes  # lazy: NumPy (~0.2 s)
-    from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.stats import floorplan_stats, format_stats_table  # lazy: cv2/scipy ~1 s
 
     if getattr(args, "compare", None):
         return _compare(args)
@@ -206,7 +206,7 @@ def run_stats(args: argparse.Namespace) -> int:
     elif args.source == "r2v":
         plans = _r2v_plans(args)
     else:
-        from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: numba (~0.7 s)
+        from semsight_bench.floorplans.rplan import iter_rplan, rplan_paths  # lazy: cv2/scipy ~1 s
 
         if args.path is None:
             raise UserError("--path: required with --source rplan (an RPLAN PNG file or directory)")

@@ -64,7 +64,7 @@ def _parse_splits(text: str) -> tuple[float, float, float]:
 
 
 def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
-    from semsight_bench.floorplans.rplan import list_rplan_files, load_rplan  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.rplan import list_rplan_files, load_rplan  # lazy: cv2/scipy ~1 s
 
     if args.rplan_dir is None:
         raise UserError("generate: --source rplan needs --rplan-dir DIR")
@@ -87,7 +87,7 @@ def _rplan_files(args: argparse.Namespace) -> tuple[list[str], list[str]]:
 def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], list[str], list[str]]:
     """(accepted files, refused files, reasons) of --r2v-dir, footprints up to ``max_extent`` px; a refusal
     is fatal without --skip-bad."""
-    from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.r2v import iter_r2v, list_r2v_files  # lazy: cv2/scipy ~1 s
 
     if args.r2v_dir is None:
         raise UserError("generate: --source r2v needs --r2v-dir DIR")
@@ -112,7 +112,7 @@ def _r2v_files(args: argparse.Namespace, max_extent: int) -> tuple[list[str], li
 
 def run(args: argparse.Namespace) -> int:
     from semsight_bench.dataset.generate import GenerateConfig, generate_dataset  # lazy: numba (~1 s)
-    from semsight_bench.floorplans.frame import FrameConfig  # lazy: numba (~0.7 s)
+    from semsight_bench.floorplans.frame import FrameConfig  # lazy: cv2/scipy ~1 s
 
     sim = sim_config_from_args(args)
     frame = FrameConfig.from_dict({"kind": args.frame, "jitter": args.jitter,
@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
                   layouts_per_shard=args.layouts_per_shard, freq_frames=args.freq_frames, sim=sim.to_dict(),
                   frame=frame.to_dict())
     if args.source == "procedural":
-        from semsight_bench.floorplans.procedural import ProceduralConfig  # lazy: numba (~0.7 s)
+        from semsight_bench.floorplans.procedural import ProceduralConfig  # lazy: cv2/scipy ~1 s
 
         kwargs.update(layouts=2000 if args.layouts is None else args.layouts,
                       procedural=dataclasses.asdict(ProceduralConfig()))
