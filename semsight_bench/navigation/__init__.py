@@ -3,7 +3,7 @@
 Entry point: ``run_navigation(data_dir, split, config, predictor=None, episodes_file=None, out=None)``
 with a `NavigationConfig` (its ``rule``: a `MassPerCostRule` or `FrontierRankRule`). The names below are
 loaded on first use (PEP 562), so importing a light submodule (``navigation.config`` for the flags of
-`navigate --help`) does not load the world, the planners and SciPy's statistics.
+`navigate --help`) does not load the world, the planners and SciPy.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ _EXPORTS = {
     "NavEpisode": "episodes",
     "load_episodes": "episodes",
     "make_episodes": "episodes",
-    "save_episodes": "episodes",
     "EpisodeResult": "metrics",
     "format_table": "metrics",
     "summary_table": "metrics",

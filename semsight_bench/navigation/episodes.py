@@ -18,7 +18,6 @@ Lists are saved as JSON with the sim config, the seed and the layout ids, and va
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from semsight_bench import semantics as sem
-from semsight_bench.dataset.format import atomic_write_bytes, read_json_file
+from semsight_bench.dataset.format import read_json_file
 from semsight_bench.errors import UserError
 from semsight_bench.floorplans.frame import FrameConfig, episode_offset, shift
 from semsight_bench.navigation import world
@@ -155,15 +154,8 @@ class EpisodeList:
                                 f"from {e.layout_id}")
 
 
-def save_episodes(path: str | Path, episodes: EpisodeList) -> Path:
-    """Write an episode list as JSON (atomically)."""
-    path = Path(path)
-    atomic_write_bytes(path, (json.dumps(episodes.to_json(), indent=1) + "\n").encode())
-    return path
-
-
 def load_episodes(path: str | Path) -> EpisodeList:
-    """Read and validate an episode list written by `save_episodes` (or a result JSON's ``episodes``)."""
+    """Read and validate an episode list (`EpisodeList.to_json` as JSON, or a result JSON's ``episodes``)."""
     path = Path(path)
     raw = read_json_file(path, "episode list not found", UserError)
     if isinstance(raw, dict) and raw.get("format") != EPISODES_FORMAT \

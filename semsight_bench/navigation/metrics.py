@@ -15,7 +15,7 @@ Summaries: means overall and per target class, and paired differences against th
 (`semsight_bench.metrics.bootstrap.cluster_mean_interval`): the episodes of one layout are resampled
 together, since episodes drawn on one floorplan are not independent. These are the reported intervals
 (method ``layout-bootstrap``; ``n`` = episodes); without a layout map each episode is its own cluster
-(``episode-bootstrap``). The t / Wilson intervals of `stats` remain available but are not reported.
+(``episode-bootstrap``).
 """
 
 from __future__ import annotations
@@ -28,23 +28,26 @@ import numpy as np
 
 from semsight_bench import semantics as sem
 from semsight_bench.metrics import bootstrap
-from semsight_bench.navigation.stats import Interval
 
-#: summarised metrics: name -> (kind, value range); "proportion" for 0/1 values. The bootstrap intervals of
-#: means stay inside the value range by construction, so the range only documents it.
-METRICS: dict[str, tuple[str, tuple[float, float]]] = {
-    "steps": ("mean", (0.0, math.inf)),
-    "steps_to_reach": ("mean", (0.0, math.inf)),
-    "success": ("proportion", (0.0, 1.0)),
-    "spl": ("mean", (0.0, 1.0)),
-    "exploration_ratio": ("mean", (0.0, 1.0)),
-    "exploration_ratio_canvas": ("mean", (0.0, 1.0)),
-    "exploration_ratio_end": ("mean", (0.0, 1.0)),
-    "path_length_px": ("mean", (0.0, math.inf)),
-}
-METRIC_KEYS = tuple(METRICS)
+#: The summarised metrics, in summary order (each a mean over episodes; success's is the success rate).
+METRIC_KEYS = ("steps", "steps_to_reach", "success", "spl", "exploration_ratio", "exploration_ratio_canvas",
+               "exploration_ratio_end", "path_length_px")
 #: Interval methods: clusters are layouts, or (without a layout map) single episodes.
 LAYOUT_METHOD, EPISODE_METHOD = "layout-bootstrap", "episode-bootstrap"
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its two-sided confidence interval (bounds None when undefined)."""
+
+    mean: float
+    low: float | None
+    high: float | None
+    n: int
+    method: str
+
+    def to_json(self) -> dict:
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,7 @@ def summarize(results: Sequence[EpisodeResult], layout_of: Mapping[int, int] | N
     (the episode list's ``layout_index``) so that a layout's episodes are resampled together."""
     eps = [r.episode for r in results]
     return {k: _interval([float(getattr(r, k)) for r in results], eps, layout_of, draws, seed)
-            for k in METRICS}
+            for k in METRIC_KEYS}
 
 
 def group_by_policy(results: Iterable[EpisodeResult]) -> dict[str, list[EpisodeResult]]:
@@ -131,7 +134,7 @@ def paired_vs(rs: Sequence[EpisodeResult], base: Sequence[EpisodeResult],
     common = [r for r in rs if r.episode in base_by_ep]
     eps = [r.episode for r in common]
     out = {}
-    for k in METRICS:
+    for k in METRIC_KEYS:
         diffs = [float(getattr(r, k)) - float(getattr(base_by_ep[r.episode], k)) for r in common]
         out[f"{k}_difference"] = _interval(diffs, eps, layout_of, draws, seed, paired=True).to_json()
     return out

@@ -55,7 +55,6 @@ from semsight_bench.navigation.scoring import (
 from semsight_bench.sim import planning
 from semsight_bench.sim.explorer import PlanningContext, Route
 
-Goal = "tuple[int, int] | Route | None"
 NO_REPLAN = MAX_STEP_BUDGET  # a replan period no step budget exceeds: the plan is fixed
 #: The one place navigation defaults live: the policies' parameters default to NavigationConfig's.
 _DEFAULTS = NavigationConfig()

@@ -84,11 +84,6 @@ def trajectory_plot(labels: np.ndarray, traces: list[Trace], target: int, scale:
     return fig
 
 
-def panel(labels: np.ndarray, trace: Trace, target: int, scale: int = SCALE) -> np.ndarray:
-    """One policy's panel with its legend (RGB uint8)."""
-    return render.figure_rgb(trajectory_plot(labels, [trace], target, scale))
-
-
 def episode_figure(labels: np.ndarray, episode: NavEpisode, traces: Mapping[str, Trace],
                    scale: int = SCALE) -> np.ndarray:
     """All policies' panels of one episode side by side with a legend and a caption."""

@@ -17,7 +17,6 @@ from semsight_bench.sim.frontier import (
     valid_frontier_mask,
 )
 from semsight_bench.sim.planning import (
-    clearance_mask,
     eroded_traversable,
     extract_path,
     geodesic_distance,
@@ -29,7 +28,6 @@ from semsight_bench.sim.sensor import RaySensor, SenseResult, blocking_u8
 from semsight_bench.sim.state import ExplorationState, cell_of
 
 __all__ = ["Episode", "ExplorationState", "Explorer", "FrontierClusters", "GoalChooser", "PlanningContext",
-           "RaySensor", "SenseResult", "SimConfig", "blocking_u8", "cell_of", "clearance_mask",
-           "cluster_frontiers", "eroded_traversable", "extract_path", "frontier_mask", "geodesic_distance",
-           "is_frontier", "nearest_frontier", "path_length", "run_exploration", "shortest_path",
-           "valid_frontier_mask"]
+           "RaySensor", "SenseResult", "SimConfig", "blocking_u8", "cell_of", "cluster_frontiers",
+           "eroded_traversable", "extract_path", "frontier_mask", "geodesic_distance", "is_frontier",
+           "nearest_frontier", "path_length", "run_exploration", "shortest_path", "valid_frontier_mask"]

@@ -6,8 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from semsight_bench import semantics as sem
-
 
 @dataclass(frozen=True)
 class Episode:
@@ -29,15 +27,3 @@ class Episode:
     @property
     def num_frames(self) -> int:
         return int(self.frame_steps.shape[0])
-
-    def obstacles(self, labels: np.ndarray, frame: int) -> np.ndarray:
-        """B_t of one frame: seen wall cells."""
-        return self.explored[frame] & (labels == sem.WALL)
-
-    def local_semantic_map(self, labels: np.ndarray, frame: int) -> np.ndarray:
-        """(C,H,W) float32 one-hot(labels) * E_t of one frame."""
-        return sem.one_hot(labels) * self.explored[frame][None].astype(np.float32)
-
-    def trajectory(self, frame: int) -> np.ndarray:
-        """(t+1, 2) positions up to and including the step of one frame."""
-        return self.path[: int(self.frame_steps[frame]) + 1]

@@ -38,36 +38,21 @@ class FrontierClusters:
 
     labels: np.ndarray
     sizes: np.ndarray  # (K+1,) int cell count per cluster
-    centroids: np.ndarray  # (K+1, 2) float64 (row, col)
     valid: np.ndarray  # (K+1,) bool: size >= min_size (index 0 False)
-
-    @property
-    def num_clusters(self) -> int:
-        """Number of valid clusters."""
-        return int(self.valid.sum())
 
     def valid_mask(self) -> np.ndarray:
         """Bool (H,W) of the cells of valid clusters."""
         return self.valid[self.labels]
 
-    def representatives(self) -> np.ndarray:
-        """(K,2) int (row, col): for each valid cluster, the cluster's cell nearest to its centroid."""
-        out = []
-        for k in np.flatnonzero(self.valid):
-            rr, cc = np.nonzero(self.labels == k)
-            i = int(np.argmin((rr - self.centroids[k, 0]) ** 2 + (cc - self.centroids[k, 1]) ** 2))
-            out.append((rr[i], cc[i]))
-        return np.array(out, dtype=np.int64).reshape(-1, 2)
-
 
 def cluster_frontiers(frontier: np.ndarray, min_size: int = 1) -> FrontierClusters:
     """Cluster a frontier mask into 8-connected components (cv2) and flag those of >= ``min_size`` cells."""
-    n, labels, stats, cents = cv2.connectedComponentsWithStats(frontier.astype(np.uint8), connectivity=8,
-                                                               ltype=cv2.CV_32S)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(frontier.astype(np.uint8), connectivity=8,
+                                                           ltype=cv2.CV_32S)
     sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
     valid = sizes >= min_size
     valid[0] = False
-    return FrontierClusters(labels, sizes, cents[:, ::-1].astype(np.float64), valid)
+    return FrontierClusters(labels, sizes, valid)
 
 
 def valid_frontier_mask(explored: np.ndarray, traversable: np.ndarray, min_size: int) -> np.ndarray:

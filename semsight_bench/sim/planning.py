@@ -326,18 +326,6 @@ def shortest_path(mask: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     return None if hit is None else extract_path(mask, dist, hit)
 
 
-def clearance_mask(traversable: np.ndarray, obstacles: np.ndarray, radius: int) -> np.ndarray:
-    """Traversable cells at least ``radius`` px (disk) away from every obstacle cell (cv2 dilation).
-
-    Unknown space is not an obstacle here: pass the known obstacles (e.g. seen walls) only.
-    """
-    if radius <= 0:
-        return traversable.astype(bool, copy=True)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    grown = cv2.dilate(obstacles.astype(np.uint8), kernel)
-    return traversable & (grown == 0)
-
-
 def eroded_traversable(traversable: np.ndarray, radius: int) -> np.ndarray:
     """Cells whose whole ``radius`` disk is traversable (outside the grid counts as blocked)."""
     if radius <= 0:

@@ -232,34 +232,16 @@ def _cast_full(blocking, explored, r0, c0, dr, dc, skip, out):  # pragma: no cov
     return n
 
 
+@dataclass(slots=True)
 class SenseResult:
     """Newly seen cells of one sensor update: flat indices (row * W + col) on a grid of ``width`` columns."""
 
-    __slots__ = ("new_cells", "width", "_bbox")
-
-    def __init__(self, new_cells: np.ndarray, width: int):
-        self.new_cells = new_cells  # (N,) int32 flat indices
-        self.width = int(width)
-        self._bbox: tuple[int, int, int, int] | None | bool = False  # False: not computed yet
+    new_cells: np.ndarray  # (N,) int32 flat indices
+    width: int
 
     @property
     def count(self) -> int:
         return int(self.new_cells.shape[0])
-
-    @property
-    def bbox(self) -> tuple[int, int, int, int] | None:
-        """(r0, c0, r1, c1) end-exclusive bounding box of the new cells, None when nothing is new (cached)."""
-        if self._bbox is False:
-            if not self.new_cells.shape[0]:
-                self._bbox = None
-            else:
-                r, c = np.divmod(self.new_cells, self.width)
-                self._bbox = (int(r.min()), int(c.min()), int(r.max()) + 1, int(c.max()) + 1)
-        return self._bbox  # type: ignore[return-value]
-
-    def rows_cols(self) -> np.ndarray:
-        """(N,2) int32 (row, col) of the new cells."""
-        return np.stack(np.divmod(self.new_cells, self.width), axis=1).astype(np.int32)
 
 
 class RaySensor:

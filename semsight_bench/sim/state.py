@@ -6,8 +6,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semsight_bench import semantics as sem
-
 
 def cell_of(position) -> tuple[int, int]:
     """Grid cell (row, col) containing a continuous (row, col) position (cell centres at integers)."""
@@ -33,15 +31,6 @@ class ExplorationState:
         return cell_of(self.position)
 
     @property
-    def obstacles(self) -> np.ndarray:
-        """B_t: seen wall cells."""
-        return self.explored & (self.labels == sem.WALL)
-
-    @property
     def path(self) -> np.ndarray:
         """(t+1, 2) float32 trajectory so far."""
         return np.asarray(self.trajectory, dtype=np.float32).reshape(-1, 2)
-
-    def local_semantic_map(self) -> np.ndarray:
-        """(C,H,W) float32 one-hot(labels) * E_t: the observed semantics."""
-        return sem.one_hot(self.labels) * self.explored[None].astype(np.float32)

@@ -20,13 +20,6 @@ def _plan(labels: np.ndarray, rooms: list[tuple[int, int, int, int]], name: str)
     return Floorplan(labels=labels, instances=inst, source="toy", id=name)
 
 
-def single_room(size: int = 64, wall: int = 2) -> Floorplan:
-    """One square living room inside a wall ring of thickness ``wall`` on a ``size`` grid."""
-    lab = np.full((size, size), sem.WALL, np.uint8)
-    lab[wall:size - wall, wall:size - wall] = sem.LIVING_ROOM
-    return _plan(lab, [(0, 0, size, size)], f"toy-room-{size}")
-
-
 def two_rooms(size: int = 64, door: int = 8) -> Floorplan:
     """Two rooms side by side split by a 2 px wall with one door of ``door`` px in the middle."""
     lab = np.full((size, size), sem.WALL, np.uint8)

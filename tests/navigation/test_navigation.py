@@ -22,14 +22,12 @@ from semsight_bench.navigation.episodes import (
     eligible_targets,
     load_episodes,
     make_episodes,
-    save_episodes,
 )
 from semsight_bench.navigation.metrics import EpisodeResult, spl_value, summary_table
 from semsight_bench.navigation.policies import make_policy, parse_policies
 from semsight_bench.navigation.records import NavResults, read_results, write_results
 from semsight_bench.navigation.runner import BatchedPredictor, TruthPredictor, run_policies, run_policy
 from semsight_bench.navigation.scoring import cluster_scores, window_mean_unknown
-from semsight_bench.navigation.stats import paired_difference, t_interval, wilson_interval
 from semsight_bench.sim import SimConfig
 from semsight_bench.sim.planning import path_length
 
@@ -247,21 +245,6 @@ def test_scoring_prefers_probable_and_near_clusters():
     assert np.argmax(score) == 0
 
 
-def test_intervals_on_known_numbers():
-    iv = t_interval([1, 2, 3, 4, 5])
-    assert iv.mean == 3.0
-    assert iv.half_width == pytest.approx(2.776445 * math.sqrt(2.5) / math.sqrt(5), rel=1e-5)
-    assert t_interval([0.9, 1.0, 1.0], bounds=(0, 1)).high == 1.0
-    assert t_interval([7.0]).low is None
-    w = wilson_interval([True] * 8 + [False] * 2)
-    assert (w.low, w.high) == pytest.approx((0.4902, 0.9433), abs=1e-4)
-    assert wilson_interval([True] * 5).high == 1.0
-    d = paired_difference([10, 12, 14], [11, 14, 17])
-    assert d.mean == pytest.approx(-2.0) and d.low < -2.0 < d.high
-    with pytest.raises(ValueError):
-        paired_difference([1, 2], [1])
-
-
 def test_spl_and_path_length():
     assert spl_value(True, 10.0, 20.0) == 0.5
     assert spl_value(True, 10.0, 8.0) == 1.0
@@ -314,7 +297,8 @@ def test_summary_intervals_resample_layouts_together():
 def test_json_round_trip(tmp_path):
     plan = _plan(opening=True)
     eps = make_episodes([plan], 5, 2, SIM, source={"note": "test"})
-    p = save_episodes(tmp_path / "eps.json", eps)
+    p = tmp_path / "eps.json"
+    p.write_text(json.dumps(eps.to_json()))
     back = load_episodes(p)
     assert back.to_json() == eps.to_json()
     back.check_plans([plan])

@@ -41,7 +41,7 @@ def _check_line_of_sight(plan, ep, cfg, n_cells=120, seed=0):
     rng = np.random.default_rng(seed)
     for k in (0, ep.num_frames - 1):
         # the sensor sits at cell centres
-        origins = np.unique(_cells(ep.trajectory(k)), axis=0).astype(np.float64)
+        origins = np.unique(_cells(ep.path[: int(ep.frame_steps[k]) + 1]), axis=0).astype(np.float64)
         seen = np.argwhere(ep.explored[k])
         for cell in seen[rng.choice(len(seen), size=min(n_cells, len(seen)), replace=False)]:
             d = np.hypot(*(origins - cell).T)
@@ -86,9 +86,6 @@ def test_step_by_step_monotone_and_moves(apartment):
     while ex.step():
         assert (st.explored >= prev).all()
         prev = st.explored.copy()
-        assert st.obstacles.sum() == (st.explored & (apartment.labels == sem.WALL)).sum()
-    lsm = st.local_semantic_map()
-    assert lsm.shape == (sem.NUM_CLASSES, *apartment.shape) and np.array_equal(lsm.sum(0) > 0, st.explored)
     assert st.step == 40 and st.done and not ex.step()
     assert np.array_equal(ex.episode().path, st.path)
 

@@ -32,10 +32,8 @@ def test_clusters_and_min_size():
     f[2, 6] = True  # 8-connected to the run above
     f[8, 8] = True  # a single cell
     cl = fr.cluster_frontiers(f, min_size=3)
-    assert cl.num_clusters == 1 and sorted(cl.sizes[1:].tolist()) == [1, 6]
+    assert cl.valid.sum() == 1 and sorted(cl.sizes[1:].tolist()) == [1, 6]
     assert np.array_equal(cl.valid_mask(), f & ~np.pad(np.ones((1, 1), bool), ((8, 1), (8, 1))))
-    reps = cl.representatives()
-    assert reps.shape == (1, 2) and f[tuple(reps[0])]
 
 
 def test_is_frontier_agrees_with_mask():

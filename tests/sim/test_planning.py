@@ -104,14 +104,10 @@ def test_unreachable_goal():
         pl.extract_path(m, d, (0, 4))
 
 
-def test_clearance_and_erosion():
+def test_erosion():
     trav = np.ones((9, 9), bool)
-    obst = np.zeros_like(trav)
-    obst[4, 4] = True
     trav[4, 4] = False
-    clear = pl.clearance_mask(trav, obst, 1)
     # radius 1 is the Euclidean disk: the cell and its 4 neighbours
-    assert not clear[4, 3:6].any() and not clear[3:6, 4].any() and clear[3, 3] and clear[2, 4]
     er = pl.eroded_traversable(trav, 1)
     assert not er[0].any() and not er[4, 3:6].any() and er[3, 3] and er[1, 1]
 

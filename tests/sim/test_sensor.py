@@ -68,16 +68,14 @@ def test_range_limit():
     assert seen[np.hypot(yy - 40, xx - 40) <= 19.0].all()  # dense rays: the disk is covered
 
 
-def test_returns_only_new_cells_and_bbox():
+def test_returns_only_new_cells():
     lab = _grid()
     sensor = RaySensor(15.0)
     blk, seen = blocking_u8(lab), np.zeros(lab.shape, bool)
     first = sensor.sense(blk, seen, (20.0, 20.0))
     assert first.count == seen.sum() and len(set(first.new_cells.tolist())) == first.count
-    rc = first.rows_cols()
-    assert first.bbox == (rc[:, 0].min(), rc[:, 1].min(), rc[:, 0].max() + 1, rc[:, 1].max() + 1)
     again = sensor.sense(blk, seen, (20.0, 20.0))
-    assert again.count == 0 and again.bbox is None
+    assert again.count == 0
     moved = sensor.sense(blk, seen, (20.0, 24.0))
     assert moved.count > 0 and seen.sum() == first.count + moved.count
 
