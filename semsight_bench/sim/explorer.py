@@ -156,7 +156,7 @@ class Explorer:
         if st.done:
             return False
         if (self._force_replan or self._needs_replan()) and not self._replan():
-            self._finish()
+            st.done = True
             return False
         self._advance()
         self._sense()
@@ -164,7 +164,7 @@ class Explorer:
         self._since_plan += 1
         self._record()
         if st.step >= self.config.max_steps:
-            self._finish()
+            st.done = True
         return True
 
     def needs_replan(self) -> bool:
@@ -299,9 +299,6 @@ class Explorer:
         if k is not None:
             self._frames[k] = st.explored
             self._frames_done = k + 1
-
-    def _finish(self) -> None:
-        self.state.done = True  # type: ignore[union-attr]
 
 
 @njit(cache=True, nogil=True)

@@ -200,8 +200,6 @@ _WS = _Workspace()
 def _descend(mask, dist, goal, out):  # pragma: no cover - compiled
     """Follow the steepest exact predecessor from ``goal`` to a source (dist 0); returns length or -1."""
     h, w = mask.shape
-    dr = np.array([-1, 1, 0, 0, -1, -1, 1, 1])
-    dc = np.array([0, 0, -1, 1, -1, 1, -1, 1])
     sq2 = math.sqrt(2.0)
     u = goal
     n = 0
@@ -213,8 +211,8 @@ def _descend(mask, dist, goal, out):  # pragma: no cover - compiled
         best = -1
         best_d = math.inf
         for k in range(8):
-            vr = ur + dr[k]
-            vc = uc + dc[k]
+            vr = ur + _DR[k]
+            vc = uc + _DC[k]
             if vr < 0 or vr >= h or vc < 0 or vc >= w:
                 continue
             v = vr * w + vc
@@ -256,6 +254,17 @@ def _flat_sources(sources, shape: tuple[int, int]) -> np.ndarray:
     return src[:, 0] * w + src[:, 1]
 
 
+def _search(m: np.ndarray, sources, targets: np.ndarray, max_dist: float,
+            *frontier) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """`_dijkstra` over the uint8 mask ``m``; ``frontier`` = its (explored, trav, min_size, mark, token,
+    stack) arguments. Returns ((H,W) distances, the target hit or None)."""
+    h, w = m.shape
+    dist = np.full(h * w, np.inf)
+    src = _flat_sources(sources, (h, w))
+    hit = _dijkstra(m, src, targets, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]), *frontier)
+    return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
+
+
 def geodesic_distance(mask: np.ndarray, sources, targets: np.ndarray | None = None,
                       max_dist: float = math.inf) -> tuple[np.ndarray, tuple[int, int] | None]:
     """Exact 8-connected geodesic distance over ``mask`` from a set of source cells.
@@ -266,16 +275,11 @@ def geodesic_distance(mask: np.ndarray, sources, targets: np.ndarray | None = No
     Returns ((H,W) float64 distances, inf where unreachable; nearest target (row, col) or None).
     """
     m = as_mask_u8(mask)
-    h, w = m.shape
-    dist = np.full(h * w, np.inf)
-    t = as_mask_u8(targets) if targets is not None else np.zeros((0, 0), np.uint8)
+    e = _WS.empty
+    t = as_mask_u8(targets) if targets is not None else e
     if targets is not None and t.shape != m.shape:
         raise ValueError(f"targets shape {t.shape} != mask shape {m.shape}")
-    src = _flat_sources(sources, (h, w))
-    e = _WS.empty
-    hit = _dijkstra(m, src, t, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]),
-                    e, e, 0, _WS.mark, 0, _WS.stack)
-    return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
+    return _search(m, sources, t, max_dist, e, e, 0, _WS.mark, 0, _WS.stack)
 
 
 def nearest_frontier(mask: np.ndarray, sources, explored: np.ndarray, traversable: np.ndarray, min_size: int,
@@ -288,15 +292,10 @@ def nearest_frontier(mask: np.ndarray, sources, explored: np.ndarray, traversabl
     until ``min_size`` cells are found (small clusters are remembered and skipped).
     """
     m = as_mask_u8(mask)
-    h, w = m.shape
     if explored.shape != m.shape or traversable.shape != m.shape:
         raise ValueError("explored and traversable must be shaped like mask")
-    dist = np.full(h * w, np.inf)
-    src = _flat_sources(sources, (h, w))
-    mark, token, stack = _WS.frontier_args(h * w)
-    hit = _dijkstra(m, src, _WS.empty, float(max_dist), dist, *_WS.get(4 * h * w + src.shape[0]),
-                    as_mask_u8(explored), as_mask_u8(traversable), max(1, int(min_size)), mark, token, stack)
-    return dist.reshape(h, w), (None if hit < 0 else (int(hit // w), int(hit % w)))
+    return _search(m, sources, _WS.empty, max_dist, as_mask_u8(explored), as_mask_u8(traversable),
+                   max(1, int(min_size)), *_WS.frontier_args(m.size))
 
 
 def extract_path(mask: np.ndarray, dist: np.ndarray, goal: tuple[int, int]) -> np.ndarray:

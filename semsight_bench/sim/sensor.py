@@ -164,14 +164,13 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
                f1, keep, out):
     """One sensor update: walk the ray tree from cell (r0, c0), marking ``explored`` (uint8 view).
 
-    Rays outside the circular index window f0..f1 are skipped (f0 < 0: full circle). ``keep`` (uint8
-    per node, or empty) drops a node's observation where 0. New flat indices go to ``out``.
-    Returns the number of new cells.
+    Rays outside the circular index window f0..f1 are skipped (``lo``, ``hi`` None: full circle).
+    ``keep`` (uint8 per node, or None) drops a node's observation where 0. New flat indices go to
+    ``out`` (which needs one slot more). Returns the number of new cells. numba compiles each
+    combination of None arguments apart, so the common case (full circle, no noise) has neither test.
     """
     h, w = blocking.shape
     m = dr.shape[0]
-    use_fov = f0 >= 0
-    noisy = keep.shape[0] == m
     bf = blocking.ravel()
     ef = explored.ravel()
     uh = np.uint64(h)
@@ -179,7 +178,7 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
     n = 0
     i = 0
     while i < m:
-        if use_fov:
+        if lo is not None:
             a = lo[i]
             b = hi[i]
             if not ((a <= f1 and f0 <= b) or (a <= f1 - n_rays and f0 - n_rays <= b)
@@ -192,39 +191,15 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
             i = skip[i]
             continue
         x = r * w + c
-        if ef[x] == 0 and (not noisy or keep[i] != 0):
+        if keep is None:
+            seen = ef[x]  # branchless marking: the seen/unseen test is unpredictable, the write is not
+            ef[x] = 1
+            out[n] = x
+            n += 1 - np.int64(seen)
+        elif ef[x] == 0 and keep[i] != 0:
             ef[x] = 1
             out[n] = x
             n += 1
-        if bf[x] != 0:
-            i = skip[i]
-        else:
-            i += 1
-    return n
-
-
-@njit(cache=True, nogil=True)
-def _cast_full(blocking, explored, r0, c0, dr, dc, skip, out):  # pragma: no cover - compiled
-    """`_cast_tree` specialised for the common case (full circle, no noise): fewer branches per node."""
-    h, w = blocking.shape
-    m = dr.shape[0]
-    bf = blocking.ravel()
-    ef = explored.ravel()
-    uh = np.uint64(h)
-    uw = np.uint64(w)
-    n = 0
-    i = 0
-    while i < m:
-        r = r0 + np.int64(dr[i])
-        c = c0 + np.int64(dc[i])
-        if np.uint64(r) >= uh or np.uint64(c) >= uw:
-            i = skip[i]
-            continue
-        x = r * w + c
-        seen = ef[x]  # branchless marking: the seen/unseen test is unpredictable, the write is not
-        ef[x] = 1
-        out[n] = x
-        n += 1 - np.int64(seen)
         if bf[x] != 0:
             i = skip[i]
         else:
@@ -267,13 +242,7 @@ class RaySensor:
         self.resolution_deg = float(resolution_deg)
         self.drop = float(drop)
         self.tree = ray_tree(self.range_px, self.resolution_deg)
-        self._no_keep = np.zeros(0, np.uint8)
         self._buf = np.empty(0, np.int32)
-
-    @property
-    def num_rays(self) -> int:
-        """Rays cast per update (those inside the FOV)."""
-        return self.tree.n_rays if self.fov_deg >= 360 else len(self._window(0.0))
 
     def _window(self, heading: float) -> range:
         step = 2.0 * math.pi / self.tree.n_rays
@@ -299,25 +268,24 @@ class RaySensor:
         if self._buf.shape[0] < explored.size + 1:  # +1: the branchless kernel writes one slot ahead
             self._buf = np.empty(explored.size + 1, np.int32)
         t = self.tree
-        keep = self._no_keep
+        keep = None
         if self.drop > 0:
             if rng is None:
                 raise ValueError("sensor: drop > 0 needs an rng")
             keep = (rng.random(t.num_nodes) >= self.drop).astype(np.uint8)
+        lo = hi = None
         f0 = f1 = -1
         if self.fov_deg < 360:
             win = self._window(heading)
+            lo, hi = t.lo, t.hi
             f0 = win.start % t.n_rays
             f1 = f0 + len(win) - 1
         r0 = int(math.floor(float(position[0]) + 0.5))
         c0 = int(math.floor(float(position[1]) + 0.5))
         if not (0 <= r0 < blocking.shape[0] and 0 <= c0 < blocking.shape[1]):
             raise ValueError(f"sensor: position {tuple(position)} outside the {blocking.shape} grid")
-        if f0 < 0 and keep.shape[0] == 0:
-            n = _cast_full(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, self._buf)
-        else:
-            n = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, t.lo, t.hi,
-                           t.n_rays, f0, f1, keep, self._buf)
+        n = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, lo, hi, t.n_rays,
+                       f0, f1, keep, self._buf)
         return SenseResult(self._buf[:n].copy(), int(blocking.shape[1]))
 
 
