@@ -46,7 +46,7 @@ def _check_policies(value: tuple[str, ...], opt: str) -> None:
 # ------------------------------------------------------------------------------------------ rules
 @dataclass(frozen=True)
 class RuleConfig:
-    """Base of a `semsight` rule's parameters: a frozen dataclass of `param` fields plus its policy."""
+    """Base of a `semsight` rule's parameters: a frozen dataclass of `param` fields."""
 
     #: the rule's name (``--semsight-rule`` value, ``rule.name`` in YAML and JSON)
     name: ClassVar[str] = ""
@@ -66,10 +66,6 @@ class RuleConfig:
     def to_dict(self) -> dict[str, Any]:
         """The nested form: ``{"name": ..., <parameters>}``."""
         return {"name": self.name, **self.params()}
-
-    def policy(self, repredict_every: int) -> Any:
-        """The `semsight` policy of this rule; it refreshes P_q at most every ``repredict_every`` steps."""
-        raise NotImplementedError
 
 
 @dataclass(frozen=True)
@@ -123,18 +119,6 @@ def default_rule() -> RuleConfig:
     return RULES[DEFAULT_RULE]()
 
 
-def rule_class(name: Any) -> type[RuleConfig]:
-    """The rule dataclass of a name; `UserError` naming ``--semsight-rule`` for an unknown one."""
-    if not isinstance(name, str) or name not in RULES:
-        raise UserError(f"--semsight-rule: expected one of {', '.join(RULES)}, got {name!r}")
-    return RULES[name]
-
-
-def rule_owners(key: str) -> list[str]:
-    """The names of the rules that have a parameter ``key``."""
-    return [name for name, cls in RULES.items() if key in field_names(cls)]
-
-
 def make_rule(spec: Any, flat: Mapping[str, Any] | None = None, where: str = "navigation") -> RuleConfig:
     """A rule from its name, nested mapping (``{"name": ..., <parameters>}``), instance or None (the
     default), with ``flat`` (top-level parameter keys, the pre-nesting form) applied on top; a key of
@@ -146,9 +130,14 @@ def make_rule(spec: Any, flat: Mapping[str, Any] | None = None, where: str = "na
         spec = nested.pop("name", None) or DEFAULT_RULE
     if spec is None:
         spec = default_rule()
-    cls, base = (type(spec), spec.params()) if isinstance(spec, RuleConfig) else (rule_class(spec), {})
+    if isinstance(spec, RuleConfig):
+        cls, base = type(spec), spec.params()
+    elif isinstance(spec, str) and spec in RULES:
+        cls, base = RULES[spec], {}
+    else:
+        raise UserError(f"--semsight-rule: expected one of {', '.join(RULES)}, got {spec!r}")
     for key in flat:
-        owners = rule_owners(key)
+        owners = [name for name, c in RULES.items() if key in field_names(c)]
         if key not in field_names(cls) and owners:
             raise UserError(f"{where}: {key} is a parameter of rule {' / '.join(owners)}, not of the "
                             f"selected rule {cls.name} (set rule: {owners[0]}, or remove {key})")
@@ -261,4 +250,4 @@ class NavigationConfig:
 
 __all__ = ["DEFAULT_RULE", "MAX_STEP_BUDGET", "POLICY_NAMES", "PQ_SOURCES", "PRECISIONS", "RULES",
            "SEMSIGHT_RULES", "FrontierRankRule", "MassPerCostRule", "NavigationConfig", "RuleConfig",
-           "default_rule", "make_rule", "parse_policies", "rule_class", "rule_owners"]
+           "default_rule", "make_rule", "parse_policies"]

@@ -7,17 +7,10 @@ target: once a seen target cell is reachable over known space it goes straight t
 
 - ``frontier``: the data policy: nearest frontier cell by geodesic distance (the simulator's rule).
 - ``semsight`` rule ``mass-per-cost`` (default): goal = the unknown cell u maximising
-  mass(u) / (d(u) + cost_offset_px), mass(u) the P_q mass on unknown cells of the (2r+1)^2 window
-  at u (r = ``mass_window_px``), d(u) a weighted optimistic geodesic cost that encodes what a floor
-  plan usually hides: known clear cells cost 1, unknown cells ``unknown_cost`` (they may hold walls)
-  plus ``wall_cost`` within ``wall_px`` of a seen wall (walls continue) plus ``blocked_cost`` times
-  b = clip((P_blocked - t) / (1 - t), 0, 1), P_blocked the predicted probability that the cell is wall
-  or outside and t = ``blocked_threshold`` (only confident predictions count; the path is planned through
-  space the model predicts traversable), known cells of rooms other than the living room / corridor and the
-  target ``room_cost`` (rooms are dead ends off the hub).
-  The robot follows the path to the last known clear cell before it enters unknown space and
-  re-decides every ``decide_every`` steps (or on arrival, or when that cell stops being a frontier).
-  ``unknown_cost = room_cost = 1, wall_cost = 0, decide_every = 10`` is the earlier unweighted rule.
+  mass(u) / (d(u) + cost_offset_px), mass(u) the P_q mass on the unknown cells of the window at u and
+  d(u) a weighted optimistic geodesic cost (cell costs: `MassPerCostRule`; docs/navigation.md). The
+  robot follows the path to the last known clear cell before it enters unknown space and re-decides
+  every ``decide_every`` steps (or on arrival, or when that cell stops being a frontier).
 - ``semsight`` rule ``frontier-rank`` (PEANUT-style, v1): frontier clusters ranked by `scoring`.
 - ``oracle``: the shortest path on the true map to the nearest class-q cell, planned once.
 """

@@ -149,13 +149,6 @@ def make_predictor(pq_source: str, model: Any = None, batch_size: int = _DEFAULT
     return BatchedPredictor(model, batch_size, pq_source, precision)
 
 
-def _maps_for(plan, sim_config, cache: dict, key: tuple) -> world.PlanMaps:
-    """The episode plan's maps, cached by (layout, offset): episodes of one placement share them."""
-    if key not in cache:
-        cache[key] = world.PlanMaps.build(plan.labels, sim_config)
-    return cache[key]
-
-
 def run_policy(
     plans: Sequence, episodes: EpisodeList, policy: Policy, sim_config,
     predictor: AgentPredictor | None = None, lockstep: int = _DEFAULTS.lockstep, keep: set[int] | None = None,
@@ -176,8 +169,11 @@ def run_policy(
         agents = []
         for e in eps[g : g + group]:
             plan = e.plan(plans)
-            agents.append(NavAgent(plan, _maps_for(plan, sim_config, cache, (e.layout_index, e.offset)), e,
-                                   policy, sim_config, episodes.max_steps, seed=episodes.seed))
+            key = (e.layout_index, e.offset)  # the episodes of one placement share its maps
+            if key not in cache:
+                cache[key] = world.PlanMaps.build(plan.labels, sim_config)
+            agents.append(NavAgent(plan, cache[key], e, policy, sim_config, episodes.max_steps,
+                                   seed=episodes.seed))
         active = list(agents)
         while active:
             want = [a for a in active if a.prepare()]
@@ -207,7 +203,7 @@ def run_policies(
     """Run all ``policies`` on the same ``episodes``; ``predictor`` (see `make_predictor`) steers semsight."""
     episodes.check_plans(plans)
     stats = RunStats()
-    cache: dict[int, world.PlanMaps] = {}
+    cache: dict[tuple, world.PlanMaps] = {}
     records: list[EpisodeResult] = []
     trajectories: dict[str, dict[int, Trace]] = {}
     for policy in policies:

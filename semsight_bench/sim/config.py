@@ -19,8 +19,8 @@ class SimConfig:
     """
 
     step_px: float = 4.0
-    #: 36 px: measured so that frontier exploration needs about the paper's 57.8 steps to see the target
-    #: (59.8 on v2 procedural plans; 43.6 with 64 px), see benchmarks/sweep_sensor.py and docs/simulator.md
+    #: chosen so that frontier exploration needs about the paper's 57.8 steps to see the target
+    #: (benchmarks/sweep_sensor.py, docs/simulator.md)
     range_px: float = 36.0
     fov_deg: float = 360.0
     resolution_deg: float = 1.0

@@ -36,24 +36,13 @@ from semsight_bench.sim.state import ExplorationState, cell_of
 
 @dataclass
 class PlanningContext:
-    """What a goal chooser sees at a replan: the state, the planning mask and the frontier goal set."""
+    """What a goal chooser sees at a replan: the state, the planning mask and the frontier cluster size."""
 
     state: ExplorationState
     plan_mask: np.ndarray  # (H,W) bool cells the path may use
     min_frontier_size: int
     _dist: np.ndarray | None = field(default=None, repr=False)
     _full: bool = field(default=False, repr=False)
-    _frontier: np.ndarray | None = field(default=None, repr=False)
-
-    @property
-    def frontier(self) -> np.ndarray:
-        """(H,W) bool valid frontier cells (clusters >= min size) in ``plan_mask``, robot cell excluded."""
-        if self._frontier is None:
-            st = self.state
-            f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
-            f[st.cell] = False
-            self._frontier = f
-        return self._frontier
 
     def distance(self) -> np.ndarray:
         """Full geodesic distance (H,W) from the robot over ``plan_mask`` (inf where unreachable), cached."""
@@ -73,7 +62,8 @@ class PlanningContext:
         return hit
 
     def nearest_frontier(self) -> tuple[int, int] | None:
-        """Nearest cell of `frontier` by geodesic distance, found without building the frontier mask."""
+        """Nearest valid frontier cell (cluster >= min size) in ``plan_mask`` other than the robot cell, by
+        geodesic distance, found without building the frontier mask."""
         st = self.state
         dist, hit = pl.nearest_frontier(self.plan_mask, [st.cell], st.explored, st.traversable,
                                         self.min_frontier_size)

@@ -7,7 +7,7 @@ import pytest
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.sim import Explorer, SimConfig, run_exploration, toyplans
+from semsight_bench.sim import Explorer, SimConfig, run_exploration, toyplans, valid_frontier_mask
 
 TOL = 0.1  # a line of sight may graze a wall cell within this many px of its border (discretisation)
 
@@ -116,7 +116,10 @@ def test_goal_chooser_override(apartment):
 
     def farthest(ctx):
         calls.append(ctx.state.step)
-        d = np.where(ctx.frontier, ctx.distance(), -np.inf)
+        st = ctx.state
+        frontier = valid_frontier_mask(st.explored, st.traversable, ctx.min_frontier_size) & ctx.plan_mask
+        frontier[st.cell] = False
+        d = np.where(frontier, ctx.distance(), -np.inf)
         i = int(np.argmax(d))
         return None if not np.isfinite(d.flat[i]) else divmod(i, d.shape[1])
 
