@@ -11,25 +11,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-#: exported name -> the submodule that defines it
+#: exported name -> the submodule that defines it (the rest is imported from the submodules)
 _EXPORTS = {
     "run_navigation": "api",
-    "POLICY_NAMES": "config",
-    "RULES": "config",
-    "SEMSIGHT_RULES": "config",
     "FrontierRankRule": "config",
     "MassPerCostRule": "config",
     "NavigationConfig": "config",
-    "RuleConfig": "config",
-    "parse_policies": "config",
-    "EpisodeList": "episodes",
-    "NavEpisode": "episodes",
-    "load_episodes": "episodes",
-    "make_episodes": "episodes",
-    "EpisodeResult": "metrics",
     "format_table": "metrics",
-    "summary_table": "metrics",
-    "make_policy": "policies",
 }
 
 __all__ = sorted(_EXPORTS)

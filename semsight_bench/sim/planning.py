@@ -76,9 +76,9 @@ def _dijkstra(mask, sources, targets, max_dist, dist, ka, va, kb, vb,
     Exact Dijkstra for the two edge costs {1, sqrt 2} with one FIFO queue per cost: cells are
     settled in non-decreasing distance, so each queue receives non-decreasing keys and the smaller
     of the two heads is always the global minimum (no heap, O(1) per operation). Each settled cell
-    pushes at most 4 entries per queue, so queues of 4*H*W + len(sources) never overflow.
-    ``targets`` is a uint8 mask shaped like ``mask`` or shape (0, 0) for none. Cells not settled when
-    the search stops are reset to inf, so every finite value is exact. Returns the target hit or -1.
+    pushes at most 4 entries per queue, so queues of 4*H*W + len(sources) never overflow. Cells not
+    settled when the search stops are reset to inf, so every finite value is exact. Returns the target
+    hit or -1.
     """
     h, w = mask.shape
     sq2 = math.sqrt(2.0)

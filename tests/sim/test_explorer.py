@@ -7,7 +7,8 @@ import pytest
 
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
-from semsight_bench.sim import Explorer, SimConfig, run_exploration, toyplans, valid_frontier_mask
+from semsight_bench.sim import Explorer, SimConfig, run_exploration, toyplans
+from semsight_bench.sim.frontier import valid_frontier_mask
 
 TOL = 0.1  # a line of sight may graze a wall cell within this many px of its border (discretisation)
 
