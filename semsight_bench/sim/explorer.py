@@ -31,7 +31,7 @@ from semsight_bench.sim import planning as pl
 from semsight_bench.sim.config import SimConfig
 from semsight_bench.sim.episode import Episode
 from semsight_bench.sim.sensor import RaySensor, blocking_u8
-from semsight_bench.sim.state import ExplorationState, cell_of
+from semsight_bench.sim.state import ExplorationState
 
 
 @dataclass
@@ -327,4 +327,4 @@ def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int 
     return explorer.run()
 
 
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "draw_start", "run_exploration"]

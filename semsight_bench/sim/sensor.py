@@ -2,7 +2,7 @@
 
 Coordinates: a position is (row, col) in pixels with cell centres at integers, so cell (i, j)
 covers [i-0.5, i+0.5) x [j-0.5, j+0.5); the sensor sits at the centre of the robot's cell
-(`cell_of(position)`, a discretisation of at most 0.71 px). A heading is ``atan2(d_row, d_col)``.
+(`ExplorationState.cell`, a discretisation of at most 0.71 px). A heading is ``atan2(d_row, d_col)``.
 
 Rays are cast at the absolute angles ``k * 360/n`` deg, ``n = ceil(360 / resolution_deg)``; with a
 FOV below 360 deg only the rays within ``heading +- fov/2`` are used. Each ray is traversed exactly

@@ -1,15 +1,10 @@
-"""The robot's knowledge state during exploration: pose, trajectory, explored and obstacle masks."""
+"""The robot's knowledge state during exploration: pose, trajectory, explored mask, goal."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-
-
-def cell_of(position) -> tuple[int, int]:
-    """Grid cell (row, col) containing a continuous (row, col) position (cell centres at integers)."""
-    return int(np.floor(position[0] + 0.5)), int(np.floor(position[1] + 0.5))
 
 
 @dataclass
@@ -28,7 +23,8 @@ class ExplorationState:
 
     @property
     def cell(self) -> tuple[int, int]:
-        return cell_of(self.position)
+        """Grid cell (row, col) containing ``position`` (cell centres at integers)."""
+        return int(np.floor(self.position[0] + 0.5)), int(np.floor(self.position[1] + 0.5))
 
     @property
     def path(self) -> np.ndarray:
