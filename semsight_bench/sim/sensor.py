@@ -110,6 +110,7 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
     lo = [0]
     hi = [n - 1]
     run2 = [-1]
+    parent = [-1]
     for k in range(n):
         node = 0
         for cell in ray_cells(2.0 * math.pi * k / n, range_px):
@@ -120,6 +121,7 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
                 kids[cell] = nxt
                 children.append({})
                 cells.append(cell)
+                parent.append(node)
                 lo.append(k)
                 hi.append(k)
                 run2.append(-1)
@@ -135,22 +137,16 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
     wrap = r2 >= 0
     hi_a[wrap] = hi_a[wrap] + n  # interval run2 .. hi + n
     lo_a[wrap] = r2[wrap]
-    order = np.empty(m, np.int64)
-    skip = np.empty(m, np.int32)
-    pos = 0
-    stack = [(0, False)]
-    start_pos = np.zeros(m, np.int64)
+    size = [1] * m  # subtree sizes (a node is created after its parent)
+    for node in range(m - 1, 0, -1):
+        size[parent[node]] += size[node]
+    order: list[int] = []  # depth-first, children by creation
+    stack = [0]
     while stack:
-        node, done = stack.pop()
-        if done:
-            skip[start_pos[node]] = pos
-            continue
-        start_pos[node] = pos
-        order[pos] = node
-        pos += 1
-        stack.append((node, True))
-        for child in sorted(children[node].values(), reverse=True):
-            stack.append((child, False))
+        node = stack.pop()
+        order.append(node)
+        stack.extend(sorted(children[node].values(), reverse=True))
+    skip = np.arange(m, dtype=np.int32) + np.asarray(size, np.int32)[order]  # end of each node's subtree
     cells_arr = np.asarray(cells, np.int32)
     tree = RayTree(dr=cells_arr[order, 0].astype(np.int16), dc=cells_arr[order, 1].astype(np.int16),
                    skip=skip, lo=lo_a[order], hi=hi_a[order], n_rays=n)
