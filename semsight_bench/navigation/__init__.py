@@ -3,7 +3,7 @@
 Entry point: ``run_navigation(data_dir, split, config, predictor=None, episodes_file=None, out=None)``
 with a `NavigationConfig` (its ``rule``: a `MassPerCostRule` or `FrontierRankRule`). The names below are
 loaded on first use (PEP 562), so importing a light submodule (``navigation.config`` for the flags of
-`navigate --help`) does not load the world, the planners and SciPy's statistics.
+`navigate --help`) does not load the world, the planners and SciPy.
 """
 
 from __future__ import annotations
@@ -11,26 +11,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-#: exported name -> the submodule that defines it
+#: exported name -> the submodule that defines it (the rest is imported from the submodules)
 _EXPORTS = {
     "run_navigation": "api",
-    "POLICY_NAMES": "config",
-    "RULES": "config",
-    "SEMSIGHT_RULES": "config",
     "FrontierRankRule": "config",
     "MassPerCostRule": "config",
     "NavigationConfig": "config",
-    "RuleConfig": "config",
-    "parse_policies": "config",
-    "EpisodeList": "episodes",
-    "NavEpisode": "episodes",
-    "load_episodes": "episodes",
-    "make_episodes": "episodes",
-    "save_episodes": "episodes",
-    "EpisodeResult": "metrics",
     "format_table": "metrics",
-    "summary_table": "metrics",
-    "make_policy": "policies",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -31,29 +31,18 @@ from semsight_bench.sim import planning as pl
 from semsight_bench.sim.config import SimConfig
 from semsight_bench.sim.episode import Episode
 from semsight_bench.sim.sensor import RaySensor, blocking_u8
-from semsight_bench.sim.state import ExplorationState, cell_of
+from semsight_bench.sim.state import ExplorationState
 
 
 @dataclass
 class PlanningContext:
-    """What a goal chooser sees at a replan: the state, the planning mask and the frontier goal set."""
+    """What a goal chooser sees at a replan: the state, the planning mask and the frontier cluster size."""
 
     state: ExplorationState
     plan_mask: np.ndarray  # (H,W) bool cells the path may use
     min_frontier_size: int
     _dist: np.ndarray | None = field(default=None, repr=False)
     _full: bool = field(default=False, repr=False)
-    _frontier: np.ndarray | None = field(default=None, repr=False)
-
-    @property
-    def frontier(self) -> np.ndarray:
-        """(H,W) bool valid frontier cells (clusters >= min size) in ``plan_mask``, robot cell excluded."""
-        if self._frontier is None:
-            st = self.state
-            f = fr.valid_frontier_mask(st.explored, st.traversable, self.min_frontier_size) & self.plan_mask
-            f[st.cell] = False
-            self._frontier = f
-        return self._frontier
 
     def distance(self) -> np.ndarray:
         """Full geodesic distance (H,W) from the robot over ``plan_mask`` (inf where unreachable), cached."""
@@ -73,7 +62,8 @@ class PlanningContext:
         return hit
 
     def nearest_frontier(self) -> tuple[int, int] | None:
-        """Nearest cell of `frontier` by geodesic distance, found without building the frontier mask."""
+        """Nearest valid frontier cell (cluster >= min size) in ``plan_mask`` other than the robot cell, by
+        geodesic distance, found without building the frontier mask."""
         st = self.state
         dist, hit = pl.nearest_frontier(self.plan_mask, [st.cell], st.explored, st.traversable,
                                         self.min_frontier_size)
@@ -156,7 +146,7 @@ class Explorer:
         if st.done:
             return False
         if (self._force_replan or self._needs_replan()) and not self._replan():
-            self._finish()
+            st.done = True
             return False
         self._advance()
         self._sense()
@@ -164,7 +154,7 @@ class Explorer:
         self._since_plan += 1
         self._record()
         if st.step >= self.config.max_steps:
-            self._finish()
+            st.done = True
         return True
 
     def needs_replan(self) -> bool:
@@ -300,9 +290,6 @@ class Explorer:
             self._frames[k] = st.explored
             self._frames_done = k + 1
 
-    def _finish(self) -> None:
-        self.state.done = True  # type: ignore[union-attr]
-
 
 @njit(cache=True, nogil=True)
 def _absorb(new_cells, nontrav, known_trav, near_block, dr, dc):  # pragma: no cover - compiled
@@ -340,4 +327,4 @@ def run_exploration(plan: Floorplan, config: SimConfig | None = None, seed: int 
     return explorer.run()
 
 
-__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "cell_of", "draw_start", "run_exploration"]
+__all__ = ["Explorer", "GoalChooser", "PlanningContext", "Route", "draw_start", "run_exploration"]

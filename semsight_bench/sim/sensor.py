@@ -2,7 +2,7 @@
 
 Coordinates: a position is (row, col) in pixels with cell centres at integers, so cell (i, j)
 covers [i-0.5, i+0.5) x [j-0.5, j+0.5); the sensor sits at the centre of the robot's cell
-(`cell_of(position)`, a discretisation of at most 0.71 px). A heading is ``atan2(d_row, d_col)``.
+(`ExplorationState.cell`, a discretisation of at most 0.71 px). A heading is ``atan2(d_row, d_col)``.
 
 Rays are cast at the absolute angles ``k * 360/n`` deg, ``n = ceil(360 / resolution_deg)``; with a
 FOV below 360 deg only the rays within ``heading +- fov/2`` are used. Each ray is traversed exactly
@@ -110,6 +110,7 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
     lo = [0]
     hi = [n - 1]
     run2 = [-1]
+    parent = [-1]
     for k in range(n):
         node = 0
         for cell in ray_cells(2.0 * math.pi * k / n, range_px):
@@ -120,6 +121,7 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
                 kids[cell] = nxt
                 children.append({})
                 cells.append(cell)
+                parent.append(node)
                 lo.append(k)
                 hi.append(k)
                 run2.append(-1)
@@ -135,22 +137,16 @@ def ray_tree(range_px: float, resolution_deg: float) -> RayTree:
     wrap = r2 >= 0
     hi_a[wrap] = hi_a[wrap] + n  # interval run2 .. hi + n
     lo_a[wrap] = r2[wrap]
-    order = np.empty(m, np.int64)
-    skip = np.empty(m, np.int32)
-    pos = 0
-    stack = [(0, False)]
-    start_pos = np.zeros(m, np.int64)
+    size = [1] * m  # subtree sizes (a node is created after its parent)
+    for node in range(m - 1, 0, -1):
+        size[parent[node]] += size[node]
+    order: list[int] = []  # depth-first, children by creation
+    stack = [0]
     while stack:
-        node, done = stack.pop()
-        if done:
-            skip[start_pos[node]] = pos
-            continue
-        start_pos[node] = pos
-        order[pos] = node
-        pos += 1
-        stack.append((node, True))
-        for child in sorted(children[node].values(), reverse=True):
-            stack.append((child, False))
+        node = stack.pop()
+        order.append(node)
+        stack.extend(sorted(children[node].values(), reverse=True))
+    skip = np.arange(m, dtype=np.int32) + np.asarray(size, np.int32)[order]  # end of each node's subtree
     cells_arr = np.asarray(cells, np.int32)
     tree = RayTree(dr=cells_arr[order, 0].astype(np.int16), dc=cells_arr[order, 1].astype(np.int16),
                    skip=skip, lo=lo_a[order], hi=hi_a[order], n_rays=n)
@@ -164,14 +160,13 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
                f1, keep, out):
     """One sensor update: walk the ray tree from cell (r0, c0), marking ``explored`` (uint8 view).
 
-    Rays outside the circular index window f0..f1 are skipped (f0 < 0: full circle). ``keep`` (uint8
-    per node, or empty) drops a node's observation where 0. New flat indices go to ``out``.
-    Returns the number of new cells.
+    Rays outside the circular index window f0..f1 are skipped (``lo``, ``hi`` None: full circle).
+    ``keep`` (uint8 per node, or None) drops a node's observation where 0. New flat indices go to
+    ``out`` (which needs one slot more). Returns the number of new cells. numba compiles each
+    combination of None arguments apart, so the common case (full circle, no noise) has neither test.
     """
     h, w = blocking.shape
     m = dr.shape[0]
-    use_fov = f0 >= 0
-    noisy = keep.shape[0] == m
     bf = blocking.ravel()
     ef = explored.ravel()
     uh = np.uint64(h)
@@ -179,7 +174,7 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
     n = 0
     i = 0
     while i < m:
-        if use_fov:
+        if lo is not None:
             a = lo[i]
             b = hi[i]
             if not ((a <= f1 and f0 <= b) or (a <= f1 - n_rays and f0 - n_rays <= b)
@@ -192,7 +187,12 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
             i = skip[i]
             continue
         x = r * w + c
-        if ef[x] == 0 and (not noisy or keep[i] != 0):
+        if keep is None:
+            seen = ef[x]  # branchless marking: the seen/unseen test is unpredictable, the write is not
+            ef[x] = 1
+            out[n] = x
+            n += 1 - np.int64(seen)
+        elif ef[x] == 0 and keep[i] != 0:
             ef[x] = 1
             out[n] = x
             n += 1
@@ -203,63 +203,16 @@ def _cast_tree(blocking, explored, r0, c0, dr, dc, skip, lo, hi, n_rays, f0,  # 
     return n
 
 
-@njit(cache=True, nogil=True)
-def _cast_full(blocking, explored, r0, c0, dr, dc, skip, out):  # pragma: no cover - compiled
-    """`_cast_tree` specialised for the common case (full circle, no noise): fewer branches per node."""
-    h, w = blocking.shape
-    m = dr.shape[0]
-    bf = blocking.ravel()
-    ef = explored.ravel()
-    uh = np.uint64(h)
-    uw = np.uint64(w)
-    n = 0
-    i = 0
-    while i < m:
-        r = r0 + np.int64(dr[i])
-        c = c0 + np.int64(dc[i])
-        if np.uint64(r) >= uh or np.uint64(c) >= uw:
-            i = skip[i]
-            continue
-        x = r * w + c
-        seen = ef[x]  # branchless marking: the seen/unseen test is unpredictable, the write is not
-        ef[x] = 1
-        out[n] = x
-        n += 1 - np.int64(seen)
-        if bf[x] != 0:
-            i = skip[i]
-        else:
-            i += 1
-    return n
-
-
+@dataclass(slots=True)
 class SenseResult:
     """Newly seen cells of one sensor update: flat indices (row * W + col) on a grid of ``width`` columns."""
 
-    __slots__ = ("new_cells", "width", "_bbox")
-
-    def __init__(self, new_cells: np.ndarray, width: int):
-        self.new_cells = new_cells  # (N,) int32 flat indices
-        self.width = int(width)
-        self._bbox: tuple[int, int, int, int] | None | bool = False  # False: not computed yet
+    new_cells: np.ndarray  # (N,) int32 flat indices
+    width: int
 
     @property
     def count(self) -> int:
         return int(self.new_cells.shape[0])
-
-    @property
-    def bbox(self) -> tuple[int, int, int, int] | None:
-        """(r0, c0, r1, c1) end-exclusive bounding box of the new cells, None when nothing is new (cached)."""
-        if self._bbox is False:
-            if not self.new_cells.shape[0]:
-                self._bbox = None
-            else:
-                r, c = np.divmod(self.new_cells, self.width)
-                self._bbox = (int(r.min()), int(c.min()), int(r.max()) + 1, int(c.max()) + 1)
-        return self._bbox  # type: ignore[return-value]
-
-    def rows_cols(self) -> np.ndarray:
-        """(N,2) int32 (row, col) of the new cells."""
-        return np.stack(np.divmod(self.new_cells, self.width), axis=1).astype(np.int32)
 
 
 class RaySensor:
@@ -285,13 +238,7 @@ class RaySensor:
         self.resolution_deg = float(resolution_deg)
         self.drop = float(drop)
         self.tree = ray_tree(self.range_px, self.resolution_deg)
-        self._no_keep = np.zeros(0, np.uint8)
         self._buf = np.empty(0, np.int32)
-
-    @property
-    def num_rays(self) -> int:
-        """Rays cast per update (those inside the FOV)."""
-        return self.tree.n_rays if self.fov_deg >= 360 else len(self._window(0.0))
 
     def _window(self, heading: float) -> range:
         step = 2.0 * math.pi / self.tree.n_rays
@@ -317,25 +264,24 @@ class RaySensor:
         if self._buf.shape[0] < explored.size + 1:  # +1: the branchless kernel writes one slot ahead
             self._buf = np.empty(explored.size + 1, np.int32)
         t = self.tree
-        keep = self._no_keep
+        keep = None
         if self.drop > 0:
             if rng is None:
                 raise ValueError("sensor: drop > 0 needs an rng")
             keep = (rng.random(t.num_nodes) >= self.drop).astype(np.uint8)
+        lo = hi = None
         f0 = f1 = -1
         if self.fov_deg < 360:
             win = self._window(heading)
+            lo, hi = t.lo, t.hi
             f0 = win.start % t.n_rays
             f1 = f0 + len(win) - 1
         r0 = int(math.floor(float(position[0]) + 0.5))
         c0 = int(math.floor(float(position[1]) + 0.5))
         if not (0 <= r0 < blocking.shape[0] and 0 <= c0 < blocking.shape[1]):
             raise ValueError(f"sensor: position {tuple(position)} outside the {blocking.shape} grid")
-        if f0 < 0 and keep.shape[0] == 0:
-            n = _cast_full(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, self._buf)
-        else:
-            n = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, t.lo, t.hi,
-                           t.n_rays, f0, f1, keep, self._buf)
+        n = _cast_tree(blocking, explored.view(np.uint8), r0, c0, t.dr, t.dc, t.skip, lo, hi, t.n_rays,
+                       f0, f1, keep, self._buf)
         return SenseResult(self._buf[:n].copy(), int(blocking.shape[1]))
 
 

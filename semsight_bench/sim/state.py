@@ -1,17 +1,10 @@
-"""The robot's knowledge state during exploration: pose, trajectory, explored and obstacle masks."""
+"""The robot's knowledge state during exploration: pose, trajectory, explored mask, goal."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from semsight_bench import semantics as sem
-
-
-def cell_of(position) -> tuple[int, int]:
-    """Grid cell (row, col) containing a continuous (row, col) position (cell centres at integers)."""
-    return int(np.floor(position[0] + 0.5)), int(np.floor(position[1] + 0.5))
 
 
 @dataclass
@@ -30,18 +23,10 @@ class ExplorationState:
 
     @property
     def cell(self) -> tuple[int, int]:
-        return cell_of(self.position)
-
-    @property
-    def obstacles(self) -> np.ndarray:
-        """B_t: seen wall cells."""
-        return self.explored & (self.labels == sem.WALL)
+        """Grid cell (row, col) containing ``position`` (cell centres at integers)."""
+        return int(np.floor(self.position[0] + 0.5)), int(np.floor(self.position[1] + 0.5))
 
     @property
     def path(self) -> np.ndarray:
         """(t+1, 2) float32 trajectory so far."""
         return np.asarray(self.trajectory, dtype=np.float32).reshape(-1, 2)
-
-    def local_semantic_map(self) -> np.ndarray:
-        """(C,H,W) float32 one-hot(labels) * E_t: the observed semantics."""
-        return sem.one_hot(self.labels) * self.explored[None].astype(np.float32)

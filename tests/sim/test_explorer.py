@@ -8,6 +8,7 @@ import pytest
 from semsight_bench import semantics as sem
 from semsight_bench.errors import UserError
 from semsight_bench.sim import Explorer, SimConfig, run_exploration, toyplans
+from semsight_bench.sim.frontier import valid_frontier_mask
 
 TOL = 0.1  # a line of sight may graze a wall cell within this many px of its border (discretisation)
 
@@ -41,7 +42,7 @@ def _check_line_of_sight(plan, ep, cfg, n_cells=120, seed=0):
     rng = np.random.default_rng(seed)
     for k in (0, ep.num_frames - 1):
         # the sensor sits at cell centres
-        origins = np.unique(_cells(ep.trajectory(k)), axis=0).astype(np.float64)
+        origins = np.unique(_cells(ep.path[: int(ep.frame_steps[k]) + 1]), axis=0).astype(np.float64)
         seen = np.argwhere(ep.explored[k])
         for cell in seen[rng.choice(len(seen), size=min(n_cells, len(seen)), replace=False)]:
             d = np.hypot(*(origins - cell).T)
@@ -86,9 +87,6 @@ def test_step_by_step_monotone_and_moves(apartment):
     while ex.step():
         assert (st.explored >= prev).all()
         prev = st.explored.copy()
-        assert st.obstacles.sum() == (st.explored & (apartment.labels == sem.WALL)).sum()
-    lsm = st.local_semantic_map()
-    assert lsm.shape == (sem.NUM_CLASSES, *apartment.shape) and np.array_equal(lsm.sum(0) > 0, st.explored)
     assert st.step == 40 and st.done and not ex.step()
     assert np.array_equal(ex.episode().path, st.path)
 
@@ -119,7 +117,10 @@ def test_goal_chooser_override(apartment):
 
     def farthest(ctx):
         calls.append(ctx.state.step)
-        d = np.where(ctx.frontier, ctx.distance(), -np.inf)
+        st = ctx.state
+        frontier = valid_frontier_mask(st.explored, st.traversable, ctx.min_frontier_size) & ctx.plan_mask
+        frontier[st.cell] = False
+        d = np.where(frontier, ctx.distance(), -np.inf)
         i = int(np.argmax(d))
         return None if not np.isfinite(d.flat[i]) else divmod(i, d.shape[1])
 
