@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
         model = load_predictor(args.ckpt, args.model, args.data, args.device)
     from semsight_bench.navigation.api import run_navigation  # lazy: NumPy, OpenCV, numba, SciPy (--help)
-    from semsight_bench.navigation.metrics import format_table  # lazy: SciPy's statistics (--help)
+    from semsight_bench.navigation.metrics import format_table  # lazy: numba kernels (~1 s; --help)
 
     meta = {"ckpt": None if args.ckpt is None else str(args.ckpt)}
     if args.model:

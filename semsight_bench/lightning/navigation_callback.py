@@ -27,7 +27,7 @@ from semsight_bench.floorplans.procedural import ProceduralConfig, generate_floo
 from semsight_bench.navigation.config import NavigationConfig
 from semsight_bench.navigation.data import load_split_plans
 from semsight_bench.navigation.episodes import EpisodeList, make_episodes
-from semsight_bench.navigation.metrics import EpisodeResult, summarize
+from semsight_bench.navigation.metrics import EpisodeResult
 from semsight_bench.navigation.policies import make_policy
 from semsight_bench.navigation.runner import BatchedPredictor, run_policy
 from semsight_bench.sim import SimConfig
@@ -38,8 +38,8 @@ PROG_BAR = ("nav/steps", "nav/steps_vs_frontier")
 
 
 def _means(records: list[EpisodeResult]) -> dict[str, float]:
-    s = summarize(records)
-    return {k: float(s[k].mean) for k in LOGGED}
+    """Each logged metric's mean over the episodes (`summarize`'s means, without its bootstrap intervals)."""
+    return {k: float(np.asarray([float(getattr(r, k)) for r in records], np.float64).mean()) for k in LOGGED}
 
 
 class NavigationEvalCallback(Callback):
