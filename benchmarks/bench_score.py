@@ -123,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, timings in copy_runs.items():
         copy_table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
                               baseline=None if name == first else first)
+    print()
     copy_table.print()
     return 0
 

@@ -73,8 +73,11 @@ def test_scoring_benchmark_compares_every_row(navigation_dataset, capsys):
     argv = ["--data", str(navigation_dataset), "--batch", "1", "--batches", "1", "--repeats", "1",
             "--threads", "1"]
     assert _load("bench_score").main(argv) == 0
-    rows = _check_report(capsys.readouterr().out)
-    assert len(rows) == 5 and sum(1 for r in rows if r[-1].strip()) == 4  # the expansion row stands alone
+    out = capsys.readouterr().out
+    copy_rows = _check_report(out, every_row_compared=True)  # the baselines' copy: naive form, then ours
+    assert len(copy_rows) == 2
+    (_, step_rows), _ = [(h, rows) for h, rows in _tables(out) if h[-1].startswith("speed-up")]
+    assert len(step_rows) == 5 and sum(1 for r in step_rows if r[-1].strip()) == 4  # expansion stands alone
 
 
 def _r2v_plans(folder: Path) -> Path:
