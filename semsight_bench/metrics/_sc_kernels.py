@@ -97,25 +97,10 @@ def _room_of_runs(start, end, cls, row_ptr, min_area: int):
 
 
 @nb.njit(cache=True)
-def label_rooms(label_map: np.ndarray, num_room_classes: int, min_area: int):
-    """(ids int32 (H,W), classes int64 (R,)): 8-connected same-class components of classes
-    0..num_room_classes-1 with >= min_area pixels, numbered 1..R in raster order of first pixel."""
-    start, end, cls, row_ptr = _runs(label_map, num_room_classes)
-    room, room_cls = _room_of_runs(start, end, cls, row_ptr, min_area)
-    h, w = label_map.shape
-    ids = np.zeros((h, w), dtype=np.int32)
-    for r in range(h):
-        for i in range(row_ptr[r], row_ptr[r + 1]):
-            if room[i]:
-                for c in range(start[i], end[i] + 1):
-                    ids[r, c] = room[i]
-    return ids, room_cls
-
-
-@nb.njit(cache=True)
 def room_adjacency(label_map: np.ndarray, num_room_classes: int, min_area: int, radius: int):
-    """(classes (R,), adj (R,R) bool upper-triangular): rooms as in ``label_rooms``; adj[a, b]
-    (a < b) when some pixel of room a and some pixel of room b are within Chebyshev ``radius``."""
+    """(classes (R,), adj (R,R) bool upper-triangular): rooms are the 8-connected same-class components of
+    classes 0..num_room_classes-1 with >= min_area pixels, numbered 1..R in raster order of first pixel;
+    adj[a, b] (a < b) when some pixel of room a and some pixel of room b are within Chebyshev ``radius``."""
     start, end, cls, row_ptr = _runs(label_map, num_room_classes)
     room, room_cls = _room_of_runs(start, end, cls, row_ptr, min_area)
     n_rooms = room_cls.shape[0]

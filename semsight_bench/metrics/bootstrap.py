@@ -106,11 +106,8 @@ def _f1(cm: np.ndarray, c: int) -> np.ndarray:
 
 def confusion_statistics() -> dict[str, tuple[int, Callable[[np.ndarray], np.ndarray]]]:
     """``keys.CI_METRICS`` name -> (kind, vectorised statistic); kind 0: strict confusion, 1: relaxed."""
-    out: dict[str, tuple[int, Callable[[np.ndarray], np.ndarray]]] = {"pa": (0, _pa), "pa_relaxed": (1, _pa),
-                                                                      "miou": (0, _miou)}
-    for c in ROOM_CLASSES:
-        out[f"f1_{CLASS_NAMES[c]}"] = (0, lambda cm, c=c: _f1(cm, c))
-    return out
+    f1 = {f"f1_{CLASS_NAMES[c]}": (0, lambda cm, c=c: _f1(cm, c)) for c in ROOM_CLASSES}
+    return {"pa": (0, _pa), "pa_relaxed": (1, _pa), "miou": (0, _miou), **f1}
 
 
 def confusion_intervals(layout_cms: np.ndarray, metrics: Sequence[str], draws: int = DRAWS, seed: int = SEED,

@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 
 from semsight_bench.errors import UserError
-from semsight_bench.metrics._sc_kernels import label_rooms, room_adjacency
+from semsight_bench.metrics._sc_kernels import room_adjacency
 from semsight_bench.semantics import CLASS_NAMES, NUM_CLASSES, OUTSIDE, ROOM_CLASSES
 
 __all__ = ["NUM_EDGE_TYPES", "PQ_BINS", "PQ_LOGIT_RANGE", "auc_tie_bound", "average_precision_from_histogram",
@@ -46,7 +46,7 @@ __all__ = ["NUM_EDGE_TYPES", "PQ_BINS", "PQ_LOGIT_RANGE", "auc_tie_bound", "aver
            "roc_auc_from_histogram", "boundary_mask", "calibration_bins", "calibration_from_bins",
            "completed_map", "confusion_matrix", "edge_type_counts", "evaluation_mask",
            "expected_calibration_error", "brier_score", "fwiou", "multiset_jaccard", "per_class_scores",
-           "pixel_accuracy", "precision_recall_f1", "room_components", "structural_consistency"]
+           "pixel_accuracy", "precision_recall_f1", "structural_consistency"]
 
 #: Number of unordered room-class pairs (a, b) with a <= b over the 6 room classes; an edge type
 #: (a, b) has index ``a * 6 + b`` in a 36-long count vector (entries with a > b stay 0).
@@ -200,8 +200,15 @@ def completed_map(pred: np.ndarray, labels: np.ndarray, explored: np.ndarray) ->
     return np.where(np.asarray(explored, dtype=bool), labels, pred).astype(np.uint8)
 
 
-def _label_map_u8(label_map: np.ndarray, min_area: int) -> np.ndarray:
-    """Validated contiguous uint8 (H, W) copy/view of a class-code map for the SC kernels."""
+def edge_type_counts(label_map: np.ndarray, min_area: int = 16, adjacency_px: int = 4) -> np.ndarray:
+    """Typed room-adjacency multiset of a map as a (36,) int64 count vector (index ``a*6+b``, a <= b).
+
+    Rooms are 8-connected components of each room class 0-5 with at least ``min_area`` pixels. Each
+    pair of distinct rooms whose pixels come within Chebyshev distance ``adjacency_px`` (one room dilated
+    by a ``(2*adjacency_px+1)`` square overlaps the other) is one edge, typed by its unordered class pair.
+    """
+    if adjacency_px < 0:
+        raise ValueError(f"adjacency_px must be >= 0, got {adjacency_px}")
     label_map = np.asarray(label_map)
     if label_map.ndim != 2:
         raise ValueError(f"label map must be (H,W), got shape {label_map.shape}")
@@ -209,28 +216,7 @@ def _label_map_u8(label_map: np.ndarray, min_area: int) -> np.ndarray:
         raise ValueError("label map must hold class codes 0-255")
     if min_area < 1:
         raise ValueError(f"min_area must be >= 1, got {min_area}")
-    return np.ascontiguousarray(label_map, dtype=np.uint8)
-
-
-def room_components(label_map: np.ndarray, min_area: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """Room instances of an (H, W) map: (ids (H,W) int32, 0 = none, 1..R; classes (R,) int64).
-
-    Rooms are 8-connected components of each room class 0-5 with at least ``min_area`` pixels
-    (numbered in raster order of their first pixel); smaller components are discarded (id 0).
-    """
-    return label_rooms(_label_map_u8(label_map, min_area), len(ROOM_CLASSES), int(min_area))
-
-
-def edge_type_counts(label_map: np.ndarray, min_area: int = 16, adjacency_px: int = 4) -> np.ndarray:
-    """Typed room-adjacency multiset of a map as a (36,) int64 count vector (index ``a*6+b``, a <= b).
-
-    Each pair of distinct rooms (:func:`room_components`) whose pixels come within Chebyshev
-    distance ``adjacency_px`` (equivalently: one room dilated by a ``(2*adjacency_px+1)`` square
-    overlaps the other) is one edge, typed by its unordered class pair.
-    """
-    if adjacency_px < 0:
-        raise ValueError(f"adjacency_px must be >= 0, got {adjacency_px}")
-    lab = _label_map_u8(label_map, min_area)
+    lab = np.ascontiguousarray(label_map, dtype=np.uint8)
     classes, adj = room_adjacency(lab, len(ROOM_CLASSES), int(min_area), int(adjacency_px))
     a, b = np.nonzero(adj)
     lo = np.minimum(classes[a], classes[b])
@@ -260,15 +246,9 @@ def structural_consistency(pred: np.ndarray, labels: np.ndarray, explored: np.nd
     if explored is not None:
         _check_same_shape("explored", np.asarray(explored), "labels", labels)
     if pred.ndim == 3:
-        return np.array(
-            [
-                structural_consistency(
-                    pred[i], labels[i], None if explored is None else explored[i], min_area, adjacency_px
-                )
-                for i in range(pred.shape[0])
-            ],
-            dtype=np.float64,
-        )
+        maps = [None] * len(pred) if explored is None else explored
+        return np.array([structural_consistency(p, g, e, min_area, adjacency_px)
+                         for p, g, e in zip(pred, labels, maps, strict=True)], dtype=np.float64)
     if pred.ndim != 2:
         raise ValueError(f"pred must be (H,W) or (B,H,W), got shape {pred.shape}")
     filled = pred if explored is None else completed_map(pred, labels, explored)
@@ -317,21 +297,15 @@ def brier_score(prob: np.ndarray, target: np.ndarray, valid: np.ndarray | None =
     target = np.asarray(target, dtype=np.float64)
     _check_same_shape("prob", prob, "target", target)
     if valid is not None:
-        prob = prob[np.asarray(valid, dtype=bool)]
-        target = target[np.asarray(valid, dtype=bool)]
+        keep = np.asarray(valid, dtype=bool)
+        prob, target = prob[keep], target[keep]
     return float(np.mean((prob - target) ** 2)) if prob.size else float("nan")
 
 
 def per_class_scores(cm: np.ndarray, classes: Sequence[int] = ROOM_CLASSES) -> dict[str, float]:
     """``precision_<name>``, ``recall_<name>``, ``f1_<name>`` of ``classes`` (room classes by default)."""
-    precision, recall, f1 = precision_recall_f1(cm)
-    out: dict[str, float] = {}
-    for c in classes:
-        name = CLASS_NAMES[c]
-        out[f"precision_{name}"] = float(precision[c])
-        out[f"recall_{name}"] = float(recall[c])
-        out[f"f1_{name}"] = float(f1[c])
-    return out
+    scores = dict(zip(("precision", "recall", "f1"), precision_recall_f1(cm), strict=True))
+    return {f"{m}_{CLASS_NAMES[c]}": float(v[c]) for c in classes for m, v in scores.items()}
 
 
 # ----------------------------------------------------------------------------- ranking (P_q AUC / AP)

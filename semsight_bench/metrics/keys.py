@@ -11,7 +11,7 @@ from __future__ import annotations
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import CLASS_NAMES, ROOM_CLASSES
 
-__all__ = ["CI_METRICS", "CI_SUFFIXES", "EXPLORED_PQ_MEAN", "HEADLINE", "HEADLINE_REGION", "PROTOCOL_VERSION",
+__all__ = ["CI_METRICS", "CI_SUFFIXES", "EXPLORED_PQ_MEAN", "HEADLINE", "PROTOCOL_VERSION",
            "REGIONS", "REGION_METRICS", "ci_keys", "flat_metric_name", "metric_keys"]
 
 #: Version of the evaluation protocol these names belong to (3: canvas headline, relaxed_dropped, layout CIs).
@@ -21,9 +21,8 @@ PROTOCOL_VERSION = 3
 #: outside, diagnostics) and ``canvas`` (every unexplored pixel, where the headline is scored).
 REGIONS: tuple[str, ...] = ("inside", "canvas")
 
-#: Region of the headline numbers: a room predicted on true outside counts against a model there.
-HEADLINE_REGION = "canvas"
-#: The headline key: room mIoU over every unexplored pixel.
+#: The headline key: room mIoU over every unexplored pixel (a room predicted on true outside counts against
+#: a model there).
 HEADLINE = "canvas/miou"
 
 #: Metric names reported for every region, in this order.

@@ -308,19 +308,17 @@ def test_sc_min_area_and_adjacency_distance():
     small[:, 13:] = WALL
     small[2:5, 13:18] = KITCHEN  # 15 px component: dropped at min_area 16, kept at 15
     assert fn.edge_type_counts(small).sum() == 0
-    assert fn.edge_type_counts(small, min_area=15).sum() == 1
-    _, classes = fn.room_components(small, min_area=15)
-    assert classes.tolist() == [BEDROOM, KITCHEN]
+    assert fn.edge_type_counts(small, min_area=15)[BEDROOM * 6 + KITCHEN] == 1
 
 
 def test_sc_8_connectivity():
-    m = np.full((20, 20), WALL, dtype=np.uint8)
+    m = np.full((20, 30), WALL, dtype=np.uint8)
     for i in range(16):  # a diagonal line of bedroom pixels is one 8-connected room
         m[2 + i // 2 + (i % 2), 2 + i] = BEDROOM
-    ids, classes = fn.room_components(m, min_area=16)
-    assert classes.tolist() == [BEDROOM] and (ids > 0).sum() == 16
     comp, n = ndimage.label(m == BEDROOM, structure=np.ones((3, 3)))
     assert n == 1
+    _rect(m, 2, 18, 20, 28, KITCHEN)  # 3 px right of the line's last pixel: one edge if the line is one room
+    assert fn.edge_type_counts(m, min_area=16)[BEDROOM * 6 + KITCHEN] == 1
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -342,20 +340,6 @@ def test_sc_matches_reference_on_random_maps(seed):
     assert fn.structural_consistency(pred, labels, explored, **kw) == pytest.approx(
         ref_sc(pred, labels, explored, **kw)
     )
-
-
-def test_room_components_match_scipy(rng):
-    m = blocky_map(rng, 96, 8, 0.1)
-    ids, classes = fn.room_components(m, min_area=10)
-    n_ref = 0
-    for c in ROOM_CLASSES:
-        comp, n = ndimage.label(m == c, structure=np.ones((3, 3)))
-        sizes = np.bincount(comp.ravel())[1:]
-        n_ref += int(np.sum(sizes >= 10))
-        for k in np.flatnonzero(sizes >= 10) + 1:
-            room = np.unique(ids[comp == k])
-            assert room.size == 1 and room[0] > 0 and classes[room[0] - 1] == c
-    assert classes.size == n_ref
 
 
 def test_sc_batch_and_errors(rng):
