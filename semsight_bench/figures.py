@@ -53,18 +53,12 @@ def _dpi(size_px: int, scale: int) -> float:
     return float(np.clip(size_px * max(1, scale) / PANEL_IN, 100.0, 200.0))
 
 
-def _robot_cell(x: np.ndarray) -> tuple[float, float] | None:
-    """(row, col) centre of the robot channel of a model input, None when it is empty."""
-    rows, cols = np.nonzero(x[0] > 0.5)
-    return (float(rows.mean()), float(cols.mean())) if rows.size else None
-
-
 def _draw_observation(ax: Any, x: np.ndarray) -> None:
     """The model input as the robot knows it: observed classes, grey unknown, trajectory, robot marker."""
     render.show_map(ax, observation_image(x))
-    robot = _robot_cell(x)
-    if robot is not None:
-        ax.plot(robot[1], robot[0], linestyle="none", marker="o", markersize=5,
+    rows, cols = np.nonzero(x[0] > 0.5)  # the robot channel; its marker sits at the channel's centre
+    if rows.size:
+        ax.plot(float(cols.mean()), float(rows.mean()), linestyle="none", marker="o", markersize=5,
                 markerfacecolor=render.mpl_colour(ROBOT_RGB), markeredgecolor="white", markeredgewidth=0.8)
 
 

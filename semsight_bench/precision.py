@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import platform
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -58,11 +58,6 @@ class MachineInfo:
         gpu = (f"; GPU {self.cuda_device} (bf16 {'yes' if self.cuda_bf16 else 'no'})"
                if self.cuda_device else "")
         return f"CPU {self.cpu_model}, torch capability {self.cpu_capability}, {flags}{cap}{gpu}"
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["cpu_bf16_flags"] = list(self.cpu_bf16_flags)
-        return d
 
 
 @dataclass(frozen=True)

@@ -12,13 +12,9 @@ import zlib
 import numpy as np
 
 
-def _purpose_key(purpose: str) -> int:
-    return zlib.crc32(purpose.encode())
-
-
 def derive_seed(base_seed: int, purpose: str, *index: int) -> int:
     """A 63-bit seed for one (purpose, index...) stream of ``base_seed``; stable across runs and platforms."""
-    seq = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, _purpose_key(purpose),
+    seq = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, zlib.crc32(purpose.encode()),
                                   *[int(i) & 0xFFFFFFFF for i in index]])
     return int(seq.generate_state(2, dtype=np.uint32).astype(np.uint64)
                @ np.array([1 << 31, 1], dtype=np.uint64)) & ((1 << 63) - 1)

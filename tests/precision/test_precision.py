@@ -57,7 +57,7 @@ def test_detect_machine_reads_this_machine():
     m = P.detect_machine()
     assert m.cpu_capability == str(torch.backends.cpu.get_cpu_capability())
     assert set(m.cpu_bf16_flags) <= set(P.BF16_CPU_FLAGS)
-    assert m.cpu_model in m.describe() and json.dumps(m.to_dict())
+    assert m.cpu_model in m.describe()
 
 
 def test_navigation_precision_vocabulary_is_trainings():
