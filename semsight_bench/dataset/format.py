@@ -206,7 +206,7 @@ def read_shard(path: str | os.PathLike, sha256: str | None = None) -> ShardData:
 
 
 def write_manifest(directory: str | os.PathLike, manifest: Manifest) -> None:
-    data = json.dumps(manifest.to_json(), indent=2, sort_keys=False).encode()
+    data = json.dumps(manifest.to_json(), indent=2).encode()
     atomic_write_bytes(Path(directory) / MANIFEST_NAME, data + b"\n")
 
 

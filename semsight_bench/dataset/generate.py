@@ -134,12 +134,7 @@ def split_assignment(num_layouts: int, fractions: Sequence[float], seed: int) ->
         # layouts
         for k in np.argsort(-(exact - counts), kind="stable")[: num_layouts - counts.sum()]:
             counts[k] += 1
-    names = np.empty(num_layouts, dtype=object)
-    start = 0
-    for name, n in zip(fmt.SPLITS, counts, strict=True):
-        names[order[start : start + n]] = name
-        start += n
-    return names.tolist()
+    return np.repeat(fmt.SPLITS, counts)[np.argsort(order)].tolist()  # layout order[k] gets the k-th name
 
 
 def plan_shards(config: GenerateConfig) -> list[ShardTask]:

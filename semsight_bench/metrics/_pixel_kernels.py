@@ -64,7 +64,6 @@ def fused_region_pass(
                 if not valid[b, r, c]:
                     continue
                 g = labels[b, r, c]
-                y = 1.0 if g == q else 0.0
                 idx = int(math.floor(p * bins))
                 idx = min(max(idx, 0), bins - 1)
                 xd = np.float64(x)
@@ -73,7 +72,7 @@ def fused_region_pass(
                 if xd > pq_range:
                     xd = pq_range
                 hb = min(int(math.floor((xd + pq_range) * pq_scale)), pq_bins - 1)
-                yi = 1 if g == q else 0
+                y = 1 if g == q else 0
                 first = 0 if g != outside else 1  # outside pixels belong to the canvas region only
                 for reg in range(first, 2):
                     cm[b, reg, g, k] += 1
@@ -83,4 +82,4 @@ def fused_region_pass(
                     cal_p[reg, idx] += p
                     cal_y[reg, idx] += y
                     brier[reg] += (p - y) * (p - y)
-                    hist[reg, q, yi, hb] += 1
+                    hist[reg, q, y, hb] += 1
