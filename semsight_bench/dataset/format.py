@@ -227,7 +227,7 @@ def load_manifest(directory: str | os.PathLike) -> Manifest:
             raise DatasetFormatError(f"{path}: field '{key}' missing or not a {kind.__name__}")
     shards = []
     for i, entry in enumerate(raw["shards"]):
-        if not isinstance(entry, dict) or set(entry) < {"file", "split", "layouts", "sha256"}:
+        if not isinstance(entry, dict) or not {"file", "split", "layouts", "sha256"} <= set(entry):
             raise DatasetFormatError(f"{path}: shards[{i}] must have file, split, layouts, sha256")
         if entry["split"] not in SPLITS:
             raise DatasetFormatError(f"{path}: shards[{i}].split is {entry['split']!r}, expected one of "

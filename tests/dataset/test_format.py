@@ -73,3 +73,17 @@ def test_manifest_roundtrip_and_errors(tmp_path):
     (tmp_path / "manifest.json").write_text("{not json")
     with pytest.raises(fmt.DatasetFormatError, match="not valid JSON"):
         fmt.load_manifest(tmp_path)
+
+
+@pytest.mark.parametrize("entry", [{"file": "s.npz", "split": "train", "layouts": 2},
+                                   {"file": "s.npz", "split": "train", "layouts": 2, "note": "extra key"}])
+def test_manifest_shard_entry_missing_a_field_is_named(tmp_path, entry):
+    """A shard entry without sha256 is refused by name, also when it carries an extra key."""
+    man = fmt.Manifest(config={"seed": 0}, shards=[fmt.ShardInfo("s.npz", "train", 2, "ab")],
+                       class_frequencies=[0.1] * 10)
+    fmt.write_manifest(tmp_path, man)
+    raw = json.loads((tmp_path / "manifest.json").read_text())
+    raw["shards"] = [entry]
+    (tmp_path / "manifest.json").write_text(json.dumps(raw))
+    with pytest.raises(fmt.DatasetFormatError, match=r"shards\[0\] must have file, split, layouts, sha256"):
+        fmt.load_manifest(tmp_path)
