@@ -89,11 +89,13 @@ class FrequencyPriorNet(nn.Module):
         if prior.shape[-2:] != (h, w):
             prior = F.interpolate(prior, size=(h, w), mode="bilinear", align_corners=False)
         p = prior.clamp(1e-6, 1 - 1e-6)  # one map for the batch: its logit is computed once, then expanded
-        global_logits = (torch.log(p) - torch.log1p(-p)).expand(x.shape[0], -1, -1, -1).contiguous()
+        global_logits = (torch.log(p) - torch.log1p(-p)).expand(x.shape[0], -1, -1, -1)
         if self.keep_observed:
             explored = (x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5)
             copied = observed_logits(x, self.observed_logit)
             global_logits = torch.where(explored, copied, global_logits)
+        else:
+            global_logits = global_logits.contiguous()  # its own memory per sample, as the batch expects
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)
         return global_logits, torch.gather(global_logits, 1, q)
 
