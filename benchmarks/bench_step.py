@@ -38,11 +38,12 @@ PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 
 
 def time_variant(recipe: dict, batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str,
-                 steps: int) -> Timing:
+                 steps: int, loss_downsample: int = 1) -> Timing:
     """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) of ``recipe``'s PSPNet with
-    these kernels."""
+    these kernels and loss resolution."""
     torch.manual_seed(0)
-    model = PSPNet(**recipe, loss_kernel=loss_kernel, resize_kernel=resize_kernel, max_steps=1000)
+    model = PSPNet(**{**recipe, "loss_downsample": loss_downsample}, loss_kernel=loss_kernel,
+                   resize_kernel=resize_kernel, max_steps=1000)
     model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), 2e-3)
     cycle = itertools.cycle(batches)
@@ -67,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--precisions", default="fp32,bf16",
                     help="comma-separated subset of fp32,bf16 (bf16 is emulated, ~12x slower, without bf16 "
                          "units)")
+    ap.add_argument("--loss-downsample", type=int, default=4,
+                    help="also time the fused + matmul pair with the loss on s x s cells (1: skip)")
     args = ap.parse_args(argv)
     set_threads(args.threads)
     wanted = [p for p in PRECISIONS if p in {w.strip() for w in args.precisions.split(",")}]
@@ -75,15 +78,19 @@ def main(argv: list[str] | None = None) -> int:
                  f"{args.batch}, {args.size} px; median of {args.steps} "
                  f"iterations, best of {args.repeats} alternating repeats"), flush=True)
     batches = synthetic_batches(4, args.batch, args.size, seed=0)
-    variants = [(PRECISIONS[p], loss, resize) for p in wanted for loss, resize in KERNELS]
-    runs: dict[tuple[str, str, str], list[Timing]] = {v: [] for v in variants}
+    cells = [1] + ([args.loss_downsample] if args.loss_downsample > 1 else [])
+    variants = [(PRECISIONS[p], loss, resize, 1) for p in wanted for loss, resize in KERNELS]
+    variants += [(PRECISIONS[p], "fused", "matmul", s) for p in wanted for s in cells[1:]]
+    runs: dict[tuple[str, str, str, int], list[Timing]] = {v: [] for v in variants}
     for _ in range(args.repeats):
         for v in variants:
-            runs[v].append(time_variant(recipe, batches, v[0] != "float32", v[1], v[2], args.steps))
+            runs[v].append(time_variant(recipe, batches, v[0] != "float32", v[1], v[2], args.steps, v[3]))
     table = Table("precision, loss + resize kernels")
-    for (label, loss, resize), timings in runs.items():
+    for (label, loss, resize, cell), timings in runs.items():
         base = f"{label}, autograd + interpolate"
         name = f"{label}, {loss} + {resize}"
+        if cell > 1:
+            name = f"{label}, loss on {cell}x{cell} cells + matmul"
         table.add_timing(name, min(timings, key=lambda t: t.median), baseline=None if name == base else base)
     table.print()
     return 0

@@ -74,12 +74,14 @@ class MissingNet(nn.Module):
                         f"(B,10,H,W), target (B,1,H,W)) logits) in __init__ after super().__init__()")
 
 
-def check_net_outputs(owner: str, x: Tensor, out: Any) -> None:
-    """Refuse a net whose outputs do not follow the predictor contract, naming what is wrong."""
+def check_net_outputs(owner: str, x: Tensor, out: Any, size: tuple[int, int] | None = None) -> None:
+    """Refuse a net whose outputs do not follow the predictor contract, naming what is wrong (``size``: the
+    logits' expected height and width when not the input's)."""
     if not (isinstance(out, (tuple, list)) and len(out) == 2 and all(isinstance(t, Tensor) for t in out)):
         raise UserError(f"{owner}.net: must return a tuple (global_logits, target_logits), got "
                         f"{type(out).__name__}")
-    b, _, h, w = x.shape
+    b = x.shape[0]
+    h, w = size if size is not None else x.shape[-2:]
     for label, tensor, channels in (("global_logits", out[0], NUM_CLASSES), ("target_logits", out[1], 1)):
         if tuple(tensor.shape) != (b, channels, h, w):
             raise UserError(f"{owner}.net: {label} has shape {tuple(tensor.shape)}, expected "
@@ -100,7 +102,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                  min_lr: float = 1e-5, poly_power: float = 0.9, weight_decay: float = 0.0,
                  max_steps: int | None = None, channels_last: bool = False, metric_tolerance: int = 2,
                  target_supervision: TargetSupervision = "unobserved", all_queries: bool = False,
-                 lambda_dice: float = 0.0, tta: bool = False, loss_kernel: str = "auto") -> None:
+                 lambda_dice: float = 0.0, tta: bool = False, loss_kernel: str = "auto",
+                 loss_downsample: int = 1) -> None:
         """``max_steps`` sets the schedule length (default: the trainer's max_steps / estimated steps).
 
         ``target_supervision``: ``unobserved`` teaches the target map Y_q on unexplored pixels and 0 on
@@ -112,6 +115,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         (``predictors.tta``; the four flips on a non-square input): 8x the inference cost, no retraining.
         ``loss_kernel``: ``auto`` (by precision, `predictors.kernels`), ``fused`` or ``autograd``: the same
         loss values and gradients at different speeds.
+        ``loss_downsample`` s > 1: the loss reads the logits averaged over s x s cells against each cell's
+        class counts (`predictors.loss.block_bce_dice`), the pixel loss of logits constant over a cell, at
+        1/s^2 of its cost; for a network whose logits are a smooth upsampling of a coarse map (PSPNet) the
+        difference is second order. The metrics always read the full-resolution logits.
         """
         super().__init__()
         if int(in_channels) < 1:
@@ -131,7 +138,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         self.loss_kernel = check_kernel(str(loss_kernel), LOSS_KERNELS, "loss_kernel")
         self.save_hyperparameters(ignore=["class_weights"])
         self._init_loss(supervision, lambda_global, lambda_area, class_weights, target_supervision,
-                        lambda_dice)
+                        lambda_dice, loss_downsample)
         self.all_queries = bool(all_queries)
         self.in_channels = int(in_channels)
         self.channels_last = bool(channels_last)
@@ -154,12 +161,26 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
     def _net_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """One pass of ``self.net``; its outputs' shapes are checked on the first call. A net whose
         ``channels_last`` attribute is true converts its input itself (after its own pooling)."""
-        if self.channels_last and not getattr(self.net, "channels_last", False):
-            x = x.contiguous(memory_format=torch.channels_last)
+        x = self._net_input(x)
         out = self.net(x, query)
         if not self._outputs_checked:  # once: the contract holds for every later batch of the same net
             check_net_outputs(type(self).__name__, x, out)
             self._outputs_checked = True
+        return out
+
+    def _net_input(self, x: Tensor) -> Tensor:
+        if self.channels_last and not getattr(self.net, "channels_last", False):
+            return x.contiguous(memory_format=torch.channels_last)
+        return x
+
+    def _cell_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        """Training's pass under ``loss_downsample`` s: logits at 1/s of the input's size where the net
+        resizes its own output (``out_size``), else at full size (the loss then averages them over cells)."""
+        if not getattr(self.net, "accepts_out_size", False):
+            return self._net_forward(x, query)
+        size = (x.shape[-2] // self.loss_downsample, x.shape[-1] // self.loss_downsample)
+        out = self.net(self._net_input(x), query, out_size=size)
+        check_net_outputs(type(self).__name__, x, out, size)
         return out
 
     def _check_channels(self, channels: int, where: str) -> None:
@@ -194,7 +215,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         return self(x, batch["query"])
 
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
-        global_logits, target_logits = self._forward_batch(batch)
+        if self.training and self.loss_downsample > 1:
+            global_logits, target_logits = self._cell_forward(batch["x"], batch["query"])
+        else:
+            global_logits, target_logits = self._forward_batch(batch)
         losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
                                    batch["target"], bce_dice=loss_kernel(self.loss_kernel, global_logits))
         return global_logits, target_logits, losses
@@ -208,7 +232,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         first = torch.ones_like(rows, dtype=torch.bool)
         first[1:] = rows[1:] != rows[:-1]
         x = batch["x"][rows]
-        global_logits, target_logits = self(x, queries)
+        forward = self._cell_forward if self.loss_downsample > 1 else self
+        global_logits, target_logits = forward(x, queries)
         target = (labels[rows] == queries.view(-1, 1, 1)).float()
         return self.compute_loss(global_logits, target_logits, labels[rows], batch["explored"][rows], target,
                                  global_rows=first, bce_dice=loss_kernel(self.loss_kernel, global_logits))

@@ -133,6 +133,73 @@ def masked_soft_dice_labels(logits: Tensor, labels: Tensor, mask: Tensor, channe
     return dice.mean() * (mask.sum() > 0).to(p.dtype)
 
 
+def block_class_counts(labels: Tensor, mask: Tensor, block: int, num_classes: int) -> Tensor:
+    """(B,C,H/s,W/s) float32: per ``block`` x ``block`` cell and class, the summed ``mask`` of the pixels with
+    that label (one ``bincount``, no one-hot). Summed over C it is the cell's supervised-pixel count."""
+    b, h, w = labels.shape
+    s = int(block)
+    hb, wb = h // s, w // s
+    dev = labels.device
+    cell = (torch.arange(h, device=dev) // s).view(-1, 1) * wb + (torch.arange(w, device=dev) // s).view(1, -1)
+    cell = cell.unsqueeze(0) + (torch.arange(b, device=dev) * (hb * wb)).view(-1, 1, 1)
+    idx = (cell * num_classes + labels.long()).reshape(-1)
+    counts = torch.bincount(idx, weights=mask.reshape(-1).float(), minlength=b * hb * wb * num_classes)
+    return counts.to(torch.float32).view(b, hb, wb, num_classes).permute(0, 3, 1, 2)
+
+
+def block_sum(values: Tensor, block: int) -> Tensor:
+    """(B,H,W) -> (B,H/s,W/s): the sum over each ``block`` x ``block`` cell."""
+    return F.avg_pool2d(values.float().unsqueeze(1), int(block)).squeeze(1) * float(block * block)
+
+
+def cell_logits(logits: Tensor, size: tuple[int, int], block: int) -> Tensor:
+    """float32 NCHW logits per ``block`` x ``block`` cell of a ``size`` label map: full-size logits averaged
+    over each cell, or logits that a net already produced at the cells' size."""
+    x = logits.float()
+    cells = (size[0] // block, size[1] // block)
+    if tuple(x.shape[-2:]) == tuple(size):
+        x = F.avg_pool2d(x, block)
+    elif tuple(x.shape[-2:]) != cells:
+        raise ValueError(f"loss_downsample {block}: logits of size {tuple(x.shape[-2:])} fit neither the labels "
+                         f"{tuple(size)} nor their cells {cells}")
+    return x.contiguous()
+
+
+def block_bce_dice(logits: Tensor, counts: Tensor, weights: Tensor | None = None, dice_first: int = 0,
+                   dice_count: int = 0, smooth: float = 1.0) -> tuple[Tensor, Tensor]:
+    """The global BCE_w and Dice terms for logits constant over each cell, from the cells' class counts.
+
+    logits (B,C,h,w) (one per cell), counts (B,C,h,w) from `block_class_counts`. With a pixel's logits equal
+    to its cell's, sum_pixels m [sum_c w_c softplus(x_c) - w_l x_l] = sum_cells [M sum_c w_c softplus(x_c) -
+    sum_c w_c x_c Y_c] (M = sum_c Y_c), and the Dice sums are sum p_c Y_c and sum M p_c + sum Y_c: exactly
+    `masked_weighted_bce_labels` and `masked_soft_dice_labels` of the pixel-level logits, at 1/s^2 of
+    their pixels (tested against them).
+    """
+    x = logits.float()
+    w = torch.ones(x.shape[1], dtype=x.dtype, device=x.device) if weights is None else weights.to(x)
+    w = w.view(1, -1, 1, 1)
+    m = counts.sum(dim=1)  # (B,h,w) supervised pixels per cell
+    n = m.sum()
+    per = m * (F.softplus(x) * w).sum(dim=1) - (x * counts * w).sum(dim=1)
+    bce = per.sum() / n.clamp_min(1.0)
+    if dice_count == 0:
+        return bce, bce.new_zeros(())
+    p = torch.sigmoid(x.narrow(1, dice_first, dice_count))
+    y = counts.narrow(1, dice_first, dice_count)
+    inter = (p * y).sum(dim=(0, 2, 3))
+    denom = (p * m.unsqueeze(1)).sum(dim=(0, 2, 3)) + y.sum(dim=(0, 2, 3))
+    dice = 1.0 - (2.0 * inter + smooth) / (denom + smooth)
+    return bce, dice.mean() * (n > 0).to(p.dtype)
+
+
+def block_bce(logits: Tensor, target_sum: Tensor, mask_sum: Tensor) -> Tensor:
+    """`masked_weighted_bce` of one channel for logits constant over each cell: logits (B,1,h,w), the cells'
+    sums of mask * target and of mask (B,h,w)."""
+    x = logits.float().squeeze(1)
+    per = mask_sum * F.softplus(x) - x * target_sum
+    return per.sum() / mask_sum.sum().clamp_min(1.0)
+
+
 def _as_weights(class_weights: Sequence[float] | Tensor | None) -> Tensor:
     if class_weights is None:
         return torch.ones(NUM_CLASSES, dtype=torch.float32)
@@ -160,7 +227,8 @@ class MaskedLossMixin:
 
     def _init_loss(self, supervision: str = "unexplored", lambda_global: float = 1.0,
                    lambda_area: float = 1.0, class_weights: Sequence[float] | Tensor | None = None,
-                   target_supervision: str = "unobserved", lambda_dice: float = 0.0) -> None:
+                   target_supervision: str = "unobserved", lambda_dice: float = 0.0,
+                   loss_downsample: int = 1) -> None:
         for name, mode, modes in (("supervision", supervision, SUPERVISION_MODES),
                                   ("target_supervision", target_supervision, TARGET_SUPERVISION_MODES)):
             if mode not in modes:
@@ -176,6 +244,9 @@ class MaskedLossMixin:
         self.lambda_global = float(lambda_global)
         self.lambda_area = float(lambda_area)
         self.lambda_dice = float(lambda_dice)
+        if isinstance(loss_downsample, bool) or int(loss_downsample) != loss_downsample or loss_downsample < 1:
+            raise UserError(f"loss_downsample: must be an integer >= 1, got {loss_downsample!r}")
+        self.loss_downsample = int(loss_downsample)
         self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
 
     def compute_loss(
@@ -193,15 +264,26 @@ class MaskedLossMixin:
         mask = supervision_mask(explored, self.supervision)
         g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
         dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
-        loss_global, loss_dice = bce_dice(global_logits, labels, g_mask, self.class_weights, ROOM_CLASSES[0],
-                                          dice_count)
         t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
         if self.target_supervision == "unobserved":
             t_mask = torch.ones_like(mask)
             t_target = target * (~explored.bool()).to(target.dtype)
         else:
             t_mask, t_target = mask, target
-        loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
+        s = self.loss_downsample
+        if s > 1:
+            if labels.shape[-1] % s or labels.shape[-2] % s:
+                raise ValueError(f"loss_downsample {s}: the labels' size {tuple(labels.shape[-2:])} is not "
+                                 f"divisible by it")
+            counts = block_class_counts(labels, g_mask, s, global_logits.shape[1])
+            loss_global, loss_dice = block_bce_dice(cell_logits(global_logits, labels.shape[-2:], s), counts,
+                                                    self.class_weights, ROOM_CLASSES[0], dice_count)
+            loss_area = block_bce(cell_logits(t_logits, labels.shape[-2:], s), block_sum(t_mask * t_target, s),
+                                  block_sum(t_mask, s))
+        else:
+            loss_global, loss_dice = bce_dice(global_logits, labels, g_mask, self.class_weights,
+                                              ROOM_CLASSES[0], dice_count)
+            loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
         if self.lambda_dice > 0.0:
             loss = loss + self.lambda_dice * loss_dice

@@ -132,8 +132,13 @@ class SMPForesightNet(nn.Module):
             if name not in called and any(True for _ in child.parameters()):
                 setattr(self.encoder, name, nn.Identity())
 
-    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        """(B,in,H,W), (B,) -> global logits (B,10,H,W), target logits (B,1,H,W)."""
+    #: ``forward`` takes ``out_size`` (the predictors' ``loss_downsample`` training pass asks for small logits)
+    accepts_out_size = True
+
+    def forward(self, x: Tensor, query: Tensor,
+                out_size: tuple[int, int] | None = None) -> tuple[Tensor, Tensor]:
+        """(B,in,H,W), (B,) -> global logits (B,10,H,W), target logits (B,1,H,W); at ``out_size`` instead of
+        (H,W) when given (one resize from the decoder's resolution, never a second one)."""
         h, w = x.shape[-2:]
         if x.shape[1] != self.in_channels:
             raise ValueError(f"input x: expected {self.in_channels} channels, got {x.shape[1]}")
@@ -145,13 +150,14 @@ class SMPForesightNet(nn.Module):
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         features = self.decoder(self.encoder(x))
+        size = (h, w) if out_size is None else (int(out_size[0]), int(out_size[1]))
         global_logits = self.global_head(features)
-        if global_logits.shape[-2:] != (h, w):
-            global_logits = resize_kernel(self.resize_kernel, global_logits)(global_logits, (h, w))
+        if global_logits.shape[-2:] != size:
+            global_logits = resize_kernel(self.resize_kernel, global_logits)(global_logits, size)
         if self.target_head is None:
-            idx = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)
+            idx = query.long().view(-1, 1, 1, 1).expand(-1, 1, *size)
             return global_logits, torch.gather(global_logits, 1, idx)
         target_logits = self.target_head(features, query)
-        if target_logits.shape[-2:] != (h, w):
-            target_logits = resize_kernel(self.resize_kernel, target_logits)(target_logits, (h, w))
+        if target_logits.shape[-2:] != size:
+            target_logits = resize_kernel(self.resize_kernel, target_logits)(target_logits, size)
         return global_logits, target_logits

@@ -318,3 +318,40 @@ def test_fused_bce_dice_is_the_same_under_autocast():
     (b0, d0, g0), (b1, d1, g1) = results
     assert b0.dtype == b1.dtype == torch.float32
     assert torch.equal(b0, b1) and torch.equal(d0, d1) and torch.equal(g0, g1)
+
+
+@pytest.mark.parametrize("mode, target_supervision", [("unexplored", "unobserved"), ("observed", "global_mask"),
+                                                      ("all", "unobserved")])
+def test_block_loss_is_the_pixel_loss_of_cell_constant_logits(mode, target_supervision):
+    """loss_downsample s: for logits constant over each s x s cell, every term and every gradient equals the
+    pixel-level loss (the block form only regroups its sums)."""
+    g = torch.Generator().manual_seed(3)
+    b, s, h, w = 3, 4, 16, 12
+    coarse_g = torch.randn(b, 10, h // s, w // s, generator=g) * 3
+    coarse_t = torch.randn(b, 1, h // s, w // s, generator=g) * 3
+    _, _, labels, explored, target = _inputs(5, b=b, h=h, w=w)
+    rows = torch.tensor([True, False, True])
+    kw = dict(supervision=mode, target_supervision=target_supervision, lambda_dice=0.7,
+              class_weights=torch.linspace(0.5, 2.0, 10))
+    results = []
+    for loss_downsample in (1, s):
+        cg = coarse_g.clone().requires_grad_(True)
+        ct = coarse_t.clone().requires_grad_(True)
+        up = dict(scale_factor=s, mode="nearest")
+        out = _Loss(**kw, loss_downsample=loss_downsample).compute_loss(
+            F.interpolate(cg, **up), F.interpolate(ct, **up), labels, explored, target, global_rows=rows)
+        out["loss"].backward()
+        results.append((out, cg.grad, ct.grad))
+    (pixel, pg, pt), (block, bg, bt) = results
+    for key in ("loss", "loss_global", "loss_area", "loss_dice"):
+        assert block[key].item() == pytest.approx(pixel[key].item(), rel=1e-5, abs=1e-6), key
+    torch.testing.assert_close(bg, pg, rtol=1e-4, atol=1e-7)
+    torch.testing.assert_close(bt, pt, rtol=1e-4, atol=1e-7)
+
+
+def test_block_loss_refuses_bad_factors():
+    with pytest.raises(UserError, match="loss_downsample"):
+        _Loss(loss_downsample=0)
+    gl, tl, labels, explored, target = _inputs(0, h=12, w=10)
+    with pytest.raises(ValueError, match="not divisible"):
+        _Loss(loss_downsample=4).compute_loss(gl, tl, labels, explored, target)
