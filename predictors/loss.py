@@ -140,7 +140,8 @@ def block_class_counts(labels: Tensor, mask: Tensor, block: int, num_classes: in
     s = int(block)
     hb, wb = h // s, w // s
     dev = labels.device
-    cell = (torch.arange(h, device=dev) // s).view(-1, 1) * wb + (torch.arange(w, device=dev) // s).view(1, -1)
+    rows, cols = torch.arange(h, device=dev) // s, torch.arange(w, device=dev) // s
+    cell = rows.view(-1, 1) * wb + cols.view(1, -1)
     cell = cell.unsqueeze(0) + (torch.arange(b, device=dev) * (hb * wb)).view(-1, 1, 1)
     idx = (cell * num_classes + labels.long()).reshape(-1)
     counts = torch.bincount(idx, weights=mask.reshape(-1).float(), minlength=b * hb * wb * num_classes)
@@ -160,8 +161,8 @@ def cell_logits(logits: Tensor, size: tuple[int, int], block: int) -> Tensor:
     if tuple(x.shape[-2:]) == tuple(size):
         x = F.avg_pool2d(x, block)
     elif tuple(x.shape[-2:]) != cells:
-        raise ValueError(f"loss_downsample {block}: logits of size {tuple(x.shape[-2:])} fit neither the labels "
-                         f"{tuple(size)} nor their cells {cells}")
+        raise ValueError(f"loss_downsample {block}: logits of size {tuple(x.shape[-2:])} fit neither the "
+                         f"labels {tuple(size)} nor their cells {cells}")
     return x.contiguous()
 
 
@@ -244,7 +245,8 @@ class MaskedLossMixin:
         self.lambda_global = float(lambda_global)
         self.lambda_area = float(lambda_area)
         self.lambda_dice = float(lambda_dice)
-        if isinstance(loss_downsample, bool) or int(loss_downsample) != loss_downsample or loss_downsample < 1:
+        ds = loss_downsample
+        if isinstance(ds, bool) or not isinstance(ds, (int, float)) or ds < 1 or int(ds) != ds:
             raise UserError(f"loss_downsample: must be an integer >= 1, got {loss_downsample!r}")
         self.loss_downsample = int(loss_downsample)
         self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
@@ -276,9 +278,10 @@ class MaskedLossMixin:
                 raise ValueError(f"loss_downsample {s}: the labels' size {tuple(labels.shape[-2:])} is not "
                                  f"divisible by it")
             counts = block_class_counts(labels, g_mask, s, global_logits.shape[1])
-            loss_global, loss_dice = block_bce_dice(cell_logits(global_logits, labels.shape[-2:], s), counts,
+            size = labels.shape[-2:]
+            loss_global, loss_dice = block_bce_dice(cell_logits(global_logits, size, s), counts,
                                                     self.class_weights, ROOM_CLASSES[0], dice_count)
-            loss_area = block_bce(cell_logits(t_logits, labels.shape[-2:], s), block_sum(t_mask * t_target, s),
+            loss_area = block_bce(cell_logits(t_logits, size, s), block_sum(t_mask * t_target, s),
                                   block_sum(t_mask, s))
         else:
             loss_global, loss_dice = bce_dice(global_logits, labels, g_mask, self.class_weights,

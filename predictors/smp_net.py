@@ -132,7 +132,7 @@ class SMPForesightNet(nn.Module):
             if name not in called and any(True for _ in child.parameters()):
                 setattr(self.encoder, name, nn.Identity())
 
-    #: ``forward`` takes ``out_size`` (the predictors' ``loss_downsample`` training pass asks for small logits)
+    #: ``forward`` takes ``out_size`` (the ``loss_downsample`` training pass asks for small logits)
     accepts_out_size = True
 
     def forward(self, x: Tensor, query: Tensor,

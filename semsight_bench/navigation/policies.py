@@ -17,7 +17,6 @@ target: once a seen target cell is reachable over known space it goes straight t
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -143,22 +142,90 @@ class FrontierRankPolicy(_RulePolicy):
 
 
 @njit(cache=True, nogil=True)
-def _weighted_geodesic(cost, src):  # pragma: no cover - compiled
-    """Dijkstra (binary heap) from flat cell ``src`` over per-cell costs (inf = blocked), 8-connected.
+def _heap_push(keys, cells, n, d, u):  # pragma: no cover - compiled
+    """Push (d, u) onto the binary min-heap in ``keys``/``cells`` of size ``n`` (ordered by (d, u), as
+    ``heapq`` orders tuples); the arrays double when full. Returns (keys, cells, n + 1)."""
+    if n == keys.shape[0]:
+        keys = np.concatenate((keys, np.empty_like(keys)))
+        cells = np.concatenate((cells, np.empty_like(cells)))
+    i = n
+    while i > 0:
+        parent = (i - 1) >> 1
+        pd = keys[parent]
+        if pd < d or (pd == d and cells[parent] <= u):
+            break
+        keys[i] = pd
+        cells[i] = cells[parent]
+        i = parent
+    keys[i] = d
+    cells[i] = u
+    return keys, cells, n + 1
+
+
+@njit(cache=True, nogil=True)
+def _heap_pop(keys, cells, n):  # pragma: no cover - compiled
+    """Remove the heap's smallest (d, u) (``n`` > 0); returns (d, u, n - 1)."""
+    d0 = keys[0]
+    u0 = cells[0]
+    n -= 1
+    d = keys[n]
+    u = cells[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and (keys[c + 1] < keys[c] or (keys[c + 1] == keys[c] and cells[c + 1] < cells[c])):
+            c += 1
+        if d < keys[c] or (d == keys[c] and u <= cells[c]):
+            break
+        keys[i] = keys[c]
+        cells[i] = cells[c]
+        i = c
+    keys[i] = d
+    cells[i] = u
+    return d0, u0, n
+
+
+@njit(cache=True, nogil=True)
+def _weighted_geodesic(cost, src, mass, eligible, offset):  # pragma: no cover - compiled
+    """Dijkstra from flat cell ``src`` over per-cell costs (inf = blocked), 8-connected, stopped as soon as
+    no unsettled cell can beat the best ``mass / (dist + offset)`` of the settled ``eligible`` cells.
 
     An edge costs its length (1 or sqrt 2) times the mean of its two cells' costs; a diagonal needs
-    both cells it passes between to be open (no corner cutting). Returns flat float64 distances.
+    both cells it passes between to be open (no corner cutting). The stop: a cell settled at d scores at
+    most max(mass) / (d + offset), so once that bound is below the best score found every cell left has a
+    lower score; cells not settled then are returned as inf. Settled cells are popped in (d, u) order like
+    a full search, so their distances, and the best cell, are bit for bit those of the full search.
+    Returns flat float64 distances.
     """
     h, w = cost.shape
     cf = cost.ravel()
+    mf = mass.ravel()
+    ef = eligible.ravel()
+    top = -np.inf
+    for i in range(mf.shape[0]):
+        if ef[i] and mf[i] > top:
+            top = mf[i]
     dist = np.full(h * w, np.inf)
+    done = np.zeros(h * w, np.bool_)
+    keys = np.empty(1024, np.float64)
+    cells = np.empty(1024, np.int64)
     dist[src] = 0.0
-    heap = [(0.0, src)]
+    keys, cells, n = _heap_push(keys, cells, 0, 0.0, src)
+    best = -np.inf
     sq2 = math.sqrt(2.0)
-    while len(heap) > 0:
-        d, u = heapq.heappop(heap)
+    while n > 0:
+        d, u, n = _heap_pop(keys, cells, n)
         if d > dist[u]:
             continue
+        if top / (d + offset + 1e-9) < best:
+            break
+        done[u] = True
+        if ef[u]:
+            score = mf[u] / (d + offset + 1e-9)
+            if score > best:
+                best = score
         r = u // w
         c = u - r * w
         for dr in range(-1, 2):
@@ -180,7 +247,10 @@ def _weighted_geodesic(cost, src):  # pragma: no cover - compiled
                 nd = d + step * 0.5 * (cf[u] + cf[v])
                 if nd < dist[v]:
                     dist[v] = nd
-                    heapq.heappush(heap, (nd, v))
+                    keys, cells, n = _heap_push(keys, cells, n, nd, v)
+    for i in range(h * w):
+        if not done[i]:
+            dist[i] = np.inf
     return dist
 
 
@@ -289,10 +359,13 @@ class MassPerCostPolicy(_RulePolicy):
         cell = (st.cell[0] - rs.start, st.cell[1] - cs.start)
         cost[cell] = 1.0
         h, w = cost.shape
-        dist = _weighted_geodesic(cost, cell[0] * w + cell[1]).reshape(h, w)
         unknown = ~explored
         mass = window_mass_unknown(obs.prob[rs, cs], unknown, rule.mass_window_px)
-        score = mass_per_cost(mass, dist, unknown, rule.cost_offset_px)
+        offset = float(rule.cost_offset_px)
+        eligible = unknown & (mass > 1e-6)  # mass_per_cost's candidates, so the stop bound is exact
+        dist = _weighted_geodesic(cost, cell[0] * w + cell[1], mass.astype(np.float64), eligible,
+                                  offset).reshape(h, w)
+        score = mass_per_cost(mass, dist, unknown, offset)
         best = int(np.argmax(score))
         if not np.isfinite(score.flat[best]):
             return ctx.nearest_frontier()

@@ -383,3 +383,59 @@ def test_mass_per_cost_prices_unknown_cells_by_predicted_walls():
     np.testing.assert_allclose(cost[:, 3], 2.0)
     without = policy.cost_map(explored, traversable, labels, explored.copy(), sem.BEDROOM, None)
     np.testing.assert_allclose(without[:, 2], 2.0)
+
+
+def _reference_weighted_dijkstra(cost: np.ndarray, src: int) -> np.ndarray:
+    """Plain heapq Dijkstra over the same edges as the policy's kernel: mean cell cost times edge length,
+    8-connected, no corner cutting."""
+    import heapq
+
+    h, w = cost.shape
+    dist = np.full(h * w, np.inf)
+    dist[src] = 0.0
+    heap = [(0.0, src)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        r, c = divmod(u, w)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if (dr, dc) == (0, 0) or not (0 <= rr < h and 0 <= cc < w) or not np.isfinite(cost[rr, cc]):
+                    continue
+                if dr and dc and not (np.isfinite(cost[r, cc]) and np.isfinite(cost[rr, c])):
+                    continue
+                nd = d + (math.sqrt(2.0) if dr and dc else 1.0) * 0.5 * (cost[r, c] + cost[rr, cc])
+                if nd < dist[rr * w + cc]:
+                    dist[rr * w + cc] = nd
+                    heapq.heappush(heap, (nd, rr * w + cc))
+    return dist
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_weighted_geodesic_stops_early_with_the_full_search_answer(seed):
+    """The mass-per-cost search settles cells exactly as a full Dijkstra does and stops only once no
+    unsettled cell can score higher: the distances it returns are the full search's, and the best cell
+    of `mass_per_cost` is the same."""
+    from semsight_bench.navigation.policies import _weighted_geodesic
+    from semsight_bench.navigation.scoring import mass_per_cost
+
+    rng = np.random.default_rng(seed)
+    h, w = 40, 36
+    cost = rng.choice([1.0, 2.0, 5.0], size=(h, w))
+    cost[rng.random((h, w)) < 0.15] = np.inf
+    src = int(np.flatnonzero(np.isfinite(cost.ravel()))[0])
+    cost.flat[src] = 1.0
+    unknown = rng.random((h, w)) < 0.7
+    mass = (rng.random((h, w)) * (rng.random((h, w)) < 0.3) * 20).astype(np.float32)
+    eligible = unknown & (mass > 1e-6)
+    full = _weighted_geodesic(cost, src, mass.astype(np.float64), np.zeros((h, w), bool), 16.0)
+    np.testing.assert_allclose(full, _reference_weighted_dijkstra(cost, src), rtol=1e-12)
+    early = _weighted_geodesic(cost, src, mass.astype(np.float64), eligible, 16.0)
+    settled = np.isfinite(early)
+    assert settled.sum() < np.isfinite(full).sum()  # it did stop early
+    np.testing.assert_array_equal(early[settled], full[settled])
+    best_full = np.argmax(mass_per_cost(mass, full.reshape(h, w), unknown, 16.0))
+    best_early = np.argmax(mass_per_cost(mass, early.reshape(h, w), unknown, 16.0))
+    assert best_early == best_full

@@ -320,8 +320,8 @@ def test_fused_bce_dice_is_the_same_under_autocast():
     assert torch.equal(b0, b1) and torch.equal(d0, d1) and torch.equal(g0, g1)
 
 
-@pytest.mark.parametrize("mode, target_supervision", [("unexplored", "unobserved"), ("observed", "global_mask"),
-                                                      ("all", "unobserved")])
+@pytest.mark.parametrize("mode, target_supervision",
+                         [("unexplored", "unobserved"), ("observed", "global_mask"), ("all", "unobserved")])
 def test_block_loss_is_the_pixel_loss_of_cell_constant_logits(mode, target_supervision):
     """loss_downsample s: for logits constant over each s x s cell, every term and every gradient equals the
     pixel-level loss (the block form only regroups its sums)."""
