@@ -9,7 +9,8 @@
 # channels-last memory, precision auto (bfloat16 autocast where the hardware computes bf16 natively,
 # float32 elsewhere; the loss stays float32; docs/performance.md#precision-per-machine),
 # 8,000 Adam iterations at batch 8, lr 2e-3 with the paper's polynomial decay, a soft Dice term on the
-# room classes beside the paper's BCE, without test-time augmentation (tta: true averages the 8 flips and
+# room classes beside the paper's BCE, the loss read on 4 x 4 cells of the crop (loss_downsample: the
+# network's input resolution; chosen on validation, select-loss.yaml), without test-time augmentation (tta: true averages the 8 flips and
 # quarter turns at 8x the cost of every evaluation); tested on the whole canvas.
 # ObservedOnly is the same network supervised on explored pixels only, given 1,000 iterations (its
 # failure is structural: it is never shown that unexplored space beyond the walls is outside). A fifth
@@ -46,7 +47,7 @@ models:                   # LightningCLI blocks: class_path (a built-in class na
   - name: PSPNet
     class_path: PSPNet
     init_args: {encoder_name: resnet18, encoder_depth: 3, psp_out_channels: 128, psp_dropout: 0.1, lr: 2.0e-3,
-                input_downsample: 4, channels_last: true, lambda_dice: 1.0, tta: false}
+                input_downsample: 4, channels_last: true, lambda_dice: 1.0, tta: false, loss_downsample: 4}
   - name: ObservedOnly
     like: PSPNet            # PSPNet's init_args, with class_path ObservedOnly
     class_path: ObservedOnly

@@ -1,0 +1,107 @@
+# lightning.pytorch==2.6.6
+seed_everything: 0
+trainer:
+  precision: 32-true
+  strategy: auto
+  devices: 1
+  num_nodes: 1
+  logger: false
+  callbacks: null
+  fast_dev_run: false
+  max_epochs: null
+  min_epochs: null
+  max_steps: 100
+  min_steps: null
+  max_time: null
+  limit_train_batches: null
+  limit_val_batches: 0
+  limit_test_batches: null
+  limit_predict_batches: null
+  overfit_batches: 0.0
+  val_check_interval: 2000
+  check_val_every_n_epoch: null
+  num_sanity_val_steps: null
+  log_every_n_steps: 20
+  enable_checkpointing: false
+  enable_progress_bar: false
+  enable_model_summary: null
+  accumulate_grad_batches: 1
+  gradient_clip_val: null
+  gradient_clip_algorithm: null
+  deterministic: null
+  benchmark: null
+  inference_mode: true
+  use_distributed_sampler: true
+  profiler: null
+  detect_anomaly: false
+  barebones: false
+  plugins: null
+  sync_batchnorm: false
+  reload_dataloaders_every_n_epochs: 0
+  default_root_dir: null
+  enable_autolog_hparams: true
+  model_registry: null
+  accelerator: auto
+model:
+  class_path: predictors.pspnet.PSPNet
+  init_args:
+    encoder_name: resnet18
+    encoder_depth: 3
+    encoder_weights: null
+    encoder_output_stride: null
+    psp_out_channels: 128
+    psp_dropout: 0.1
+    query_mode: film
+    input_downsample: 4
+    resize_kernel: auto
+    supervision: unexplored
+    lambda_global: 1.0
+    lambda_area: 1.0
+    lr: 0.002
+    min_lr: 1.0e-05
+    poly_power: 0.9
+    weight_decay: 0.0
+    max_steps: null
+    channels_last: true
+    metric_tolerance: 2
+    target_supervision: unobserved
+    all_queries: false
+    lambda_dice: 1.0
+    tta: false
+    loss_kernel: auto
+    loss_downsample: 4
+data:
+  class_path: datamodules.ExplorationDataModule
+  init_args:
+    data_dir: /work/main/runs/quick/data
+    mode: cached
+    batch_size: 8
+    num_workers: 1
+    persistent_workers: true
+    pin_memory: false
+    train_frames: null
+    eval_frames: null
+    augment: true
+    rotation_deg: 180.0
+    hflip_prob: 0.5
+    crop_size: 256
+    crop_padding: 0
+    class_weights: null
+    verify_checksums: true
+    compact_batches: true
+    procedural: null
+    sim: null
+    layouts_per_epoch: 2000
+    buffer_layouts: 4
+    val_layouts: 50
+    test_layouts: 50
+    seed: 0
+    early_states: 0.2
+prediction_writer:
+  output_dir: predictions
+  write_png: true
+  png_scale: 1
+optimizer: null
+lr_scheduler: null
+ckpt_path: null
+weights_only: null
