@@ -292,3 +292,28 @@ def test_observed_logits_equal_the_arithmetic_one_hot(dtype):
     nothing_seen = (x[:, 4:] <= 0.5).all(dim=1)
     assert nothing_seen.any() and (got[:, OUTSIDE] > 0)[nothing_seen].all()
     assert ((got > 0).sum(dim=1) == 1)[nothing_seen].all()
+
+
+def test_loss_on_cells_in_training_and_full_logits_elsewhere():
+    """loss_downsample: training's pass asks the net for logits at the cells' size and its loss equals the
+    block loss of those logits; outside training the logits stay full size; a net without ``out_size``
+    gets its full-size logits averaged over the cells."""
+    torch.manual_seed(0)
+    model = PSPNet(**{**TINY_PSP, "psp_dropout": 0.0}, loss_downsample=4, lambda_dice=1.0)
+    batch = synthetic_batch(2, 64)
+    model.train()
+    g, t = model._cell_forward(batch["x"], batch["query"])
+    assert g.shape == (2, NUM_CLASSES, 16, 16) and t.shape == (2, 1, 16, 16)
+    direct = model.compute_loss(g, t, batch["labels"], batch["explored"], batch["target"])
+    _, _, losses = model._step(batch)
+    assert torch.isfinite(losses["loss"]) and losses["loss"].item() > 0
+    assert losses["loss"].item() == pytest.approx(direct["loss"].item(), rel=1e-6)
+    model.eval()
+    with torch.no_grad():
+        full_g, full_t = model(batch["x"], batch["query"])
+        assert full_g.shape == (2, NUM_CLASSES, 64, 64)
+        pooled = model.compute_loss(full_g, full_t, batch["labels"], batch["explored"], batch["target"])
+        cells = model.compute_loss(torch.nn.functional.avg_pool2d(full_g, 4),
+                                   torch.nn.functional.avg_pool2d(full_t, 4), batch["labels"],
+                                   batch["explored"], batch["target"])
+    assert pooled["loss"].item() == pytest.approx(cells["loss"].item(), rel=1e-6)
