@@ -118,7 +118,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         ``loss_downsample`` s > 1: the loss reads the logits averaged over s x s cells against each cell's
         class counts (`predictors.loss.block_bce_dice`), the pixel loss of logits constant over a cell, at
         1/s^2 of its cost; for a network whose logits are a smooth upsampling of a coarse map (PSPNet) the
-        difference is second order. The metrics always read the full-resolution logits.
+        difference is second order (``loss_kernel`` does not apply to it). The metrics always read the
+        full-resolution logits.
         """
         super().__init__()
         if int(in_channels) < 1:
