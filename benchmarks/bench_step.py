@@ -2,13 +2,15 @@
 for each precision (float32; bfloat16 autocast, what ``precision: bf16-mixed`` does on a CPU) and each
 pair of kernels (`predictors.kernels`): the loss differentiated op by op by autograd or the fused BCE +
 Dice node, the logits resized by ``F.interpolate`` or by two matrix products. The kernels are chosen
-through the model's ``loss_kernel`` / ``resize_kernel`` arguments. The naive baseline of each precision
-is autograd + F.interpolate. The variants alternate ``--repeats`` times on the same synthetic batches
-(`harness.synthetic_batches`); the table gives the median ms per iteration (the best repeat) and the
-speed-up over the baseline of the same precision, measured in the same run, and names the machine.
+through the model's ``loss_kernel`` / ``resize_kernel`` arguments. A fifth row per precision reads the
+loss on s x s cells of the crop (``loss_downsample``; ``--loss-downsample``, 4 by default, 1 skips it)
+with the matrix-product resize. The naive baseline of each precision is autograd + F.interpolate. The
+variants alternate ``--repeats`` times on the same synthetic batches (`harness.synthetic_batches`); the
+table gives the median ms per iteration (the best repeat) and the speed-up over the baseline of the same
+precision, measured in the same run, and names the machine.
 
     python benchmarks/bench_step.py [--batch 8] [--size 256] [--steps 16] [--repeats 2] [--threads 2]
-                                    [--precisions fp32,bf16]
+                                    [--precisions fp32,bf16] [--loss-downsample 4]
 
 bfloat16 pays off where the CPU has bf16 instructions (AVX-512 BF16 / AMX); elsewhere it is emulated.
 """
