@@ -9,7 +9,10 @@ expanded to the network input as the datamodule does after transfer (the expansi
 row). The variants alternate ``--repeats`` times; the table gives ms per frame and the speed-up.
 A second table times the copy of the observed map that the three non-learned baselines score with
 (`predictors.copy_observed.observed_logits`: one comparison and one select) against the arithmetic
-one-hot it replaced (``(2 * onehot - 1) * L``, the naive form; the same values, bit for bit).
+one-hot it replaced (``(2 * onehot - 1) * L``, the naive form; the same values, bit for bit). A third
+times the network's pooled input (``input_downsample``) written straight from the packed bytes
+(`datamodules.samples.ExpandedBatch.pooled_input`) against the expansion to 14 full-resolution planes
+and their average pooling (the same values, bit for bit).
 
     python benchmarks/bench_score.py [--data DIR] [--batch 8] [--batches 4] [--repeats 2] [--threads 2]
 """
@@ -23,9 +26,11 @@ import warnings
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from harness import Table, Timing, header, quick_recipe, recipe_text, set_threads, time_call
 
 from datamodules import ExplorationDataModule
+from datamodules.samples import expand_batch
 from predictors import PSPNet
 from predictors.copy_observed import observed_logits
 from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
@@ -53,6 +58,20 @@ def naive_observed_logits(x: torch.Tensor, logit: float) -> torch.Tensor:
     none_seen = local.sum(dim=1) == 0
     local[:, OUTSIDE] = torch.where(none_seen, torch.ones_like(local[:, OUTSIDE]), local[:, OUTSIDE])
     return (2.0 * local - 1.0) * logit
+
+
+def expand_then_pool(compact: dict, k: int) -> torch.Tensor:
+    """The full-resolution input, then its average pooling (the naive order)."""
+    return F.avg_pool2d(expand_batch(compact)["x"], k)
+
+
+def pooled_from_packed(compact: dict, k: int) -> torch.Tensor:
+    """The pooled input written straight from the packed bytes (what the Trainer's batches give the net)."""
+    return expand_batch(compact, lazy_input=True).pooled_input(k)
+
+
+POOLED_INPUTS = {"expansion to 14 planes, then avg_pool2d (naive)": expand_then_pool,
+                 "pooled straight from the packed bytes (ExpandedBatch.pooled_input)": pooled_from_packed}
 
 
 def validation_batches(data_dir: Path, batch: int, count: int) -> list[dict]:
@@ -94,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
                 "no loss, pooling before channels-last (the final scoring)": (False, True)}
     runs: dict[str, list[Timing]] = {name: [] for name in variants}
     expansion: list[Timing] = []
+    pooled_inputs: dict[str, list[Timing]] = {name: [] for name in POOLED_INPUTS}
+    k = int(recipe.get("input_downsample", 1))
     cycle = itertools.cycle(compact)
     with warnings.catch_warnings():  # self.log outside a Trainer warns once per call
         warnings.simplefilter("ignore")
@@ -102,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
                 runs[name].append(time_scoring(model, batches, eval_loss, pool_first, args.batches))
             expansion.append(time_call(lambda: ExplorationDataModule.expand(next(cycle)),
                                        repeats=args.batches))
+            for name, fn in POOLED_INPUTS.items():
+                pooled_inputs[name].append(time_call(lambda fn=fn: fn(next(cycle), k), repeats=args.batches))
     print(f"{size} px frames", flush=True)
     table = Table("validation step")
     base = next(iter(variants))
@@ -111,6 +134,13 @@ def main(argv: list[str] | None = None) -> int:
     table.add_timing("input expansion of the batch (both variants)", min(expansion, key=lambda t: t.median),
                      units=args.batch)
     table.print()
+    pooled_table = Table(f"the network's input, pooled by input_downsample {k}")
+    first = next(iter(POOLED_INPUTS))
+    for name, timings in pooled_inputs.items():
+        pooled_table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
+                                baseline=None if name == first else first)
+    print()
+    pooled_table.print()
     x = batches[0]["x"]
     copies = {"arithmetic one-hot (2 * onehot - 1) * L (naive)": naive_observed_logits,
               "compare + select (observed_logits)": observed_logits}

@@ -351,8 +351,10 @@ class ExplorationDataModule(pl.LightningDataModule):
         return expand_batch(batch)
 
     def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
-        """Expand compact batches on the device (full batches pass through unchanged)."""
-        return expand_batch(batch) if isinstance(batch, dict) else batch
+        """Expand compact batches on the device (full batches pass through unchanged); the input ``x`` is
+        written when first read (`datamodules.samples.ExpandedBatch`), so a predictor whose network pools
+        its input reads the pooled one straight from the packed bytes (`pooled_input`)."""
+        return expand_batch(batch, lazy_input=True) if isinstance(batch, dict) else batch
 
     def iter_train_labels(self, limit: int | None = None) -> Iterator[np.ndarray]:
         """Un-augmented (H,W) uint8 ground-truth maps of the training layouts (for FrequencyPrior).

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from datamodules.augment import PACKED_FILL, AugmentConfig, AugmentParams, draw_params, warp_plane
 from datamodules.store import EpisodeStore
@@ -44,35 +45,79 @@ def alloc_compact_batch(n: int, h: int, w: int, shared: bool | None = None) -> d
             "layout_index": _empty((n,), torch.int64, shared), "frame": _empty((n,), torch.int64, shared)}
 
 
-def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True) -> dict[str, torch.Tensor]:
-    """Full contract batch from a compact one, on the batch's device (full batches pass through).
-
-    Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample. On the
-    CPU the input is written by the compiled per-sample kernel (one pass instead of a dozen
-    full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
-    accelerators (for tests).
-    """
-    if "packed" not in batch or "x" in batch:
-        return batch
-    packed = batch["packed"]
+def _expand_input(packed: torch.Tensor, compiled_on_cpu: bool) -> torch.Tensor:
+    """The (B,14,h,w) float32 input of a packed (B,h,w) batch."""
     n, h, w = packed.shape
-    labels = (packed & enc.LABEL_MASK).long()
-    explored = (packed & enc.BIT_EXPLORED) != 0
     if packed.device.type == "cpu" and compiled_on_cpu:
         x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32)
         xn, pn = x.numpy(), packed.numpy()
         for b in range(n):
             enc.encode_packed(pn[b], xn[b])
-    else:
-        x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=packed.device)
-        x[:, enc.CH_ROBOT] = (packed & enc.BIT_ROBOT) != 0
-        x[:, enc.CH_TRAJECTORY] = (packed & enc.BIT_TRAJECTORY) != 0
-        x[:, enc.CH_OBSTACLES] = explored & (labels == sem.WALL)
-        x[:, enc.CH_EXPLORED] = explored
-        classes = torch.arange(sem.NUM_CLASSES, device=packed.device).view(1, -1, 1, 1)
-        x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
+        return x
+    labels = (packed & enc.LABEL_MASK).long()
+    explored = (packed & enc.BIT_EXPLORED) != 0
+    x = torch.empty((n, enc.NUM_CHANNELS, h, w), dtype=torch.float32, device=packed.device)
+    x[:, enc.CH_ROBOT] = (packed & enc.BIT_ROBOT) != 0
+    x[:, enc.CH_TRAJECTORY] = (packed & enc.BIT_TRAJECTORY) != 0
+    x[:, enc.CH_OBSTACLES] = explored & (labels == sem.WALL)
+    x[:, enc.CH_EXPLORED] = explored
+    classes = torch.arange(sem.NUM_CLASSES, device=packed.device).view(1, -1, 1, 1)
+    x[:, enc.CH_SEMANTIC:] = (labels.unsqueeze(1) == classes) & explored.unsqueeze(1)
+    return x
+
+
+class ExpandedBatch(dict):
+    """A full contract batch that still holds ``packed`` and writes ``x`` (and ``target``) on its first
+    access (`dict.__missing__`; ``"x" in batch`` is false until then). A predictor whose network
+    average-pools its input first reads `pooled_input` instead, and the full-resolution planes (56 bytes
+    per pixel, most of the cost of loading a scored 512 px frame) are never written."""
+
+    compiled_on_cpu = True
+
+    def __missing__(self, key: str) -> torch.Tensor:
+        if key == "x" and "packed" in self:
+            value = self["x"] = _expand_input(self["packed"], self.compiled_on_cpu)
+        elif key == "target" and "labels" in self:  # the final scoring computes no loss: it never reads it
+            value = self["target"] = (self["labels"] == self["query"].view(-1, 1, 1)).float()
+        else:
+            raise KeyError(key)
+        return value
+
+    def pooled_input(self, k: int) -> torch.Tensor:
+        """``F.avg_pool2d(self["x"], k)``, bit for bit; on the CPU, while ``x`` is not written, straight
+        from the packed bytes (`semsight_bench.encoding.encode_packed_pooled`)."""
+        packed = self["packed"]
+        if "x" in self or packed.device.type != "cpu" or not self.compiled_on_cpu:
+            return F.avg_pool2d(self["x"], k) if k > 1 else self["x"]
+        n, h, w = packed.shape
+        out = torch.empty((n, enc.NUM_CHANNELS, h // k, w // k), dtype=torch.float32)
+        on, pn = out.numpy(), packed.numpy()
+        for b in range(n):
+            enc.encode_packed_pooled(pn[b], k, on[b])
+        return out
+
+
+def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True,
+                 lazy_input: bool = False) -> dict[str, torch.Tensor]:
+    """Full contract batch from a compact one, on the batch's device (full batches pass through).
+
+    Channel for channel this equals `semsight_bench.encoding.encode_input` of each sample. On the
+    CPU the input is written by the compiled per-sample kernel (one pass instead of a dozen
+    full-batch temporaries); ``compiled_on_cpu=False`` forces the tensor-op path used on
+    accelerators (for tests). ``lazy_input`` returns an `ExpandedBatch`, whose ``x`` is written only
+    when read (the datamodule's transfer hook: the predictors read what they need).
+    """
+    if isinstance(batch, ExpandedBatch) or "packed" not in batch or "x" in batch:
+        return batch
+    packed = batch["packed"]
+    labels = (packed & enc.LABEL_MASK).long()
+    explored = (packed & enc.BIT_EXPLORED) != 0
+    if lazy_input:
+        lazy = ExpandedBatch(batch, labels=labels, explored=explored)
+        lazy.compiled_on_cpu = compiled_on_cpu
+        return lazy
     out = {k: v for k, v in batch.items() if k != "packed"}
-    out.update(x=x, labels=labels, explored=explored,
+    out.update(x=_expand_input(packed, compiled_on_cpu), labels=labels, explored=explored,
                target=(labels == batch["query"].view(-1, 1, 1)).float())
     return out
 

@@ -174,15 +174,31 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             return x.contiguous(memory_format=torch.channels_last)
         return x
 
-    def _cell_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+    def _cell_forward(self, x: Tensor, query: Tensor, pool: int = 1) -> tuple[Tensor, Tensor]:
         """Training's pass under ``loss_downsample`` s: logits at 1/s of the input's size where the net
-        resizes its own output (``out_size``), else at full size (the loss then averages them over cells)."""
+        resizes its own output (``out_size``), else at full size (the loss then averages them over cells).
+        ``pool`` k > 1: ``x`` is the input already pooled by k (`_batch_input`)."""
         if not getattr(self.net, "accepts_out_size", False):
             return self._net_forward(x, query)
-        size = (x.shape[-2] // self.loss_downsample, x.shape[-1] // self.loss_downsample)
-        out = self.net(self._net_input(x), query, out_size=size)
+        size = (x.shape[-2] * pool // self.loss_downsample, x.shape[-1] * pool // self.loss_downsample)
+        if pool > 1:
+            out = self.net(x, query, out_size=size, pooled=True)
+        else:
+            out = self.net(self._net_input(x), query, out_size=size)
         check_net_outputs(type(self).__name__, x, out, size)
         return out
+
+    def _batch_input(self, batch: dict[str, Tensor]) -> tuple[Tensor, int]:
+        """The net's input for ``batch`` and its pooling k: the input pooled by the net's
+        ``input_downsample`` where the batch writes it so itself (``pooled_input``, the datamodule's
+        `ExpandedBatch`: the same values, without the full-resolution planes) and the net takes it
+        (``accepts_pooled_input``); else ``batch["x"]`` and 1. Test-time augmentation reads ``x``."""
+        takes_pooled = getattr(self.net, "accepts_pooled_input", False)
+        k = int(getattr(self.net, "input_downsample", 1)) if takes_pooled else 1
+        reader = getattr(batch, "pooled_input", None)
+        if k == 1 or reader is None or "x" in batch or (self.tta and not self.training):
+            return batch["x"], 1
+        return reader(k), k
 
     def _check_channels(self, channels: int, where: str) -> None:
         if int(channels) != self.in_channels:
@@ -210,14 +226,21 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
                             f"has in_channels={self.in_channels}")
 
     def _forward_batch(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
-        x = batch["x"]
+        x, pool = self._batch_input(batch)
         if x.shape[1] != self.in_channels:
             self._check_channels(x.shape[1], "batch x")
-        return self(x, batch["query"])
+        if pool == 1:
+            return self(x, batch["query"])
+        out = self.net(x, batch["query"], pooled=True)
+        if not self._outputs_checked:
+            check_net_outputs(type(self).__name__, x, out, (x.shape[-2] * pool, x.shape[-1] * pool))
+            self._outputs_checked = True
+        return out
 
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         if self.training and self.loss_downsample > 1:
-            global_logits, target_logits = self._cell_forward(batch["x"], batch["query"])
+            x, pool = self._batch_input(batch)
+            global_logits, target_logits = self._cell_forward(x, batch["query"], pool)
         else:
             global_logits, target_logits = self._forward_batch(batch)
         losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
@@ -244,7 +267,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             losses = self._all_queries_step(batch)
         else:
             _, _, losses = self._step(batch)
-        bs = batch["x"].shape[0]
+        bs = batch["query"].shape[0]
         self.log("train/loss", losses["loss"], on_step=True, on_epoch=False, prog_bar=True, batch_size=bs,
                  sync_dist=True)
         self.log_dict({"train/loss_global": losses["loss_global"], "train/loss_area": losses["loss_area"],
@@ -256,7 +279,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if self.eval_loss:
             global_logits, target_logits, losses = self._step(batch)
             self.log(f"{stage}/loss", losses["loss"], on_step=False, on_epoch=True, prog_bar=stage == "val",
-                     batch_size=batch["x"].shape[0], sync_dist=True)
+                     batch_size=batch["query"].shape[0], sync_dist=True)
         else:
             global_logits, target_logits = self._forward_batch(batch)
         metrics = self.val_metrics if stage == "val" else self.test_metrics

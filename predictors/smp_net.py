@@ -132,21 +132,25 @@ class SMPForesightNet(nn.Module):
             if name not in called and any(True for _ in child.parameters()):
                 setattr(self.encoder, name, nn.Identity())
 
-    #: ``forward`` takes ``out_size`` (the ``loss_downsample`` training pass asks for small logits)
+    #: ``forward`` takes ``out_size`` (the ``loss_downsample`` training pass asks for small logits) and
+    #: ``pooled`` (an input the batch already pooled by ``input_downsample``)
     accepts_out_size = True
+    accepts_pooled_input = True
 
-    def forward(self, x: Tensor, query: Tensor,
-                out_size: tuple[int, int] | None = None) -> tuple[Tensor, Tensor]:
+    def forward(self, x: Tensor, query: Tensor, out_size: tuple[int, int] | None = None,
+                pooled: bool = False) -> tuple[Tensor, Tensor]:
         """(B,in,H,W), (B,) -> global logits (B,10,H,W), target logits (B,1,H,W); at ``out_size`` instead of
-        (H,W) when given (one resize from the decoder's resolution, never a second one)."""
-        h, w = x.shape[-2:]
+        (H,W) when given (one resize from the decoder's resolution, never a second one). ``pooled``: ``x``
+        is the input already average-pooled by ``input_downsample`` (H,W are then k times its size)."""
+        k = self.input_downsample
+        h, w = (x.shape[-2] * k, x.shape[-1] * k) if pooled else x.shape[-2:]
         if x.shape[1] != self.in_channels:
             raise ValueError(f"input x: expected {self.in_channels} channels, got {x.shape[1]}")
-        divisor = self.divisor * self.input_downsample
+        divisor = self.divisor * k
         if h % divisor or w % divisor:
             raise ValueError(f"input x: height and width must be divisible by {divisor}, got {h}x{w}")
-        if self.input_downsample > 1:
-            x = F.avg_pool2d(x, self.input_downsample)
+        if k > 1 and not pooled:
+            x = F.avg_pool2d(x, k)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         features = self.decoder(self.encoder(x))

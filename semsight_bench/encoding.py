@@ -40,6 +40,7 @@ from numba import njit
 from semsight_bench import semantics as sem
 
 NUM_CHANNELS = 4 + sem.NUM_CLASSES
+_WALL, _NUM_CLASSES = sem.WALL, sem.NUM_CLASSES  # plain ints: the compiled kernels read them as constants
 CH_ROBOT, CH_TRAJECTORY, CH_OBSTACLES, CH_EXPLORED, CH_SEMANTIC = 0, 1, 2, 3, 4
 ROBOT_RADIUS_PX = 2
 _ROOM_CLASSES = np.array(sem.ROOM_CLASSES, dtype=np.int64)
@@ -122,6 +123,51 @@ def encode_packed(packed: np.ndarray, out: np.ndarray | None = None) -> np.ndarr
     if out is None:
         out = np.empty((NUM_CHANNELS, *packed.shape), np.float32)
     _fill_from_packed(packed, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _fill_pooled_from_packed(packed, k, out):  # pragma: no cover - compiled
+    """``out`` (14,H/k,W/k) float32: each channel's mean over the k x k blocks of ``packed`` (H,W) uint8.
+
+    Counts per block, then ``count / k**2`` in float32: the value `F.avg_pool2d` gives for the
+    encoded {0, 1} planes (a sum of at most k**2 ones is exact, then one division).
+    """
+    ho, wo = packed.shape[0] // k, packed.shape[1] // k
+    counts = np.zeros((NUM_CHANNELS, wo), np.int32)
+    area = np.float32(k * k)
+    for bi in range(ho):
+        counts[:] = 0
+        for i in range(bi * k, bi * k + k):
+            for j in range(wo * k):
+                v = packed[i, j]
+                bj = j // k
+                counts[0, bj] += (v >> 5) & 1
+                counts[1, bj] += (v >> 6) & 1
+                if (v >> 4) & 1:
+                    lab = v & 15
+                    counts[3, bj] += 1
+                    if lab == _WALL:
+                        counts[2, bj] += 1
+                    if lab < _NUM_CLASSES:
+                        counts[4 + lab, bj] += 1
+        for c in range(NUM_CHANNELS):
+            for bj in range(wo):
+                out[c, bi, bj] = np.float32(counts[c, bj]) / area
+
+
+def encode_packed_pooled(packed: np.ndarray, k: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The 14-channel input of a `pack_state` plane average-pooled by ``k`` (``F.avg_pool2d(x, k)`` of
+    `encode_packed`, bit for bit), without writing the full-resolution planes: the input of a network
+    that pools its input first, for 1/k**2 of the memory traffic."""
+    if packed.ndim != 2 or packed.dtype != np.uint8:
+        raise ValueError(f"packed must be (H,W) uint8, got {packed.dtype} {packed.shape}")
+    h, w = packed.shape
+    if k < 1 or h % k or w % k:
+        raise ValueError(f"pooling {k} must be >= 1 and divide the plane's {h}x{w}")
+    if out is None:
+        out = np.empty((NUM_CHANNELS, h // k, w // k), np.float32)
+    _fill_pooled_from_packed(packed, int(k), out)
     return out
 
 

@@ -76,8 +76,10 @@ def test_scoring_benchmark_compares_every_row(navigation_dataset, capsys):
     out = capsys.readouterr().out
     copy_rows = _check_report(out, every_row_compared=True)  # the baselines' copy: naive form, then ours
     assert len(copy_rows) == 2
-    (_, step_rows), _ = [(h, rows) for h, rows in _tables(out) if h[-1].startswith("speed-up")]
+    compared = [rows for head, rows in _tables(out) if head[-1].startswith("speed-up")]
+    step_rows, pooled_rows, _ = compared
     assert len(step_rows) == 5 and sum(1 for r in step_rows if r[-1].strip()) == 4  # expansion stands alone
+    assert len(pooled_rows) == 2 and all(r[-1].strip() for r in pooled_rows)  # pooled input: naive, then ours
 
 
 def _r2v_plans(folder: Path) -> Path:

@@ -8,7 +8,7 @@ import torch
 
 from datamodules import ExplorationDataModule, class_weights_from_frequencies
 from datamodules.augment import AugmentConfig, AugmentParams, draw_params, warp_plane
-from datamodules.samples import SampleWriter, alloc_compact_batch, expand_batch, numpy_views
+from datamodules.samples import ExpandedBatch, SampleWriter, alloc_compact_batch, expand_batch, numpy_views
 from datamodules.synthetic import write_synthetic_dataset
 from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
@@ -68,6 +68,23 @@ def test_tensor_op_expansion_equals_compiled_expansion(data_dir):
     a, b = expand_batch(batch), expand_batch(batch, compiled_on_cpu=False)
     for key in a:
         assert torch.equal(a[key], b[key]), key
+
+
+def test_lazy_batch_writes_x_when_read_and_pools_straight_from_the_packed_bytes(data_dir):
+    compact = next(iter(_dm(data_dir, augment=False).val_dataloader()))
+    eager = expand_batch(compact)
+    lazy = expand_batch(compact, lazy_input=True)
+    assert isinstance(lazy, ExpandedBatch) and "x" not in lazy and "target" not in lazy
+    for key in ("labels", "explored", "target", "query"):
+        assert torch.equal(lazy[key], eager[key]), key
+    pooled = lazy.pooled_input(2)
+    assert "x" not in lazy  # the pooled input did not need the full-resolution planes
+    assert torch.equal(pooled, torch.nn.functional.avg_pool2d(eager["x"], 2))
+    assert torch.equal(lazy["x"], eager["x"]) and "x" in lazy
+    assert torch.equal(lazy.pooled_input(2), pooled)  # from x, once it exists
+    assert expand_batch(lazy) is lazy
+    with pytest.raises(KeyError):
+        lazy["no_such_key"]
 
 
 def test_full_batches_from_workers_equal_compact_expanded(data_dir):

@@ -107,3 +107,25 @@ def test_packed_state_encodes_like_encode_input():
         assert packed.dtype == np.uint8 and (packed & enc.LABEL_MASK == labels).all()
         np.testing.assert_array_equal(enc.encode_packed(packed),
                                       enc.encode_input(labels, path, step, explored))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_pooled_encoding_equals_average_pooling_of_the_full_input(k):
+    import torch
+    import torch.nn.functional as F
+
+    rng = np.random.default_rng(k)
+    size = 12 * k
+    labels = rng.integers(0, 11, (size, size))  # 10: an invalid code, in neither kernel's one-hot
+    packed = (labels | rng.integers(0, 8, (size, size)) << 4).astype(np.uint8)
+    full = torch.from_numpy(enc.encode_packed(packed))
+    pooled = enc.encode_packed_pooled(packed, k)
+    assert pooled.shape == (enc.NUM_CHANNELS, 12, 12) and pooled.dtype == np.float32
+    assert torch.equal(torch.from_numpy(pooled), F.avg_pool2d(full[None], k)[0])
+
+
+def test_pooled_encoding_refuses_a_pooling_that_does_not_divide_the_plane():
+    with pytest.raises(ValueError, match="divide"):
+        enc.encode_packed_pooled(np.zeros((10, 10), np.uint8), 4)
+    with pytest.raises(ValueError, match="uint8"):
+        enc.encode_packed_pooled(np.zeros((8, 8), np.int32), 2)

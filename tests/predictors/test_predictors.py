@@ -317,3 +317,37 @@ def test_loss_on_cells_in_training_and_full_logits_elsewhere():
                                    torch.nn.functional.avg_pool2d(full_t, 4), batch["labels"],
                                    batch["explored"], batch["target"])
     assert pooled["loss"].item() == pytest.approx(cells["loss"].item(), rel=1e-6)
+
+
+def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_input():
+    """A net that pools its input first reads `ExpandedBatch.pooled_input` (never writing the full-size
+    planes): the same logits in evaluation and the same loss on cells in training, bit for bit."""
+    from datamodules.samples import expand_batch
+    from semsight_bench import encoding as enc
+
+    full = synthetic_batch(2, 64)
+    packed = (full["labels"].to(torch.uint8) | (full["explored"].to(torch.uint8) << 4)
+              | (full["x"][:, enc.CH_ROBOT].to(torch.uint8) << 5)
+              | (full["x"][:, enc.CH_TRAJECTORY].to(torch.uint8) << 6))
+    compact = {"packed": packed, "query": full["query"], "layout_index": torch.arange(2),
+               "frame": torch.zeros(2)}
+    torch.manual_seed(0)
+    model = PSPNet(**{**TINY_PSP, "psp_dropout": 0.0}, input_downsample=2, loss_downsample=4,
+                   channels_last=True)
+    model.to(memory_format=torch.channels_last).eval()
+    with torch.no_grad():
+        lazy = expand_batch(compact, lazy_input=True)
+        assert model._batch_input(lazy)[1] == 2
+        pooled_out = model._forward_batch(lazy)
+        assert "x" not in lazy
+        full_out = model._forward_batch(expand_batch(compact))
+    for a, b in zip(pooled_out, full_out, strict=True):
+        assert a.shape[-2:] == (64, 64) and torch.equal(a, b)
+    model.train()
+    lazy = expand_batch(compact, lazy_input=True)
+    _, _, pooled_loss = model._step(lazy)
+    _, _, full_loss = model._step(expand_batch(compact))
+    assert "x" not in lazy and torch.equal(pooled_loss["loss"], full_loss["loss"])
+    model.tta = True
+    model.eval()
+    assert model._batch_input(expand_batch(compact, lazy_input=True))[1] == 1  # TTA transforms the full input
