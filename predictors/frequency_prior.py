@@ -22,10 +22,9 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_logits
-from semsight_bench.encoding import CH_EXPLORED
+from semsight_bench.encoding import CH_EXPLORED, CH_SEMANTIC
 from semsight_bench.errors import UserError
-from semsight_bench.semantics import NUM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
 
 
 class FrequencyPriorNet(nn.Module):
@@ -90,10 +89,13 @@ class FrequencyPriorNet(nn.Module):
             prior = F.interpolate(prior, size=(h, w), mode="bilinear", align_corners=False)
         p = prior.clamp(1e-6, 1 - 1e-6)  # one map for the batch: its logit is computed once, then expanded
         global_logits = (torch.log(p) - torch.log1p(-p)).expand(x.shape[0], -1, -1, -1)
-        if self.keep_observed:
-            explored = (x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5)
-            copied = observed_logits(x, self.observed_logit)
-            global_logits = torch.where(explored, copied, global_logits)
+        if self.keep_observed:  # explored pixels copy the observed map (`observed_logits`' values), in one
+            # canvas-sized write and one in-place fill instead of two canvas-sized writes
+            explored = x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5
+            local = (x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5) & explored
+            local[:, OUTSIDE] |= ~local.any(dim=1) & explored[:, 0]
+            global_logits = torch.where(explored, x.new_tensor(-self.observed_logit), global_logits)
+            global_logits.masked_fill_(local, self.observed_logit)
         else:
             global_logits = global_logits.contiguous()  # its own memory per sample, as the batch expects
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)

@@ -32,7 +32,6 @@ import torch
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_logits
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
@@ -156,22 +155,24 @@ class LayoutPriorNet(nn.Module):
         logit_class = (torch.log(p_class) - torch.log1p(-p_class.clamp(max=1 - 1e-12))).float()
         pt = p_target.clamp(1e-6, 1 - 1e-6)
         logit_target = (torch.log(pt) - torch.log1p(-pt)).float()
+        # explored pixels look up one of NUM_CLASSES extra rows: the copy of their observed class (+-L, as
+        # CopyObserved) and P_q ~ 0; one gather per map instead of a lookup and a select over the canvas
+        copy_rows = torch.full((NUM_CLASSES, NUM_CLASSES), -self.observed_logit, dtype=torch.float32)
+        copy_rows.fill_diagonal_(self.observed_logit)
+        class_table = torch.cat([logit_class, copy_rows])
+        target_table = torch.cat([logit_target, torch.full((NUM_ROOM_CLASSES, 2, NUM_CLASSES),
+                                                           EXPLORED_TARGET_LOGIT)], dim=2)
         xs = x.detach().float().cpu().numpy()
         qs = query.detach().long().cpu().numpy().reshape(-1)
-        cells, explored, seen_q = [], [], []
+        cells, seen_q = [], []
         for i in range(xs.shape[0]):
             cell, ex, observed = layout_features(xs[i])
-            cells.append(cell)
-            explored.append(ex)
+            cells.append(np.where(ex, NUM_CELLS + observed.astype(np.int64), cell))
             seen_q.append(bool(np.any(observed[ex] == qs[i])))
         cell_t = torch.from_numpy(np.stack(cells))  # (B,H,W)
-        global_logits = logit_class[cell_t].permute(0, 3, 1, 2)  # (B,C,H,W)
+        global_logits = class_table[cell_t].permute(0, 3, 1, 2)  # (B,C,H,W), channels-last in memory
         q_t, s_t = torch.from_numpy(qs), torch.tensor(seen_q, dtype=torch.long)
-        target = logit_target[q_t.view(-1, 1, 1), s_t.view(-1, 1, 1), cell_t].unsqueeze(1)
-        ex_t = torch.from_numpy(np.stack(explored)).unsqueeze(1)
-        copied = observed_logits(x.detach().float().cpu(), self.observed_logit)
-        global_logits = torch.where(ex_t, copied, global_logits)
-        target = torch.where(ex_t, torch.full_like(target, EXPLORED_TARGET_LOGIT), target)
+        target = target_table[q_t.view(-1, 1, 1), s_t.view(-1, 1, 1), cell_t].unsqueeze(1)
         return global_logits.to(x.device, x.dtype), target.to(x.device, x.dtype)
 
 

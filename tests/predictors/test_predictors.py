@@ -351,3 +351,21 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
     model.tta = True
     model.eval()
     assert model._batch_input(expand_batch(compact, lazy_input=True))[1] == 1  # TTA transforms the full input
+
+
+def test_frequency_prior_copies_explored_pixels_as_observed_logits_do():
+    """One select and one in-place fill give `observed_logits`' values on explored pixels and the prior's
+    elsewhere, also for planes that are not one-hot."""
+    from predictors.copy_observed import observed_logits
+
+    torch.manual_seed(0)
+    x = torch.rand(3, 14, 16, 16).round()
+    model = FrequencyPrior()
+    model.net.resize_buffer((NUM_CLASSES, 16, 16))
+    model.net.prior.copy_(torch.rand(NUM_CLASSES, 16, 16) * 0.8 + 0.1)
+    model.net.num_maps.fill_(1)
+    g, _ = model.net(x, torch.tensor([0, 1, 2]))
+    prior = model.net.prior.clamp(1e-6, 1 - 1e-6)
+    expected = torch.where(x[:, 3:4] > 0.5, observed_logits(x, model.net.observed_logit),
+                           (torch.log(prior) - torch.log1p(-prior))[None])
+    assert torch.equal(g, expected)
