@@ -4,7 +4,10 @@ pair of kernels (`predictors.kernels`): the loss differentiated op by op by auto
 Dice node, the logits resized by ``F.interpolate`` or by two matrix products. The kernels are chosen
 through the model's ``loss_kernel`` / ``resize_kernel`` arguments. A fifth row per precision reads the
 loss on s x s cells of the crop (``loss_downsample``; ``--loss-downsample``, 4 by default, 1 skips it)
-with the matrix-product resize. The naive baseline of each precision is autograd + F.interpolate. The
+with the matrix-product resize, and two more start each iteration from a packed (one byte per pixel)
+batch, as the Trainer does: expanded to the 14 full-resolution planes that the network then pools
+(``expand_batch``, the earlier path), or given the pooled input straight from the packed bytes (the
+datamodule's lazy `ExpandedBatch`). The naive baseline of each precision is autograd + F.interpolate. The
 variants alternate ``--repeats`` times on the same synthetic batches (`harness.synthetic_batches`); the
 table gives the median ms per iteration (the best repeat) and the speed-up over the baseline of the same
 precision, measured in the same run, and names the machine.
@@ -33,26 +36,48 @@ from harness import (
     time_call,
 )
 
+from datamodules.samples import expand_batch
 from predictors import PSPNet
+from semsight_bench.encoding import CH_ROBOT, CH_TRAJECTORY
 
 KERNELS = (("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "matmul"), ("fused", "matmul"))
 PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
 
 
+def packed_batches(batches: list[dict]) -> list[dict]:
+    """The compact form of full batches, as a loader worker sends them (`encoding.pack_state`'s bits)."""
+    out = []
+    for b in batches:
+        x = b["x"]
+        bits = [b["labels"].to(torch.uint8), b["explored"].to(torch.uint8) << 4,
+                (x[:, CH_ROBOT] > 0.5).to(torch.uint8) << 5, (x[:, CH_TRAJECTORY] > 0.5).to(torch.uint8) << 6]
+        packed = bits[0] | bits[1] | bits[2] | bits[3]
+        n = packed.shape[0]
+        out.append({"packed": packed, "query": b["query"], "layout_index": torch.arange(n),
+                    "frame": torch.zeros(n, dtype=torch.int64)})
+    return out
+
+
+#: How an iteration gets its batch: already full, or packed and expanded inside the timed iteration
+EXPANSIONS = {"full": lambda b: b, "eager": expand_batch, "lazy": lambda b: expand_batch(b, lazy_input=True)}
+
+
 def time_variant(recipe: dict, batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str,
-                 steps: int, loss_downsample: int = 1) -> Timing:
+                 steps: int, loss_downsample: int = 1, source: str = "full") -> Timing:
     """Seconds per iteration of ``steps`` iterations (after 3 warm-up ones) of ``recipe``'s PSPNet with
-    these kernels and loss resolution."""
+    these kernels and loss resolution; ``source`` names the batch's form (`EXPANSIONS`)."""
     torch.manual_seed(0)
     model = PSPNet(**{**recipe, "loss_downsample": loss_downsample}, loss_kernel=loss_kernel,
                    resize_kernel=resize_kernel, max_steps=1000)
     model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), 2e-3)
-    cycle = itertools.cycle(batches)
+    cycle = itertools.cycle(batches if source == "full" else packed_batches(batches))
+    expand = EXPANSIONS[source]
 
     def iteration() -> None:
+        batch = expand(next(cycle))
         with autocast(bf16):
-            _, _, losses = model._step(next(cycle))
+            _, _, losses = model._step(batch)
         losses["loss"].backward()
         opt.step()
         opt.zero_grad()
@@ -81,18 +106,24 @@ def main(argv: list[str] | None = None) -> int:
                  f"iterations, best of {args.repeats} alternating repeats"), flush=True)
     batches = synthetic_batches(4, args.batch, args.size, seed=0)
     cells = [1] + ([args.loss_downsample] if args.loss_downsample > 1 else [])
-    variants = [(PRECISIONS[p], loss, resize, 1) for p in wanted for loss, resize in KERNELS]
-    variants += [(PRECISIONS[p], "fused", "matmul", s) for p in wanted for s in cells[1:]]
-    runs: dict[tuple[str, str, str, int], list[Timing]] = {v: [] for v in variants}
+    variants = [(PRECISIONS[p], loss, resize, 1, "full") for p in wanted for loss, resize in KERNELS]
+    variants += [(PRECISIONS[p], "fused", "matmul", s, source) for p in wanted for s in cells[1:]
+                 for source in EXPANSIONS]
+    runs: dict[tuple[str, str, str, int, str], list[Timing]] = {v: [] for v in variants}
     for _ in range(args.repeats):
         for v in variants:
-            runs[v].append(time_variant(recipe, batches, v[0] != "float32", v[1], v[2], args.steps, v[3]))
+            runs[v].append(time_variant(recipe, batches, v[0] != "float32", v[1], v[2], args.steps, v[3],
+                                        v[4]))
     table = Table("precision, loss + resize kernels")
-    for (label, loss, resize, cell), timings in runs.items():
+    source_text = {"full": "", "eager": ", packed batch expanded, then pooled",
+                   "lazy": ", packed batch, pooled input from the packed bytes"}
+    for (label, loss, resize, cell, source), timings in runs.items():
         base = f"{label}, autograd + interpolate"
         name = f"{label}, {loss} + {resize}"
         if cell > 1:
-            name = f"{label}, loss on {cell}x{cell} cells + matmul"
+            name = f"{label}, loss on {cell}x{cell} cells + matmul{source_text[source]}"
+            if source == "lazy":  # against the earlier path from the same packed batches
+                base = f"{label}, loss on {cell}x{cell} cells + matmul{source_text['eager']}"
         table.add_timing(name, min(timings, key=lambda t: t.median), baseline=None if name == base else base)
     table.print()
     return 0
