@@ -81,6 +81,17 @@ def validation_batches(data_dir: Path, batch: int, count: int) -> list[dict]:
     return list(itertools.islice(iter(dm.val_dataloader()), count))
 
 
+def print_against_first(title: str, runs: dict[str, list[Timing]], units: int) -> None:
+    """A table of each alternative's best repeat (per frame), every row against the first (the naive form)."""
+    table = Table(title)
+    first = next(iter(runs))
+    for name, timings in runs.items():
+        table.add_timing(name, min(timings, key=lambda t: t.median), units=units,
+                         baseline=None if name == first else first)
+    print()
+    table.print()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=8)
@@ -134,13 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     table.add_timing("input expansion of the batch (both variants)", min(expansion, key=lambda t: t.median),
                      units=args.batch)
     table.print()
-    pooled_table = Table(f"the network's input, pooled by input_downsample {k}")
-    first = next(iter(POOLED_INPUTS))
-    for name, timings in pooled_inputs.items():
-        pooled_table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
-                                baseline=None if name == first else first)
-    print()
-    pooled_table.print()
+    print_against_first(f"the network's input, pooled by input_downsample {k}", pooled_inputs, args.batch)
     x = batches[0]["x"]
     copies = {"arithmetic one-hot (2 * onehot - 1) * L (naive)": naive_observed_logits,
               "compare + select (observed_logits)": observed_logits}
@@ -148,13 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(args.repeats):
         for name, fn in copies.items():
             copy_runs[name].append(time_call(lambda fn=fn: fn(x, 4.6), repeats=args.batches))
-    copy_table = Table("baselines' copy of the observed map")
-    first = next(iter(copies))
-    for name, timings in copy_runs.items():
-        copy_table.add_timing(name, min(timings, key=lambda t: t.median), units=args.batch,
-                              baseline=None if name == first else first)
-    print()
-    copy_table.print()
+    print_against_first("baselines' copy of the observed map", copy_runs, args.batch)
     return 0
 
 
