@@ -85,6 +85,8 @@ def test_lazy_batch_writes_x_when_read_and_pools_straight_from_the_packed_bytes(
     assert expand_batch(lazy) is lazy
     with pytest.raises(KeyError):
         lazy["no_such_key"]
+    hooked = _dm(data_dir).on_after_batch_transfer(compact, 0)  # what Lightning hands the predictors
+    assert isinstance(hooked, ExpandedBatch) and "x" not in hooked
 
 
 def test_full_batches_from_workers_equal_compact_expanded(data_dir):
