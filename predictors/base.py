@@ -192,8 +192,10 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         """The net's input for ``batch`` and its pooling k: the input pooled by the net's
         ``input_downsample`` where the batch writes it so itself (``pooled_input``, the datamodule's
         `ExpandedBatch`: the same values, without the full-resolution planes) and the net takes it
-        (``accepts_pooled_input``); else ``batch["x"]`` and 1. Test-time augmentation reads ``x``."""
-        takes_pooled = getattr(self.net, "accepts_pooled_input", False)
+        (``accepts_pooled_input``); else ``batch["x"]`` and 1. Test-time augmentation reads ``x``, and so
+        does a subclass that overrides ``forward`` (the pooled input goes to the net, not through it)."""
+        takes_pooled = getattr(self.net, "accepts_pooled_input", False) and (
+            type(self).forward is ForesightPredictor.forward)
         k = int(getattr(self.net, "input_downsample", 1)) if takes_pooled else 1
         reader = getattr(batch, "pooled_input", None)
         if k == 1 or reader is None or "x" in batch or (self.tta and not self.training):

@@ -352,6 +352,13 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
     model.eval()
     assert model._batch_input(expand_batch(compact, lazy_input=True))[1] == 1  # TTA transforms the full input
 
+    class OwnForward(PSPNet):
+        def forward(self, x, query):
+            return super().forward(x, query)
+
+    own = OwnForward(**TINY_PSP, input_downsample=2)
+    assert own._batch_input(expand_batch(compact, lazy_input=True))[1] == 1  # its forward sees every input
+
 
 def test_frequency_prior_copies_explored_pixels_as_observed_logits_do():
     """One select and one in-place fill give `observed_logits`' values on explored pixels and the prior's
