@@ -159,15 +159,21 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             return dihedral_average(self._net_forward, x, query)
         return self._net_forward(x, query)
 
-    def _net_forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        """One pass of ``self.net``; its outputs' shapes are checked on the first call. A net whose
-        ``channels_last`` attribute is true converts its input itself (after its own pooling)."""
-        x = self._net_input(x)
-        out = self.net(x, query)
+    def _net_forward(self, x: Tensor, query: Tensor, pool: int = 1) -> tuple[Tensor, Tensor]:
+        """One pass of ``self.net`` (`_call_net`); its outputs' shapes are checked on the first call."""
+        out = self._call_net(x, query, pool)
         if not self._outputs_checked:  # once: the contract holds for every later batch of the same net
-            check_net_outputs(type(self).__name__, x, out)
+            check_net_outputs(type(self).__name__, x, out, (x.shape[-2] * pool, x.shape[-1] * pool))
             self._outputs_checked = True
         return out
+
+    def _call_net(self, x: Tensor, query: Tensor, pool: int = 1, **kwargs: Any) -> tuple[Tensor, Tensor]:
+        """``self.net`` on ``x``: an input already pooled by ``pool`` > 1 (`_batch_input`) goes as it is
+        (``pooled=True``), a full one through `_net_input` (a net whose ``channels_last`` attribute is true
+        converts its input itself, after its own pooling)."""
+        if pool > 1:
+            return self.net(x, query, pooled=True, **kwargs)
+        return self.net(self._net_input(x), query, **kwargs)
 
     def _net_input(self, x: Tensor) -> Tensor:
         if self.channels_last and not getattr(self.net, "channels_last", False):
@@ -181,10 +187,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         if not getattr(self.net, "accepts_out_size", False):
             return self._net_forward(x, query)
         size = (x.shape[-2] * pool // self.loss_downsample, x.shape[-1] * pool // self.loss_downsample)
-        if pool > 1:
-            out = self.net(x, query, out_size=size, pooled=True)
-        else:
-            out = self.net(self._net_input(x), query, out_size=size)
+        out = self._call_net(x, query, pool, out_size=size)
         check_net_outputs(type(self).__name__, x, out, size)
         return out
 
@@ -231,13 +234,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         x, pool = self._batch_input(batch)
         if x.shape[1] != self.in_channels:
             self._check_channels(x.shape[1], "batch x")
-        if pool == 1:
-            return self(x, batch["query"])
-        out = self.net(x, batch["query"], pooled=True)
-        if not self._outputs_checked:
-            check_net_outputs(type(self).__name__, x, out, (x.shape[-2] * pool, x.shape[-1] * pool))
-            self._outputs_checked = True
-        return out
+        return self(x, batch["query"]) if pool == 1 else self._net_forward(x, batch["query"], pool)
 
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         if self.training and self.loss_downsample > 1:

@@ -22,13 +22,19 @@ from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
 
 
-def observed_logits(x: Tensor, logit: float) -> Tensor:
-    """(B,10,H,W) copy of the observed map: ``+logit`` for each pixel's observed class (``outside`` where
-    none was observed), ``-logit`` for the others, in ``x``'s dtype. One comparison and one select (the
-    baselines score 512 px canvases: an arithmetic one-hot per pixel costs several passes more)."""
+def observed_one_hot(x: Tensor) -> Tensor:
+    """(B,10,H,W) bool: each pixel's observed class (input channels 4-13), ``outside`` where none was
+    observed."""
     local = x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5
     local[:, OUTSIDE] |= ~local.any(dim=1)
-    return torch.where(local, x.new_tensor(logit), x.new_tensor(-logit))
+    return local
+
+
+def observed_logits(x: Tensor, logit: float) -> Tensor:
+    """(B,10,H,W) copy of the observed map: ``+logit`` for each pixel's observed class (`observed_one_hot`),
+    ``-logit`` for the others, in ``x``'s dtype. One comparison and one select (the baselines score 512 px
+    canvases: an arithmetic one-hot per pixel costs several passes more)."""
+    return torch.where(observed_one_hot(x), x.new_tensor(logit), x.new_tensor(-logit))
 
 
 class CopyObservedNet(nn.Module):

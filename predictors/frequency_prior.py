@@ -22,9 +22,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from semsight_bench.encoding import CH_EXPLORED, CH_SEMANTIC
+from predictors.copy_observed import observed_one_hot
+from semsight_bench.encoding import CH_EXPLORED
 from semsight_bench.errors import UserError
-from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
+from semsight_bench.semantics import NUM_CLASSES
 
 
 class FrequencyPriorNet(nn.Module):
@@ -92,8 +93,7 @@ class FrequencyPriorNet(nn.Module):
         if self.keep_observed:  # explored pixels copy the observed map (`observed_logits`' values), in one
             # canvas-sized write and one in-place fill instead of two canvas-sized writes
             explored = x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5
-            local = (x[:, CH_SEMANTIC : CH_SEMANTIC + NUM_CLASSES] > 0.5) & explored
-            local[:, OUTSIDE] |= ~local.any(dim=1) & explored[:, 0]
+            local = observed_one_hot(x) & explored
             global_logits = torch.where(explored, x.new_tensor(-self.observed_logit), global_logits)
             global_logits.masked_fill_(local, self.observed_logit)
         else:
