@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import itertools
 
+import numpy as np
 import torch
 from harness import (
     Table,
@@ -38,7 +39,7 @@ from harness import (
 
 from datamodules.samples import expand_batch
 from predictors import PSPNet
-from semsight_bench.encoding import CH_ROBOT, CH_TRAJECTORY
+from semsight_bench.encoding import CH_ROBOT, CH_TRAJECTORY, pack_state
 
 KERNELS = (("autograd", "interpolate"), ("fused", "interpolate"), ("autograd", "matmul"), ("fused", "matmul"))
 PRECISIONS = {"fp32": "float32", "bf16": "bf16 autocast"}
@@ -48,10 +49,10 @@ def packed_batches(batches: list[dict]) -> list[dict]:
     """The compact form of full batches, as a loader worker sends them (`encoding.pack_state`'s bits)."""
     out = []
     for b in batches:
-        x = b["x"]
-        bits = [b["labels"].to(torch.uint8), b["explored"].to(torch.uint8) << 4,
-                (x[:, CH_ROBOT] > 0.5).to(torch.uint8) << 5, (x[:, CH_TRAJECTORY] > 0.5).to(torch.uint8) << 6]
-        packed = bits[0] | bits[1] | bits[2] | bits[3]
+        x = b["x"].numpy() > 0.5
+        labels, explored = b["labels"].numpy().astype(np.uint8), b["explored"].numpy()
+        packed = torch.from_numpy(np.stack([pack_state(labels[i], explored[i], x[i, CH_ROBOT],
+                                                       x[i, CH_TRAJECTORY]) for i in range(len(labels))]))
         n = packed.shape[0]
         out.append({"packed": packed, "query": b["query"], "layout_index": torch.arange(n),
                     "frame": torch.zeros(n, dtype=torch.int64)})

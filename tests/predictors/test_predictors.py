@@ -326,9 +326,10 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
     from semsight_bench import encoding as enc
 
     full = synthetic_batch(2, 64)
-    packed = (full["labels"].to(torch.uint8) | (full["explored"].to(torch.uint8) << 4)
-              | (full["x"][:, enc.CH_ROBOT].to(torch.uint8) << 5)
-              | (full["x"][:, enc.CH_TRAJECTORY].to(torch.uint8) << 6))
+    x = full["x"].numpy() > 0.5
+    packed = torch.from_numpy(np.stack([
+        enc.pack_state(full["labels"][i].numpy().astype(np.uint8), full["explored"][i].numpy(),
+                       x[i, enc.CH_ROBOT], x[i, enc.CH_TRAJECTORY]) for i in range(2)]))
     compact = {"packed": packed, "query": full["query"], "layout_index": torch.arange(2),
                "frame": torch.zeros(2)}
     torch.manual_seed(0)
