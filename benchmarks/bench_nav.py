@@ -6,9 +6,12 @@ vs simulation, batched lockstep against the naive reference (episodes one by one
 plus semsight steered by the true target mask (``pq_source = truth``) under both rules; the ratio column
 is the batched run's speed-up over the naive one.
 The predictor is a tiny smp UNet (resnet18, depth 3, random weights: speed does not depend on
-training) or any predictor given by --ckpt/--model. Bar: frontier >= 20 episodes/s.
+training), the quick recipe's PSPNet (--quick, random weights) or any predictor given by --ckpt/--model.
+For a model that pools its input first (``input_downsample``) a further row gives it the full input
+(encoded at full size, then pooled by the net: the earlier path) against the states encoded already
+pooled (the default; the same maps, bit for bit). Bar: frontier >= 20 episodes/s.
 
-    python benchmarks/bench_nav.py [--episodes 60] [--layouts 20] [--max-steps 300] [--device cpu]
+    python benchmarks/bench_nav.py [--episodes 60] [--layouts 20] [--max-steps 300] [--device cpu] [--quick]
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from harness import Table, header, set_threads, time_call
+from harness import Table, header, quick_recipe, set_threads, time_call
 
 
 def _tiny_model():
@@ -37,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="episodes for the one-by-one reference (default all)")
     ap.add_argument("--ckpt", default=None)
     ap.add_argument("--model", default=None)
+    ap.add_argument("--quick", action="store_true", help="the quick recipe's PSPNet, random weights")
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default torch's)")
     args = ap.parse_args(argv)
@@ -55,6 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     episodes = make_episodes(plans, args.episodes, args.seed, sim, args.max_steps)
     if args.ckpt or args.model:
         model = load_predictor(args.ckpt, args.model, None, args.device)
+    elif args.quick:
+        from predictors import PSPNet
+
+        model = PSPNet(**quick_recipe()).eval().to(select_device(args.device))
     else:
         model = _tiny_model().to(select_device(args.device))
     name = type(model).__name__
@@ -95,10 +103,20 @@ def main(argv: list[str] | None = None) -> int:
     measure("semsight frontier-rank, P_q truth", "semsight", TruthPredictor(), args.lockstep, rule=rank.rule)
     batched = f"semsight ({name}, lockstep {args.lockstep}, batch {args.batch_size})"
     measure(batched, "semsight", BatchedPredictor(model, args.batch_size), args.lockstep, baseline=naive_name)
+    full_name = f"{batched}, the full input"
+    if BatchedPredictor(model).input_pooling() > 1:
+        class FullInput(BatchedPredictor):
+            def input_pooling(self) -> int:
+                return 1
+
+        measure(full_name, "semsight", FullInput(model, args.batch_size), args.lockstep)
     naive_eps = dataclasses.replace(episodes, episodes=episodes.episodes[:args.naive_episodes or None])
     measure(naive_name, "semsight", BatchedPredictor(model, 1), 1, naive_eps)
     table.print()
     print(f"prediction {per_map[batched]:.1f} ms per map batched vs {per_map[naive_name]:.1f} ms one by one")
+    if full_name in per_map:
+        print(f"prediction from the pooled encoding {per_map[batched]:.1f} ms per map vs the full input "
+              f"{per_map[full_name]:.1f} ms ({per_map[full_name] / per_map[batched]:.2f}x)")
     f_rate = table.row("frontier").value
     print(f"BAR frontier >= 20 episodes/s: {f_rate:.1f} -> {'PASS' if f_rate >= 20 else 'FAIL'}")
     return 0

@@ -197,13 +197,28 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         `ExpandedBatch`: the same values, without the full-resolution planes) and the net takes it
         (``accepts_pooled_input``); else ``batch["x"]`` and 1. Test-time augmentation reads ``x``, and so
         does a subclass that overrides ``forward`` (the pooled input goes to the net, not through it)."""
-        takes_pooled = getattr(self.net, "accepts_pooled_input", False) and (
-            type(self).forward is ForesightPredictor.forward)
-        k = int(getattr(self.net, "input_downsample", 1)) if takes_pooled else 1
+        k = self.input_pooling()
         reader = getattr(batch, "pooled_input", None)
-        if k == 1 or reader is None or "x" in batch or (self.tta and not self.training):
+        if k == 1 or reader is None or "x" in batch:
             return batch["x"], 1
         return reader(k), k
+
+    def input_pooling(self) -> int:
+        """The k by which the net average-pools its input first, where it may be given that input already
+        pooled (`forward_pooled`): its ``input_downsample`` when it ``accepts_pooled_input``, this class
+        keeps the base ``forward`` and no test-time augmentation applies; else 1 (the full input)."""
+        if not getattr(self.net, "accepts_pooled_input", False) or (self.tta and not self.training) \
+                or type(self).forward is not ForesightPredictor.forward:
+            return 1
+        return int(getattr(self.net, "input_downsample", 1))
+
+    def forward_pooled(self, x: Tensor, query: Tensor, pool: int) -> tuple[Tensor, Tensor]:
+        """`forward` of the input whose average-pooling by ``pool`` (1, or `input_pooling`) ``x`` already
+        is: the same logits, at the full input's size, bit for bit."""
+        if pool not in (1, self.input_pooling()):
+            raise ValueError(f"forward_pooled: this predictor pools its input by {self.input_pooling()}, "
+                             f"not {pool}")
+        return self(x, query) if pool == 1 else self._net_forward(x, query, pool)
 
     def _check_channels(self, channels: int, where: str) -> None:
         if int(channels) != self.in_channels:
@@ -234,7 +249,7 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         x, pool = self._batch_input(batch)
         if x.shape[1] != self.in_channels:
             self._check_channels(x.shape[1], "batch x")
-        return self(x, batch["query"]) if pool == 1 else self._net_forward(x, batch["query"], pool)
+        return self.forward_pooled(x, batch["query"], pool)
 
     def _step(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         if self.training and self.loss_downsample > 1:

@@ -197,23 +197,28 @@ def _check_state(labels: np.ndarray, explored: np.ndarray) -> None:
 
 
 def encode_input(labels: np.ndarray, path: np.ndarray, step: int, explored: np.ndarray,
-                 out: np.ndarray | None = None) -> np.ndarray:
+                 out: np.ndarray | None = None, pool: int = 1) -> np.ndarray:
     """The (14,H,W) float32 input of one episode state (channel table in the module docstring).
 
     ``labels`` (H,W) uint8 ground truth, ``path`` (S+1,2) float32 (row, col) poses, ``step`` the
     current step, ``explored`` (H,W) bool E_t. ``out`` may be a preallocated (14,H,W) float32 buffer.
+    ``pool`` k > 1: the input average-pooled by k, (14,H/k,W/k) (`encode_packed_pooled`, bit for bit
+    ``F.avg_pool2d`` of the full input), for a network that pools its input first.
     """
     labels = np.asarray(labels)
     explored = np.asarray(explored)
     _check_state(labels, explored)
     h, w = labels.shape
+    robot, traj = rasterise_pose(path, int(step), (h, w))
+    packed = pack_state(labels, explored, robot, traj)
+    if pool > 1:
+        return encode_packed_pooled(packed, int(pool), out)
     if out is None:
         out = np.empty((NUM_CHANNELS, h, w), np.float32)
     elif out.shape != (NUM_CHANNELS, h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
         raise ValueError(
             f"out must be a C-contiguous (14,{h},{w}) float32 array, got {out.dtype} {out.shape}")
-    robot, traj = rasterise_pose(path, int(step), (h, w))
-    _fill_from_packed(pack_state(labels, explored, robot, traj), out)
+    _fill_from_packed(packed, out)
     return out
 
 

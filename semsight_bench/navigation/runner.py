@@ -3,8 +3,9 @@ lockstep.
 
 Policies without a predictor run episode by episode. For ``semsight`` up to ``lockstep`` episodes
 advance together, one step at a time: the episodes whose goal choice needs a fresh P_q this step
-are encoded (`semsight_bench.encoding.encode_input`) and sent through the predictor in one forward
-pass (chunks of ``batch_size``) on the predictor's device under ``torch.inference_mode``.
+are encoded (`semsight_bench.encoding.encode_input`; already pooled for a model that pools its input
+first, `BatchedPredictor.input_pooling`) and sent through the predictor in one forward pass (chunks of
+``batch_size``) on the predictor's device under ``torch.inference_mode``.
 Results do not depend on ``lockstep`` or ``batch_size`` beyond floating-point batching effects.
 """
 
@@ -99,22 +100,32 @@ class BatchedPredictor:
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
+    def input_pooling(self) -> int:
+        """k > 1 where the model takes its input average-pooled by k (its `input_pooling`: a net with
+        ``input_downsample``, no test-time augmentation); the agents' states are then encoded pooled
+        (the same logits, bit for bit, for 1/k**2 of the input's memory traffic); else 1."""
+        return int(self.model.input_pooling()) if hasattr(self.model, "input_pooling") else 1
+
     def __call__(self, agents: Sequence[NavAgent]) -> list[Prediction]:
         import torch  # lazy: torch costs ~4 s (see model_device)
 
         out: list[Prediction] = []
+        pool = self.input_pooling()
         for k in range(0, len(agents), self.batch_size):
             chunk = agents[k : k + self.batch_size]
-            x = np.stack([encode_input(a.labels, a.trajectory(), a.t, a.explored) for a in chunk])
+            x = np.stack([encode_input(a.labels, a.trajectory(), a.t, a.explored, pool=pool)
+                          for a in chunk])
             q = np.array([a.q for a in chunk], dtype=np.int64)
             with torch.inference_mode():
                 xt = torch.from_numpy(x).to(self.device, non_blocking=True)
                 qt = torch.from_numpy(q).to(self.device)
                 with self._autocast():
-                    global_logits, target_logits = self.model(xt, qt)
+                    global_logits, target_logits = (self.model(xt, qt) if pool == 1 else
+                                                    self.model.forward_pooled(xt, qt, pool))
                 if self.pq_source == "global":
                     target_logits = global_logits[torch.arange(len(chunk), device=qt.device), qt]
-                prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *x.shape[-2:]).cpu().numpy()
+                prob = torch.sigmoid(target_logits.float()).reshape(len(chunk), *chunk[0].labels.shape)
+                prob = prob.cpu().numpy()
                 walls = (torch.sigmoid(global_logits[:, [sem.WALL, sem.OUTSIDE]].float())
                          .sum(1).clamp_(max=1.0))
                 blocked = walls.cpu().numpy()

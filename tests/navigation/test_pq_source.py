@@ -100,3 +100,41 @@ def test_navigation_config_names_a_bad_precision():
     assert NavigationConfig(precision="bf16-mixed").validate().precision == "bf16-mixed"
     with pytest.raises(UserError, match="--precision: expected one of auto, 32-true, bf16-mixed"):
         NavigationConfig(precision="fp16").validate()
+
+
+def test_a_model_that_pools_its_input_gets_the_pooled_encoding_and_the_same_maps():
+    """A net with ``input_downsample`` is given the agents' states encoded already pooled
+    (`encode_input(pool=k)`, bit for bit `F.avg_pool2d` of the full encoding): the same P_q and
+    P_blocked, bit for bit, as through the full input; with test-time augmentation the full input."""
+    from predictors import PSPNet
+    from semsight_bench.encoding import encode_input
+
+    rng = np.random.default_rng(0)
+    agents = []
+    for q in (0, 3):
+        a = FakeAgent(q)
+        a.labels, a.explored = (rng.integers(0, 10, (64, 64)).astype(np.uint8), rng.random((64, 64)) < 0.5)
+        a.trajectory = lambda: np.array([[20.0, 30.0], [21.0, 31.0]], np.float32)
+        a.t = 1
+        agents.append(a)
+    full = encode_input(agents[0].labels, agents[0].trajectory(), 1, agents[0].explored)
+    pooled = encode_input(agents[0].labels, agents[0].trajectory(), 1, agents[0].explored, pool=4)
+    assert torch.equal(torch.from_numpy(pooled), torch.nn.functional.avg_pool2d(torch.from_numpy(full), 4))
+    torch.manual_seed(0)
+    model = PSPNet(encoder_name="resnet18", encoder_depth=3, psp_out_channels=16, input_downsample=4,
+                   channels_last=True).eval()
+    predictor = BatchedPredictor(model, batch_size=2, precision="32-true")
+    assert predictor.input_pooling() == 4
+    shapes = []
+    model.net.register_forward_pre_hook(lambda _, args: shapes.append(tuple(args[0].shape)))
+    model.input_pooling = lambda: 1  # as a predictor that does not pool: the full input
+    through_full = predictor(agents)
+    del model.input_pooling
+    through_pooled = predictor(agents)
+    assert shapes == [(2, 14, 64, 64), (2, 14, 16, 16)]
+    for (p_full, b_full), (p_pooled, b_pooled) in zip(through_full, through_pooled, strict=True):
+        assert p_pooled.shape == (64, 64)
+        np.testing.assert_array_equal(p_pooled, p_full)
+        np.testing.assert_array_equal(b_pooled, b_full)
+    model.tta = True
+    assert predictor.input_pooling() == 1
