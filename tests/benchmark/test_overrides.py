@@ -9,7 +9,7 @@ from semsight_bench.cli import main
 from semsight_bench.errors import UserError
 from tests.helpers import ROOT
 
-RAW = {"data": {"source": "procedural", "layouts": 20}, "trainer": {"max_steps": 100},
+RAW = {"data": {"source": "procedural", "layouts": 20}, "trainer": {"max_steps": 100}, "figures": None,
        "models": [{"class_path": "PSPNet", "init_args": {"lr": 2.0e-3}},
                   {"class_path": "CopyObserved", "train": False}]}
 
@@ -36,6 +36,7 @@ def test_overrides_parse_yaml_values_and_walk_dotted_paths():
     ("models.5.name=x", r"models is a list of 2; '5' is not an index 0..1"),
     ("models.first.name=x", r"'first' is not an index"),
     ("seeds=[0, 1", "value is not valid YAML"),
+    ("figures.samples=2", r"figures is null in the config \(switched off\); set it whole .*figures=\{samples"),
 ])
 def test_bad_overrides_are_one_line_errors_naming_them(item, match):
     with pytest.raises(UserError, match=match) as info:
