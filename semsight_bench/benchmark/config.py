@@ -183,8 +183,9 @@ def apply_overrides(raw: Any, overrides: Sequence[str]) -> Any:
 
     Mapping keys are created as needed (``navigation.episodes=10`` works without a navigation
     section), but not under a section the config sets to null (``navigation: null``, switched off: a key
-    under it would silently switch it on); an integer component indexes a list (``models.0.init_args.lr=1e-3``). A path through a
-    scalar, or an index outside its list, is a one-line error naming the override.
+    under it would silently switch it on); an integer component indexes a list
+    (``models.0.init_args.lr=1e-3``). A path through a scalar, or an index outside its list, is a one-line
+    error naming the override.
     """
     if not overrides:
         return raw
@@ -203,7 +204,7 @@ def apply_overrides(raw: Any, overrides: Sequence[str]) -> Any:
                     raise UserError(f"--set {item!r}: {where} is a list of {len(node)}; {part!r} is not "
                                     f"an index 0..{len(node) - 1}")
                 key = int(part)
-            elif not last and part in node and node[part] is None:  # e.g. navigation: null, switched off
+            elif not last and part in node and node[part] is None:  # navigation: null, switched off
                 where = ".".join(path[:depth + 1])
                 raise UserError(f"--set {item!r}: {where} is null in the config (switched off); set it "
                                 f"whole to switch it on, e.g. --set '{where}={{{path[depth + 1]}: ...}}'")

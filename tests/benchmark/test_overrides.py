@@ -36,7 +36,7 @@ def test_overrides_parse_yaml_values_and_walk_dotted_paths():
     ("models.5.name=x", r"models is a list of 2; '5' is not an index 0..1"),
     ("models.first.name=x", r"'first' is not an index"),
     ("seeds=[0, 1", "value is not valid YAML"),
-    ("figures.samples=2", r"figures is null in the config \(switched off\); set it whole .*figures=\{samples"),
+    ("figures.samples=2", r"figures is null in the config \(switched off\); set it whole .*figures=\{sam"),
 ])
 def test_bad_overrides_are_one_line_errors_naming_them(item, match):
     with pytest.raises(UserError, match=match) as info:
