@@ -4,10 +4,12 @@ pair of kernels (`predictors.kernels`): the loss differentiated op by op by auto
 Dice node, the logits resized by ``F.interpolate`` or by two matrix products. The kernels are chosen
 through the model's ``loss_kernel`` / ``resize_kernel`` arguments. A fifth row per precision reads the
 loss on s x s cells of the crop (``loss_downsample``; ``--loss-downsample``, 4 by default, 1 skips it)
-with the matrix-product resize, and two more start each iteration from a packed (one byte per pixel)
-batch, as the Trainer does: expanded to the 14 full-resolution planes that the network then pools
-(``expand_batch``, the earlier path), or given the pooled input straight from the packed bytes (the
-datamodule's lazy `ExpandedBatch`). The naive baseline of each precision is autograd + F.interpolate. The
+with the matrix-product resize, and three more start each iteration from a packed (one byte per pixel)
+batch, as the Trainer does: expanded to the 14 full-resolution planes that the network then pools and
+the labels the loss reads (``expand_batch``), given the pooled input straight from the packed bytes with
+the labels expanded for the loss, or given both the pooled input and the loss's per-cell class counts
+straight from the packed bytes (the datamodule's lazy `ExpandedBatch`, the Trainer's path); each is
+compared with the one before it. The naive baseline of each precision is autograd + F.interpolate. The
 variants alternate ``--repeats`` times on the same synthetic batches (`harness.synthetic_batches`); the
 table gives the median ms per iteration (the best repeat) and the speed-up over the baseline of the same
 precision, measured in the same run, and names the machine.
@@ -37,7 +39,7 @@ from harness import (
     time_call,
 )
 
-from datamodules.samples import expand_batch
+from datamodules.samples import ExpandedBatch, expand_batch
 from predictors import PSPNet
 from semsight_bench.encoding import CH_ROBOT, CH_TRAJECTORY, pack_state
 
@@ -59,8 +61,20 @@ def packed_batches(batches: list[dict]) -> list[dict]:
     return out
 
 
+class _LabelsBatch(ExpandedBatch):
+    """The lazy batch without its cells' counts: the loss reads the labels and the explored mask (the
+    earlier path)."""
+
+    cell_counts = None
+
+
+def _lazy_with_labels(batch: dict) -> dict:
+    return _LabelsBatch(batch)
+
+
 #: How an iteration gets its batch: already full, or packed and expanded inside the timed iteration
-EXPANSIONS = {"full": lambda b: b, "eager": expand_batch, "lazy": lambda b: expand_batch(b, lazy_input=True)}
+EXPANSIONS = {"full": lambda b: b, "eager": expand_batch, "labels": _lazy_with_labels,
+              "lazy": lambda b: expand_batch(b, lazy_input=True)}
 
 
 def time_variant(recipe: dict, batches: list[dict], bf16: bool, loss_kernel: str, resize_kernel: str,
@@ -117,14 +131,16 @@ def main(argv: list[str] | None = None) -> int:
                                         v[4]))
     table = Table("precision, loss + resize kernels")
     source_text = {"full": "", "eager": ", packed batch expanded, then pooled",
-                   "lazy": ", packed batch, pooled input from the packed bytes"}
+                   "labels": ", packed batch, pooled input from the packed bytes",
+                   "lazy": ", packed batch, pooled input and cells' counts from the packed bytes"}
     for (label, loss, resize, cell, source), timings in runs.items():
         base = f"{label}, autograd + interpolate"
         name = f"{label}, {loss} + {resize}"
         if cell > 1:
             name = f"{label}, loss on {cell}x{cell} cells + matmul{source_text[source]}"
-            if source == "lazy":  # against the earlier path from the same packed batches
-                base = f"{label}, loss on {cell}x{cell} cells + matmul{source_text['eager']}"
+            earlier = {"labels": "eager", "lazy": "labels"}.get(source)
+            if earlier:  # against the earlier path from the same packed batches
+                base = f"{label}, loss on {cell}x{cell} cells + matmul{source_text[earlier]}"
         table.add_timing(name, min(timings, key=lambda t: t.median), baseline=None if name == base else base)
     table.print()
     return 0

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 
 from datamodules.augment import PACKED_FILL, AugmentConfig, AugmentParams, draw_params, warp_plane
 from datamodules.store import EpisodeStore
+from predictors.loss import block_class_counts
 from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 from semsight_bench.sim.replay import ExploredReplay
@@ -67,21 +68,44 @@ def _expand_input(packed: torch.Tensor, compiled_on_cpu: bool) -> torch.Tensor:
 
 
 class ExpandedBatch(dict):
-    """A full contract batch that still holds ``packed`` and writes ``x`` (and ``target``) on its first
-    access (`dict.__missing__`; ``"x" in batch`` is false until then). A predictor whose network
-    average-pools its input first reads `pooled_input` instead, and the full-resolution planes (56 bytes
-    per pixel, most of the cost of loading a scored 512 px frame) are never written."""
+    """A full contract batch that still holds ``packed`` and writes ``x``, ``labels``, ``explored`` and
+    ``target`` on their first access (`dict.__missing__`; ``"x" in batch`` is false until then). A
+    predictor whose network average-pools its input first reads `pooled_input` instead, and the
+    full-resolution planes (56 bytes per pixel, most of the cost of loading a scored 512 px frame) are
+    never written; a loss read on cells reads `cell_counts` instead of the labels and the explored mask."""
 
     compiled_on_cpu = True
 
     def __missing__(self, key: str) -> torch.Tensor:
-        if key == "x" and "packed" in self:
+        if "packed" not in self:
+            raise KeyError(key)
+        if key == "x":
             value = self["x"] = _expand_input(self["packed"], self.compiled_on_cpu)
-        elif key == "target" and "labels" in self:  # the final scoring computes no loss: it never reads it
+        elif key == "labels":
+            value = self["labels"] = (self["packed"] & enc.LABEL_MASK).long()
+        elif key == "explored":
+            value = self["explored"] = (self["packed"] & enc.BIT_EXPLORED) != 0
+        elif key == "target":  # the final scoring computes no loss: it never reads it
             value = self["target"] = (self["labels"] == self["query"].view(-1, 1, 1)).float()
         else:
             raise KeyError(key)
         return value
+
+    def cell_counts(self, s: int) -> torch.Tensor:
+        """(B,2,C,h/s,w/s) float32: each s x s cell's pixels counted by explored bit and label, what the loss
+        on cells reads (`predictors.loss.cell_loss_sums`); on the CPU straight from the packed bytes
+        (`semsight_bench.encoding.cell_class_counts`), without writing ``labels`` or ``explored``."""
+        packed = self["packed"]
+        if packed.device.type == "cpu" and self.compiled_on_cpu:
+            n, h, w = packed.shape
+            out = torch.zeros((n, 2, sem.NUM_CLASSES, h // s, w // s), dtype=torch.float32)
+            on, pn = out.numpy(), packed.numpy()
+            for b in range(n):
+                enc.cell_class_counts(pn[b], s, on[b])
+            return out
+        labels, explored = self["labels"], self["explored"]
+        return torch.stack([block_class_counts(labels, (explored == bool(e)).float(), s, sem.NUM_CLASSES)
+                            for e in (0, 1)], dim=1)
 
     def pooled_input(self, k: int) -> torch.Tensor:
         """``F.avg_pool2d(self["x"], k)``, bit for bit; on the CPU, while ``x`` is not written, straight
@@ -109,13 +133,13 @@ def expand_batch(batch: dict[str, torch.Tensor], compiled_on_cpu: bool = True,
     """
     if isinstance(batch, ExpandedBatch) or "packed" not in batch or "x" in batch:
         return batch
+    if lazy_input:
+        lazy = ExpandedBatch(batch)
+        lazy.compiled_on_cpu = compiled_on_cpu
+        return lazy
     packed = batch["packed"]
     labels = (packed & enc.LABEL_MASK).long()
     explored = (packed & enc.BIT_EXPLORED) != 0
-    if lazy_input:
-        lazy = ExpandedBatch(batch, labels=labels, explored=explored)
-        lazy.compiled_on_cpu = compiled_on_cpu
-        return lazy
     out = {k: v for k, v in batch.items() if k != "packed"}
     out.update(x=_expand_input(packed, compiled_on_cpu), labels=labels, explored=explored,
                target=(labels == batch["query"].view(-1, 1, 1)).float())

@@ -257,8 +257,13 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
             global_logits, target_logits = self._cell_forward(x, batch["query"], pool)
         else:
             global_logits, target_logits = self._forward_batch(batch)
-        losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
-                                   batch["target"], bce_dice=loss_kernel(self.loss_kernel, global_logits))
+        counts = getattr(batch, "cell_counts", None)
+        if counts is not None and self.loss_downsample > 1:  # the cells' counts, from the packed bytes
+            losses = self.compute_loss(global_logits, target_logits, None, None, None,
+                                       cell_counts=counts(self.loss_downsample), query=batch["query"])
+        else:
+            losses = self.compute_loss(global_logits, target_logits, batch["labels"], batch["explored"],
+                                       batch["target"], bce_dice=loss_kernel(self.loss_kernel, global_logits))
         return global_logits, target_logits, losses
 
     def _all_queries_step(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:

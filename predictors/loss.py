@@ -148,6 +148,27 @@ def block_class_counts(labels: Tensor, mask: Tensor, block: int, num_classes: in
     return counts.to(torch.float32).view(b, hb, wb, num_classes).permute(0, 3, 1, 2)
 
 
+def cell_loss_sums(cell_counts: Tensor, query: Tensor, supervision: str, target_supervision: str,
+                   global_rows: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """What `MaskedLossMixin.compute_loss` reads of the labels on s x s cells, from the cells' pixel counts
+    (B,2,C,h,w) by explored bit (0: unexplored, 1: explored) and label
+    (`semsight_bench.encoding.cell_class_counts`): the global mask's class counts (B,C,h,w) (what
+    `block_class_counts` gives), the target term's cell sums of mask * target and of mask (B,h,w) (what
+    `block_sum` gives) and the supervised pixel count. Sums of small integers: the same values, bit for
+    bit."""
+    unexplored, explored = cell_counts[:, 0], cell_counts[:, 1]
+    counts = {"unexplored": unexplored, "observed": explored, "all": unexplored + explored}[supervision]
+    supervised = counts.sum()
+    rows = torch.arange(query.shape[0], device=query.device)
+    if target_supervision == "unobserved":  # target Y_q on unexplored pixels, over every pixel
+        t_sum, t_mask = unexplored[rows, query.long()], cell_counts.sum(dim=(1, 2))
+    else:
+        t_sum, t_mask = counts[rows, query.long()], counts.sum(dim=1)
+    if global_rows is not None:
+        counts = counts * global_rows.to(counts.dtype).view(-1, 1, 1, 1)
+    return counts, t_sum, t_mask, supervised
+
+
 def block_sum(values: Tensor, block: int) -> Tensor:
     """(B,H,W) -> (B,H/s,W/s): the sum over each ``block`` x ``block`` cell."""
     return F.avg_pool2d(values.float().unsqueeze(1), int(block)).squeeze(1) * float(block * block)
@@ -252,9 +273,10 @@ class MaskedLossMixin:
         self.register_buffer("class_weights", _as_weights(class_weights))  # type: ignore[attr-defined]
 
     def compute_loss(
-        self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor, target: Tensor,
-        global_rows: Tensor | None = None,
+        self, global_logits: Tensor, target_logits: Tensor, labels: Tensor | None, explored: Tensor | None,
+        target: Tensor | None, global_rows: Tensor | None = None,
         bce_dice: Callable[..., tuple[Tensor, Tensor]] = masked_bce_dice_labels,
+        cell_counts: Tensor | None = None, query: Tensor | None = None,
     ) -> dict[str, Tensor]:
         """Loss terms for one batch: ``{"loss", "loss_global", "loss_area", "loss_dice", "supervised_px"}``.
 
@@ -262,7 +284,11 @@ class MaskedLossMixin:
         explored (B,H,W) bool, target (B,H,W) float (Y_q). ``global_rows`` (B,) bool, when given, limits
         the global term to those rows (several queries of one sample share one global map). ``bce_dice``
         computes the global BCE and Dice terms (`predictors.kernels`: the fused node or autograd's).
+        Under ``loss_downsample`` s > 1, ``cell_counts`` (B,2,C,H/s,W/s) and ``query`` (B,) may stand for
+        labels, explored and target (`cell_loss_sums`: the same loss, bit for bit).
         """
+        if cell_counts is not None and query is not None and self.loss_downsample > 1:
+            return self._cell_counts_loss(global_logits, target_logits, cell_counts, query, global_rows)
         mask = supervision_mask(explored, self.supervision)
         g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
         dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
@@ -287,8 +313,26 @@ class MaskedLossMixin:
             loss_global, loss_dice = bce_dice(global_logits, labels, g_mask, self.class_weights,
                                               ROOM_CLASSES[0], dice_count)
             loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
+        return self._total(loss_global, loss_area, loss_dice, mask.sum())
+
+    def _cell_counts_loss(self, global_logits: Tensor, target_logits: Tensor, cell_counts: Tensor,
+                          query: Tensor, global_rows: Tensor | None) -> dict[str, Tensor]:
+        """`compute_loss` on s x s cells from the cells' pixel counts (`cell_loss_sums`)."""
+        s = self.loss_downsample
+        counts, t_sum, t_mask, supervised = cell_loss_sums(cell_counts, query, self.supervision,
+                                                           self.target_supervision, global_rows)
+        size = (cell_counts.shape[-2] * s, cell_counts.shape[-1] * s)
+        t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
+        dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
+        loss_global, loss_dice = block_bce_dice(cell_logits(global_logits, size, s), counts,
+                                                self.class_weights, ROOM_CLASSES[0], dice_count)
+        loss_area = block_bce(cell_logits(t_logits, size, s), t_sum, t_mask)
+        return self._total(loss_global, loss_area, loss_dice, supervised)
+
+    def _total(self, loss_global: Tensor, loss_area: Tensor, loss_dice: Tensor,
+               supervised: Tensor) -> dict[str, Tensor]:
         loss = self.lambda_global * loss_global + self.lambda_area * loss_area
         if self.lambda_dice > 0.0:
             loss = loss + self.lambda_dice * loss_dice
         return {"loss": loss, "loss_global": loss_global, "loss_area": loss_area, "loss_dice": loss_dice,
-                "supervised_px": mask.sum()}
+                "supervised_px": supervised}

@@ -196,6 +196,39 @@ def _check_state(labels: np.ndarray, explored: np.ndarray) -> None:
         raise ValueError(f"explored must be bool or 0/1 uint8, got {explored.dtype}")
 
 
+@njit(cache=True, nogil=True)
+def _fill_cell_counts(packed, s, out):  # pragma: no cover - compiled
+    """``out`` (2,C,H/s,W/s) float32 (zeroed): per s x s cell, its pixels counted by explored bit and label
+    (labels outside 0..C-1 are not counted)."""
+    h, w = packed.shape
+    classes = out.shape[1]
+    for i in range(h):
+        ci = i // s
+        for j in range(w):
+            v = packed[i, j]
+            label = v & 15
+            if label < classes:
+                out[(v >> 4) & 1, label, ci, j // s] += 1.0
+
+
+def cell_class_counts(packed: np.ndarray, s: int, out: np.ndarray | None = None) -> np.ndarray:
+    """(2, NUM_CLASSES, H/s, W/s) float32 pixel counts of a `pack_state` plane per s x s cell: row 0 the
+    unexplored pixels of each label, row 1 the explored ones. What a loss read on cells needs of the labels
+    and the explored mask (every supervision mask and target of `predictors.loss` is a sum of these
+    counts), without writing either at full resolution. Counts are small integers: exact in float32."""
+    if packed.ndim != 2 or packed.dtype != np.uint8:
+        raise ValueError(f"packed must be (H,W) uint8, got {packed.dtype} {packed.shape}")
+    h, w = packed.shape
+    if s < 1 or h % s or w % s:
+        raise ValueError(f"cell size {s} must be >= 1 and divide the plane's {h}x{w}")
+    if out is None:
+        out = np.zeros((2, sem.NUM_CLASSES, h // s, w // s), np.float32)
+    else:
+        out[...] = 0.0
+    _fill_cell_counts(packed, int(s), out)
+    return out
+
+
 def encode_input(labels: np.ndarray, path: np.ndarray, step: int, explored: np.ndarray,
                  out: np.ndarray | None = None, pool: int = 1) -> np.ndarray:
     """The (14,H,W) float32 input of one episode state (channel table in the module docstring).

@@ -74,7 +74,13 @@ def test_lazy_batch_writes_x_when_read_and_pools_straight_from_the_packed_bytes(
     compact = next(iter(_dm(data_dir, augment=False).val_dataloader()))
     eager = expand_batch(compact)
     lazy = expand_batch(compact, lazy_input=True)
-    assert isinstance(lazy, ExpandedBatch) and "x" not in lazy and "target" not in lazy
+    assert isinstance(lazy, ExpandedBatch) and not {"x", "labels", "explored", "target"} & set(lazy)
+    counts = lazy.cell_counts(4)  # straight from the packed bytes, before labels and explored exist
+    n, h, w = eager["labels"].shape
+    assert "labels" not in lazy and counts.shape == (n, 2, 10, h // 4, w // 4)
+    slow = expand_batch(compact, compiled_on_cpu=False, lazy_input=True).cell_counts(4)  # from the labels
+    assert torch.equal(counts, slow)
+    assert torch.equal(counts.sum(dim=(1, 2)), torch.full_like(counts[:, 0, 0], 16.0))
     for key in ("labels", "explored", "target", "query"):
         assert torch.equal(lazy[key], eager[key]), key
     pooled = lazy.pooled_input(2)

@@ -355,3 +355,43 @@ def test_block_loss_refuses_bad_factors():
     gl, tl, labels, explored, target = _inputs(0, h=12, w=10)
     with pytest.raises(ValueError, match="not divisible"):
         _Loss(loss_downsample=4).compute_loss(gl, tl, labels, explored, target)
+
+
+@pytest.mark.parametrize("mode", ["unexplored", "observed", "all"])
+@pytest.mark.parametrize("target_supervision", ["unobserved", "global_mask"])
+@pytest.mark.parametrize("with_rows", [False, True])
+def test_the_cells_loss_from_packed_counts_equals_the_one_from_labels(mode, target_supervision, with_rows):
+    """The loss on cells from each cell's pixel counts (`encoding.cell_class_counts` of the packed plane,
+    `cell_loss_sums`) is the loss from the labels and the explored mask: every term, bit for bit, and the
+    same gradients."""
+    from semsight_bench import encoding as enc
+
+    g = torch.Generator().manual_seed(7)
+    b, s, h, w = 3, 4, 16, 12
+    coarse_g = torch.randn(b, 10, h // s, w // s, generator=g) * 3
+    coarse_t = torch.randn(b, 1, h // s, w // s, generator=g) * 3
+    _, _, labels, explored, _ = _inputs(11, b=b, h=h, w=w)
+    query = torch.tensor([0, 3, 5])
+    target = (labels == query.view(-1, 1, 1)).float()
+    zeros = np.zeros((h, w), bool)
+    counts = torch.from_numpy(np.stack([enc.cell_class_counts(
+        enc.pack_state(labels[i].numpy().astype(np.uint8), explored[i].numpy(), zeros, zeros), s)
+        for i in range(b)]))
+    rows = torch.tensor([True, False, True]) if with_rows else None
+    loss = _Loss(supervision=mode, target_supervision=target_supervision, lambda_dice=0.7,
+                 class_weights=torch.linspace(0.5, 2.0, 10), loss_downsample=s)
+    results = []
+    for from_counts in (False, True):
+        cg = coarse_g.clone().requires_grad_(True)
+        ct = coarse_t.clone().requires_grad_(True)
+        if from_counts:
+            out = loss.compute_loss(cg, ct, None, None, None, global_rows=rows, cell_counts=counts,
+                                    query=query)
+        else:
+            out = loss.compute_loss(cg, ct, labels, explored, target, global_rows=rows)
+        out["loss"].backward()
+        results.append((out, cg.grad, ct.grad))
+    (ref, rg, rt), (new, ng, nt) = results
+    for key in ("loss", "loss_global", "loss_area", "loss_dice", "supervised_px"):
+        assert torch.equal(new[key], ref[key]), key
+    assert torch.equal(ng, rg) and torch.equal(nt, rt)

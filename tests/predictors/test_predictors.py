@@ -349,6 +349,7 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
     _, _, pooled_loss = model._step(lazy)
     _, _, full_loss = model._step(expand_batch(compact))
     assert "x" not in lazy and torch.equal(pooled_loss["loss"], full_loss["loss"])
+    assert "labels" not in lazy and "explored" not in lazy  # the loss read the cells' counts
     model.tta = True
     model.eval()
     assert model._batch_input(expand_batch(compact, lazy_input=True))[1] == 1  # TTA transforms the full input
