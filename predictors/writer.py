@@ -53,8 +53,9 @@ class PredictionWriter(BasePredictionWriter):
         prob = prediction["target_prob"].float().cpu().numpy()
         x = batch["x"].float().cpu().numpy()
         query = batch["query"].cpu().numpy()
-        explored = (batch["explored"].cpu().numpy().astype(bool) if "explored" in batch else x[:, 3] > 0.5)
-        labels = batch["labels"].cpu().numpy().astype(np.uint8) if "labels" in batch else None
+        explored, labels = _optional(batch, "explored"), _optional(batch, "labels")
+        explored = explored.cpu().numpy().astype(bool) if explored is not None else x[:, 3] > 0.5
+        labels = labels.cpu().numpy().astype(np.uint8) if labels is not None else None
         named = "layout_index" in batch and "frame" in batch
         for i in range(pred.shape[0]):
             q = int(query[i])
@@ -88,3 +89,10 @@ class PredictionWriter(BasePredictionWriter):
         render.write_png(path, render.hstack(panels))
 
 
+def _optional(batch: Any, key: str) -> Any:
+    """``batch[key]``, or None where the batch has no such key (a lazy `ExpandedBatch` writes its labels
+    and explored mask on first access, so ``key in batch`` is not the test)."""
+    try:
+        return batch[key]
+    except KeyError:
+        return None
