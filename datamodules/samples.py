@@ -25,7 +25,6 @@ import torch.nn.functional as F
 
 from datamodules.augment import PACKED_FILL, AugmentConfig, AugmentParams, draw_params, warp_plane
 from datamodules.store import EpisodeStore
-from predictors.loss import block_class_counts
 from semsight_bench import encoding as enc
 from semsight_bench import semantics as sem
 from semsight_bench.sim.replay import ExploredReplay
@@ -103,9 +102,11 @@ class ExpandedBatch(dict):
             for b in range(n):
                 enc.cell_class_counts(pn[b], s, on[b])
             return out
-        labels, explored = self["labels"], self["explored"]
-        return torch.stack([block_class_counts(labels, (explored == bool(e)).float(), s, sem.NUM_CLASSES)
-                            for e in (0, 1)], dim=1)
+        onehot = F.one_hot(self["labels"], sem.NUM_CLASSES).permute(0, 3, 1, 2).float()
+        seen = self["explored"].unsqueeze(1).float()
+        both = torch.stack([onehot * (1.0 - seen), onehot * seen], dim=1).flatten(1, 2)
+        n, h, w = packed.shape  # a mean of at most s*s ones times s*s, rounded: the exact count
+        return (F.avg_pool2d(both, s) * float(s * s)).round_().view(n, 2, sem.NUM_CLASSES, h // s, w // s)
 
     def pooled_input(self, k: int) -> torch.Tensor:
         """``F.avg_pool2d(self["x"], k)``, bit for bit; on the CPU, while ``x`` is not written, straight
