@@ -156,15 +156,21 @@ def _fill_pooled_from_packed(packed, k, out):  # pragma: no cover - compiled
                 out[c, bi, bj] = np.float32(counts[c, bj]) / area
 
 
-def encode_packed_pooled(packed: np.ndarray, k: int, out: np.ndarray | None = None) -> np.ndarray:
-    """The 14-channel input of a `pack_state` plane average-pooled by ``k`` (``F.avg_pool2d(x, k)`` of
-    `encode_packed`, bit for bit), without writing the full-resolution planes: the input of a network
-    that pools its input first, for 1/k**2 of the memory traffic."""
+def _check_blocks(packed: np.ndarray, k: int, what: str) -> tuple[int, int]:
+    """(H, W) of a packed (H,W) uint8 plane whose sides ``k`` divides (``what`` names k in the error)."""
     if packed.ndim != 2 or packed.dtype != np.uint8:
         raise ValueError(f"packed must be (H,W) uint8, got {packed.dtype} {packed.shape}")
     h, w = packed.shape
     if k < 1 or h % k or w % k:
-        raise ValueError(f"pooling {k} must be >= 1 and divide the plane's {h}x{w}")
+        raise ValueError(f"{what} {k} must be >= 1 and divide the plane's {h}x{w}")
+    return h, w
+
+
+def encode_packed_pooled(packed: np.ndarray, k: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The 14-channel input of a `pack_state` plane average-pooled by ``k`` (``F.avg_pool2d(x, k)`` of
+    `encode_packed`, bit for bit), without writing the full-resolution planes: the input of a network
+    that pools its input first, for 1/k**2 of the memory traffic."""
+    h, w = _check_blocks(packed, k, "pooling")
     if out is None:
         out = np.empty((NUM_CHANNELS, h // k, w // k), np.float32)
     _fill_pooled_from_packed(packed, int(k), out)
@@ -216,11 +222,7 @@ def cell_class_counts(packed: np.ndarray, s: int, out: np.ndarray | None = None)
     unexplored pixels of each label, row 1 the explored ones. What a loss read on cells needs of the labels
     and the explored mask (every supervision mask and target of `predictors.loss` is a sum of these
     counts), without writing either at full resolution. Counts are small integers: exact in float32."""
-    if packed.ndim != 2 or packed.dtype != np.uint8:
-        raise ValueError(f"packed must be (H,W) uint8, got {packed.dtype} {packed.shape}")
-    h, w = packed.shape
-    if s < 1 or h % s or w % s:
-        raise ValueError(f"cell size {s} must be >= 1 and divide the plane's {h}x{w}")
+    h, w = _check_blocks(packed, s, "cell size")
     if out is None:
         out = np.zeros((2, sem.NUM_CLASSES, h // s, w // s), np.float32)
     else:
