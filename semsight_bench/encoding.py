@@ -171,8 +171,11 @@ def encode_packed_pooled(packed: np.ndarray, k: int, out: np.ndarray | None = No
     `encode_packed`, bit for bit), without writing the full-resolution planes: the input of a network
     that pools its input first, for 1/k**2 of the memory traffic."""
     h, w = _check_blocks(packed, k, "pooling")
+    shape = (NUM_CHANNELS, h // k, w // k)
     if out is None:
-        out = np.empty((NUM_CHANNELS, h // k, w // k), np.float32)
+        out = np.empty(shape, np.float32)
+    elif out.shape != shape or out.dtype != np.float32 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous {shape} float32 array, got {out.dtype} {out.shape}")
     _fill_pooled_from_packed(packed, int(k), out)
     return out
 
@@ -223,8 +226,11 @@ def cell_class_counts(packed: np.ndarray, s: int, out: np.ndarray | None = None)
     and the explored mask (every supervision mask and target of `predictors.loss` is a sum of these
     counts), without writing either at full resolution. Counts are small integers: exact in float32."""
     h, w = _check_blocks(packed, s, "cell size")
+    shape = (2, sem.NUM_CLASSES, h // s, w // s)
     if out is None:
-        out = np.zeros((2, sem.NUM_CLASSES, h // s, w // s), np.float32)
+        out = np.zeros(shape, np.float32)
+    elif out.shape != shape or out.dtype != np.float32:
+        raise ValueError(f"out must be a {shape} float32 array, got {out.dtype} {out.shape}")
     else:
         out[...] = 0.0
     _fill_cell_counts(packed, int(s), out)

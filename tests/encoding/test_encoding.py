@@ -129,3 +129,15 @@ def test_pooled_encoding_refuses_a_pooling_that_does_not_divide_the_plane():
         enc.encode_packed_pooled(np.zeros((10, 10), np.uint8), 4)
     with pytest.raises(ValueError, match="uint8"):
         enc.encode_packed_pooled(np.zeros((8, 8), np.int32), 2)
+
+
+def test_pooled_encoding_and_cell_counts_refuse_a_wrong_out_buffer():
+    """The compiled writers have no bounds checks: a buffer of the wrong shape is refused before them."""
+    packed = np.zeros((8, 8), np.uint8)
+    with pytest.raises(ValueError, match="out must be"):
+        enc.encode_packed_pooled(packed, 2, np.empty((14, 8, 8), np.float32))
+    with pytest.raises(ValueError, match="out must be"):
+        enc.cell_class_counts(packed, 2, np.empty((2, 10, 8, 8), np.float32))
+    with pytest.raises(ValueError, match="cell size 3"):
+        enc.cell_class_counts(packed, 3)
+    assert enc.cell_class_counts(packed, 2).sum() == 64  # every pixel counted once
