@@ -68,12 +68,8 @@ class _LabelsBatch(ExpandedBatch):
     cell_counts = None
 
 
-def _lazy_with_labels(batch: dict) -> dict:
-    return _LabelsBatch(batch)
-
-
 #: How an iteration gets its batch: already full, or packed and expanded inside the timed iteration
-EXPANSIONS = {"full": lambda b: b, "eager": expand_batch, "labels": _lazy_with_labels,
+EXPANSIONS = {"full": lambda b: b, "eager": expand_batch, "labels": _LabelsBatch,
               "lazy": lambda b: expand_batch(b, lazy_input=True)}
 
 

@@ -287,12 +287,13 @@ class MaskedLossMixin:
         Under ``loss_downsample`` s > 1, ``cell_counts`` (B,2,C,H/s,W/s) and ``query`` (B,) may stand for
         labels, explored and target (`cell_loss_sums`: the same loss, bit for bit).
         """
-        if cell_counts is not None and query is not None and self.loss_downsample > 1:
-            return self._cell_counts_loss(global_logits, target_logits, cell_counts, query, global_rows)
-        mask = supervision_mask(explored, self.supervision)
-        g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
         dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
         t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
+        if cell_counts is not None and query is not None and self.loss_downsample > 1:
+            return self._cell_counts_loss(global_logits, t_logits, dice_count, cell_counts, query,
+                                          global_rows)
+        mask = supervision_mask(explored, self.supervision)
+        g_mask = mask if global_rows is None else mask * global_rows.to(mask.dtype).view(-1, 1, 1)
         if self.target_supervision == "unobserved":
             t_mask = torch.ones_like(mask)
             t_target = target * (~explored.bool()).to(target.dtype)
@@ -315,15 +316,14 @@ class MaskedLossMixin:
             loss_area = masked_weighted_bce(t_logits, t_target.unsqueeze(1), t_mask)
         return self._total(loss_global, loss_area, loss_dice, mask.sum())
 
-    def _cell_counts_loss(self, global_logits: Tensor, target_logits: Tensor, cell_counts: Tensor,
+    def _cell_counts_loss(self, global_logits: Tensor, t_logits: Tensor, dice_count: int, cell_counts: Tensor,
                           query: Tensor, global_rows: Tensor | None) -> dict[str, Tensor]:
-        """`compute_loss` on s x s cells from the cells' pixel counts (`cell_loss_sums`)."""
+        """`compute_loss` on s x s cells from the cells' pixel counts (`cell_loss_sums`); ``t_logits``
+        (B,1,H,W) and ``dice_count`` as `compute_loss` derives them."""
         s = self.loss_downsample
         counts, t_sum, t_mask, supervised = cell_loss_sums(cell_counts, query, self.supervision,
                                                            self.target_supervision, global_rows)
         size = (cell_counts.shape[-2] * s, cell_counts.shape[-1] * s)
-        t_logits = target_logits if target_logits.dim() == 4 else target_logits.unsqueeze(1)
-        dice_count = len(ROOM_CLASSES) if self.lambda_dice > 0.0 else 0
         loss_global, loss_dice = block_bce_dice(cell_logits(global_logits, size, s), counts,
                                                 self.class_weights, ROOM_CLASSES[0], dice_count)
         loss_area = block_bce(cell_logits(t_logits, size, s), t_sum, t_mask)
