@@ -16,9 +16,9 @@ def benchmark_figures(cfg: BenchmarkConfig, data_dir: Path, paths: Any,
     learned = [r for r in results if r.get("train_seconds", 0) > 0]
     # the figures show the first learned run with unexplored supervision, else the first learned one
     main = next((r for r in learned if r.get("supervision") == "unexplored"), learned[0] if learned else None)
-    model = load_predictor(main["checkpoint"], main["model"], device="auto") if main else None
-    logs = {r["name"] + (f" s{r['seed']}" if len(cfg.seeds) > 1 else ""): r["metrics_csv"]
-            for r in learned if Path(r["metrics_csv"]).is_file()}
+    model = load_predictor(paths.resolve(main["checkpoint"]), main["model"], device="auto") if main else None
+    logs = {r["name"] + (f" s{r['seed']}" if len(cfg.seeds) > 1 else ""): paths.resolve(r["metrics_csv"])
+            for r in learned if paths.resolve(r["metrics_csv"]).is_file()}
     samples = {"samples": int(cfg.figures["samples"])} if "samples" in cfg.figures else {}  # else its default
     written = write_figures(paths.figures, data_dir, model, logs,
                             model_name=main["name"] if main else "model", **samples)

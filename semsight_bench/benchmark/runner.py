@@ -88,6 +88,19 @@ class BenchmarkPaths:
     def navigation(self) -> Path:
         return self.out / "navigation"
 
+    def stored(self, path: Path) -> str:
+        """``path`` as a result file stores it: relative to the output folder when inside it (the folder can
+        be moved, and is read from any working directory), else as it is."""
+        try:
+            return str(path.resolve().relative_to(self.out.resolve()))
+        except ValueError:
+            return str(path)
+
+    def resolve(self, stored: str) -> Path:
+        """A path a result file stores (`stored`), as a path from the working directory."""
+        path = Path(stored)
+        return path if path.is_absolute() else self.out / path
+
     @property
     def figures(self) -> Path:
         return self.out / "figures"
@@ -213,7 +226,7 @@ def reusable_val_scores(result: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in result.items() if k.startswith("val_")}
 
 
-def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: str, model_class: str,
+def _score_checkpoint(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path, checkpoint: Path, model_class: str,
                       root: Path, reused: dict[str, Any]) -> dict[str, Any]:
     """`evaluate` a saved checkpoint of ``run`` on the dataset in ``data_dir`` (no retraining); with
     ``reused`` validation scores (`reusable_val_scores`), only the test split is read and they are kept.
@@ -244,12 +257,12 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
             if evaluation_complete(old, cfg.test):
                 _say(f"{run.run_id}: finished earlier, reusing {result_path}")
                 return old
-            if Path(str(old.get("checkpoint", ""))).is_file():
+            if "checkpoint" in old and paths.resolve(old["checkpoint"]).is_file():
                 reused = reusable_val_scores(old)  # a selection run's: only the test split is missing
                 _say(f"{run.run_id}: trained earlier, " + ("scoring its test split (its validation scores "
                      "reused)" if reused else "scoring it again (its result predates the metrics)"))
                 result = {**{k: old[k] for k in RESULT_META_KEYS if k in old}, **choice.to_dict(),
-                          **_score_checkpoint(run, cfg, data_dir, old["checkpoint"],
+                          **_score_checkpoint(run, cfg, data_dir, paths.resolve(old["checkpoint"]),
                                               old.get("model", run.model_class), run_dir, reused)}
                 _write_json(result_path, result)
                 return result
@@ -294,8 +307,8 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
               "supervision": getattr(model, "supervision", run.init_args.get("supervision")),
               "train_seconds": train_seconds if learned else 0.0,
               **choice.to_dict(), "machine": machine_precision.detect_machine().describe(),
-              "checkpoint": str(final), "fingerprint": fingerprint,
-              "metrics_csv": str(run_dir / "logs" / "metrics.csv"), **scores}
+              "checkpoint": paths.stored(final), "fingerprint": fingerprint,
+              "metrics_csv": paths.stored(run_dir / "logs" / "metrics.csv"), **scores}
     _write_json(result_path, result)
     return result
 
@@ -320,7 +333,8 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
     splits = "test split (validation scores reused)" if reused else \
         "validation split" + (" and test split" if cfg.test else "")
     _say(f"{run.run_id}: scoring on the {test_name} {splits} (trained on {run.train_data})")
-    scores = _score_checkpoint(run, cfg, test_dir, result["checkpoint"], result["model"], paths.run_dir(run),
+    scores = _score_checkpoint(run, cfg, test_dir, paths.resolve(result["checkpoint"]), result["model"],
+                               paths.run_dir(run),
                                reused)
     row = {"name": name, "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
@@ -389,7 +403,7 @@ def navigate(cfg: BenchmarkConfig, data_dir: Path, paths: BenchmarkPaths,
             _say(f"navigation: {nav['episodes']} episodes, policies {','.join(policies)}"
                  + (f", predictor {pred}, P_q from its {pq_source} head" if pred else "")
                  + (", P_q = true target mask" if pq_source == "truth" else ""))
-            model = load_predictor(run["checkpoint"], run["model"], data_dir) \
+            model = load_predictor(paths.resolve(run["checkpoint"]), run["model"], data_dir) \
                 if run and "semsight" in policies and pq_source != "truth" else None
             meta = {"ckpt": run["checkpoint"], "model": run["model"]} if run else {}
             run_navigation(data_dir, nav["split"], config, model, first_out, out, meta)

@@ -47,11 +47,13 @@ def test_benchmark_end_to_end_and_resume(tmp_path, monkeypatch, capsys):
         return real(run, *a, **k)
 
     monkeypatch.setattr(runner, "train_and_test", crash_in_second)
-    assert main(["benchmark", "--config", str(cfg_path), "--out", str(out)]) == 130
+    monkeypatch.chdir(tmp_path)  # an --out relative to the working directory
+    assert main(["benchmark", "--config", str(cfg_path), "--out", "out"]) == 130
     first = json.loads((out / "runs/PSPNet-seed0/result.json").read_text())
+    assert first["checkpoint"] == "runs/PSPNet-seed0/checkpoints/final.ckpt"  # relative to the folder
     monkeypatch.setattr(runner, "train_and_test", real)
     capsys.readouterr()
-    assert main(["benchmark", "--config", str(cfg_path), "--out", str(out)]) == 0
+    assert main(["benchmark", "--config", str(cfg_path), "--out", "out"]) == 0
     log = capsys.readouterr().out
     assert "PSPNet-seed0: finished earlier" in log and "ObservedOnly-seed0: training" in log
     assert json.loads((out / "runs/PSPNet-seed0/result.json").read_text()) == first  # not retrained
@@ -75,6 +77,8 @@ def test_benchmark_end_to_end_and_resume(tmp_path, monkeypatch, capsys):
     ckpt = (out / "runs/PSPNet-seed0/checkpoints/final.ckpt").read_bytes()
     stale = {k: v for k, v in first.items() if not k.startswith("val_")}
     (out / "runs/PSPNet-seed0/result.json").write_text(json.dumps(stale))
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")  # the stored paths resolve against the folder, not here
     capsys.readouterr()
     assert main(["benchmark", "--config", str(cfg_path), "--out", str(out)]) == 0
     log = capsys.readouterr().out
