@@ -7,9 +7,12 @@ except through the room-graph metric, which sees the predicted rooms), on the va
 small quick-config dataset generated into a temporary folder (the robot frame, 512 px; or ``--data DIR``),
 expanded to the network input as the datamodule does after transfer (the expansion is timed on its own
 row). The variants alternate ``--repeats`` times; the table gives ms per frame and the speed-up.
-A second table times the copy of the observed map that the three non-learned baselines score with
-(`predictors.copy_observed.observed_logits`: one comparison and one select) against the arithmetic
-one-hot it replaced (``(2 * onehot - 1) * L``, the naive form; the same values, bit for bit). A third
+A second table times the three non-learned baselines' pass over a batch, its expansion included: the
+observed map copied from the expanded 14-plane input through an arithmetic one-hot (``(2 * onehot - 1) *
+L``, the naive form), and each baseline's net from that input (``forward``) against the same net given the
+observed classes straight from the packed bytes (``forward_observed``, what the scoring does; the same
+logits, bit for bit, tested). A third
+timesA third
 times the network's pooled input (``input_downsample``) written straight from the packed bytes
 (`datamodules.samples.ExpandedBatch.pooled_input`) against the expansion to 14 full-resolution planes
 and their average pooling (the same values, bit for bit).
@@ -23,6 +26,7 @@ import argparse
 import itertools
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -31,8 +35,7 @@ from harness import Table, Timing, header, quick_recipe, recipe_text, set_thread
 
 from datamodules import ExplorationDataModule
 from datamodules.samples import expand_batch
-from predictors import PSPNet
-from predictors.copy_observed import observed_logits
+from predictors import CopyObserved, FrequencyPrior, LayoutPrior, PSPNet
 from semsight_bench.dataset.generate import GenerateConfig, generate_dataset
 from semsight_bench.encoding import CH_SEMANTIC
 from semsight_bench.semantics import OUTSIDE
@@ -53,11 +56,31 @@ def time_scoring(model: PSPNet, batches: list[dict], eval_loss: bool, pool_first
 
 
 def naive_observed_logits(x: torch.Tensor, logit: float) -> torch.Tensor:
-    """The observed map's logits through an arithmetic one-hot: `observed_logits`' values, in more passes."""
+    """The observed map's logits through an arithmetic one-hot: CopyObserved's values, in more passes."""
     local = (x[:, CH_SEMANTIC:] > 0.5).to(x.dtype)
     none_seen = local.sum(dim=1) == 0
     local[:, OUTSIDE] = torch.where(none_seen, torch.ones_like(local[:, OUTSIDE]), local[:, OUTSIDE])
     return (2.0 * local - 1.0) * logit
+
+
+def baseline_passes(data: Path) -> dict[str, Callable[[dict], object]]:
+    """Each way of scoring a compact batch with a baseline, expansion included (the three fitted on the
+    train split of ``data``)."""
+    dm = ExplorationDataModule(str(data), batch_size=8, num_workers=0, augment=False)
+    dm.setup("fit")
+    models = [CopyObserved(), FrequencyPrior(), LayoutPrior()]
+    for model in models[1:]:
+        model.fit_baseline(dm)
+    logit = models[0].net.logit
+    passes = {"CopyObserved, arithmetic one-hot of the expanded input (naive)":
+              lambda c: naive_observed_logits(ExplorationDataModule.expand(c)["x"], logit)}
+    for model in models:
+        name = type(model).__name__
+        passes[f"{name}, net on the expanded input (forward)"] = \
+            lambda c, m=model: m(ExplorationDataModule.expand(c)["x"], c["query"])
+        passes[f"{name}, observed classes from the packed bytes (forward_observed)"] = \
+            lambda c, m=model: m._forward_batch(expand_batch(c, lazy_input=True))
+    return passes
 
 
 def expand_then_pool(compact: dict, k: int) -> torch.Tensor:
@@ -114,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             generate_dataset(GenerateConfig(layouts=4, layouts_per_shard=4, splits=(0.25, 0.5, 0.25),
                                             procedural={"preset": "lifull"}), data, progress=False)
         compact = validation_batches(data, args.batch, 2)
+        passes = baseline_passes(data)
     batches = [ExplorationDataModule.expand(b) for b in compact]
     size = batches[0]["x"].shape[-1]
     torch.manual_seed(0)
@@ -146,14 +170,12 @@ def main(argv: list[str] | None = None) -> int:
                      units=args.batch)
     table.print()
     print_against_first(f"the network's input, pooled by input_downsample {k}", pooled_inputs, args.batch)
-    x = batches[0]["x"]
-    copies = {"arithmetic one-hot (2 * onehot - 1) * L (naive)": naive_observed_logits,
-              "compare + select (observed_logits)": observed_logits}
-    copy_runs: dict[str, list[Timing]] = {name: [] for name in copies}
-    for _ in range(args.repeats):
-        for name, fn in copies.items():
-            copy_runs[name].append(time_call(lambda fn=fn: fn(x, 4.6), repeats=args.batches))
-    print_against_first("baselines' copy of the observed map", copy_runs, args.batch)
+    with torch.no_grad():
+        pass_runs: dict[str, list[Timing]] = {name: [] for name in passes}
+        for _ in range(args.repeats):
+            for name, fn in passes.items():
+                pass_runs[name].append(time_call(lambda fn=fn: fn(next(cycle)), repeats=args.batches))
+    print_against_first("the baselines' pass over a batch, its expansion included", pass_runs, args.batch)
     return 0
 
 

@@ -30,9 +30,10 @@ from torch import Tensor, nn
 from predictors.kernels import LOSS_KERNELS, check_kernel, loss_kernel
 from predictors.loss import MaskedLossMixin, Supervision, TargetSupervision
 from predictors.tta import dihedral_average
+from semsight_bench.encoding import LABEL_MASK
 from semsight_bench.errors import UserError
 from semsight_bench.lightning.foresight_metrics import ForesightMetrics
-from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES
+from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
 
 #: Lightning's instantiator for hyperparameters that carry ``_class_path`` (what LightningCLI writes).
 CLI_INSTANTIATOR = "lightning.pytorch.cli.instantiate_module"
@@ -388,6 +389,23 @@ class NonLearnedPredictor(ForesightPredictor):
         if self.needs_fitting:
             raise NotImplementedError(f"{type(self).__name__}: needs_fitting is set but fit_baseline is not "
                                       "implemented")
+
+    def _forward_batch(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """A net with ``forward_observed`` (it reads only each pixel's observed class and the explored mask)
+        is given those two maps straight from a batch's packed bytes while its input ``x`` is not written
+        (the datamodule's lazy batch): the same logits, without the 14 full-resolution planes that most of
+        scoring a baseline's 512 px frame went to. Else, and under test-time augmentation or an overridden
+        ``forward``, the input as for any predictor."""
+        if "packed" not in batch or "x" in batch or not hasattr(self.net, "forward_observed") \
+                or self.tta or type(self).forward is not ForesightPredictor.forward:
+            return super()._forward_batch(batch)
+        explored = batch["explored"]  # the metrics read it too: the lazy batch writes it once
+        observed = torch.where(explored, batch["packed"] & LABEL_MASK, OUTSIDE).to(torch.uint8)
+        out = self.net.forward_observed(observed, explored, batch["query"])
+        if not self._outputs_checked:
+            check_net_outputs(type(self).__name__, observed, out, tuple(observed.shape[-2:]))
+            self._outputs_checked = True
+        return out
 
     def setup(self, stage: str) -> None:
         """Fit an unfitted baseline from the trainer's datamodule (not when a checkpoint restores it)."""

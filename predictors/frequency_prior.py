@@ -22,8 +22,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_one_hot
-from semsight_bench.encoding import CH_EXPLORED
+from predictors.copy_observed import observed_one_hot, observed_state
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES
 
@@ -81,21 +80,26 @@ class FrequencyPriorNet(nn.Module):
         return n
 
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
+        return global_logits.to(x.dtype), target_logits.to(x.dtype)
+
+    def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        """The float32 logits from the observed class map and the explored mask (`observed_state`)."""
         if int(self.num_maps) == 0:
             raise UserError("FrequencyPrior: prior not estimated; run fit/validate/test with a datamodule "
                             "that has iter_train_labels(), call fit_prior(), or load a checkpoint")
-        h, w = x.shape[-2:]
-        prior = self.prior.to(x.dtype)[None]
+        h, w = observed.shape[-2:]
+        prior = self.prior.float()[None]
         if prior.shape[-2:] != (h, w):
             prior = F.interpolate(prior, size=(h, w), mode="bilinear", align_corners=False)
         p = prior.clamp(1e-6, 1 - 1e-6)  # one map for the batch: its logit is computed once, then expanded
-        global_logits = (torch.log(p) - torch.log1p(-p)).expand(x.shape[0], -1, -1, -1)
+        global_logits = (torch.log(p) - torch.log1p(-p)).expand(observed.shape[0], -1, -1, -1)
         if self.keep_observed:  # explored pixels copy the observed map (`observed_logits`' values), in one
             # canvas-sized write and one in-place fill instead of two canvas-sized writes
-            explored = x[:, CH_EXPLORED : CH_EXPLORED + 1] > 0.5
-            local = observed_one_hot(x) & explored
-            global_logits = torch.where(explored, x.new_tensor(-self.observed_logit), global_logits)
-            global_logits.masked_fill_(local, self.observed_logit)
+            explored = explored.unsqueeze(1)
+            global_logits = torch.where(explored, torch.tensor(-self.observed_logit, dtype=torch.float32),
+                                        global_logits)
+            global_logits.masked_fill_(observed_one_hot(observed) & explored, self.observed_logit)
         else:
             global_logits = global_logits.contiguous()  # its own memory per sample, as the batch expects
         q = query.long().view(-1, 1, 1, 1).expand(-1, 1, h, w)

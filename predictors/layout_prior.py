@@ -32,6 +32,7 @@ import torch
 from torch import Tensor, nn
 
 from predictors.base import NonLearnedPredictor
+from predictors.copy_observed import observed_state
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
@@ -59,14 +60,18 @@ def _footprint_state(building: np.ndarray) -> np.ndarray:
 
 
 def layout_features(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(cell (H,W) int64 in [0, NUM_CELLS), explored (H,W) bool, observed class (H,W) uint8) of one input.
-
-    ``x`` is a (14,H,W) input; only channels 3 (explored) and 4-13 (observed one-hot) are read.
-    Explored pixels get the cell of distance 0, which the tables never use.
-    """
+    """(cell (H,W) int64 in [0, NUM_CELLS), explored (H,W) bool, observed class (H,W) uint8) of one
+    (14,H,W) input; only channels 3 (explored) and 4-13 (observed one-hot) are read (`layout_cells`)."""
     explored = x[enc.CH_EXPLORED] > 0.5
     sem_planes = x[enc.CH_SEMANTIC : enc.CH_SEMANTIC + NUM_CLASSES] > 0.5
     observed = np.where(sem_planes.any(axis=0), sem_planes.argmax(axis=0), OUTSIDE).astype(np.uint8)
+    return layout_cells(observed, explored), explored, observed
+
+
+def layout_cells(observed: np.ndarray, explored: np.ndarray) -> np.ndarray:
+    """(H,W) int64 cell in [0, NUM_CELLS) of each pixel of one observed class map (``outside`` where
+    unexplored) and its explored mask. Explored pixels get the cell of distance 0, which the tables never
+    use."""
     h, w = explored.shape
     if not explored.any():
         nearest = np.full((h, w), NUM_CLASSES, np.int64)
@@ -79,8 +84,7 @@ def layout_features(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nearest = lut[lab]
         dist_bin = np.searchsorted(np.asarray(DISTANCE_EDGES, np.float32), dist, side="left").astype(np.int64)
     footprint = _footprint_state(explored & (observed != OUTSIDE)).astype(np.int64)
-    cell = (nearest * NUM_DISTANCE_BINS + dist_bin) * NUM_FOOTPRINT + footprint
-    return cell, explored, observed
+    return (nearest * NUM_DISTANCE_BINS + dist_bin) * NUM_FOOTPRINT + footprint
 
 
 class LayoutPriorNet(nn.Module):
@@ -147,6 +151,11 @@ class LayoutPriorNet(nn.Module):
         return (self.target_positive + a * prior) / (self.target_total + a)
 
     def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
+        return global_logits.to(x.dtype), target_logits.to(x.dtype)
+
+    def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        """The float32 logits from the observed class map and the explored mask (`observed_state`)."""
         if int(self.num_samples) == 0:
             raise UserError("LayoutPrior: tables not fitted; run fit_baseline(datamodule), call "
                             "fit_samples(), or load a checkpoint")
@@ -162,18 +171,17 @@ class LayoutPriorNet(nn.Module):
         class_table = torch.cat([logit_class, copy_rows])
         target_table = torch.cat([logit_target, torch.full((NUM_ROOM_CLASSES, 2, NUM_CLASSES),
                                                            EXPLORED_TARGET_LOGIT)], dim=2)
-        xs = x.detach().float().cpu().numpy()
+        obs, exs = observed.detach().cpu().numpy(), explored.detach().cpu().numpy()
         qs = query.detach().long().cpu().numpy().reshape(-1)
         cells, seen_q = [], []
-        for i in range(xs.shape[0]):
-            cell, ex, observed = layout_features(xs[i])
-            cells.append(np.where(ex, NUM_CELLS + observed.astype(np.int64), cell))
-            seen_q.append(bool(np.any(observed[ex] == qs[i])))
+        for o, ex, q in zip(obs, exs, qs, strict=True):
+            cells.append(np.where(ex, NUM_CELLS + o.astype(np.int64), layout_cells(o, ex)))
+            seen_q.append(bool(np.any(o[ex] == q)))
         cell_t = torch.from_numpy(np.stack(cells))  # (B,H,W)
         global_logits = class_table[cell_t].permute(0, 3, 1, 2)  # (B,C,H,W), channels-last in memory
         q_t, s_t = torch.from_numpy(qs), torch.tensor(seen_q, dtype=torch.long)
         target = target_table[q_t.view(-1, 1, 1), s_t.view(-1, 1, 1), cell_t].unsqueeze(1)
-        return global_logits.to(x.device, x.dtype), target.to(x.device, x.dtype)
+        return global_logits.to(observed.device), target.to(observed.device)
 
 
 class LayoutPrior(NonLearnedPredictor):

@@ -60,6 +60,18 @@ def synthetic_batch(n: int = 4, size: int = 64, seed: int = 0) -> dict[str, torc
     }
 
 
+def compact_of(full: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The compact (packed-byte) batch a loader gives for the full batch ``full`` (`synthetic_batch`)."""
+    from semsight_bench import encoding as enc
+
+    x = full["x"].numpy() > 0.5
+    packed = torch.from_numpy(np.stack([
+        enc.pack_state(full["labels"][i].numpy().astype(np.uint8), full["explored"][i].numpy(),
+                       x[i, enc.CH_ROBOT], x[i, enc.CH_TRAJECTORY]) for i in range(x.shape[0])]))
+    return {"packed": packed, "query": full["query"], "layout_index": full["layout_index"],
+            "frame": full["frame"]}
+
+
 class _DictDataset(Dataset):
     def __init__(self, batch: dict[str, torch.Tensor]) -> None:
         self.batch = batch

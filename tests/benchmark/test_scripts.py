@@ -74,8 +74,8 @@ def test_scoring_benchmark_compares_every_row(navigation_dataset, capsys):
             "--threads", "1"]
     assert _load("bench_score").main(argv) == 0
     out = capsys.readouterr().out
-    copy_rows = _check_report(out, every_row_compared=True)  # the baselines' copy: naive form, then ours
-    assert len(copy_rows) == 2
+    baseline_rows = _check_report(out, every_row_compared=True)  # the naive copy, then each baseline twice
+    assert len(baseline_rows) == 7
     compared = [rows for head, rows in _tables(out) if head[-1].startswith("speed-up")]
     step_rows, pooled_rows, _ = compared
     assert len(step_rows) == 5 and sum(1 for r in step_rows if r[-1].strip()) == 4  # expansion stands alone

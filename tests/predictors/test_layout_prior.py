@@ -10,7 +10,7 @@ import predictors
 from datamodules import ExplorationDataModule
 from datamodules.synthetic import write_synthetic_dataset
 from predictors import CopyObserved, LayoutPrior
-from predictors.copy_observed import observed_logits
+from predictors.copy_observed import observed_logits, observed_state
 from predictors.layout_prior import EXPLORED_TARGET_LOGIT, NUM_CELLS, layout_features
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
@@ -98,7 +98,8 @@ def test_explored_pixels_copy_observed_and_target_is_zero_there(fitted, data_dir
     assert g.shape == (8, NUM_CLASSES, 64, 64) and t.shape == (8, 1, 64, 64)
     assert torch.equal(g.argmax(1)[ex], batch["labels"][ex])
     on_explored = ex.unsqueeze(1).expand_as(g)  # CopyObserved's logits there, value for value
-    assert torch.equal(g[on_explored], observed_logits(batch["x"], fitted.net.observed_logit)[on_explored])
+    copied = observed_logits(observed_state(batch["x"])[0], fitted.net.observed_logit)
+    assert torch.equal(g[on_explored], copied[on_explored])
     assert torch.all(t[:, 0][ex] == EXPLORED_TARGET_LOGIT)
     assert torch.sigmoid(t[:, 0][ex]).max() < 1e-6
     p = torch.sigmoid(t[:, 0][~ex])

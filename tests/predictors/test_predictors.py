@@ -12,7 +12,7 @@ import predictors
 from predictors import CopyObserved, FrequencyPrior, ObservedOnly, PSPNet, UNet
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, OUTSIDE
-from tests.helpers import TINY_PSP, SyntheticDataModule, synthetic_batch
+from tests.helpers import TINY_PSP, SyntheticDataModule, compact_of, synthetic_batch
 
 TINY_UNET = {"encoder_name": "resnet18", "encoder_depth": 3}
 
@@ -275,23 +275,49 @@ def test_all_queries_supervises_every_present_room_class():
     losses["loss"].backward()
 
 
-@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_observed_logits_equal_the_arithmetic_one_hot(dtype):
-    """The baselines' copy of the observed map: +L on each pixel's observed class (outside where nothing
-    was observed), -L elsewhere — bit for bit what (2 * onehot - 1) * L gives, in the input's dtype."""
-    from predictors.copy_observed import observed_logits
+def test_observed_state_and_logits_copy_the_input_planes():
+    """The baselines' view of an input: each pixel's observed class (outside where nothing was observed)
+    and the explored mask; its copy is +L on that class and -L elsewhere — bit for bit what (2 * onehot -
+    1) * L of the input planes gives."""
+    from predictors.copy_observed import observed_logits, observed_state
 
-    gen = torch.Generator().manual_seed(0)
-    x = (torch.rand(3, 14, 19, 23, generator=gen) > 0.6).to(dtype)
-    x[:, 4:] *= (torch.rand(3, 10, 19, 23, generator=gen) > 0.5).to(dtype)
+    batch = synthetic_batch(3, 32)
+    x, explored = batch["x"], batch["explored"]
+    observed, got_explored = observed_state(x)
+    assert observed.dtype == torch.uint8 and torch.equal(got_explored, explored)
+    assert torch.equal(observed, torch.where(explored, batch["labels"], OUTSIDE).to(torch.uint8))
     logit = math.log(0.99 / 0.01)
-    onehot = (x[:, 4:] > 0.5).to(dtype)
-    onehot[:, OUTSIDE] = torch.where(onehot.sum(dim=1) == 0, 1.0, onehot[:, OUTSIDE]).to(dtype)
-    got = observed_logits(x, logit)
-    assert got.dtype == dtype and torch.equal(got, (2.0 * onehot - 1.0) * logit)
-    nothing_seen = (x[:, 4:] <= 0.5).all(dim=1)
-    assert nothing_seen.any() and (got[:, OUTSIDE] > 0)[nothing_seen].all()
-    assert ((got > 0).sum(dim=1) == 1)[nothing_seen].all()
+    onehot = (x[:, 4:] > 0.5).float()
+    onehot[:, OUTSIDE] = torch.where(onehot.sum(dim=1) == 0, 1.0, onehot[:, OUTSIDE])
+    got = observed_logits(observed, logit)
+    assert got.dtype == torch.float32 and torch.equal(got, (2.0 * onehot - 1.0) * logit)
+
+
+@pytest.mark.parametrize("name", ["CopyObserved", "FrequencyPrior", "LayoutPrior"])
+def test_baselines_read_the_packed_bytes_instead_of_the_input(name):
+    """A baseline given a lazy batch reads each pixel's observed class straight from the packed bytes
+    (``forward_observed``; the input planes are never written): the logits of its net on the input, bit for
+    bit; under test-time augmentation it takes the input."""
+    from datamodules.samples import expand_batch
+
+    full = synthetic_batch(4, 64)
+    model = getattr(predictors, name)().eval()
+    if name == "FrequencyPrior":
+        model.fit_prior(full["labels"].numpy().astype(np.uint8))
+    elif name == "LayoutPrior":
+        model.fit_samples(zip(full["x"].numpy(), full["labels"].numpy(), strict=True))
+    compact = compact_of(full)
+    with torch.no_grad():
+        lazy = expand_batch(compact, lazy_input=True)
+        from_packed = model._forward_batch(lazy)
+        assert "x" not in lazy
+        from_input = model(full["x"], full["query"])
+        model.tta = True
+        lazy = expand_batch(compact, lazy_input=True)
+        model._forward_batch(lazy)
+        assert "x" in lazy
+    for a, b in zip(from_packed, from_input, strict=True):
+        assert a.dtype == b.dtype == torch.float32 and torch.equal(a, b)
 
 
 def test_loss_on_cells_in_training_and_full_logits_elsewhere():
@@ -323,15 +349,8 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
     """A net that pools its input first reads `ExpandedBatch.pooled_input` (never writing the full-size
     planes): the same logits in evaluation and the same loss on cells in training, bit for bit."""
     from datamodules.samples import expand_batch
-    from semsight_bench import encoding as enc
 
-    full = synthetic_batch(2, 64)
-    x = full["x"].numpy() > 0.5
-    packed = torch.from_numpy(np.stack([
-        enc.pack_state(full["labels"][i].numpy().astype(np.uint8), full["explored"][i].numpy(),
-                       x[i, enc.CH_ROBOT], x[i, enc.CH_TRAJECTORY]) for i in range(2)]))
-    compact = {"packed": packed, "query": full["query"], "layout_index": torch.arange(2),
-               "frame": torch.zeros(2)}
+    compact = compact_of(synthetic_batch(2, 64))
     torch.manual_seed(0)
     model = PSPNet(**{**TINY_PSP, "psp_dropout": 0.0}, input_downsample=2, loss_downsample=4,
                    channels_last=True)
@@ -364,17 +383,17 @@ def test_a_batch_that_pools_its_input_gives_the_logits_and_loss_of_the_full_inpu
 
 def test_frequency_prior_copies_explored_pixels_as_observed_logits_do():
     """One select and one in-place fill give `observed_logits`' values on explored pixels and the prior's
-    elsewhere, also for planes that are not one-hot."""
-    from predictors.copy_observed import observed_logits
+    elsewhere."""
+    from predictors.copy_observed import observed_logits, observed_state
 
     torch.manual_seed(0)
-    x = torch.rand(3, 14, 16, 16).round()
+    x = synthetic_batch(3, 16)["x"]
     model = FrequencyPrior()
     model.net.resize_buffer((NUM_CLASSES, 16, 16))
     model.net.prior.copy_(torch.rand(NUM_CLASSES, 16, 16) * 0.8 + 0.1)
     model.net.num_maps.fill_(1)
     g, _ = model.net(x, torch.tensor([0, 1, 2]))
     prior = model.net.prior.clamp(1e-6, 1 - 1e-6)
-    expected = torch.where(x[:, 3:4] > 0.5, observed_logits(x, model.net.observed_logit),
+    expected = torch.where(x[:, 3:4] > 0.5, observed_logits(observed_state(x)[0], model.net.observed_logit),
                            (torch.log(prior) - torch.log1p(-prior))[None])
     assert torch.equal(g, expected)
