@@ -47,16 +47,25 @@ def observed_logits(observed: Tensor, logit: float) -> Tensor:
                        torch.tensor(-logit, dtype=torch.float32))
 
 
-class CopyObservedNet(nn.Module):
+class ObservedMapNet(nn.Module):
+    """Base of a baseline's net that reads only the observed class map and the explored mask of its input:
+    subclasses implement ``forward_observed(observed, explored, query)`` (float32 logits), which the
+    predictor also calls with the two maps straight from a batch's packed bytes."""
+
+    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
+        return global_logits.to(x.dtype), target_logits.to(x.dtype)
+
+    def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
+        raise NotImplementedError
+
+
+class CopyObservedNet(ObservedMapNet):
     """Rule network of CopyObserved (no parameters)."""
 
     def __init__(self, confidence: float = 0.99) -> None:
         super().__init__()
         self.logit = math.log(confidence / (1.0 - confidence))
-
-    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
-        return global_logits.to(x.dtype), target_logits.to(x.dtype)
 
     def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """The logits from the observed class map alone (`observed_state`; ``explored`` is not needed)."""

@@ -19,15 +19,15 @@ from typing import Any
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import Tensor, nn
+from torch import Tensor
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_one_hot, observed_state
+from predictors.copy_observed import ObservedMapNet, observed_one_hot
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES
 
 
-class FrequencyPriorNet(nn.Module):
+class FrequencyPriorNet(ObservedMapNet):
     """Holds the prior (buffer ``prior`` (C,S,S), ``num_maps``) and maps (x, q) to its logits."""
 
     def __init__(self, prior_size: int | None = None, keep_observed: bool = True,
@@ -78,10 +78,6 @@ class FrequencyPriorNet(nn.Module):
         self.prior.copy_(torch.from_numpy(prior.astype(np.float32)))
         self.num_maps.fill_(n)
         return n
-
-    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
-        return global_logits.to(x.dtype), target_logits.to(x.dtype)
 
     def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """The float32 logits from the observed class map and the explored mask (`observed_state`)."""

@@ -29,10 +29,10 @@ from typing import Any, ClassVar
 import cv2
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from predictors.base import NonLearnedPredictor
-from predictors.copy_observed import observed_state
+from predictors.copy_observed import ObservedMapNet
 from semsight_bench import encoding as enc
 from semsight_bench.errors import UserError
 from semsight_bench.semantics import NUM_CLASSES, NUM_ROOM_CLASSES, OUTSIDE
@@ -87,7 +87,7 @@ def layout_cells(observed: np.ndarray, explored: np.ndarray) -> np.ndarray:
     return (nearest * NUM_DISTANCE_BINS + dist_bin) * NUM_FOOTPRINT + footprint
 
 
-class LayoutPriorNet(nn.Module):
+class LayoutPriorNet(ObservedMapNet):
     """Count tables (buffers) and the rule mapping (x, q) to logits."""
 
     def __init__(self, smoothing: float = 10.0, confidence: float = 0.99) -> None:
@@ -149,10 +149,6 @@ class LayoutPriorNet(nn.Module):
         a = self.smoothing
         prior = p_class[:, :NUM_ROOM_CLASSES].T.unsqueeze(1)  # (6, 1, cells)
         return (self.target_positive + a * prior) / (self.target_total + a)
-
-    def forward(self, x: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
-        global_logits, target_logits = self.forward_observed(*observed_state(x), query)
-        return global_logits.to(x.dtype), target_logits.to(x.dtype)
 
     def forward_observed(self, observed: Tensor, explored: Tensor, query: Tensor) -> tuple[Tensor, Tensor]:
         """The float32 logits from the observed class map and the explored mask (`observed_state`)."""
