@@ -439,11 +439,15 @@ def _mapping(value: Any, message: str) -> dict[Any, Any]:
 
 
 def _checked(where: str, make: Callable[[], Any]) -> Any:
-    """``make()``, with a UserError or TypeError it raises re-raised as one line prefixed by ``where``."""
+    """``make()``, with a UserError or TypeError it raises re-raised as one line prefixed by ``where`` (a
+    message that names the section itself, ``frame.kind: ...`` under ``data.frame``, is named once)."""
     try:
         return make()
     except (UserError, TypeError) as exc:
-        raise UserError(f"{where}: {exc}") from None
+        msg, last = str(exc), where.rsplit(".", 1)[-1]
+        if msg.startswith(f"{last}.") or msg.startswith(f"{last}: "):
+            raise UserError(f"{where}{msg[len(last):]}") from None
+        raise UserError(f"{where}: {msg}") from None
 
 
 def _fill(section: dict[str, Any], defaults: dict[str, Any]) -> None:
