@@ -75,6 +75,11 @@ NAV_PQ_SOURCES = ("target", "global", "truth")
 FIG_KEYS = {"samples", "enabled"}
 
 
+#: The trainer keys that can change the scores of a run that is not trained (its device, precision and
+#: test-split limit); the schedule, logging and monitoring keys cannot.
+SCORING_KEYS = ("accelerator", "devices", "precision", "limit_test_batches", "deterministic")
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One trained (or fitted) predictor of the benchmark: a model entry x supervision x seed."""
@@ -96,10 +101,16 @@ class RunSpec:
         """The benchmark's trainer section with this model's overrides applied."""
         return {**base, **self.trainer}
 
-    def fingerprint(self, trainer: dict[str, Any], datamodule: dict[str, Any], data_id: str) -> str:
-        """Hash of everything that determines this run's result (used to decide reuse on rerun)."""
+    def fingerprint(self, trainer: dict[str, Any], datamodule: dict[str, Any], data_id: str,
+                    learned: bool = True) -> str:
+        """Hash of everything that determines this run's result (used to decide reuse on rerun); a run that
+        is not trained (``learned`` false) keeps only the trainer keys its scoring reads (`SCORING_KEYS`),
+        so a changed schedule re-trains the learned models and reuses the baselines."""
+        trainer = self.trainer_config(trainer)
+        if not learned:
+            trainer = {k: v for k, v in trainer.items() if k in SCORING_KEYS}
         blob = json.dumps({"model": self.model_class, "init": self.init_args, "seed": self.seed,
-                           "train": self.train, "trainer": self.trainer_config(trainer), "dm": datamodule,
+                           "train": self.train, "trainer": trainer, "dm": datamodule,
                            "data": data_id}, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -249,7 +249,9 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     trainer_cfg, choice = resolve_trainer(run.trainer_config(cfg.trainer))
     # the resolved precision, not "auto", over both the trainer section and the run's own override
     resolved_run = dataclasses.replace(run, trainer={**run.trainer, "precision": choice.value})
-    fingerprint = resolved_run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()))
+    cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class_path")
+    learned = bool(getattr(cls, "learned", True)) and run.train
+    fingerprint = resolved_run.fingerprint(cfg.trainer, cfg.datamodule, str(data_dir.resolve()), learned)
     result_path = run_dir / "result.json"
     if result_path.is_file():
         old = json.loads(result_path.read_text())
@@ -269,7 +271,6 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
         _say(f"{run.run_id}: config changed since the last run, starting it again")
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    cls = resolve_predictor_class(run.model_class, f"models: {run.name}: class_path")
     _write_yaml(run_dir / "run.yaml", {"model": {"class_path": class_path(cls), "init_args": run.init_args},
                                        "data": {"class_path": "datamodules.ExplorationDataModule",
                                                 "init_args": {"data_dir": str(data_dir), "seed": run.seed,
@@ -281,7 +282,6 @@ def train_and_test(run: RunSpec, cfg: BenchmarkConfig, data_dir: Path,
     if getattr(cls, "learned", True) and "class_weights" not in init:
         init["class_weights"] = [float(w) for w in dm.class_weights]
     model = cls(**init)
-    learned = bool(getattr(model, "learned", True)) and run.train
     trainer = _trainer(run_dir, trainer_cfg, learned)
     t0 = time.perf_counter()
     final = run_dir / "checkpoints" / "final.ckpt"

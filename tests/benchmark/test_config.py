@@ -183,3 +183,18 @@ def test_extra_datasets_train_data_and_trainer_overrides():
 def test_bad_dataset_sections(patch, match):
     with pytest.raises(UserError, match=match):
         parse_config({**BASE, **patch})
+
+
+def test_a_baselines_fingerprint_ignores_the_schedule_but_not_its_scoring():
+    """A run that is not trained keeps only the trainer keys its scoring reads: a changed schedule re-trains
+    the learned models and reuses the baselines; a changed precision or test limit scores them again."""
+    run = parse_config({"models": [{"class_path": "CopyObserved"}]}).runs()[0]
+    base = {"max_steps": 100, "precision": "32-true", "limit_test_batches": 1.0}
+
+    def print_of(learned: bool, **changed: object) -> str:
+        return run.fingerprint({**base, **changed}, {}, "d", learned=learned)
+
+    assert print_of(False, max_steps=200, val_check_interval=5) == print_of(False)
+    assert print_of(False, precision="bf16-mixed") != print_of(False)
+    assert print_of(False, limit_test_batches=3) != print_of(False)
+    assert print_of(True, max_steps=200) != print_of(True)
