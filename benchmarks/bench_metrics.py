@@ -225,13 +225,17 @@ def main(argv: list[str] | None = None) -> int:
     b = min(8, len(samples))
     labels = torch.from_numpy(np.stack([s[1] for s in samples[:b]]).astype(np.int64))
     pred = torch.from_numpy(np.stack([s[0] for s in samples[:b]]).astype(np.int64))
-    logits = torch.nn.functional.one_hot(pred, NUM_CLASSES).permute(0, 3, 1, 2).float()
+    logits = torch.nn.functional.one_hot(pred, NUM_CLASSES).permute(0, 3, 1, 2).float().contiguous()  # NCHW
     explored = torch.from_numpy(np.stack([s[2] for s in samples[:b]]))
     target = torch.logit(torch.from_numpy(np.stack([s[3] for s in samples[:b]])).float(), eps=1e-6)[:, None]
     query = torch.tensor([s[4] for s in samples[:b]])
-    metric = ForesightMetrics()
-    timing = time_call(lambda: metric.update(logits, target, labels, explored, query), repeats=3, warmup=1)
-    table.add_timing(f"ForesightMetrics.update (B={b}, v2), per sample", timing, units=b, cells=("",))
+    name = f"ForesightMetrics.update (B={b}), per sample"
+    for label, fused in ((f"{name}, the compiled CPU pass", True), (f"{name}, torch ops", False)):
+        metric = ForesightMetrics(fused_cpu=fused)
+        timing = time_call(lambda m=metric: m.update(logits, target, labels, explored, query), repeats=3,
+                           warmup=1)
+        table.add_timing(label, timing, units=b, cells=("",),
+                         baseline=f"{name}, torch ops" if fused else None)
     table.print()
     return 0
 

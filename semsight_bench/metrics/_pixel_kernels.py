@@ -1,6 +1,6 @@
 """Fused CPU pass for the pixel metrics of a batch, both regions at once (numba, ``cache=True``).
 
-One sequential sweep over the pixels computes the argmax of the global logits and, for the
+One sequential sweep over the rows computes the argmax of the global logits and, for the
 ``inside`` and ``canvas`` regions, the strict and relaxed confusion matrices, the calibration sums
 and the P_q ranking histograms, plus the P_q sum over explored pixels. The confusion matrices are
 kept per sample (the caller sums them and groups them by layout for the bootstrap). On CPU this is
@@ -43,18 +43,33 @@ def fused_region_pass(
     bins = cal_count.shape[1]
     pq_bins = hist.shape[3]
     pq_scale = pq_bins / (2.0 * pq_range)
+    best = np.empty(w, logits.dtype)
+    channels_last = logits.strides[1] == logits.itemsize
     for b in range(b_n):
         q = query[b]
         for r in range(h):
-            for c in range(w):
-                best = logits[b, 0, r, c]
-                k = 0
+            # the argmax (the first largest channel wins, as torch.argmax): pixel by pixel where a pixel's
+            # channels are adjacent in memory, else channel by channel over the row (sequential reads)
+            if channels_last:
+                for c in range(w):
+                    top, k = logits[b, 0, r, c], 0
+                    for ch in range(1, c_n):
+                        v = logits[b, ch, r, c]
+                        if v > top:
+                            top, k = v, ch
+                    pred[b, r, c] = k
+            else:
+                for c in range(w):
+                    best[c] = logits[b, 0, r, c]
+                    pred[b, r, c] = 0
                 for ch in range(1, c_n):
-                    v = logits[b, ch, r, c]
-                    if v > best:
-                        best = v
-                        k = ch
-                pred[b, r, c] = k
+                    for c in range(w):
+                        v = logits[b, ch, r, c]
+                        if v > best[c]:
+                            best[c] = v
+                            pred[b, r, c] = ch
+            for c in range(w):
+                k = pred[b, r, c]
                 # sigmoid in float32 (as torch.sigmoid on float32 logits), binned in float64
                 x = np.float32(target_logits[b, r, c])
                 p = np.float64(np.float32(1.0) / (np.float32(1.0) + np.exp(-x)))

@@ -213,6 +213,17 @@ def test_fused_cpu_pass_equals_torch_path(seed):
         torch.testing.assert_close(getattr(fused, name), getattr(plain, name), rtol=1e-9, atol=1e-6)
 
 
+def test_fused_cpu_argmax_breaks_ties_as_torch():
+    """Tied logits (the baselines' copies are ties but for one channel): the first largest channel wins in
+    the compiled pass, as in the torch path."""
+    gl, *rest = make_batch(3)
+    fused, plain = ForesightMetrics(fused_cpu=True), ForesightMetrics(fused_cpu=False)
+    for m in (fused, plain):
+        m.update(gl.round().clamp(-1, 1), *rest)
+    for name in ("cm", "cm_relaxed", "sc_sum"):
+        assert torch.equal(getattr(fused, name), getattr(plain, name)), name
+
+
 def test_pq_histogram_torch_matches_functional():
     gl, tl, labels, explored, query = make_batch(13)
     valid = ~explored
