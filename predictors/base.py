@@ -162,9 +162,13 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
 
     def _net_forward(self, x: Tensor, query: Tensor, pool: int = 1) -> tuple[Tensor, Tensor]:
         """One pass of ``self.net`` (`_call_net`); its outputs' shapes are checked on the first call."""
-        out = self._call_net(x, query, pool)
-        if not self._outputs_checked:  # once: the contract holds for every later batch of the same net
-            check_net_outputs(type(self).__name__, x, out, (x.shape[-2] * pool, x.shape[-1] * pool))
+        return self._checked_once(x, self._call_net(x, query, pool), (x.shape[-2] * pool, x.shape[-1] * pool))
+
+    def _checked_once(self, x: Tensor, out: Any, size: tuple[int, int]) -> Any:
+        """``out`` of the net on ``x``, its shapes checked (`check_net_outputs`) on the first call only: the
+        contract holds for every later batch of the same net."""
+        if not self._outputs_checked:
+            check_net_outputs(type(self).__name__, x, out, size)
             self._outputs_checked = True
         return out
 
@@ -208,10 +212,15 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         """The k by which the net average-pools its input first, where it may be given that input already
         pooled (`forward_pooled`): its ``input_downsample`` when it ``accepts_pooled_input``, this class
         keeps the base ``forward`` and no test-time augmentation applies; else 1 (the full input)."""
-        if not getattr(self.net, "accepts_pooled_input", False) or (self.tta and not self.training) \
-                or type(self).forward is not ForesightPredictor.forward:
+        if not getattr(self.net, "accepts_pooled_input", False) or not self._plain_forward():
             return 1
         return int(getattr(self.net, "input_downsample", 1))
+
+    def _plain_forward(self) -> bool:
+        """Whether `forward` is the base one and applies no test-time augmentation: only then may a batch's
+        input reach the net in another form (pooled, `input_pooling`; or as observed maps,
+        `NonLearnedPredictor`), since TTA and an overridden ``forward`` transform the full input."""
+        return not (self.tta and not self.training) and type(self).forward is ForesightPredictor.forward
 
     def forward_pooled(self, x: Tensor, query: Tensor, pool: int) -> tuple[Tensor, Tensor]:
         """`forward` of the input whose average-pooling by ``pool`` (1, or `input_pooling`) ``x`` already
@@ -397,15 +406,12 @@ class NonLearnedPredictor(ForesightPredictor):
         scoring a baseline's 512 px frame went to. Else, and under test-time augmentation or an overridden
         ``forward``, the input as for any predictor."""
         if "packed" not in batch or "x" in batch or not hasattr(self.net, "forward_observed") \
-                or self.tta or type(self).forward is not ForesightPredictor.forward:
+                or not self._plain_forward():
             return super()._forward_batch(batch)
         explored = batch["explored"]  # the metrics read it too: the lazy batch writes it once
         observed = torch.where(explored, batch["packed"] & LABEL_MASK, OUTSIDE).to(torch.uint8)
         out = self.net.forward_observed(observed, explored, batch["query"])
-        if not self._outputs_checked:
-            check_net_outputs(type(self).__name__, observed, out, tuple(observed.shape[-2:]))
-            self._outputs_checked = True
-        return out
+        return self._checked_once(observed, out, tuple(observed.shape[-2:]))
 
     def setup(self, stage: str) -> None:
         """Fit an unfitted baseline from the trainer's datamodule (not when a checkpoint restores it)."""

@@ -334,8 +334,7 @@ def cross_test(result: dict[str, Any], run: RunSpec, cfg: BenchmarkConfig, test_
         "validation split" + (" and test split" if cfg.test else "")
     _say(f"{run.run_id}: scoring on the {test_name} {splits} (trained on {run.train_data})")
     scores = _score_checkpoint(run, cfg, test_dir, paths.resolve(result["checkpoint"]), result["model"],
-                               paths.run_dir(run),
-                               reused)
+                               paths.run_dir(run), reused)
     row = {"name": name, "run_id": run.run_id,
            "model": run.model_class, "seed": run.seed, "train_data": run.train_data, "test_data": test_name,
            "supervision": result.get("supervision"), "train_seconds": result.get("train_seconds", 0.0),
