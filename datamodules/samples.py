@@ -108,6 +108,13 @@ class ExpandedBatch(dict):
         n, h, w = packed.shape  # a mean of at most s*s ones times s*s, rounded: the exact count
         return (F.avg_pool2d(both, s) * float(s * s)).round_().view(n, 2, sem.NUM_CLASSES, h // s, w // s)
 
+    def label_bytes(self) -> torch.Tensor:
+        """(B,H,W) uint8 labels, the values of ``labels`` in one byte each: what the metrics read (they
+        convert int64 labels to bytes themselves); from the packed bytes while ``labels`` is not written."""
+        if "labels" in self or "packed" not in self:
+            return self["labels"].to(torch.uint8)
+        return self["packed"] & enc.LABEL_MASK
+
     def pooled_input(self, k: int) -> torch.Tensor:
         """``F.avg_pool2d(self["x"], k)``, bit for bit; on the CPU, while ``x`` is not written, straight
         from the packed bytes (`semsight_bench.encoding.encode_packed_pooled`)."""

@@ -312,7 +312,8 @@ class ForesightPredictor(MaskedLossMixin, LightningModule):
         else:
             global_logits, target_logits = self._forward_batch(batch)
         metrics = self.val_metrics if stage == "val" else self.test_metrics
-        metrics.update(global_logits.float(), target_logits.float(), batch["labels"], batch["explored"],
+        labels = batch.label_bytes() if hasattr(batch, "label_bytes") else batch["labels"]  # the same values
+        metrics.update(global_logits.float(), target_logits.float(), labels, batch["explored"],
                        batch["query"], layout=batch.get("layout_index"))  # layouts: for the bootstrap CIs
 
     def _log_metrics(self, stage: str) -> None:

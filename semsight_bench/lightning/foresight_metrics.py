@@ -32,7 +32,7 @@ from semsight_bench.errors import UserError
 from semsight_bench.lightning.torch_metrics import (
     _argmax_channels,
     _FixedDtypeMetric,
-    _sc_sum,
+    _sc_sums,
     _valid_mask,
     boundary_mask_torch,
     calibration_sums_torch,
@@ -128,7 +128,7 @@ class ForesightMetrics(_FixedDtypeMetric):
 
     def update(self, global_logits: Tensor, target_logits: Tensor, labels: Tensor, explored: Tensor,
                query: Tensor, mask: Tensor | None = None, layout: Tensor | None = None) -> None:
-        """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) long;
+        """global_logits (B,10,H,W); target_logits (B,1,H,W) or (B,H,W); labels (B,H,W) integer class codes;
         explored (B,H,W) bool; query (B,) long room classes; optional mask (B,H,W) bool restricting
         the pixel metrics, calibration and ``explored_pq_mean`` (SC always scores whole maps); optional
         layout (B,) int >= 0, the sample's layout index (the batch's ``layout_index``), for the intervals."""
@@ -149,15 +149,18 @@ class ForesightMetrics(_FixedDtypeMetric):
             raise ValueError(f"query must hold room classes 0-{NUM_ROOM_CLASSES - 1}")
         layout_np = self._check_layout(layout, labels.shape[0])
         dev = self.cm.device
-        labels = labels.to(dev).long()
+        fused = dev.type == "cpu" and self.fused_cpu
+        # class codes in one byte each on the compiled path (uint8 labels kept as they come), int64 else
+        labels = labels.to(dev) if fused and labels.dtype == torch.uint8 else labels.to(dev).long()
         explored = explored.to(dev).bool()
         mask = None if mask is None else mask.to(dev).bool()
         query = query.to(dev).long()
-        fused = dev.type == "cpu" and self.fused_cpu
         if (self.validate_args or fused) and labels.numel():  # the compiled pass indexes by label
-            if int(labels.min()) < 0 or int(labels.max()) >= self.num_classes:
+            lo, hi = torch.aminmax(labels)
+            if int(lo) < 0 or int(hi) >= self.num_classes:
                 raise ValueError(f"labels must hold class codes 0-{self.num_classes - 1}")
-        if fused:
+        if fused:  # the compiled pass, the boundaries and SC read one byte per label
+            labels = labels.to(torch.uint8)
             pred, cms = self._update_pixels_fused(global_logits, target_logits, labels, explored, query, mask)
         else:
             pred, cms = self._update_pixels_torch(global_logits.to(dev), target_logits.to(dev), labels,
@@ -166,9 +169,10 @@ class ForesightMetrics(_FixedDtypeMetric):
         self.cm_relaxed += cms[:, :, 1].sum(dim=0)
         if layout_np is not None:
             self._add_layout_rows(layout_np, cms.detach().cpu().numpy())
-        outside = labels == OUTSIDE
-        self.sc_sum[0] += _sc_sum(pred, labels, explored | outside, self.sc_min_area, self.sc_adjacency_px)
-        self.sc_sum[1] += _sc_sum(pred, labels, explored, self.sc_min_area, self.sc_adjacency_px)
+        inside, canvas = _sc_sums(pred, labels, (explored | (labels == OUTSIDE), explored), self.sc_min_area,
+                                  self.sc_adjacency_px)
+        self.sc_sum[0] += inside
+        self.sc_sum[1] += canvas
         self.sc_count += labels.shape[0]
 
     @staticmethod

@@ -8,6 +8,8 @@ and uses :func:`semsight_bench.metrics.functional.structural_consistency`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -129,12 +131,21 @@ def target_logits_2d(target_logits: Tensor, labels: Tensor) -> Tensor:
     return target_logits
 
 
-def _sc_sum(pred: Tensor, labels: Tensor, explored: Tensor, min_area: int, adjacency_px: int) -> float:
-    """Sum of per-sample SC over the batch (CPU NumPy, on the completed maps)."""
+def _sc_sums(pred: Tensor, labels: Tensor, kept: Sequence[Tensor], min_area: int,
+             adjacency_px: int) -> list[float]:
+    """For each mask of ``kept`` (B,H,W), the sum over the batch of per-sample SC of the completed map that
+    keeps the ground truth there (`fn.structural_consistency`; CPU NumPy). Each sample's reference graph
+    is built once for all the masks."""
     p = pred.detach().to("cpu", torch.uint8).numpy()
     g = labels.detach().to("cpu", torch.uint8).numpy()
-    e = explored.detach().to("cpu", torch.bool).numpy()
-    return float(np.sum(fn.structural_consistency(p, g, e, min_area, adjacency_px)))
+    masks = [k.detach().to("cpu", torch.bool).numpy() for k in kept]
+    scores = np.zeros((len(masks), len(g)), dtype=np.float64)
+    for i in range(len(g)):
+        reference = fn.edge_type_counts(g[i], min_area, adjacency_px)
+        for j, m in enumerate(masks):
+            filled = fn.edge_type_counts(fn.completed_map(p[i], g[i], m[i]), min_area, adjacency_px)
+            scores[j, i] = fn.multiset_jaccard(filled, reference)
+    return [float(np.sum(row)) for row in scores]
 
 
 # ----------------------------------------------------------------------------- base class

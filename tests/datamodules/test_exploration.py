@@ -78,6 +78,9 @@ def test_lazy_batch_writes_x_when_read_and_pools_straight_from_the_packed_bytes(
     counts = lazy.cell_counts(4)  # straight from the packed bytes, before labels and explored exist
     n, h, w = eager["labels"].shape
     assert "labels" not in lazy and counts.shape == (n, 2, 10, h // 4, w // 4)
+    label_bytes = lazy.label_bytes()  # what the metrics read, also straight from the packed bytes
+    assert "labels" not in lazy and label_bytes.dtype == torch.uint8
+    assert torch.equal(label_bytes.long(), eager["labels"])
     slow = expand_batch(compact, compiled_on_cpu=False, lazy_input=True).cell_counts(4)  # from the labels
     assert torch.equal(counts, slow)
     assert torch.equal(counts.sum(dim=(1, 2)), torch.full_like(counts[:, 0, 0], 16.0))
@@ -87,6 +90,7 @@ def test_lazy_batch_writes_x_when_read_and_pools_straight_from_the_packed_bytes(
     assert "x" not in lazy  # the pooled input did not need the full-resolution planes
     assert torch.equal(pooled, torch.nn.functional.avg_pool2d(eager["x"], 2))
     assert torch.equal(lazy["x"], eager["x"]) and "x" in lazy
+    assert torch.equal(lazy.label_bytes(), label_bytes)  # from the labels, once they exist
     assert torch.equal(lazy.pooled_input(2), pooled)  # from x, once it exists
     assert expand_batch(lazy) is lazy
     with pytest.raises(KeyError):

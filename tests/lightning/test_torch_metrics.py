@@ -213,6 +213,20 @@ def test_fused_cpu_pass_equals_torch_path(seed):
         torch.testing.assert_close(getattr(fused, name), getattr(plain, name), rtol=1e-9, atol=1e-6)
 
 
+@pytest.mark.parametrize("fused_cpu", [True, False])
+def test_byte_labels_give_the_states_of_int64_labels(fused_cpu):
+    """The predictors hand the metrics one byte per label (the batch's packed bytes): the same states."""
+    gl, tl, labels, explored, query = make_batch(5)
+    wide, narrow = ForesightMetrics(fused_cpu=fused_cpu), ForesightMetrics(fused_cpu=fused_cpu)
+    wide.update(gl, tl, labels, explored, query, layout=torch.tensor([0, 1, 1]))
+    narrow.update(gl, tl, labels.to(torch.uint8), explored, query, layout=torch.tensor([0, 1, 1]))
+    for name in wide._defaults:
+        if name != "layout_rows":
+            assert torch.equal(getattr(wide, name), getattr(narrow, name)), name
+    with pytest.raises(ValueError, match="class codes"):
+        narrow.update(gl, tl, (labels + 20).to(torch.uint8), explored, query)
+
+
 def test_fused_cpu_argmax_breaks_ties_as_torch():
     """Tied logits (the baselines' copies are ties but for one channel): the first largest channel wins in
     the compiled pass, as in the torch path."""
