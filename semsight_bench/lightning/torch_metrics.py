@@ -143,8 +143,7 @@ def _sc_sums(pred: Tensor, labels: Tensor, kept: Sequence[Tensor], min_area: int
     for i in range(len(g)):
         reference = fn.edge_type_counts(g[i], min_area, adjacency_px)
         for j, m in enumerate(masks):
-            filled = fn.edge_type_counts(fn.completed_map(p[i], g[i], m[i]), min_area, adjacency_px)
-            scores[j, i] = fn.multiset_jaccard(filled, reference)
+            scores[j, i] = fn.structural_consistency(p[i], g[i], m[i], min_area, adjacency_px, reference)
     return [float(np.sum(row)) for row in scores]
 
 

@@ -234,11 +234,13 @@ def multiset_jaccard(counts_a: np.ndarray, counts_b: np.ndarray) -> float:
 
 
 def structural_consistency(pred: np.ndarray, labels: np.ndarray, explored: np.ndarray | None = None,
-                           min_area: int = 16, adjacency_px: int = 4) -> float | np.ndarray:
+                           min_area: int = 16, adjacency_px: int = 4,
+                           reference: np.ndarray | None = None) -> float | np.ndarray:
     """SC of one (H, W) map, or the per-sample SC array of a (B, H, W) batch.
 
     The predicted graph is built on the completed map (observed ground truth where ``explored``,
-    ``pred`` elsewhere; ``explored=None`` scores ``pred`` as is), the reference graph on ``labels``.
+    ``pred`` elsewhere; ``explored=None`` scores ``pred`` as is), the reference graph on ``labels``
+    (of one map: ``reference``, its `edge_type_counts` when already computed, e.g. for several completions).
     """
     pred = np.asarray(pred)
     labels = np.asarray(labels)
@@ -252,9 +254,9 @@ def structural_consistency(pred: np.ndarray, labels: np.ndarray, explored: np.nd
     if pred.ndim != 2:
         raise ValueError(f"pred must be (H,W) or (B,H,W), got shape {pred.shape}")
     filled = pred if explored is None else completed_map(pred, labels, explored)
-    return multiset_jaccard(
-        edge_type_counts(filled, min_area, adjacency_px), edge_type_counts(labels, min_area, adjacency_px)
-    )
+    if reference is None:
+        reference = edge_type_counts(labels, min_area, adjacency_px)
+    return multiset_jaccard(edge_type_counts(filled, min_area, adjacency_px), reference)
 
 
 def calibration_bins(
